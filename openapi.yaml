@@ -643,7 +643,7 @@ paths:
         - { name: joint_setpoints, in: query, description: "Cartesian plans only: also give joint setpoints (inverse kinematics of every sample).", schema: { type: boolean } }
         - { name: duration, in: query, description: "Total seconds.", schema: { type: number, exclusiveMinimum: 0 } }
         - { name: dt, in: query, description: "Time step, seconds.", schema: { type: number, exclusiveMinimum: 0 } }
-        - { name: generalisation, in: query, description: "How moved goals are reached: offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp; the default with objects) or paper (eq. 2, the forcing term scaled by g - y0; the default otherwise).", schema: { type: string, enum: [paper, offset] } }
+        - { name: generalisation, in: query, description: "How moved goals are reached: similarity (the demonstrated path moved, turned about the vertical, tilted and scaled as a whole so its start and goal land on the new ones, which keeps its speed profile; the default with objects), offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp) or paper (eq. 2, the forcing term scaled by g - y0; the default otherwise).", schema: { type: string, enum: [paper, offset, similarity] } }
       responses:
         "200": { $ref: "#/components/responses/Plan" }
         default: { $ref: "#/components/responses/Problem" }
@@ -1302,7 +1302,7 @@ components:
         joint_setpoints: { type: boolean, description: "Cartesian plans only: also give joint setpoints (inverse kinematics of every sample)." }
         duration: { type: [number, "null"], exclusiveMinimum: 0 }
         dt: { type: [number, "null"], exclusiveMinimum: 0 }
-        generalisation: { type: [string, "null"], enum: [paper, offset, null], description: "How moved goals are reached: offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp; the default with objects) or paper (eq. 2, the forcing term scaled by g - y0; the default otherwise)." }
+        generalisation: { type: [string, "null"], enum: [paper, offset, similarity, null], description: "How moved goals are reached: similarity (the demonstrated path moved, turned about the vertical, tilted and scaled as a whole so its start and goal land on the new ones, which keeps its speed profile; the default with objects), offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp) or paper (eq. 2, the forcing term scaled by g - y0; the default otherwise)." }
     Plan:
       type: object
       required: [space, dt, samples, names, velocity_names, acceleration_names, subtask_starts, times, position, velocity, acceleration]
@@ -1352,7 +1352,7 @@ components:
           required: [activity, generalisation, subtasks]
           properties:
             activity: { type: string }
-            generalisation: { type: string, enum: [paper, offset], description: How the moved goals were reached. }
+            generalisation: { type: string, enum: [paper, offset, similarity], description: How the moved goals were reached. }
             subtasks:
               type: array
               items:
@@ -1425,10 +1425,10 @@ components:
           properties:
             size: { type: integer, description: "Positions per side, odd, 3-11 (default 5).", minimum: 3, maximum: 11 }
             spacing_m: { type: number, description: "Default 0.1.", exclusiveMinimum: 0, maximum: 0.5 }
-        space: { type: [string, "null"], enum: [joint, cartesian, null], description: "Default joint; cartesian plans are checked through their joint setpoints." }
+        space: { type: [string, "null"], enum: [joint, cartesian, null], description: "Default cartesian (checked through its joint setpoints: inverse kinematics of every sample); joint plans the joint primitives to the inverse kinematics of the moved goals." }
         duration: { type: [number, "null"], exclusiveMinimum: 0 }
         dt: { type: [number, "null"], exclusiveMinimum: 0 }
-        generalisation: { type: [string, "null"], enum: [paper, offset, null], description: "How the plans reach the moved goals (default offset; see PlanRequest)." }
+        generalisation: { type: [string, "null"], enum: [paper, offset, similarity, null], description: "How the plans reach the moved goals (default similarity; see PlanRequest)." }
         stretch_when_too_fast: { type: boolean, description: "Default true: a plan refused only as too fast is planned again at the feasible duration the refusal names, and judged there (the position's duration_s says so)." }
         criteria:
           type: object
@@ -1443,7 +1443,7 @@ components:
       properties:
         activity: { type: string }
         space: { type: string, enum: [joint, cartesian] }
-        generalisation: { type: string, enum: [paper, offset] }
+        generalisation: { type: string, enum: [paper, offset, similarity] }
         criteria: { type: object }
         recorded_objects: { type: object }
         moved_objects: { type: array, items: { type: string } }
@@ -1469,6 +1469,7 @@ components:
               orientation_error_deg: { type: [number, "null"] }
               speed_correlation: { type: [number, "null"] }
               subtask_correlations: { type: array, items: { type: number }, description: "Every subtask's speed-profile correlation, in order (empty when refused)." }
+              subtask_position_errors_m: { type: array, items: { type: number }, description: "Every subtask's end distance of the hand from its target, m, in order (empty when refused)." }
               velocity_ratio: { type: [number, "null"] }
               joint_margin_deg: { type: [number, "null"] }
               duration_s: { type: [number, "null"], description: "The feasible duration the plan was made at, when the asked one was too fast." }

@@ -463,23 +463,32 @@ fn offset_spec(start: Option<Vec<f64>>, goal: Option<Vec<f64>>) -> RolloutSpec {
 }
 
 #[test]
-fn offset_generalisation_ends_exactly_where_the_paper_s_does() {
+fn offset_generalisation_lands_on_the_goal_the_plain_rollout_only_approaches() {
     let (p, start, goal) = moved_reach();
     let shifted = p
         .rollout(&offset_spec(Some(start.clone()), Some(goal.clone())))
         .unwrap();
-    let demo = p.rollout(&offset_spec(None, None)).unwrap();
+    let demo = p
+        .rollout(&RolloutSpec {
+            generalisation: GoalScaling::Paper,
+            ..offset_spec(None, None)
+        })
+        .unwrap();
     let last = demo.times.len() - 1;
     for d in 0..7 {
         assert!((shifted.position[d][0] - start[d]).abs() < 1e-12, "dim {d}");
-        // The end is the demonstrated rollout's end, moved by the goal offset exactly.
-        let expected = demo.position[d][last] + goal[d] - p.goal()[d];
+        // The end is the goal exactly, and the demonstrated rollout's end was not (the
+        // remainder faded in).
         assert!(
-            (shifted.position[d][last] - expected).abs() < 1e-12,
+            (shifted.position[d][last] - goal[d]).abs() < 1e-12,
             "dim {d}"
         );
         assert!(
-            (shifted.position[d][last] - goal[d]).abs() < 1e-3,
+            (demo.position[d][last] - p.goal()[d]).abs() < 1e-3,
+            "dim {d}"
+        );
+        assert!(
+            (demo.position[d][last] - p.goal()[d]).abs() > 0.0,
             "dim {d}"
         );
         assert!(shifted.velocity[d][last].abs() < 1e-2, "dim {d}");
@@ -498,12 +507,67 @@ fn a_zero_offset_reproduces_the_demonstration_in_both_ways() {
             ..offset_spec(None, None)
         })
         .unwrap();
+    let last = paper.times.len() - 1;
     for d in 0..7 {
+        // Up to the rollout's remainder at its end, faded in.
+        let remainder = (p.goal()[d] - paper.position[d][last]).abs();
         for k in 0..paper.times.len() {
-            assert!((offset.position[d][k] - paper.position[d][k]).abs() < 1e-12);
-            assert!((offset.velocity[d][k] - paper.velocity[d][k]).abs() < 1e-12);
+            assert!((offset.position[d][k] - paper.position[d][k]).abs() <= remainder + 1e-12);
         }
+        assert!((offset.position[d][last] - p.goal()[d]).abs() < 1e-12);
+        assert!((offset.velocity[d][0] - paper.velocity[d][0]).abs() < 1e-12);
     }
+}
+
+#[test]
+fn similarity_generalisation_lands_on_both_ends_and_keeps_the_speed_profile() {
+    let (p, start, _) = moved_reach();
+    // A goal displaced along a direction the demonstration did not move in.
+    let goal: Vec<f64> = p
+        .start()
+        .iter()
+        .zip(p.goal())
+        .enumerate()
+        .map(|(i, (s, g))| s - 0.1 + (g - s) * 0.8 + if i == 2 { 0.3 } else { 0.0 })
+        .collect();
+    let spec = |s, g| RolloutSpec {
+        generalisation: GoalScaling::Similarity,
+        ..offset_spec(s, g)
+    };
+    let moved = p
+        .rollout(&spec(Some(start.clone()), Some(goal.clone())))
+        .unwrap();
+    let demo = p.rollout(&spec(None, None)).unwrap();
+    let last = demo.times.len() - 1;
+    let norm = |r: &Rollout, k: usize| (0..7).map(|d| r.velocity[d][k].powi(2)).sum::<f64>().sqrt();
+    let length = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let scale = length(&goal, &start) / length(&p.goal(), &p.start());
+    for d in 0..7 {
+        assert!((moved.position[d][0] - start[d]).abs() < 1e-12, "dim {d}");
+        assert!((moved.position[d][last] - goal[d]).abs() < 1e-12, "dim {d}");
+        assert!(
+            (demo.position[d][last] - p.goal()[d]).abs() < 1e-12,
+            "dim {d}"
+        );
+    }
+    for k in 0..=last {
+        assert!(
+            (norm(&moved, k) - scale * norm(&demo, k)).abs() < 1e-9,
+            "sample {k}"
+        );
+    }
+    // The offset way changes the speed profile for the same ends.
+    let offset = p.rollout(&offset_spec(Some(start), Some(goal))).unwrap();
+    let worst = (0..=last)
+        .map(|k| (norm(&offset, k) - scale * norm(&demo, k)).abs())
+        .fold(0.0, f64::max);
+    assert!(worst > 1e-2, "{worst}");
 }
 
 #[test]

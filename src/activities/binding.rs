@@ -5,14 +5,20 @@
 //! moves the attached goals with their objects ([`ActivityBinding::targets`]); a patient's
 //! bindings at several recorded positions form the paper's lookup table ([`nearest`]).
 //!
-//! **Choice: offsets in the base frame.** Objects are given as points (a glass's centre), with
-//! no orientation, so a moved glass is grasped with the hand in the demonstrated orientation
-//! and at the demonstrated offset, translated. (A rotating offset would need an object
-//! orientation the upload does not carry.)
+//! **Choice: offsets turn with the object's bearing from the robot.** Objects are given as
+//! points (a glass's centre), with no orientation of their own, so the frame the hand-object
+//! offset is kept in has to come from somewhere else. It is the object's bearing: the offset
+//! and the hand's orientation at the goal are turned about the vertical through the object by
+//! the change of its bearing from the robot's base axis ([`bearing_turn`]). A glass moved
+//! sideways is then grasped from the arm's side as it was demonstrated, the way a person
+//! reaching to the side turns the hand with the arm; with a translated offset and the hand
+//! kept pointing the demonstrated way, the wrist runs out of range at the near and far corners
+//! of the table (measured with the generalisation check). Moved straight towards or away from
+//! the robot, the bearing and so the grasp do not change.
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Isometry3, Translation3, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -54,6 +60,8 @@ pub struct Target {
     pub pose: Isometry3<f64>,
     /// The object the goal is attached to, if any.
     pub object: Option<String>,
+    /// Where that object stands, base frame, m.
+    pub object_position: Option<Vector3<f64>>,
     /// True when the goal moved from where it was demonstrated.
     pub moved: bool,
 }
@@ -156,7 +164,8 @@ impl ActivityBinding {
 
     /// Each subtask's goal with the objects at `objects` (objects not named keep their recorded
     /// position). A goal attached to an object is the object's new centre plus the
-    /// demonstrated offset, in the demonstrated orientation; a fixed goal stays where it was.
+    /// demonstrated offset, offset and orientation turned by the object's change of bearing
+    /// (see the module's choice); a fixed goal stays where it was.
     pub fn targets(
         &self,
         objects: &BTreeMap<String, Vector3<f64>>,
@@ -174,21 +183,27 @@ impl ActivityBinding {
                             .or_else(|| self.objects.get(object))
                             .copied()
                             .unwrap_or(recorded.translation.vector - offset);
+                        let turn = self
+                            .objects
+                            .get(object)
+                            .map_or(UnitQuaternion::identity(), |was| bearing_turn(was, &now));
                         let pose = Isometry3::from_parts(
-                            Translation3::from(now + offset),
-                            recorded.rotation,
+                            Translation3::from(now + turn * offset),
+                            turn * recorded.rotation,
                         );
                         let moved =
                             (pose.translation.vector - recorded.translation.vector).norm() > 1e-9;
                         Target {
                             pose,
                             object: Some(object.clone()),
+                            object_position: Some(now),
                             moved,
                         }
                     }
                     _ => Target {
                         pose: recorded,
                         object: None,
+                        object_position: None,
                         moved: false,
                     },
                 }
@@ -214,6 +229,21 @@ impl ActivityBinding {
         self.distance(&other.objects)
             .is_some_and(|d| d <= tolerance_m)
     }
+}
+
+/// Objects closer than this to the robot's base axis, horizontally, have no bearing to speak
+/// of: their offsets are not turned.
+pub const MIN_BEARING_RADIUS_M: f64 = 0.05;
+
+/// The turn about the vertical that takes the bearing of `from` (its horizontal direction from
+/// the robot's base axis) to that of `to`; none when either is within
+/// [`MIN_BEARING_RADIUS_M`] of the axis.
+pub fn bearing_turn(from: &Vector3<f64>, to: &Vector3<f64>) -> UnitQuaternion<f64> {
+    if from.xy().norm() < MIN_BEARING_RADIUS_M || to.xy().norm() < MIN_BEARING_RADIUS_M {
+        return UnitQuaternion::identity();
+    }
+    let angle = to.y.atan2(to.x) - from.y.atan2(from.x);
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle)
 }
 
 fn check_positions(objects: &BTreeMap<String, Vector3<f64>>) -> Result<(), BindError> {
@@ -293,9 +323,25 @@ mod tests {
         let moved = BTreeMap::from([("glass".to_string(), glass + by)]);
         let t = b.targets(&moved).unwrap();
         assert!(t[0].moved && t[2].moved && !t[1].moved && !t[3].moved);
-        assert!((t[0].pose.translation.vector - (end + by)).norm() < 1e-12);
+        // Moved sideways: offset and hand turned by the change of bearing, about the vertical.
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (0.2f64).atan2(0.4));
+        assert!((t[0].pose.translation.vector - (glass + by + turn * offset)).norm() < 1e-12);
         assert!(
             t[0].pose
+                .rotation
+                .angle_to(&(turn * b.subtasks[0].goal_pose.orientation))
+                < 1e-12
+        );
+        assert_eq!(t[0].object_position, Some(glass + by));
+        // Moved straight away from the robot: the bearing and so the grasp stay, translated.
+        let out = Vector3::new(0.1, 0.0, 0.0);
+        let t_out = b
+            .targets(&BTreeMap::from([("glass".to_string(), glass + out)]))
+            .unwrap();
+        assert!((t_out[0].pose.translation.vector - (end + out)).norm() < 1e-12);
+        assert!(
+            t_out[0]
+                .pose
                 .rotation
                 .angle_to(&b.subtasks[0].goal_pose.orientation)
                 < 1e-12

@@ -49,9 +49,10 @@ pub struct CheckArgs {
     /// Plan space: joint, or cartesian (checked through its joint setpoints).
     #[arg(long, default_value = "joint")]
     pub space: String,
-    /// How the plans reach the moved goals: offset (the demonstrated shape plus the goal's
+    /// How the plans reach the moved goals: similarity (the demonstrated path moved, turned and
+    /// scaled onto the new start and goal), offset (the demonstrated shape plus the goal's
     /// offset) or paper (eq. 2, the forcing term scaled by the goal's displacement).
-    #[arg(long, default_value = "offset")]
+    #[arg(long, default_value = "similarity")]
     pub generalisation: String,
     /// Judge a plan that is too fast at the demonstrated duration as refused, instead of
     /// planning it again at the feasible duration the refusal names.
@@ -148,9 +149,10 @@ pub fn check_file(args: &CheckArgs) -> Result<CheckReport, CliError> {
     let generalisation = match args.generalisation.as_str() {
         "offset" => GoalScaling::Offset,
         "paper" => GoalScaling::Paper,
+        "similarity" => GoalScaling::Similarity,
         other => {
             return Err(CliError::Input(format!(
-                "--generalisation {other}: offset or paper"
+                "--generalisation {other}: similarity, offset or paper"
             )))
         }
     };

@@ -125,7 +125,9 @@ impl CartesianPrimitive {
     }
 
     /// Rolls out from `start` to `goal` (demonstrated ones where `None`), generalising as
-    /// `scaling` says; with [`GoalScaling::Offset`] the orientation offsets are blended by slerp.
+    /// `scaling` says; with [`GoalScaling::Offset`] and [`GoalScaling::Similarity`] the
+    /// orientation offsets are blended by slerp (the similarity maps the position only: a held
+    /// glass is not tilted because its path turned).
     pub fn rollout_with(
         &self,
         start: Option<Pose>,
@@ -148,11 +150,15 @@ impl CartesianPrimitive {
                 let (r, p) = self.position.rollout_offset(&spec)?;
                 (r, Some(p))
             }
+            GoalScaling::Similarity => {
+                let (r, p) = self.position.rollout_similarity(&spec, Some(2))?;
+                (r, Some(p))
+            }
         };
         let grid = TimeGrid::new(pos.times[pos.times.len() - 1], pos.dt)?;
         let (ori_start, ori_goal) = match scaling {
             GoalScaling::Paper => (start.map(|p| p.orientation), goal.map(|p| p.orientation)),
-            GoalScaling::Offset => (None, None),
+            GoalScaling::Offset | GoalScaling::Similarity => (None, None),
         };
         let mut ori = self.orientation.rollout(
             &self.options,

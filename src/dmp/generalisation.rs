@@ -22,8 +22,28 @@
 //! of a multi-phase movement (lift, carry, approach) drifts from the demonstration's. A ramp
 //! following the movement's own progress along its path was tried as well and did not do better
 //! in the generalisation check.
+//!
+//! The similarity way moves the whole demonstrated path with its ends: the rollout between its
+//! own start and goal is mapped by the similarity `y' = y0' + s R (y - y0)` that takes the
+//! demonstrated displacement `g - y0` onto the new one `g' - y0'` (`s` the ratio of their
+//! lengths, `R` a rotation), as in the spatially scaled DMP formulations that replace eq. 2's
+//! per-dimension factor by a rotation and one scale (Koutras and Doulgeri, 2020). Velocities
+//! and accelerations are multiplied by `s R`, so the speed profile over normalised time is the
+//! demonstration's exactly, whatever the new goal: that is what the shape measure of the
+//! activities compares. **Choice of `R`:** in a space with a vertical axis (a hand's position)
+//! `R` is a turn about the vertical that aligns the horizontal directions, followed by a tilt
+//! in the vertical plane that aligns the elevations; of all rotations taking one direction onto
+//! the other it is the one that keeps a lift straight up as close to vertical as the elevation
+//! change allows (the minimal rotation between two directions can tilt a lift by tens of
+//! degrees when the goal moves sideways). Without a vertical axis (joints) `R` is the rotation
+//! in the plane of the two displacements. **Choice of the fallback:** when the demonstrated
+//! displacement is short next to the path (a movement out and back, under a quarter of the
+//! path's largest excursion from its start), the new one is under a quarter or over four times
+//! the demonstrated one, or the two point in opposite directions, a similarity would blow up a
+//! small error or flip the movement over; the offset way is used instead
+//! ([`Similarity::between`] returns `None`).
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The way a rollout generalises to a new start and goal.
@@ -35,6 +55,9 @@ pub enum GoalScaling {
     Paper,
     /// The demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp.
     Offset,
+    /// The demonstrated movement moved, turned and scaled as a whole so that its start and goal
+    /// land on the new ones ([`Similarity`]); the offset way where that is ill-conditioned.
+    Similarity,
 }
 
 impl GoalScaling {
@@ -42,6 +65,7 @@ impl GoalScaling {
         match self {
             GoalScaling::Paper => "paper",
             GoalScaling::Offset => "offset",
+            GoalScaling::Similarity => "similarity",
         }
     }
 }
@@ -129,9 +153,222 @@ pub fn add_rotation_offsets(
     }
 }
 
+/// Smallest demonstrated displacement, as a fraction of the path's largest excursion from its
+/// start, for which [`Similarity::between`] maps a path (see the module's choice of fallback).
+pub const MIN_DISPLACEMENT_FRACTION: f64 = 0.25;
+/// Range of the scale `s` of a similarity.
+pub const SCALE_RANGE: (f64, f64) = (0.25, 4.0);
+
+/// The similarity `y' = to + L (y - from)`, `L = s R`, that takes one start and goal onto
+/// another.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Similarity {
+    from: DVector<f64>,
+    to: DVector<f64>,
+    linear: DMatrix<f64>,
+    scale: f64,
+}
+
+/// The rotation in the plane of unit vectors `a` and `b` that takes `a` onto `b`; `None` when
+/// they point in opposite directions (the plane is undetermined).
+fn plane_rotation(a: &DVector<f64>, b: &DVector<f64>) -> Option<DMatrix<f64>> {
+    let n = a.len();
+    let cos = a.dot(b).clamp(-1.0, 1.0);
+    let across = b - a * cos;
+    let sin = across.norm();
+    if sin < 1e-12 {
+        return (cos > 0.0).then(|| DMatrix::identity(n, n));
+    }
+    let u = across / sin;
+    Some(
+        DMatrix::identity(n, n)
+            + (&u * a.transpose() - a * u.transpose()) * sin
+            + (a * a.transpose() + &u * u.transpose()) * (cos - 1.0),
+    )
+}
+
+impl Similarity {
+    /// The similarity taking `start` to `new_start` and `goal` to `new_goal`, for a path whose
+    /// largest distance from its start is `extent`; `up` is the index of the vertical axis, if
+    /// the space has one (see the module's choice of `R`). `None` where the module's fallback
+    /// applies.
+    pub fn between(
+        start: &[f64],
+        goal: &[f64],
+        new_start: &[f64],
+        new_goal: &[f64],
+        extent: f64,
+        up: Option<usize>,
+    ) -> Option<Self> {
+        let from = DVector::from_column_slice(start);
+        let to = DVector::from_column_slice(new_start);
+        let d = DVector::from_column_slice(goal) - &from;
+        let d_new = DVector::from_column_slice(new_goal) - &to;
+        let (len, len_new) = (d.norm(), d_new.norm());
+        if !(len > 0.0 && len >= MIN_DISPLACEMENT_FRACTION * extent) {
+            return None;
+        }
+        let scale = len_new / len;
+        if !(SCALE_RANGE.0..=SCALE_RANGE.1).contains(&scale) {
+            return None;
+        }
+        let (a, b) = (d / len, d_new / len_new);
+        let rotation = match up {
+            Some(v) if v < a.len() => {
+                let horizontal = |x: &DVector<f64>| {
+                    let mut h = x.clone();
+                    h[v] = 0.0;
+                    h
+                };
+                let (ah, bh) = (horizontal(&a), horizontal(&b));
+                let turn = if ah.norm() > 1e-9 && bh.norm() > 1e-9 {
+                    plane_rotation(&ah.normalize(), &bh.normalize())?
+                } else {
+                    DMatrix::identity(a.len(), a.len())
+                };
+                plane_rotation(&(&turn * &a), &b)? * turn
+            }
+            _ => plane_rotation(&a, &b)?,
+        };
+        Some(Self {
+            from,
+            to,
+            linear: rotation * scale,
+            scale,
+        })
+    }
+
+    /// The scale `s`.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Maps a rollout given as columns: positions as points, velocities and accelerations as
+    /// vectors.
+    pub fn apply(
+        &self,
+        position: &mut [Vec<f64>],
+        velocity: &mut [Vec<f64>],
+        acceleration: &mut [Vec<f64>],
+    ) {
+        let n = self.from.len();
+        let samples = position.first().map_or(0, Vec::len);
+        let mut x = DVector::zeros(n);
+        for k in 0..samples {
+            for (i, c) in position.iter().enumerate() {
+                x[i] = c[k] - self.from[i];
+            }
+            let y = &self.to + &self.linear * &x;
+            for (i, c) in position.iter_mut().enumerate() {
+                c[k] = y[i];
+            }
+            for columns in [&mut *velocity, &mut *acceleration] {
+                if columns.len() != n {
+                    continue;
+                }
+                for (i, c) in columns.iter().enumerate() {
+                    x[i] = c[k];
+                }
+                let y = &self.linear * &x;
+                for (i, c) in columns.iter_mut().enumerate() {
+                    c[k] = y[i];
+                }
+            }
+        }
+    }
+}
+
+/// The largest distance of a path (columns) from its first sample.
+pub fn extent(position: &[Vec<f64>]) -> f64 {
+    let samples = position.first().map_or(0, Vec::len);
+    (0..samples)
+        .map(|k| {
+            position
+                .iter()
+                .map(|c| (c[k] - c[0]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Position, velocity and acceleration columns.
+    type Columns = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+    fn arc() -> Columns {
+        // A reach along x with a lift: x = r(s) * 0.4, z = 0.06 sin(pi s), y = 0.
+        let n = 101;
+        let mut p = vec![vec![0.0; n]; 3];
+        let mut v = vec![vec![0.0; n]; 3];
+        for k in 0..n {
+            let s = k as f64 / (n - 1) as f64;
+            let (r, dr, _) = ramp(s);
+            p[0][k] = 0.4 * r;
+            p[2][k] = 0.06 * (std::f64::consts::PI * s).sin();
+            v[0][k] = 0.4 * dr;
+            v[2][k] = 0.06 * std::f64::consts::PI * (std::f64::consts::PI * s).cos();
+        }
+        (p, v.clone(), v)
+    }
+
+    #[test]
+    fn a_similarity_lands_both_ends_and_keeps_the_speed_profile() {
+        let (mut p, mut v, mut a) = arc();
+        let speed: Vec<f64> = (0..101)
+            .map(|k| (v[0][k].powi(2) + v[2][k].powi(2)).sqrt())
+            .collect();
+        let (start, goal) = ([0.0, 0.0, 0.0], [0.4, 0.0, 0.0]);
+        let (new_start, new_goal) = ([0.1, 0.2, 0.0], [0.2, -0.1, -0.05]);
+        let sim =
+            Similarity::between(&start, &goal, &new_start, &new_goal, extent(&p), Some(2)).unwrap();
+        sim.apply(&mut p, &mut v, &mut a);
+        for (i, (s, g)) in new_start.iter().zip(new_goal).enumerate() {
+            assert!((p[i][0] - s).abs() < 1e-12 && (p[i][100] - g).abs() < 1e-12);
+        }
+        for k in 0..101 {
+            let moved = (v[0][k].powi(2) + v[1][k].powi(2) + v[2][k].powi(2)).sqrt();
+            assert!((moved - sim.scale() * speed[k]).abs() < 1e-12);
+        }
+        // The lift stays on the upper side: the turn is about the vertical, the tilt only the
+        // elevation change (about 9.5 deg here).
+        let mid = Vector3::new(p[0][50], p[1][50], p[2][50]);
+        let chord = Vector3::new(0.05, -0.15, -0.025);
+        let lift = mid - Vector3::new(0.1, 0.2, 0.0) - chord;
+        assert!(lift.z > 0.9 * lift.norm(), "{lift:?}");
+    }
+
+    #[test]
+    fn a_similarity_is_refused_where_it_would_blow_up_or_flip() {
+        let (p, _, _) = arc();
+        let e = extent(&p);
+        let s = [0.0, 0.0, 0.0];
+        // Out and back: the displacement is short next to the path.
+        assert!(
+            Similarity::between(&s, &[0.05, 0.0, 0.0], &s, &[0.1, 0.0, 0.0], e, None).is_none()
+        );
+        // Too much longer, and opposite.
+        assert!(Similarity::between(&s, &[0.4, 0.0, 0.0], &s, &[2.0, 0.0, 0.0], e, None).is_none());
+        assert!(
+            Similarity::between(&s, &[0.4, 0.0, 0.0], &s, &[-0.4, 0.0, 0.0], e, None).is_none()
+        );
+        // Unchanged ends: the identity.
+        let id = Similarity::between(&s, &[0.4, 0.0, 0.0], &s, &[0.4, 0.0, 0.0], e, None).unwrap();
+        assert!((id.linear.clone() - DMatrix::identity(3, 3)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn plane_rotation_in_seven_dimensions_takes_one_direction_onto_the_other() {
+        let a = DVector::from_vec(vec![1.0, 2.0, 0.0, -1.0, 0.5, 0.0, 3.0]).normalize();
+        let b = DVector::from_vec(vec![0.0, 1.0, 1.0, 0.0, -2.0, 1.0, 0.5]).normalize();
+        let r = plane_rotation(&a, &b).unwrap();
+        assert!((&r * &a - &b).norm() < 1e-12);
+        assert!((r.transpose() * &r - DMatrix::identity(7, 7)).norm() < 1e-12);
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+    }
 
     #[test]
     fn ramp_is_zero_and_one_at_its_ends_with_flat_slopes() {

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use super::basis::BasisRows;
 use super::dimension::DimensionPrimitive;
 use super::forcing::{phases, unit_grid};
-use super::generalisation::{add_offsets, GoalScaling, Progress};
+use super::generalisation::{add_offsets, extent, GoalScaling, Progress, Similarity};
 use super::phase::PhaseSystem;
 use super::transformation::{Boundary, Forcing, Integrator, States, TransformationSystem};
 use super::DmpError;
@@ -217,8 +217,10 @@ impl Primitive {
         check("start", &spec.start)?;
         check("goal", &spec.goal)?;
         check("start velocity", &spec.start_velocity)?;
-        if spec.generalisation == GoalScaling::Offset {
-            return self.rollout_offset(spec).map(|(r, _)| r);
+        match spec.generalisation {
+            GoalScaling::Offset => return self.rollout_offset(spec).map(|(r, _)| r),
+            GoalScaling::Similarity => return self.rollout_similarity(spec, None).map(|(r, _)| r),
+            GoalScaling::Paper => {}
         }
         let duration = spec.duration.unwrap_or(self.duration);
         let dt = spec
@@ -299,7 +301,16 @@ impl Primitive {
     }
 
     /// [`GoalScaling::Offset`]: the rollout between the demonstrated start and goal, plus the
-    /// start and goal offsets blended by the minimum-jerk ramp. A given start velocity is the
+    /// start and goal offsets blended by the minimum-jerk ramp.
+    ///
+    /// **Choice: it lands on the goal exactly.** The spring of eq. 1 reaches its goal only
+    /// asymptotically, and the learned forcing term reproduces the demonstration only to the
+    /// kernel search's error threshold, so at the end of the duration a rollout can still be
+    /// a few percent of its movement away from the goal (27 mm on a 0.78 m reach in the eating
+    /// demonstrations). A plan's goal is where the robot must be, so the goal offset is taken
+    /// from where the rollout ends, and that remainder fades in with the same ramp (a zero
+    /// offset reproduces the demonstration up to it). The same holds for
+    /// [`GoalScaling::Similarity`]. A given start velocity is the
     /// rollout's (the ramp starts flat); by default the demonstrated one, rescaled in time.
     /// The progress the offsets followed is returned with it (a Cartesian rollout gives it to
     /// the orientation).
@@ -312,11 +323,14 @@ impl Primitive {
             generalisation: GoalScaling::Paper,
             ..spec.clone()
         })?;
-        let duration = out.times[out.times.len() - 1];
-        let progress = Progress::min_jerk(&out.times, duration);
+        let last = out.times.len() - 1;
+        let progress = Progress::min_jerk(&out.times, out.times[last]);
         for i in 0..self.dims.len() {
             let d0 = spec.start.as_ref().map_or(0.0, |v| v[i] - demo_start[i]);
-            let dg = spec.goal.as_ref().map_or(0.0, |v| v[i] - demo_goal[i]);
+            // To the goal from where the rollout ends, not from the demonstrated goal: see
+            // `land_on_goal`.
+            let goal = spec.goal.as_ref().map_or(demo_goal[i], |v| v[i]);
+            let dg = goal - out.position[i][last];
             add_offsets(
                 &progress,
                 d0,
@@ -326,6 +340,57 @@ impl Primitive {
                 &mut out.acceleration[i],
             );
         }
+        Ok((out, progress))
+    }
+
+    /// [`GoalScaling::Similarity`]: the rollout between the demonstrated start and goal mapped
+    /// by the [`Similarity`] that takes them onto the requested ones (`up`: the index of the
+    /// vertical dimension, if there is one); where that similarity is ill-conditioned, the
+    /// offset way. The minimum-jerk progress is returned with it (a Cartesian rollout turns its
+    /// orientation offsets along it).
+    pub fn rollout_similarity(
+        &self,
+        spec: &RolloutSpec,
+        up: Option<usize>,
+    ) -> Result<(Rollout, Progress), DmpError> {
+        let demo_start = self.start();
+        let demo_goal = self.goal();
+        let new_start = spec.start.clone().unwrap_or_else(|| demo_start.clone());
+        let new_goal = spec.goal.clone().unwrap_or_else(|| demo_goal.clone());
+        let mut out = self.rollout(&RolloutSpec {
+            start: None,
+            goal: None,
+            generalisation: GoalScaling::Paper,
+            ..spec.clone()
+        })?;
+        let similarity = Similarity::between(
+            &demo_start,
+            &demo_goal,
+            &new_start,
+            &new_goal,
+            extent(&out.position),
+            up,
+        );
+        let Some(similarity) = similarity else {
+            return self.rollout_offset(&RolloutSpec {
+                generalisation: GoalScaling::Offset,
+                ..spec.clone()
+            });
+        };
+        let last = out.times.len() - 1;
+        let progress = Progress::min_jerk(&out.times, out.times[last]);
+        for (i, g) in demo_goal.iter().enumerate() {
+            let residual = g - out.position[i][last];
+            add_offsets(
+                &progress,
+                0.0,
+                residual,
+                &mut out.position[i],
+                &mut out.velocity[i],
+                &mut out.acceleration[i],
+            );
+        }
+        similarity.apply(&mut out.position, &mut out.velocity, &mut out.acceleration);
         Ok((out, progress))
     }
 }

@@ -73,12 +73,44 @@ fn assert_refusal(body: &Value) {
     }
 }
 
+async fn check(app: &TestApp, s: &Setup, activity: &str, body: &Value) -> Value {
+    let res = app
+        .post(
+            &format!("/v1/patients/{}/tasks/{activity}/generalisation", s.patient),
+            &s.clinician,
+        )
+        .json(body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    res.json().await.unwrap()
+}
+
+/// Every successful position meets every criterion, subtask by subtask.
+fn assert_successes_meet_the_criteria(report: &Value, n_sub: usize) {
+    let results = report["results"].as_array().unwrap();
+    let succeeded = results.iter().filter(|r| r["success"] == true).count();
+    assert_eq!(report["succeeded"].as_u64().unwrap() as usize, succeeded);
+    for r in results.iter().filter(|r| r["success"] == true) {
+        assert!(r["position_error_m"].as_f64().unwrap() <= 0.01);
+        assert!(r["orientation_error_deg"].as_f64().unwrap() <= 5.0);
+        assert!(r["speed_correlation"].as_f64().unwrap() >= 0.9);
+        assert!(r["velocity_ratio"].as_f64().unwrap() <= 1.0);
+        assert!(r["joint_margin_deg"].as_f64().unwrap() >= 0.0);
+        for key in ["subtask_correlations", "subtask_position_errors_m"] {
+            assert_eq!(r[key].as_array().unwrap().len(), n_sub, "{key}");
+        }
+        let per_subtask = r["subtask_correlations"].as_array().unwrap();
+        assert!(per_subtask.iter().all(|c| c.as_f64().unwrap() >= 0.9));
+    }
+}
+
 #[tokio::test]
-async fn every_grid_position_is_planned_or_refused_with_reasons_and_the_check_agrees() {
+async fn the_default_check_succeeds_most_and_refuses_the_rest_with_reasons_as_the_plans_do() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic ADL").await;
     let scene = Scene::default();
-    let (mut offset_total, mut paper_total) = (0, 0);
     for (activity, object) in [
         ("drinking", "glass"),
         ("eating", "plate"),
@@ -88,112 +120,148 @@ async fn every_grid_position_is_planned_or_refused_with_reasons_and_the_check_ag
         let n_sub = builtin(activity).unwrap().subtasks.len();
         assert_eq!(summary["subtasks"].as_array().unwrap().len(), n_sub);
         let recorded = scene.objects[object];
-        let mut planned = 0;
-        for d in Grid::default().displacements() {
+        // The check, with its defaults: Cartesian plans through their joint setpoints, the
+        // similarity generalisation, the paper's 5 x 5 grid.
+        let report = check(&app, &s, activity, &json!({})).await;
+        assert_eq!(report["space"], "cartesian");
+        assert_eq!(report["generalisation"], "similarity");
+        assert_eq!(report["positions"], 24);
+        assert_eq!(report["moved_objects"], json!([object]));
+        assert_successes_meet_the_criteria(&report, n_sub);
+        let results = report["results"].as_array().unwrap();
+        // Most positions succeed (README, "Activities", has the table); every other one is a
+        // refusal with its reason, never a plan that misses its target or the patient's shape.
+        let succeeded = report["succeeded"].as_u64().unwrap();
+        assert!(2 * succeeded > 24, "{activity}: {succeeded}/24");
+        for r in results.iter().filter(|r| r["success"] != true) {
+            let refused = r["refused"].as_str().unwrap_or_else(|| panic!("{r:#}"));
+            assert!(
+                REFUSALS.contains(&refused.split(':').next().unwrap()),
+                "{refused}"
+            );
+            // Every object position of the grid is within reach: only paths are refused.
+            assert!(!refused.starts_with("object_unreachable"), "{refused}");
+        }
+        // Each position planned on its own: the same answer; a plan has moved goals and names
+        // the recorded set.
+        for (d, r) in Grid::default().displacements().into_iter().zip(results) {
             let at = recorded + d;
-            let res = plan(
-                &app,
-                &s,
-                activity,
-                &json!({ "objects": { object: [at.x, at.y, at.z] } }),
-            )
-            .await;
-            let status = res.status().as_u16();
-            let body: Value = res.json().await.unwrap();
-            if status == 422 {
+            let duration = r["duration_s"].as_f64();
+            let mut body = json!({
+                "objects": { object: [at.x, at.y, at.z] },
+                "space": "cartesian",
+                "joint_setpoints": true,
+            });
+            if let Some(t) = duration {
+                body["duration"] = json!(t);
+            }
+            let res = plan(&app, &s, activity, &body).await;
+            if let Some(refused) = r["refused"].as_str() {
+                assert_eq!(res.status(), 422, "{activity} at {d:?}");
+                let body: Value = res.json().await.unwrap();
                 assert_refusal(&body);
+                assert!(
+                    refused.starts_with(body["code"].as_str().unwrap()),
+                    "{refused}"
+                );
                 continue;
             }
-            assert_eq!(status, 200, "{body}");
-            planned += 1;
-            // The lookup says which demonstration, how far it was recorded from here.
+            assert_eq!(res.status(), 200, "{activity} at {d:?}");
+            let body: Value = res.json().await.unwrap();
             let sel = &body["selection"];
             assert_eq!(sel["demonstration_id"], summary["demonstration_id"]);
             assert!((sel["distance_m"].as_f64().unwrap() - d.norm()).abs() < 1e-9);
-            // Goals attached to the object moved with it, by the displacement; fixed ones
-            // did not move.
             let subtasks = body["activity"]["subtasks"].as_array().unwrap();
             assert_eq!(subtasks.len(), n_sub);
             for st in subtasks {
                 assert_eq!(st["moved"], st["object"].is_string(), "{st}");
             }
             assert_eq!(body["subtask_starts"].as_array().unwrap().len(), n_sub);
-            // Plans with objects keep the demonstrated shape by default.
-            assert_eq!(body["activity"]["generalisation"], "offset", "{activity}");
+            assert_eq!(
+                body["activity"]["generalisation"], "similarity",
+                "{activity}"
+            );
+            assert!(body["setpoints"]["position"].is_array(), "{activity}");
         }
-        // The endpoint's check plans the same positions: its refusals are the plans' refusals.
-        let res = app
-            .post(
-                &format!("/v1/patients/{}/tasks/{activity}/generalisation", s.patient),
-                &s.clinician,
+        // The other ways stay available and are reported; none does better at any activity.
+        for (space, way) in [
+            ("cartesian", "offset"),
+            ("cartesian", "paper"),
+            ("joint", "similarity"),
+        ] {
+            let other = check(
+                &app,
+                &s,
+                activity,
+                &json!({ "space": space, "generalisation": way }),
             )
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 200);
-        let report: Value = res.json().await.unwrap();
-        assert_eq!(report["generalisation"], "offset");
-        assert_eq!(report["positions"], 24);
-        assert_eq!(report["moved_objects"], json!([object]));
-        let results = report["results"].as_array().unwrap();
-        let not_refused = results.iter().filter(|r| r["refused"].is_null()).count();
-        // Plans only too fast at the demonstrated duration are planned at their feasible one.
-        let stretched = results
-            .iter()
-            .filter(|r| r["refused"].is_null() && r["duration_s"].is_number())
-            .count();
-        assert_eq!(not_refused, planned + stretched, "{activity}");
-        let succeeded = results.iter().filter(|r| r["success"] == true).count();
-        assert_eq!(report["succeeded"].as_u64().unwrap() as usize, succeeded);
-        for r in results.iter().filter(|r| r["success"] == true) {
-            assert!(r["position_error_m"].as_f64().unwrap() <= 0.01);
-            assert!(r["orientation_error_deg"].as_f64().unwrap() <= 5.0);
-            assert!(r["speed_correlation"].as_f64().unwrap() >= 0.9);
-            assert!(r["velocity_ratio"].as_f64().unwrap() <= 1.0);
-            let per_subtask = r["subtask_correlations"].as_array().unwrap();
-            assert_eq!(per_subtask.len(), n_sub);
-            assert!(per_subtask.iter().all(|c| c.as_f64().unwrap() >= 0.9));
+            .await;
+            assert_eq!(other["generalisation"], way);
+            assert_eq!(other["space"], space);
+            assert_successes_meet_the_criteria(&other, n_sub);
+            for r in other["results"].as_array().unwrap() {
+                if let Some(refused) = r["refused"].as_str() {
+                    let code = refused.split(':').next().unwrap();
+                    assert!(REFUSALS.contains(&code), "{refused}");
+                }
+            }
+            assert!(
+                other["succeeded"].as_u64() <= report["succeeded"].as_u64(),
+                "{activity}: {space} {way} {}",
+                other["succeeded"]
+            );
         }
-        // The paper's way (eq. 2) is still there, and the shape-kept offsets do at least as well
-        // at every activity.
-        let res = app
-            .post(
-                &format!("/v1/patients/{}/tasks/{activity}/generalisation", s.patient),
-                &s.clinician,
-            )
-            .json(&json!({ "generalisation": "paper" }))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 200);
-        let paper: Value = res.json().await.unwrap();
-        assert_eq!(paper["generalisation"], "paper");
-        let (o, p) = (
-            report["succeeded"].as_u64().unwrap(),
-            paper["succeeded"].as_u64().unwrap(),
-        );
-        assert!(o >= p, "{activity}: offset {o}, paper {p}");
-        offset_total += o;
-        paper_total += p;
-        let at = recorded + Grid::default().displacements()[0];
+    }
+}
+
+/// A joint plan for moved objects: its goals are the inverse kinematics of the moved targets,
+/// and it is a plan or a refusal with reasons at every grid position.
+#[tokio::test]
+async fn joint_plans_for_moved_objects_are_planned_or_refused_with_reasons() {
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Clinic joint ADL").await;
+    let scene = Scene::default();
+    upload(&app, &s, "drinking", &demonstration("drinking", &scene, 2)).await;
+    let recorded = scene.objects["glass"];
+    let mut planned = 0;
+    for d in Grid::default().displacements() {
+        let at = recorded + d;
         let res = plan(
             &app,
             &s,
-            activity,
-            &json!({ "objects": { object: [at.x, at.y, at.z] }, "generalisation": "paper" }),
+            "drinking",
+            &json!({ "objects": { "glass": [at.x, at.y, at.z] } }),
         )
         .await;
-        let body: Value = res.json().await.unwrap();
-        if body["code"].is_null() {
-            assert_eq!(body["activity"]["generalisation"], "paper", "{activity}");
-        } else {
+        let status = res.status().as_u16();
+        let mut body: Value = res.json().await.unwrap();
+        if status == 422 {
             assert_refusal(&body);
+            // Only too fast: the duration the refusal names plans, or is refused for another
+            // reason.
+            let Some(feasible) = body["feasible_duration_s"].as_f64() else {
+                continue;
+            };
+            let res = plan(
+                &app,
+                &s,
+                "drinking",
+                &json!({ "objects": { "glass": [at.x, at.y, at.z] }, "duration": feasible }),
+            )
+            .await;
+            let status = res.status().as_u16();
+            body = res.json().await.unwrap();
+            if status == 422 {
+                assert_refusal(&body);
+                assert_ne!(body["code"], "plan_too_fast", "{body}");
+                continue;
+            }
         }
+        assert_eq!(body["space"], "joint", "{body}");
+        assert_eq!(body["activity"]["generalisation"], "similarity");
+        planned += 1;
     }
-    assert!(
-        offset_total > paper_total,
-        "offset {offset_total}, paper {paper_total}"
-    );
+    assert!(planned > 0);
 }
 
 #[tokio::test]
@@ -201,7 +269,7 @@ async fn the_nearest_recorded_set_is_used_and_named() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic lookup").await;
     let scene = Scene::default();
-    let by = Vector3::new(0.1, 0.0, 0.0);
+    let by = Vector3::new(-0.1, 0.0, 0.0);
     let first = upload(&app, &s, "drinking", &demonstration("drinking", &scene, 1)).await;
     let moved = scene.displaced(&["glass"], by);
     let second = upload(&app, &s, "drinking", &demonstration("drinking", &moved, 7)).await;
@@ -218,8 +286,21 @@ async fn the_nearest_recorded_set_is_used_and_named() {
         )
         .await;
         let status = res.status().as_u16();
-        let body: Value = res.json().await.unwrap();
-        let sel = if status == 200 {
+        let mut body: Value = res.json().await.unwrap();
+        if status == 422 && body["code"] == "plan_too_fast" {
+            // At the demonstrated pace the robot's velocity limits may bind; the lookup is the
+            // same at the feasible duration.
+            let duration = body["feasible_duration_s"].clone();
+            let res = plan(
+                &app,
+                &s,
+                "drinking",
+                &json!({ "objects": { "glass": [at.x, at.y, at.z] }, "duration": duration }),
+            )
+            .await;
+            body = res.json().await.unwrap();
+        }
+        let sel = if body["selection"].is_object() {
             body["selection"].clone()
         } else {
             panic!("near a recorded position the plan is made: {body}");

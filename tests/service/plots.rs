@@ -343,7 +343,7 @@ async fn an_activity_is_drawn_per_subtask_and_its_fan_moves_the_object() {
     let f = svg(
         &app,
         &format!(
-            "{base}/plots/plan.svg?space=cartesian&joint_setpoints=true&objects=glass:{},{},{}",
+            "{base}/plots/plan.svg?space=cartesian&joint_setpoints=true&duration=8&objects=glass:{},{},{}",
             g.x,
             g.y + 0.02,
             g.z

@@ -69,7 +69,7 @@ impl Default for SyntheticConfig {
             base_duration_s: 0.9,
             duration_per_m: 1.6,
             pause_s: 0.5,
-            lift_m: 0.06,
+            lift_m: 0.05,
             approach_m: 0.08,
         }
     }
@@ -171,7 +171,12 @@ fn via_points(
         via.push(a + up * cfg.lift_m + jitter(rng, cfg.via_jitter_m));
     }
     if to.at_table {
-        let approach = to.pose.rotation * Vector3::z();
+        // In from behind along the grasp direction's horizontal part, a little above: coming
+        // down the tilted grasp axis would raise the wrist towards the shoulder, which near
+        // the robot is where the elbow runs out of range.
+        let mut approach = to.pose.rotation * Vector3::z();
+        approach.z = 0.0;
+        let approach = approach.try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
         via.push(
             b - approach * cfg.approach_m + up * (0.5 * cfg.lift_m) + jitter(rng, cfg.via_jitter_m),
         );

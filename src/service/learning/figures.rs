@@ -5,7 +5,7 @@
 
 use super::codec::{Compiled, CompiledSubtask};
 use super::learn::{subtask_demos, SubtaskDemo};
-use super::plan::{plan, Plan, PlanSpec};
+use super::plan::{plan, plan_at_feasible_pace, Plan, PlanSpec};
 use super::LearnSettings;
 use crate::activities::{ActivityBinding, Grid};
 use crate::dmp::critical_points::critical_points;
@@ -607,7 +607,8 @@ fn activity_fan(
         joint_setpoints: space == Space::Cartesian,
         ..PlanSpec::default()
     };
-    let recorded = hand(&plan(compiled, &request(None), max_samples)?);
+    // At the pace the robot can follow: the paths are what is drawn.
+    let recorded = hand(&plan_at_feasible_pace(compiled, &request(None), max_samples)?.0);
     let (mut plans, mut refused) = (Vec::new(), 0);
     for d in grid.displacements() {
         let objects: BTreeMap<String, Vec<f64>> = binding
@@ -618,7 +619,8 @@ fn activity_fan(
                 (name.clone(), vec![p.x, p.y, p.z])
             })
             .collect();
-        match planned_or_refused(plan(compiled, &request(Some(objects)), max_samples))? {
+        let planned = plan_at_feasible_pace(compiled, &request(Some(objects)), max_samples);
+        match planned_or_refused(planned.map(|(p, _)| p))? {
             Some(p) => {
                 let targets = p
                     .activity

@@ -14,7 +14,7 @@
 //!    (see [`crate::activities::shape`] for why this measure).
 
 use super::codec::Compiled;
-use super::plan::{plan, PlanSpec};
+use super::plan::{plan, plan_at_feasible_pace, PlanSpec};
 use crate::activities::shape::{correlation, speed_profile};
 use crate::activities::Grid;
 use crate::dmp::GoalScaling;
@@ -53,13 +53,16 @@ impl Default for Criteria {
 pub struct CheckSpec {
     /// The grid of displacements, applied to every object the activity's goals follow.
     pub grid: Grid,
-    /// Plan space: `joint` (default) or `cartesian` (then turned into joint setpoints).
+    /// Plan space: `cartesian` (default; turned into joint setpoints, which are what is judged)
+    /// or `joint` (the joint primitives to the inverse kinematics of the moved goals). The
+    /// default follows the measured success of the two (README, "Activities").
     pub space: Option<Space>,
     /// Total duration of every plan, s (default: the demonstration's).
     pub duration: Option<f64>,
     /// Time step of every plan, s (default 0.01).
     pub dt: Option<f64>,
-    /// How the plans reach the moved goals (default `offset`, see [`PlanSpec::generalisation`]).
+    /// How the plans reach the moved goals (default `similarity`, see
+    /// [`PlanSpec::generalisation`]).
     pub generalisation: Option<GoalScaling>,
     /// When a plan is refused only as too fast, plan it again at the feasible duration the
     /// refusal names, and judge that (default true; the position says which duration it used).
@@ -99,6 +102,9 @@ pub struct PositionResult {
     pub speed_correlation: Option<f64>,
     /// Every subtask's speed-profile correlation, in order (empty when refused).
     pub subtask_correlations: Vec<f64>,
+    /// Every subtask's end distance of the hand from its target, m, in order (empty when
+    /// refused).
+    pub subtask_position_errors_m: Vec<f64>,
     /// Largest joint speed as a fraction of its limit.
     pub velocity_ratio: Option<f64>,
     /// Smallest distance of a joint from its position limit, deg.
@@ -169,8 +175,8 @@ pub fn check(
         .iter()
         .map(|s| s.to_string())
         .collect();
-    let space = spec.space.unwrap_or(Space::Joint);
-    let generalisation = spec.generalisation.unwrap_or(GoalScaling::Offset);
+    let space = spec.space.unwrap_or(Space::Cartesian);
+    let generalisation = spec.generalisation.unwrap_or(GoalScaling::Similarity);
     // A bad duration or time step is the request's fault, not every position's refusal.
     super::plan::request::check(
         model,
@@ -214,32 +220,21 @@ pub fn check(
             orientation_error_deg: None,
             speed_correlation: None,
             subtask_correlations: Vec::new(),
+            subtask_position_errors_m: Vec::new(),
             velocity_ratio: None,
             joint_margin_deg: None,
             duration_s: None,
         };
-        let first = plan(model, &request, max_samples);
         // Too fast at the requested duration only: the patient's movement at the pace the robot
         // can follow is planned at the feasible duration the refusal names (the shape is
         // compared over normalised time, so the criteria are the same), and the report says so.
-        let first = match (&first, spec.stretch_when_too_fast) {
-            (Err(ApiError::Refused(r)), true) if r.code() == "plan_too_fast" => {
-                match r.fields().feasible_duration_s {
-                    Some(feasible) => {
-                        result.duration_s = Some(feasible);
-                        plan(
-                            model,
-                            &PlanSpec {
-                                duration: Some(feasible),
-                                ..request.clone()
-                            },
-                            max_samples,
-                        )
-                    }
-                    None => first,
-                }
-            }
-            _ => first,
+        let first = if spec.stretch_when_too_fast {
+            plan_at_feasible_pace(model, &request, max_samples).map(|(p, stretched)| {
+                result.duration_s = stretched;
+                p
+            })
+        } else {
+            plan(model, &request, max_samples)
         };
         let planned = match first {
             Ok(p) => p,
@@ -263,7 +258,9 @@ pub fn check(
             let (a, b) = (planned.subtask_starts[i], planned.subtask_end(i));
             let end = forward(&joints_at(b));
             let target = target_pose(&sub.target);
-            pos_err = pos_err.max((end.translation.vector - target.translation.vector).norm());
+            let e = (end.translation.vector - target.translation.vector).norm();
+            result.subtask_position_errors_m.push(e);
+            pos_err = pos_err.max(e);
             ori_err = ori_err.max(end.rotation.angle_to(&target.rotation).to_degrees());
             let profile = speed_profile(&planned.times[a..=b], &hand[a..=b]);
             let r = correlation(&profile, &binding.subtasks[i].speed_profile);

@@ -53,7 +53,9 @@ fn unreachable(binding: &ActivityBinding, index: usize, target: &Target, e: IkEr
         ),
         IkError::InvalidInput(m) => (0.0, m.clone()),
     };
-    let p = target.pose.translation.vector - binding.subtasks[index].offset.unwrap_or_default();
+    let p = target.object_position.unwrap_or_else(|| {
+        target.pose.translation.vector - binding.subtasks[index].offset.unwrap_or_default()
+    });
     Refusal::ObjectUnreachable {
         subtask: SubtaskRef {
             index,

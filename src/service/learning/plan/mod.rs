@@ -61,9 +61,10 @@ pub struct PlanSpec {
     pub duration: Option<f64>,
     /// Time step (s).
     pub dt: Option<f64>,
-    /// How goals other than the recorded ones are reached: `offset` (the default for plans
-    /// with objects: the demonstrated movement plus the start and goal offsets, its shape kept)
-    /// or `paper` (eq. 2, the forcing term scaled by `g - y0`; the default otherwise).
+    /// How goals other than the recorded ones are reached: `similarity` (the default for
+    /// plans with objects: the demonstrated path moved, turned and scaled as a whole, its speed
+    /// profile kept), `offset` (the demonstrated movement plus the start and goal offsets) or
+    /// `paper` (eq. 2, the forcing term scaled by `g - y0`; the default otherwise).
     #[serde(default)]
     pub generalisation: Option<GoalScaling>,
 }
@@ -175,6 +176,31 @@ fn not_an_activity() -> ApiError {
 pub fn plan(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Plan, ApiError> {
     let request = request::check(model, spec, max_samples)?;
     Planner::new(model, &request)?.plan()
+}
+
+/// [`plan`], and where it is refused only as too fast, the plan at the feasible duration the
+/// refusal names (the same path, slower) with that duration; for the generalisation check and
+/// figures, which compare shapes over normalised time.
+pub fn plan_at_feasible_pace(
+    model: &Compiled,
+    spec: &PlanSpec,
+    max_samples: usize,
+) -> Result<(Plan, Option<f64>), ApiError> {
+    match plan(model, spec, max_samples) {
+        Err(ApiError::Refused(r)) if r.code() == "plan_too_fast" => {
+            match r.fields().feasible_duration_s {
+                Some(feasible) => {
+                    let slower = PlanSpec {
+                        duration: Some(feasible),
+                        ..spec.clone()
+                    };
+                    plan(model, &slower, max_samples).map(|p| (p, Some(feasible)))
+                }
+                None => Err(ApiError::Refused(r)),
+            }
+        }
+        other => other.map(|p| (p, None)),
+    }
 }
 
 /// One checked request against one model: the goals are worked out once, the rollout can be

@@ -220,7 +220,7 @@ pub fn check(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Re
         dt,
         joint_setpoints: spec.joint_setpoints,
         generalisation: spec.generalisation.unwrap_or(if spec.objects.is_some() {
-            GoalScaling::Offset
+            GoalScaling::Similarity
         } else {
             GoalScaling::Paper
         }),

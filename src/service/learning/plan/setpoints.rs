@@ -92,11 +92,15 @@ pub fn solve(
                 } => position_error_m,
                 IkError::InvalidInput(_) => 0.0,
             };
+            let at = target.translation.vector;
             Refusal::PathUnreachable {
                 subtask: subtask_of(k),
                 time_s: plan.times[k],
                 excess_m,
-                reason: e.to_string(),
+                reason: format!(
+                    "with the hand at ({:.3}, {:.3}, {:.3}) m, {e}",
+                    at.x, at.y, at.z
+                ),
             }
         })?;
         for (c, v) in position.iter_mut().zip(q) {
