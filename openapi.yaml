@@ -1338,6 +1338,7 @@ components:
         acceleration:
           type: array
           items: { type: array, items: { type: number } }
+        path_bend_m: { type: number, description: "A cartesian plan: how far its path was bent away from the robot's shoulder (a raised-cosine bump inside one subtask, ends unchanged) to keep the elbow within its range, m; 0 when it was not." }
         setpoints:
           type: object
           description: A cartesian plan's joint setpoints, when asked for.
@@ -1470,6 +1471,7 @@ components:
               speed_correlation: { type: [number, "null"] }
               subtask_correlations: { type: array, items: { type: number }, description: "Every subtask's speed-profile correlation, in order (empty when refused)." }
               subtask_position_errors_m: { type: array, items: { type: number }, description: "Every subtask's end distance of the hand from its target, m, in order (empty when refused)." }
+              path_bend_m: { type: [number, "null"], description: "A cartesian plan: how far its path was bent away from the shoulder to keep the elbow in range, m." }
               velocity_ratio: { type: [number, "null"] }
               joint_margin_deg: { type: [number, "null"] }
               duration_s: { type: [number, "null"], description: "The feasible duration the plan was made at, when the asked one was too fast." }

@@ -46,8 +46,9 @@ pub struct CheckArgs {
     /// The built-in activity it shows: drinking, eating or pouring.
     #[arg(long)]
     pub activity: String,
-    /// Plan space: joint, or cartesian (checked through its joint setpoints).
-    #[arg(long, default_value = "joint")]
+    /// Plan space: cartesian (checked through its joint setpoints; the measured best), or
+    /// joint.
+    #[arg(long, default_value = "cartesian")]
     pub space: String,
     /// How the plans reach the moved goals: similarity (the demonstrated path moved, turned and
     /// scaled onto the new start and goal), offset (the demonstrated shape plus the goal's
@@ -203,10 +204,10 @@ pub fn run_check(args: &CheckArgs) -> Result<(), CliError> {
         r.criteria.orientation_tolerance_deg,
         r.criteria.min_speed_correlation
     );
-    println!("dx (m)  dy (m)  ok   pos (mm)  ori (deg)  corr   v/vmax  T (s)  refused");
+    println!("dx (m)  dy (m)  ok   pos (mm)  ori (deg)  corr   v/vmax  T (s)  bend (mm)  refused");
     for p in &r.results {
         println!(
-            "{:>6.2}  {:>6.2}  {:<3}  {:>8}  {:>9}  {:>5}  {:>6}  {:>5}  {}",
+            "{:>6.2}  {:>6.2}  {:<3}  {:>8}  {:>9}  {:>5}  {:>6}  {:>5}  {:>9}  {}",
             p.displacement_m[0],
             p.displacement_m[1],
             if p.success { "yes" } else { "no" },
@@ -215,6 +216,7 @@ pub fn run_check(args: &CheckArgs) -> Result<(), CliError> {
             cell(p.speed_correlation, 1.0, 3),
             cell(p.velocity_ratio, 1.0, 2),
             cell(p.duration_s, 1.0, 1),
+            cell(p.path_bend_m, 1e3, 1),
             p.refused.as_deref().unwrap_or("")
         );
     }

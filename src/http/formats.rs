@@ -88,6 +88,8 @@ struct PlanJson<'a> {
     activity: Option<&'a PlannedActivity>,
     #[serde(skip_serializing_if = "Option::is_none")]
     selection: Option<&'a Selection>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    path_bend_m: Option<f64>,
 }
 
 /// A Cartesian plan's joint setpoints, row-major like the plan.
@@ -158,6 +160,7 @@ pub fn render(plan: &Plan, format: Format) -> Response {
                 }),
                 activity: plan.activity.as_ref(),
                 selection: plan.selection.as_ref(),
+                path_bend_m: plan.path_bend_m,
             };
             (headers, axum::Json(body)).into_response()
         }

@@ -218,6 +218,16 @@ pub fn pose_error(target: &Isometry3<f64>, current: &Isometry3<f64>) -> Vector6<
     Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
 }
 
+/// The distances from the shoulder the elbow can put the wrist centre at, m: with A4 at its
+/// margin-reduced limit (folded) and straight. `sqrt(a² + b² + 2ab cos q4)`, `a` and `b` the
+/// upper arm and forearm.
+pub fn wrist_range(limits: &JointLimits, margin_rad: f64) -> (f64, f64) {
+    let q4_max = limits.upper(3, margin_rad).clamp(0.0, std::f64::consts::PI);
+    let (a, b) = (UPPER_ARM_M, FOREARM_M);
+    let min_m = (a * a + b * b + 2.0 * a * b * q4_max.cos()).max(0.0).sqrt();
+    (min_m, a + b)
+}
+
 /// Cheap necessary conditions for reachability, checked before iterating.
 ///
 /// 1. The flange must be within [`MAX_REACH_M`] of the shoulder.
@@ -244,10 +254,7 @@ pub fn check_reach(
         });
     }
     let r = (wrist_centre(target) - shoulder).norm();
-    let q4_max = limits.upper(3, margin_rad).clamp(0.0, std::f64::consts::PI);
-    let (a, b) = (UPPER_ARM_M, FOREARM_M);
-    let min_m = (a * a + b * b + 2.0 * a * b * q4_max.cos()).max(0.0).sqrt();
-    let max_m = a + b;
+    let (min_m, max_m) = wrist_range(limits, margin_rad);
     if r > max_m + slack_m || r < min_m - slack_m {
         return Err(IkError::WristOutOfReach {
             distance_m: r,

@@ -27,8 +27,8 @@ pub use forward::{
     DH_ALPHA_RAD, DH_D_M, FLANGE_M, FOREARM_M, MAX_REACH_M, SHOULDER_HEIGHT_M, UPPER_ARM_M,
 };
 pub use inverse::{
-    check_reach, inverse, inverse_detailed, inverse_path, pose_error, IkConfig, IkError,
-    IkSolution, PathIkError,
+    check_reach, inverse, inverse_detailed, inverse_path, pose_error, wrist_range, IkConfig,
+    IkError, IkSolution, PathIkError,
 };
 pub use jacobian::{jacobian, jacobian_from_frames, manipulability, Jacobian};
 pub use limits::{

@@ -107,7 +107,7 @@ fn assert_successes_meet_the_criteria(report: &Value, n_sub: usize) {
 }
 
 #[tokio::test]
-async fn the_default_check_succeeds_most_and_refuses_the_rest_with_reasons_as_the_plans_do() {
+async fn every_grid_position_succeeds_for_every_activity_and_the_check_agrees_with_the_plans() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic ADL").await;
     let scene = Scene::default();
@@ -129,19 +129,17 @@ async fn the_default_check_succeeds_most_and_refuses_the_rest_with_reasons_as_th
         assert_eq!(report["moved_objects"], json!([object]));
         assert_successes_meet_the_criteria(&report, n_sub);
         let results = report["results"].as_array().unwrap();
-        // Most positions succeed (README, "Activities", has the table); every other one is a
-        // refusal with its reason, never a plan that misses its target or the patient's shape.
-        let succeeded = report["succeeded"].as_u64().unwrap();
-        assert!(2 * succeeded > 24, "{activity}: {succeeded}/24");
-        for r in results.iter().filter(|r| r["success"] != true) {
-            let refused = r["refused"].as_str().unwrap_or_else(|| panic!("{r:#}"));
-            assert!(
-                REFUSALS.contains(&refused.split(':').next().unwrap()),
-                "{refused}"
-            );
-            // Every object position of the grid is within reach: only paths are refused.
-            assert!(!refused.starts_with("object_unreachable"), "{refused}");
-        }
+        // Every position succeeds.
+        let failed: Vec<&Value> = results.iter().filter(|r| r["success"] != true).collect();
+        assert!(failed.is_empty(), "{activity}: {failed:#?}");
+        assert_eq!(report["succeeded"], 24, "{activity}");
+        assert_eq!(report["success_rate"], 1.0, "{activity}");
+        // Paths by the robot are bent out of the elbow's inner limit, by at most 5 cm.
+        let bends: Vec<f64> = results
+            .iter()
+            .map(|r| r["path_bend_m"].as_f64().unwrap())
+            .collect();
+        assert!(bends.iter().all(|b| (0.0..=0.05).contains(b)), "{bends:?}");
         // Each position planned on its own: the same answer; a plan has moved goals and names
         // the recorded set.
         for (d, r) in Grid::default().displacements().into_iter().zip(results) {
@@ -156,18 +154,9 @@ async fn the_default_check_succeeds_most_and_refuses_the_rest_with_reasons_as_th
                 body["duration"] = json!(t);
             }
             let res = plan(&app, &s, activity, &body).await;
-            if let Some(refused) = r["refused"].as_str() {
-                assert_eq!(res.status(), 422, "{activity} at {d:?}");
-                let body: Value = res.json().await.unwrap();
-                assert_refusal(&body);
-                assert!(
-                    refused.starts_with(body["code"].as_str().unwrap()),
-                    "{refused}"
-                );
-                continue;
-            }
             assert_eq!(res.status(), 200, "{activity} at {d:?}");
             let body: Value = res.json().await.unwrap();
+            assert_eq!(body["path_bend_m"], r["path_bend_m"], "{activity} at {d:?}");
             let sel = &body["selection"];
             assert_eq!(sel["demonstration_id"], summary["demonstration_id"]);
             assert!((sel["distance_m"].as_f64().unwrap() - d.norm()).abs() < 1e-9);

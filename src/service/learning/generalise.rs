@@ -105,6 +105,9 @@ pub struct PositionResult {
     /// Every subtask's end distance of the hand from its target, m, in order (empty when
     /// refused).
     pub subtask_position_errors_m: Vec<f64>,
+    /// How far a Cartesian plan's path was bent away from the shoulder, m (see
+    /// [`super::plan::workspace`]).
+    pub path_bend_m: Option<f64>,
     /// Largest joint speed as a fraction of its limit.
     pub velocity_ratio: Option<f64>,
     /// Smallest distance of a joint from its position limit, deg.
@@ -221,6 +224,7 @@ pub fn check(
             speed_correlation: None,
             subtask_correlations: Vec::new(),
             subtask_position_errors_m: Vec::new(),
+            path_bend_m: None,
             velocity_ratio: None,
             joint_margin_deg: None,
             duration_s: None,
@@ -267,6 +271,7 @@ pub fn check(
             result.subtask_correlations.push(r);
             corr = corr.min(r);
         }
+        result.path_bend_m = planned.path_bend_m;
         result.position_error_m = Some(pos_err);
         result.orientation_error_deg = Some(ori_err);
         result.speed_correlation = Some(corr);

@@ -17,7 +17,9 @@ pub use figures::{
     error_figure, fan_figure, kernel_figure, plan_figure, reproduction_figure, FanGrid,
 };
 pub use learn::{learn, learn_reporting, subtask_demos, work_units, ActivityContext, SubtaskDemo};
-pub use plan::{plan, Plan, PlanSpec, PlannedActivity, Selection, DEFAULT_DT};
+pub use plan::{
+    plan, plan_at_feasible_pace, Plan, PlanSpec, PlannedActivity, Selection, DEFAULT_DT,
+};
 pub use refusal::{Refusal, RefusalFields, SubtaskRef};
 pub use settings::{LearnSettings, MAX_KERNELS};
 

@@ -79,6 +79,7 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
         setpoints: None,
         activity: None,
         selection: None,
+        path_bend_m: None,
     };
     let mut start: Option<Vec<f64>> = chain.start.map(<[f64]>::to_vec);
     let mut start_velocity: Option<Vec<f64>> = start.as_ref().map(|_| vec![0.0; dims]);

@@ -9,6 +9,7 @@
 //! | the request checked against the model | [`request`] |
 //! | goals for the objects' positions (IK of moved goals) | [`goals`] |
 //! | subtasks rolled out one after the other | [`chain`] |
+//! | a Cartesian path bent out of the elbow's inner limit | [`workspace`] |
 //! | Cartesian plan to joint setpoints | [`setpoints`] |
 //! | position and velocity limits, the feasible duration | [`feasibility`] |
 
@@ -17,6 +18,7 @@ pub mod feasibility;
 mod goals;
 pub mod request;
 pub mod setpoints;
+pub mod workspace;
 
 use super::codec::Compiled;
 use super::refusal::{Refusal, SubtaskRef};
@@ -94,6 +96,9 @@ pub struct Plan {
     /// Which recorded demonstration the plan was made from (filled in by the caller, who knows
     /// the stored ids).
     pub selection: Option<Selection>,
+    /// A Cartesian plan: how far its path was bent away from the shoulder to keep the elbow in
+    /// range, m (0 when it was not; see [`workspace`]).
+    pub path_bend_m: Option<f64>,
 }
 
 /// The subtasks of an activity's plan.
@@ -299,6 +304,12 @@ impl<'a> Planner<'a> {
                 generalisation: r.generalisation,
             },
         )?;
+        if r.space == Space::Cartesian {
+            plan.path_bend_m = Some(workspace::keep_wrist_in_reach(
+                &mut plan,
+                self.ik.limit_margin_rad,
+            ));
+        }
         if r.joint_setpoints {
             let learned_joints = self.model.subtasks.iter().all(|s| s.joint.is_some());
             let posture = match (&self.joint_goals, learned_joints) {

@@ -1,0 +1,214 @@
+//! A Cartesian path bent just enough for the arm to follow it.
+//!
+//! The elbow of the LWR 4+ cannot fold beyond its (margin-reduced) A4 limit, so the wrist
+//! centre cannot come closer to the shoulder than [`wrist_range`]'s minimum. A generalised path
+//! that passes a hand's breadth from the robot, carrying a glass between a spot near the base
+//! and the mouth, can graze that sphere by a millimetre or two, and inverse kinematics of
+//! the setpoints then refuses the whole plan.
+//!
+//! **Choice: bend, a little, locally.** Where the wrist comes within [`CLEARANCE_M`] of the
+//! limit, the hand's path is pushed away from the shoulder (along the shoulder-to-wrist
+//! direction at the worst sample, orientation unchanged, so the wrist moves by the same vector)
+//! by the shortfall plus that clearance, with a raised-cosine bump [`HALF_WIDTH_S`] wide on
+//! either side, kept inside its subtask so every subtask still starts and ends where it should.
+//! The bump's own speed is the push over a few tenths of a second: millimetres per second,
+//! against a hand that moves at tenths of a metre per second, so the speed profile the shape
+//! measure compares hardly changes. A shortfall over [`MAX_PUSH_M`], or one that a bump inside
+//! the subtask cannot cover, is left alone: bending a path by more is no longer the patient's
+//! movement, and the setpoints' refusal says where the path leaves the workspace.
+
+use super::Plan;
+use crate::kinematics::{shoulder_position, wrist_range, JointLimits, FLANGE_M};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// Distance kept inside the wrist's range, m.
+pub const CLEARANCE_M: f64 = 0.002;
+/// Half width of a bump, s.
+pub const HALF_WIDTH_S: f64 = 0.3;
+/// Largest push, m.
+pub const MAX_PUSH_M: f64 = 0.05;
+/// Rounds of pushing (a push can leave a smaller shortfall next to it).
+const ROUNDS: usize = 4;
+
+fn position(plan: &Plan, k: usize) -> Vector3<f64> {
+    Vector3::new(
+        plan.position[0][k],
+        plan.position[1][k],
+        plan.position[2][k],
+    )
+}
+
+fn wrist(plan: &Plan, k: usize) -> Vector3<f64> {
+    let c = |i: usize| plan.position[i][k];
+    let q = UnitQuaternion::from_quaternion(Quaternion::new(c(3), c(4), c(5), c(6)));
+    position(plan, k) - q * Vector3::new(0.0, 0.0, FLANGE_M)
+}
+
+/// Pushes `plan` (Cartesian: `x y z qw qx qy qz`, velocities `vx vy vz ...`) out of the
+/// wrist's inner limit with `margin_rad` kept to the joint limits. Returns the largest push,
+/// m (0 when the path was clear).
+pub fn keep_wrist_in_reach(plan: &mut Plan, margin_rad: f64) -> f64 {
+    let n = plan.times.len();
+    if n < 3 || plan.position.len() < 7 || plan.dt.is_nan() || plan.dt <= 0.0 {
+        return 0.0;
+    }
+    let (min_m, _) = wrist_range(&JointLimits::default(), margin_rad);
+    let wanted = min_m + CLEARANCE_M;
+    let shoulder = shoulder_position();
+    let half = ((HALF_WIDTH_S / plan.dt).round() as usize).max(1);
+    let mut largest = 0.0f64;
+    for _ in 0..ROUNDS {
+        let shortfall: Vec<f64> = (0..n)
+            .map(|k| wanted - (wrist(plan, k) - shoulder).norm())
+            .collect();
+        let mut pushed = false;
+        let mut k = 0;
+        while k < n {
+            if shortfall[k] <= 0.0 {
+                k += 1;
+                continue;
+            }
+            // One stretch of samples short of the range; its worst sample.
+            let first = k;
+            while k < n && shortfall[k] > 0.0 {
+                k += 1;
+            }
+            let last = k - 1;
+            let worst = (first..=last)
+                .max_by(|a, b| shortfall[*a].total_cmp(&shortfall[*b]))
+                .unwrap_or(first);
+            let push = shortfall[worst];
+            let i = plan.subtask_of(worst);
+            let (a, b) = (plan.subtask_starts[i], plan.subtask_end(i));
+            // As wide as HALF_WIDTH_S where the subtask leaves room, never narrower than the
+            // stretch.
+            let cover = (worst - first + 1).max(last - worst + 1);
+            let room = (worst - a).min(b - worst);
+            let reach = half.max(2 * cover).min(room).max(cover);
+            if push > MAX_PUSH_M || reach > room {
+                continue;
+            }
+            let direction = (wrist(plan, worst) - shoulder).normalize();
+            bump(plan, worst, reach, direction * push);
+            largest = largest.max(push);
+            pushed = true;
+        }
+        if !pushed {
+            break;
+        }
+    }
+    largest
+}
+
+/// Adds `by` times a raised cosine centred on sample `centre`, `reach` samples each side, to
+/// the positions and its derivative to the velocities.
+fn bump(plan: &mut Plan, centre: usize, reach: usize, by: Vector3<f64>) {
+    let w = reach as f64;
+    let rate = std::f64::consts::PI / (w * plan.dt);
+    for k in centre - reach..=centre + reach {
+        let phase = std::f64::consts::PI * (k as f64 - centre as f64) / w;
+        let shape = 0.5 * (1.0 + phase.cos());
+        let slope = -0.5 * phase.sin() * rate;
+        for axis in 0..3 {
+            plan.position[axis][k] += by[axis] * shape;
+            if let Some(v) = plan.velocity.get_mut(axis) {
+                v[k] += by[axis] * slope;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::storage::Space;
+
+    /// A straight pass of the hand whose wrist, pointing straight down, comes within `gap` of
+    /// the shoulder's inner limit at the middle (the flange below the shoulder), between two
+    /// subtask boundaries well outside it.
+    fn pass(gap: f64) -> Plan {
+        let dt = 0.01;
+        let n = 301;
+        let (min_m, _) = wrist_range(&JointLimits::default(), 5f64.to_radians());
+        // Pointing down: the wrist is FLANGE_M above the flange.
+        let depth = min_m - gap;
+        let down = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
+        let q = down.into_inner();
+        let mut position: Vec<Vec<f64>> = (0..7).map(|_| Vec::with_capacity(n)).collect();
+        let mut velocity: Vec<Vec<f64>> = (0..6).map(|_| Vec::with_capacity(n)).collect();
+        for k in 0..n {
+            let s = k as f64 / (n - 1) as f64;
+            let x = 0.6 * (s - 0.5);
+            let z = shoulder_position().z - depth - FLANGE_M;
+            for (c, v) in position.iter_mut().zip([x, 0.0, z, q.w, q.i, q.j, q.k]) {
+                c.push(v);
+            }
+            for (c, v) in velocity
+                .iter_mut()
+                .zip([0.6 / ((n - 1) as f64 * dt), 0.0, 0.0])
+            {
+                c.push(v);
+            }
+            for c in velocity.iter_mut().skip(3) {
+                c.push(0.0);
+            }
+        }
+        Plan {
+            space: Space::Cartesian,
+            dt,
+            times: (0..n).map(|k| k as f64 * dt).collect(),
+            names: Vec::new(),
+            position,
+            velocity_names: Vec::new(),
+            velocity,
+            acceleration_names: Vec::new(),
+            acceleration: Vec::new(),
+            subtask_starts: vec![0],
+            setpoints: None,
+            activity: None,
+            selection: None,
+            path_bend_m: None,
+        }
+    }
+
+    #[test]
+    fn a_grazing_path_is_pushed_out_by_a_smooth_bump_and_keeps_its_ends() {
+        let mut plan = pass(0.003);
+        let before = plan.clone();
+        let margin = 5f64.to_radians();
+        let (min_m, _) = wrist_range(&JointLimits::default(), margin);
+        let push = keep_wrist_in_reach(&mut plan, margin);
+        assert!(push > 0.003 && push < MAX_PUSH_M, "{push}");
+        let n = plan.times.len();
+        for k in 0..n {
+            let d = (wrist(&plan, k) - shoulder_position()).norm();
+            assert!(d >= min_m + 0.5 * CLEARANCE_M, "sample {k}: {d}");
+        }
+        for i in 0..7 {
+            assert_eq!(plan.position[i][0], before.position[i][0]);
+            assert_eq!(plan.position[i][n - 1], before.position[i][n - 1]);
+        }
+        // The velocities are the positions' derivative (central differences).
+        for k in 1..n - 1 {
+            for axis in 0..3 {
+                let fd =
+                    (plan.position[axis][k + 1] - plan.position[axis][k - 1]) / (2.0 * plan.dt);
+                assert!((fd - plan.velocity[axis][k]).abs() < 2e-3, "{k} {axis}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_clear_path_and_a_far_one_are_left_alone() {
+        let margin = 5f64.to_radians();
+        let mut clear = pass(-0.01);
+        let before = clear.clone();
+        assert_eq!(keep_wrist_in_reach(&mut clear, margin), 0.0);
+        assert_eq!(clear.position, before.position);
+        // 8 cm inside the limit: not the patient's path any more once bent that far.
+        let mut deep = pass(0.08);
+        let before = deep.clone();
+        assert_eq!(keep_wrist_in_reach(&mut deep, margin), 0.0);
+        assert_eq!(deep.position, before.position);
+    }
+}
