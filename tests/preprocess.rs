@@ -87,3 +87,32 @@ fn mean_of_time_scaled_trials_is_the_common_shape() {
     assert!(mean_of_trials(&[a, other], None).is_err());
     assert!(mean_of_trials(&[], None).is_err());
 }
+
+#[test]
+fn a_brief_dip_does_not_split_a_movement_and_a_rest_does() {
+    // Two half-second reaches back to back: the speed falls under 10 % of its peak for about
+    // 0.09 s between them, shorter than a pause.
+    let joined = |hold: f64| {
+        move |t: f64| {
+            if t < 0.5 {
+                min_jerk(t / 0.5)
+            } else if t < 0.5 + hold {
+                1.0
+            } else {
+                1.0 + min_jerk(((t - 0.5 - hold) / 0.5).min(1.0))
+            }
+        }
+    };
+    let through = sampled(joined(0.0), 500.0, 1.2);
+    let segments = segment(&through, &SegmentOptions::default());
+    assert_eq!(segments.len(), 1, "{segments:?}");
+    // Held for 0.3 s in between: a rest, two movements.
+    let rested = sampled(joined(0.3), 500.0, 1.5);
+    assert_eq!(segment(&rested, &SegmentOptions::default()).len(), 2);
+    // With no minimum pause, the dip splits.
+    let strict = SegmentOptions {
+        min_pause: 0.0,
+        ..SegmentOptions::default()
+    };
+    assert_eq!(segment(&through, &strict).len(), 2);
+}

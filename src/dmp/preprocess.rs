@@ -55,6 +55,9 @@ pub struct SegmentOptions {
     pub threshold: f64,
     /// Sub-movements shorter than this (seconds) are noise and are dropped.
     pub min_duration: f64,
+    /// A pause is the speed below the threshold for at least this long (seconds): a shorter
+    /// dip (a movement slowing through a tight turn) does not split it.
+    pub min_pause: f64,
 }
 
 impl Default for SegmentOptions {
@@ -62,6 +65,7 @@ impl Default for SegmentOptions {
         Self {
             threshold: 0.1,
             min_duration: 0.05,
+            min_pause: 0.15,
         }
     }
 }
@@ -69,8 +73,9 @@ impl Default for SegmentOptions {
 /// Splits a recording into sub-movements: the sample ranges over which the speed (Euclidean
 /// norm of the velocity over all dimensions) stays above `threshold` times its peak. Each range
 /// starts where the speed rises through the threshold and ends where it falls back through it.
-/// A recording that never rests is one segment; ranges shorter than [`MIN_SAMPLES`] or
-/// `min_duration` are dropped.
+/// A recording that never rests is one segment; ranges separated by less than `min_pause` are
+/// one (the speed dipping under the threshold in a tight turn is not a rest); ranges shorter
+/// than [`MIN_SAMPLES`] or `min_duration` are dropped.
 pub fn segment(traj: &Trajectory, opts: &SegmentOptions) -> Vec<Range<usize>> {
     let n = traj.len();
     let speed: Vec<f64> = (0..n)
@@ -110,6 +115,17 @@ pub fn segment(traj: &Trajectory, opts: &SegmentOptions) -> Vec<Range<usize>> {
     if let Some(s) = start {
         out.push(s..n);
     }
+    // Rejoin sub-movements separated by less than a pause.
+    let mut joined: Vec<Range<usize>> = Vec::with_capacity(out.len());
+    for r in out {
+        match joined.last_mut() {
+            Some(prev) if traj.times[r.start] - traj.times[prev.end - 1] < opts.min_pause => {
+                prev.end = r.end;
+            }
+            _ => joined.push(r),
+        }
+    }
+    let mut out = joined;
     out.retain(|r| {
         r.len() >= MIN_SAMPLES && traj.times[r.end - 1] - traj.times[r.start] >= opts.min_duration
     });
