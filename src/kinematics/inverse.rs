@@ -446,9 +446,15 @@ pub fn inverse_path(
     limits: &JointLimits,
     cfg: &IkConfig,
 ) -> Result<Vec<[f64; JOINTS]>, PathIkError> {
-    let mut out = Vec::with_capacity(targets.len());
+    let mut out: Vec<[f64; JOINTS]> = Vec::with_capacity(targets.len());
     let mut prev = *start;
     for (index, target) in targets.iter().enumerate() {
+        // A held pose keeps its joints: solving it again would let the posture pull carry on
+        // in the null space, and the arm would move while the hand should be still.
+        if index > 0 && *target == targets[index - 1] {
+            out.push(prev);
+            continue;
+        }
         let p = posture.copied().unwrap_or(prev);
         let q = inverse(target, &prev, &p, limits, cfg)
             .map_err(|source| PathIkError { index, source })?;

@@ -66,8 +66,8 @@ impl Default for SyntheticConfig {
             goal_jitter_m: 0.003,
             via_jitter_m: 0.01,
             duration_jitter: 0.08,
-            base_duration_s: 0.9,
-            duration_per_m: 1.6,
+            base_duration_s: 1.1,
+            duration_per_m: 2.0,
             pause_s: 0.5,
             lift_m: 0.05,
             approach_m: 0.08,
@@ -401,7 +401,13 @@ mod tests {
     #[test]
     fn hand_rests_at_each_boundary_and_moves_between() {
         let drinking = builtin("drinking").unwrap();
-        let trial = generate_trial(&drinking, &Scene::default(), 3, &cfg()).unwrap();
+        // Without sensor noise: differentiated, 0.2 mrad of noise alone reads as centimetres
+        // per second at 200 Hz (the noise has its own test).
+        let still = SyntheticConfig {
+            noise_rad: 0.0,
+            ..cfg()
+        };
+        let trial = generate_trial(&drinking, &Scene::default(), 3, &still).unwrap();
         let speed = |k: usize| {
             (trial.poses[k + 1].translation.vector - trial.poses[k - 1].translation.vector).norm()
                 / (trial.times[k + 1] - trial.times[k - 1])
