@@ -162,6 +162,23 @@ impl ActivityBinding {
         self.activity.objects()
     }
 
+    /// Where the objects stood when recorded, every anchored one displaced by `by` (a position
+    /// of the generalisation grid).
+    pub fn displaced_objects(&self, by: Vector3<f64>) -> BTreeMap<String, Vector3<f64>> {
+        let moved = self.anchored_objects();
+        self.objects
+            .iter()
+            .map(|(name, p)| {
+                let p = if moved.contains(&name.as_str()) {
+                    p + by
+                } else {
+                    *p
+                };
+                (name.clone(), p)
+            })
+            .collect()
+    }
+
     /// Each subtask's goal with the objects at `objects` (objects not named keep their recorded
     /// position). A goal attached to an object is the object's new centre plus the
     /// demonstrated offset, offset and orientation turned by the object's change of bearing

@@ -251,28 +251,26 @@ impl Similarity {
         velocity: &mut [Vec<f64>],
         acceleration: &mut [Vec<f64>],
     ) {
+        self.map_columns(position, true);
+        self.map_columns(velocity, false);
+        self.map_columns(acceleration, false);
+    }
+
+    /// Maps every sample of `columns` (one column per dimension; other shapes are left
+    /// alone) as points, `to + L (x - from)`, or as vectors, `L x`.
+    fn map_columns(&self, columns: &mut [Vec<f64>], points: bool) {
         let n = self.from.len();
-        let samples = position.first().map_or(0, Vec::len);
-        let mut x = DVector::zeros(n);
-        for k in 0..samples {
-            for (i, c) in position.iter().enumerate() {
-                x[i] = c[k] - self.from[i];
+        if columns.len() != n {
+            return;
+        }
+        let (mut x, mut y) = (DVector::zeros(n), DVector::zeros(n));
+        for k in 0..columns[0].len() {
+            for (i, c) in columns.iter().enumerate() {
+                x[i] = if points { c[k] - self.from[i] } else { c[k] };
             }
-            let y = &self.to + &self.linear * &x;
-            for (i, c) in position.iter_mut().enumerate() {
-                c[k] = y[i];
-            }
-            for columns in [&mut *velocity, &mut *acceleration] {
-                if columns.len() != n {
-                    continue;
-                }
-                for (i, c) in columns.iter().enumerate() {
-                    x[i] = c[k];
-                }
-                let y = &self.linear * &x;
-                for (i, c) in columns.iter_mut().enumerate() {
-                    c[k] = y[i];
-                }
+            y.gemv(1.0, &self.linear, &x, 0.0);
+            for (i, c) in columns.iter_mut().enumerate() {
+                c[k] = if points { self.to[i] + y[i] } else { y[i] };
             }
         }
     }

@@ -327,8 +327,8 @@ impl Primitive {
         let progress = Progress::min_jerk(&out.times, out.times[last]);
         for i in 0..self.dims.len() {
             let d0 = spec.start.as_ref().map_or(0.0, |v| v[i] - demo_start[i]);
-            // To the goal from where the rollout ends, not from the demonstrated goal: see
-            // `land_on_goal`.
+            // To the goal from where the rollout ends, not from the demonstrated goal (the
+            // choice above).
             let goal = spec.goal.as_ref().map_or(demo_goal[i], |v| v[i]);
             let dg = goal - out.position[i][last];
             add_offsets(
@@ -357,10 +357,12 @@ impl Primitive {
         let demo_goal = self.goal();
         let new_start = spec.start.clone().unwrap_or_else(|| demo_start.clone());
         let new_goal = spec.goal.clone().unwrap_or_else(|| demo_goal.clone());
-        let mut out = self.rollout(&RolloutSpec {
+        // The demonstrated movement landing exactly on its own goal (the offset way with no
+        // offsets), then moved as a whole, or by its offsets where a similarity is
+        // ill-conditioned.
+        let (mut out, progress) = self.rollout_offset(&RolloutSpec {
             start: None,
             goal: None,
-            generalisation: GoalScaling::Paper,
             ..spec.clone()
         })?;
         let similarity = Similarity::between(
@@ -371,26 +373,21 @@ impl Primitive {
             extent(&out.position),
             up,
         );
-        let Some(similarity) = similarity else {
-            return self.rollout_offset(&RolloutSpec {
-                generalisation: GoalScaling::Offset,
-                ..spec.clone()
-            });
-        };
-        let last = out.times.len() - 1;
-        let progress = Progress::min_jerk(&out.times, out.times[last]);
-        for (i, g) in demo_goal.iter().enumerate() {
-            let residual = g - out.position[i][last];
-            add_offsets(
-                &progress,
-                0.0,
-                residual,
-                &mut out.position[i],
-                &mut out.velocity[i],
-                &mut out.acceleration[i],
-            );
+        match similarity {
+            Some(s) => s.apply(&mut out.position, &mut out.velocity, &mut out.acceleration),
+            None => {
+                for i in 0..self.dims.len() {
+                    add_offsets(
+                        &progress,
+                        new_start[i] - demo_start[i],
+                        new_goal[i] - demo_goal[i],
+                        &mut out.position[i],
+                        &mut out.velocity[i],
+                        &mut out.acceleration[i],
+                    );
+                }
+            }
         }
-        similarity.apply(&mut out.position, &mut out.velocity, &mut out.acceleration);
         Ok((out, progress))
     }
 }

@@ -48,6 +48,21 @@ async fn plan(app: &TestApp, s: &Setup, task: &str, body: &Value) -> reqwest::Re
     .unwrap()
 }
 
+/// `request` planned again at the feasible duration `refusal` names, if it names one.
+async fn replan_at_feasible_duration(
+    app: &TestApp,
+    s: &Setup,
+    task: &str,
+    request: &Value,
+    refusal: &Value,
+) -> Option<(u16, Value)> {
+    let feasible = refusal["feasible_duration_s"].as_f64()?;
+    let mut slower = request.clone();
+    slower["duration"] = json!(feasible);
+    let res = plan(app, s, task, &slower).await;
+    Some((res.status().as_u16(), res.json().await.unwrap()))
+}
+
 fn xyz(v: &Value) -> Vector3<f64> {
     Vector3::new(
         v[0].as_f64().unwrap(),
@@ -215,31 +230,20 @@ async fn joint_plans_for_moved_objects_are_planned_or_refused_with_reasons() {
     let mut planned = 0;
     for d in Grid::default().displacements() {
         let at = recorded + d;
-        let res = plan(
-            &app,
-            &s,
-            "drinking",
-            &json!({ "objects": { "glass": [at.x, at.y, at.z] } }),
-        )
-        .await;
+        let request = json!({ "objects": { "glass": [at.x, at.y, at.z] } });
+        let res = plan(&app, &s, "drinking", &request).await;
         let status = res.status().as_u16();
         let mut body: Value = res.json().await.unwrap();
         if status == 422 {
             assert_refusal(&body);
             // Only too fast: the duration the refusal names plans, or is refused for another
             // reason.
-            let Some(feasible) = body["feasible_duration_s"].as_f64() else {
+            let Some((status, slower)) =
+                replan_at_feasible_duration(&app, &s, "drinking", &request, &body).await
+            else {
                 continue;
             };
-            let res = plan(
-                &app,
-                &s,
-                "drinking",
-                &json!({ "objects": { "glass": [at.x, at.y, at.z] }, "duration": feasible }),
-            )
-            .await;
-            let status = res.status().as_u16();
-            body = res.json().await.unwrap();
+            body = slower;
             if status == 422 {
                 assert_refusal(&body);
                 assert_ne!(body["code"], "plan_too_fast", "{body}");
@@ -267,27 +271,18 @@ async fn the_nearest_recorded_set_is_used_and_named() {
         (moved.objects["glass"], &second),
     ] {
         let at = near + Vector3::new(0.01, -0.01, 0.0);
-        let res = plan(
-            &app,
-            &s,
-            "drinking",
-            &json!({ "objects": { "glass": [at.x, at.y, at.z] } }),
-        )
-        .await;
+        let request = json!({ "objects": { "glass": [at.x, at.y, at.z] } });
+        let res = plan(&app, &s, "drinking", &request).await;
         let status = res.status().as_u16();
         let mut body: Value = res.json().await.unwrap();
         if status == 422 && body["code"] == "plan_too_fast" {
             // At the demonstrated pace the robot's velocity limits may bind; the lookup is the
             // same at the feasible duration.
-            let duration = body["feasible_duration_s"].clone();
-            let res = plan(
-                &app,
-                &s,
-                "drinking",
-                &json!({ "objects": { "glass": [at.x, at.y, at.z] }, "duration": duration }),
-            )
-            .await;
-            body = res.json().await.unwrap();
+            if let Some((_, slower)) =
+                replan_at_feasible_duration(&app, &s, "drinking", &request, &body).await
+            {
+                body = slower;
+            }
         }
         let sel = if body["selection"].is_object() {
             body["selection"].clone()

@@ -4,6 +4,7 @@
 //! the figures touch the core; [`crate::plots`] receives plain numbers.
 
 use super::codec::{Compiled, CompiledSubtask};
+use super::generalise::grid_objects;
 use super::learn::{subtask_demos, SubtaskDemo};
 use super::plan::{plan, plan_at_feasible_pace, Plan, PlanSpec};
 use super::LearnSettings;
@@ -20,7 +21,6 @@ use crate::plots::fan::{Fan, Path, View};
 use crate::plots::kernels::{Critical, KernelLayouts, Layout};
 use crate::storage::{Demonstration, Space, StoredModel};
 use nalgebra::Vector3;
-use std::collections::BTreeMap;
 
 /// Why a figure cannot be made from this model.
 fn unusable(m: impl Into<String>) -> ApiError {
@@ -611,14 +611,7 @@ fn activity_fan(
     let recorded = hand(&plan_at_feasible_pace(compiled, &request(None), max_samples)?.0);
     let (mut plans, mut refused) = (Vec::new(), 0);
     for d in grid.displacements() {
-        let objects: BTreeMap<String, Vec<f64>> = binding
-            .objects
-            .iter()
-            .map(|(name, p)| {
-                let p = if moved.contains(name) { p + d } else { *p };
-                (name.clone(), vec![p.x, p.y, p.z])
-            })
-            .collect();
+        let objects = grid_objects(binding, d);
         let planned = plan_at_feasible_pace(compiled, &request(Some(objects)), max_samples);
         match planned_or_refused(planned.map(|(p, _)| p))? {
             Some(p) => {

@@ -16,7 +16,7 @@
 use super::codec::Compiled;
 use super::plan::{plan, plan_at_feasible_pace, PlanSpec};
 use crate::activities::shape::{correlation, speed_profile};
-use crate::activities::Grid;
+use crate::activities::{ActivityBinding, Grid};
 use crate::dmp::GoalScaling;
 use crate::http::error::{code, ApiError};
 use crate::kinematics::{forward, JointLimits};
@@ -139,6 +139,18 @@ pub struct CheckReport {
     pub results: Vec<PositionResult>,
 }
 
+/// The recorded objects with the anchored ones displaced by `d`, as a plan request names them.
+pub(super) fn grid_objects(
+    binding: &ActivityBinding,
+    d: Vector3<f64>,
+) -> BTreeMap<String, Vec<f64>> {
+    binding
+        .displaced_objects(d)
+        .into_iter()
+        .map(|(name, p)| (name, vec![p.x, p.y, p.z]))
+        .collect()
+}
+
 fn array(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
@@ -194,14 +206,7 @@ pub fn check(
     let limits = JointLimits::default();
     let mut results = Vec::new();
     for d in spec.grid.displacements() {
-        let objects: BTreeMap<String, Vec<f64>> = binding
-            .objects
-            .iter()
-            .map(|(name, p)| {
-                let p = if moved.contains(name) { p + d } else { *p };
-                (name.clone(), vec![p.x, p.y, p.z])
-            })
-            .collect();
+        let objects = grid_objects(binding, d);
         let request = PlanSpec {
             space: Some(space),
             objects: Some(objects.clone()),

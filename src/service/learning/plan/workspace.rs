@@ -17,9 +17,10 @@
 //! the subtask cannot cover, is left alone: bending a path by more is no longer the patient's
 //! movement, and the setpoints' refusal says where the path leaves the workspace.
 
+use super::setpoints::pose_at;
 use super::Plan;
-use crate::kinematics::{shoulder_position, wrist_range, JointLimits, FLANGE_M};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use crate::kinematics::{shoulder_position, wrist_centre, wrist_range, JointLimits};
+use nalgebra::Vector3;
 
 /// Distance kept inside the wrist's range, m.
 pub const CLEARANCE_M: f64 = 0.002;
@@ -30,18 +31,8 @@ pub const MAX_PUSH_M: f64 = 0.05;
 /// Rounds of pushing (a push can leave a smaller shortfall next to it).
 const ROUNDS: usize = 4;
 
-fn position(plan: &Plan, k: usize) -> Vector3<f64> {
-    Vector3::new(
-        plan.position[0][k],
-        plan.position[1][k],
-        plan.position[2][k],
-    )
-}
-
 fn wrist(plan: &Plan, k: usize) -> Vector3<f64> {
-    let c = |i: usize| plan.position[i][k];
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(c(3), c(4), c(5), c(6)));
-    position(plan, k) - q * Vector3::new(0.0, 0.0, FLANGE_M)
+    wrist_centre(&pose_at(plan, k))
 }
 
 /// Pushes `plan` (Cartesian: `x y z qw qx qy qz`, velocities `vx vy vz ...`) out of the
@@ -121,7 +112,9 @@ fn bump(plan: &mut Plan, centre: usize, reach: usize, by: Vector3<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::FLANGE_M;
     use crate::storage::Space;
+    use nalgebra::UnitQuaternion;
 
     /// A straight pass of the hand whose wrist, pointing straight down, comes within `gap` of
     /// the shoulder's inner limit at the middle (the flange below the shoulder), between two
