@@ -2,30 +2,18 @@
 //! query the service's role could send, not only for the queries the handlers happen to send.
 
 use crate::support::{spawn_app, upload_json, Setup, TestApp};
+// Every table holding clinic data (each has a `clinic_id` column; the tests check that no
+// other table has one).
+use dmp_planner::storage::postgres::connect::{APP_ROLE, CLINIC_TABLES};
 use sqlx::postgres::PgConnectOptions;
 use sqlx::{Connection, Executor, PgConnection};
-
-/// Every table holding clinic data (each has a `clinic_id` column; the test checks that no
-/// other table has one).
-const CLINIC_TABLES: [&str; 12] = [
-    "keys",
-    "patients",
-    "audit",
-    "demonstrations",
-    "trials",
-    "primitives",
-    "subtasks",
-    "spaces",
-    "dimensions",
-    "executions",
-    "robot_jobs",
-    "activities",
-];
 
 async fn connect_as_service(options: &PgConnectOptions) -> PgConnection {
     let mut conn = PgConnection::connect_with(options).await.unwrap();
     // What the service's pool does with every connection.
-    conn.execute("SET ROLE dmp_app").await.unwrap();
+    conn.execute(format!("SET ROLE {APP_ROLE}").as_str())
+        .await
+        .unwrap();
     conn
 }
 
