@@ -3,6 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
+use dmp_planner::bridge::realtime::RealtimeConfig;
 use dmp_planner::bridge::{
     resample, AbortReason, BridgeLoop, ControlStrategy, Event, JointPlan, RemoteConfig, ToLoop,
 };
@@ -104,9 +105,39 @@ fn assert_safe(r: &SimReport) {
 
 #[test]
 fn streams_a_plan_to_the_goal_in_joint_mode() {
+    streams_to_the_goal(RealtimeConfig::default());
+}
+
+/// The same with both loops at SCHED_FIFO busy-waiting before each datagram is due: the waits
+/// end on the datagram, every measurement is answered, and round trips are booked from the
+/// actual sends. (Without the right to real-time priority both run without spinning.)
+#[test]
+fn streams_a_plan_to_the_goal_with_both_sides_spinning() {
+    let r = streams_to_the_goal(RealtimeConfig {
+        fifo_priority: Some(10),
+        spin_us: 500,
+        ..RealtimeConfig::default()
+    });
+    assert_eq!(r.timing.unanswered, 0);
+    assert!(r.timing.round_trip.count as usize >= r.seen.len() * 9 / 10);
+}
+
+fn streams_to_the_goal(realtime: RealtimeConfig) -> SimReport {
     let _real_time = serial();
-    let b = bridge(ControlStrategy::JointPosition);
-    let sim = sim_for(&b, SimConfig::default());
+    let b = BridgeLoop::spawn(RemoteConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        initial_seq: 65500,
+        realtime,
+        ..RemoteConfig::default()
+    })
+    .unwrap();
+    let sim = sim_for(
+        &b,
+        SimConfig {
+            realtime,
+            ..SimConfig::default()
+        },
+    );
     let id = Uuid::new_v4();
     b.control
         .send(ToLoop::Execute {
@@ -141,6 +172,7 @@ fn streams_a_plan_to_the_goal_in_joint_mode() {
     let first = r.seen.iter().find(|c| c.state == FriState::Cmd).unwrap();
     assert_eq!(first.jnt_pos, START.map(|v| v as f32));
     b.stop();
+    r
 }
 
 #[test]

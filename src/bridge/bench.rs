@@ -39,6 +39,14 @@ pub struct BenchArgs {
     /// Pin the bridge's loop to this CPU (the simulator goes to the next one).
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// The bridge's loop busy-waits this many microseconds before each measurement is due
+    /// (with `--fifo-priority` only).
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u32,
+    /// The simulated KRC busy-waits this many microseconds before each of its cycles, so it
+    /// sends on time as a real controller does (with `--fifo-priority` only).
+    #[arg(long, default_value_t = 0)]
+    pub sim_spin_us: u32,
 }
 
 const ADMIN: &str = "bench-admin-key-0123456789abcdefghijklmnop";
@@ -126,6 +134,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
             realtime: RealtimeConfig {
                 fifo_priority: args.fifo_priority,
                 cpu: args.cpu,
+                spin_us: args.spin_us,
             },
             ..RemoteConfig::default()
         },
@@ -147,6 +156,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
             cpu: args
                 .cpu
                 .map(|c| (c + 1) % std::thread::available_parallelism().map_or(1, |n| n.get())),
+            spin_us: args.sim_spin_us,
         },
         ..SimConfig::default()
     })?;
@@ -211,7 +221,8 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    let miss0 = sim.handle().report().miss_counter;
+    let report0 = sim.handle().report();
+    let (miss0, timing0) = (report0.miss_counter, report0.timing);
     let measured_from = Instant::now();
     let stats0 = bridge
         .rt_loop
@@ -235,8 +246,14 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let l = stats.latency_summary();
     let cycles = (elapsed / cycle_s).round() as u64;
     println!(
-        "bench-bridge: cycle {} ms, {:.1} s measured, {} HTTP plan clients, SCHED_FIFO {:?}, CPU {:?}",
-        args.cycle_ms, elapsed, args.http_clients, args.fifo_priority, args.cpu
+        "bench-bridge: cycle {} ms, {:.1} s measured, {} HTTP plan clients, SCHED_FIFO {:?}, CPU {:?}, spin {} us (simulator {} us; spinning needs SCHED_FIFO)",
+        args.cycle_ms,
+        elapsed,
+        args.http_clients,
+        args.fifo_priority,
+        args.cpu,
+        if args.fifo_priority.is_some() { args.spin_us } else { 0 },
+        if args.fifo_priority.is_some() { args.sim_spin_us } else { 0 },
     );
     println!(
         "  answers: {} (of which {} before measuring began)",
@@ -246,14 +263,36 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         "  answer latency: p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us",
         l.p50_us, l.p99_us, l.p999_us, l.max_us
     );
-    let rt = report.round_trip;
+    let timing = report.timing;
+    let rt = timing.round_trip;
     println!(
-        "  round trip seen by the KRC (send -> answer received, 50 us resolution): p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+        "  round trip seen by the KRC (measurement sent -> answer read, whole run): p50 {:.0} us, p99 {:.0} us, max {:.0} us",
         rt.p50_us, rt.p99_us, rt.max_us
     );
     println!(
         "  missed cycles (KRC side, no answer before the next cycle): {} of ~{cycles}",
         report.miss_counter - miss0
+    );
+    println!(
+        "    answers later than one cycle after their measurement was sent: {}, measurements never answered: {}",
+        timing.late_answers - timing0.late_answers,
+        timing.unanswered - timing0.unanswered
+    );
+    let late = timing.send_lateness;
+    println!(
+        "    simulator's own sends more than {} us late: {} (lateness p99 {:.0} us, max {:.0} us, whole run)",
+        (cycle_s * 200_000.0).round(),
+        timing.late_sends - timing0.late_sends,
+        late.p99_us,
+        late.max_us
+    );
+    println!(
+        "  stalls (a spinning thread not run for over {} us): bridge {} (longest {} us), simulator {} (longest {} us)",
+        super::wait::Stalls::THRESHOLD.as_micros(),
+        stats.stalls.count,
+        stats.stalls.longest.as_micros(),
+        report.stalls.count,
+        report.stalls.longest.as_micros()
     );
     println!(
         "  measurements lost before the bridge: {}, late answers seen by the KRC: {}, interpolation errors: {}",

@@ -17,6 +17,7 @@
 //! | [`rt`] | the loop thread |
 //! | [`latency`] | allocation-free latency histogram |
 //! | [`realtime`] | SCHED_FIFO priority and CPU pinning of the loop thread |
+//! | [`wait`] | waiting for the next datagram: block, then spin shortly before it is due |
 //! | [`messages`] | what the halves exchange |
 //! | [`client`] | the service client (polling; why in its doc) |
 //! | [`cli`] | `dmp-planner bridge` |
@@ -32,6 +33,7 @@ pub mod plan;
 pub mod realtime;
 pub mod remote;
 pub mod rt;
+pub mod wait;
 
 pub use config::{ControlStrategy, ImpedanceConfig, KrlConvention, RemoteConfig, StreamConfig};
 pub use messages::{AbortReason, Event, Progress, Sample, Snapshot, ToLoop};
@@ -70,7 +72,10 @@ impl BridgeLoop {
         let (control, control_rx) = sync_channel(CONTROL_QUEUE);
         let (events_tx, events) = sync_channel(EVENT_QUEUE);
         let shared = Arc::new(LoopShared::default());
-        let missing = cfg.stream.missing_cycles_abort;
+        let timing = rt::LoopTiming {
+            missing_cycles: cfg.stream.missing_cycles_abort,
+            spin: cfg.realtime.spin(),
+        };
         let realtime = cfg.realtime;
         let remote = Remote::new(cfg);
         let thread = {
@@ -78,11 +83,13 @@ impl BridgeLoop {
             std::thread::Builder::new()
                 .name("fri-loop".into())
                 .spawn(move || {
+                    let mut timing = timing;
                     if let Err(e) = realtime::apply(&realtime) {
                         tracing::warn!(error = %e, "the FRI loop runs without real-time scheduling");
-                        eprintln!("warning: the FRI loop runs without real-time scheduling: {e}");
+                        eprintln!("warning: the FRI loop runs without real-time scheduling (and without spinning): {e}");
+                        timing.spin = std::time::Duration::ZERO;
                     }
-                    rt::run(socket, remote, control_rx, events_tx, shared, missing)
+                    rt::run(socket, remote, control_rx, events_tx, shared, timing)
                 })?
         };
         Ok(BridgeLoop {

@@ -13,6 +13,21 @@ pub struct RealtimeConfig {
     pub fifo_priority: Option<i32>,
     /// Pin the thread to this CPU (`None`: anywhere).
     pub cpu: Option<usize>,
+    /// Busy-wait this many microseconds before each datagram is due instead of being woken
+    /// for it (see [`super::wait`]); 0 blocks until it arrives. Only with `fifo_priority`:
+    /// at normal priority the scheduler takes the CPU from a thread that spins, and the
+    /// benchmark missed 16 % of 1 ms cycles that way (README, "Bridge benchmark").
+    pub spin_us: u32,
+}
+
+impl RealtimeConfig {
+    /// The busy-wait to use: [`RealtimeConfig::spin_us`] with SCHED_FIFO, else none.
+    pub fn spin(&self) -> std::time::Duration {
+        match self.fifo_priority {
+            Some(_) => std::time::Duration::from_micros(u64::from(self.spin_us)),
+            None => std::time::Duration::ZERO,
+        }
+    }
 }
 
 /// Applies `cfg` to the calling thread. Returns what could not be applied.

@@ -6,13 +6,14 @@
 //! HTTP side lags) and the snapshot updated (`try_lock`). The loop never blocks on anything
 //! but its socket, and allocates nothing per cycle.
 //!
-//! The receive timeout is the missing-measurement watchdog. Socket timeouts are rounded up
-//! to the kernel's tick, so it is coarse (a few ms), which is fine for a watchdog counted
-//! in cycles; the answer path does not depend on it.
+//! The receive waits as [`super::wait`] does: blocked until `spin` before the next
+//! measurement is due (one cycle after the last), then spinning. Its timeout, a
+//! high-resolution one, is the missing-measurement watchdog.
 
 use super::latency::{Histogram, LatencySummary};
 use super::messages::{Event, Snapshot, ToLoop};
 use super::remote::{LinkStats, Remote};
+use super::wait::{self, Cadence, Expect, Stalls};
 use crate::fri::{Measurement, RejectCounts, CMD_SIZE};
 use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -36,12 +37,23 @@ pub struct LoopStats {
     pub link: LinkStats,
     pub rejected: RejectCounts,
     pub events_dropped: u64,
+    /// Times the loop was not run while it spun for a measurement.
+    pub stalls: Stalls,
 }
 
 impl LoopStats {
     pub fn latency_summary(&self) -> LatencySummary {
         self.latency.summary()
     }
+}
+
+/// How the loop waits for measurements.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopTiming {
+    /// Cycles without a measurement after which the watchdog fires.
+    pub missing_cycles: u32,
+    /// Busy-wait this long before a measurement is due (zero: block until it comes).
+    pub spin: Duration,
 }
 
 /// Runs until `shared.stop`. `socket` must be bound.
@@ -51,8 +63,13 @@ pub fn run(
     control: Receiver<ToLoop>,
     events: SyncSender<Event>,
     shared: Arc<LoopShared>,
-    missing_cycles: u32,
+    timing: LoopTiming,
 ) {
+    let missing_cycles = timing.missing_cycles;
+    if let Err(e) = socket.set_nonblocking(true) {
+        tracing::error!(error = %e, "the FRI socket cannot be made non-blocking; the loop ends");
+        return;
+    }
     let mut inbuf = [0u8; 2048];
     let mut out = [0u8; CMD_SIZE];
     let mut latency = Histogram::default();
@@ -61,16 +78,14 @@ pub fn run(
     let mut retry: Vec<Event> = Vec::with_capacity(256);
     let mut events_dropped = 0u64;
     let mut cycle = Duration::from_millis(10);
-    let mut timeout = Duration::ZERO;
+    let mut cadence = Cadence::default();
+    let mut stalls = Stalls::default();
     let mut snapshot = Snapshot::default();
     let mut publish_every = 0u32;
     while !shared.stop.load(Ordering::Relaxed) {
         let watchdog = (cycle * missing_cycles.max(1)).max(Duration::from_millis(2));
-        if watchdog != timeout {
-            timeout = watchdog;
-            let _ = socket.set_read_timeout(Some(timeout));
-        }
-        match socket.recv_from(&mut inbuf) {
+        let expect = Expect::at(cadence.next_due(), timing.spin, Instant::now() + watchdog);
+        match wait::recv_from(&socket, &mut inbuf, expect, &mut stalls) {
             Ok((n, from)) => {
                 let received = Instant::now();
                 match Measurement::decode(&inbuf[..n]) {
@@ -83,6 +98,7 @@ pub fn run(
                         if t > 0.0 && t <= 0.1 {
                             cycle = Duration::from_secs_f64(t);
                         }
+                        cadence.arrived(received, cycle);
                         snapshot.measurements += 1;
                         snapshot.state = m.state;
                         snapshot.quality = m.quality;
@@ -102,7 +118,8 @@ pub fn run(
             {
                 remote.on_timeout(missing_cycles.max(1));
             }
-            Err(_) => {}
+            // A socket error is not a wait: do not spin on it.
+            Err(_) => std::thread::sleep(Duration::from_micros(50)),
         }
         while let Ok(msg) = control.try_recv() {
             remote.apply(msg);
@@ -136,6 +153,7 @@ pub fn run(
                 s.link = remote.stats;
                 s.rejected = rejected;
                 s.events_dropped = events_dropped;
+                s.stalls = stalls;
             }
         }
     }
@@ -144,5 +162,6 @@ pub fn run(
         s.link = remote.stats;
         s.rejected = rejected;
         s.events_dropped = events_dropped;
+        s.stalls = stalls;
     }
 }

@@ -14,6 +14,7 @@
 //! | [`model`] | [`KrcModel`]: state machine, arm, measurements; no sockets |
 //! | [`faults`] | seeded fault injection |
 //! | [`playback`] | recorded (CSV) or generated guided trajectories |
+//! | [`timing`] | send lateness and round trips measured from the actual sends |
 //!
 //! [`KrcSim::spawn`] runs it on its own thread; the `krc-sim` subcommand is a thin wrapper.
 //! Every command datagram it receives is kept ([`SimReport::seen`]) so that tests can check
@@ -24,13 +25,15 @@ pub mod config;
 pub mod faults;
 pub mod model;
 pub mod playback;
+pub mod timing;
 
 pub use config::{FaultConfig, QualityModel, SimConfig, Supervision};
 pub use faults::Injected;
 pub use model::{KrcModel, SeenCommand, SimEvent};
 pub use playback::{human_guided_reach, Playback, PlaybackError};
+pub use timing::TimingReport;
 
-use crate::bridge::latency::{Histogram, LatencySummary};
+use crate::bridge::wait::{self, Expect, Stalls};
 use crate::fri::header::seq_newer;
 use crate::fri::{Command, FriState, RejectCounts, MSR_SIZE};
 use faults::{Fate, Faults};
@@ -52,9 +55,11 @@ pub struct SimReport {
     pub events: Vec<(u64, SimEvent)>,
     pub rejected: RejectCounts,
     pub injected: Injected,
-    /// Measurement sent -> its answer received, as the KRC sees it (resolution: the
-    /// simulator's 50 µs receive poll).
-    pub round_trip: LatencySummary,
+    /// Round trips from each measurement's actual send, answers later than a cycle, and how
+    /// late the simulator itself sent.
+    pub timing: TimingReport,
+    /// Times the simulator's thread was not run while it spun (with `realtime.spin_us`).
+    pub stalls: Stalls,
 }
 
 impl SimReport {
@@ -117,7 +122,8 @@ impl SimReport {
 
 struct Shared {
     model: Mutex<KrcModel>,
-    round_trip: Mutex<Histogram>,
+    timing: Mutex<timing::Timing>,
+    stalls: Mutex<Stalls>,
     faults: Mutex<Faults>,
     rejected: Mutex<RejectCounts>,
     stop: AtomicBool,
@@ -174,7 +180,8 @@ impl KrcSimHandle {
             events: m.events.clone(),
             rejected: *lock(&self.shared.rejected),
             injected: lock(&self.shared.faults).injected,
-            round_trip: lock(&self.shared.round_trip).summary(),
+            timing: lock(&self.shared.timing).report(),
+            stalls: *lock(&self.shared.stalls),
         }
     }
 }
@@ -194,7 +201,8 @@ impl KrcSim {
         let shared = Arc::new(Shared {
             faults: Mutex::new(Faults::new(cfg.faults.clone())),
             model: Mutex::new(KrcModel::new(cfg.clone())),
-            round_trip: Mutex::new(Histogram::default()),
+            timing: Mutex::new(timing::Timing::new(Duration::from_secs_f64(cfg.cycle_s))),
+            stalls: Mutex::new(Stalls::default()),
             rejected: Mutex::new(RejectCounts::default()),
             stop: AtomicBool::new(false),
         });
@@ -247,14 +255,16 @@ impl Drop for KrcSim {
     }
 }
 
-/// Longest sleep between two looks at the socket: the simulator's receive resolution.
-const POLL: Duration = Duration::from_micros(50);
-
 /// The simulator's loop: tick, send through the fault injector, receive until the next
-/// deadline. Deadlines advance by exactly one cycle, so the rate does not drift.
+/// deadline. Deadlines advance by exactly one cycle, so the rate does not drift. The wait
+/// for answers blocks (woken by an answer, a delayed datagram's time or the deadline) and,
+/// with `realtime.spin_us`, spins the last part of the cycle so the next measurement leaves
+/// on time instead of when the thread is woken.
 fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
+    let mut spin = cfg.realtime.spin();
     if let Err(e) = crate::bridge::realtime::apply(&cfg.realtime) {
-        eprintln!("warning: krc-sim runs without real-time scheduling: {e}");
+        eprintln!("warning: krc-sim runs without real-time scheduling (and without spinning): {e}");
+        spin = Duration::ZERO;
     }
     if socket.set_nonblocking(true).is_err() {
         return;
@@ -265,6 +275,7 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
     let mut pending: VecDeque<(Instant, Vec<u8>)> = VecDeque::new();
     let mut deadline = Instant::now();
     let mut cycles = 0u64;
+    let mut stalls = Stalls::default();
     while !shared.stop.load(Ordering::Relaxed) {
         if cfg.max_cycles.is_some_and(|n| cycles >= n) {
             break;
@@ -273,7 +284,6 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
         let m = lock(&shared.model).tick();
         m.encode(&mut out);
         let now = Instant::now();
-        let mut awaiting = Some((m.seq.send, now));
         {
             let mut faults = lock(&shared.faults);
             if let Fate::Send { after, twice } = faults.outgoing(cycle) {
@@ -281,6 +291,7 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
                 for _ in 0..copies {
                     if after.is_zero() {
                         let _ = socket.send_to(&out, cfg.remote);
+                        lock(&shared.timing).sent(m.seq.send, deadline, Instant::now());
                     } else {
                         insert_sorted(&mut pending, now + after, out.to_vec());
                     }
@@ -290,6 +301,7 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
                 let _ = socket.send_to(&g, cfg.remote);
             }
         }
+        *lock(&shared.stalls) = stalls;
         deadline += cycle;
         // If the thread fell behind by more than a cycle, do not try to catch up in a burst.
         let now = Instant::now();
@@ -301,34 +313,35 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
             while pending.front().is_some_and(|(at, _)| *at <= now) {
                 let (_, bytes) = pending.pop_front().expect("checked");
                 let _ = socket.send_to(&bytes, cfg.remote);
+                // A delayed measurement's lateness is the fault injector's: book it on time.
+                if let Ok(m) = crate::fri::Measurement::decode(&bytes) {
+                    let now = Instant::now();
+                    lock(&shared.timing).sent(m.seq.send, now, now);
+                }
             }
             // The socket is read empty before the cycle ends: an answer already in it when the
             // simulator itself wakes late still counts as in time, as it would on a real KRC.
-            match socket.recv_from(&mut inbuf) {
+            let until = pending
+                .front()
+                .map_or(deadline, |(at, _)| (*at).min(deadline));
+            let expect = Expect::at(Some(deadline), spin, until);
+            match wait::recv_from(&socket, &mut inbuf, expect, &mut stalls) {
                 Ok((n, _)) => match Command::decode(&inbuf[..n]) {
                     Ok(c) => {
-                        if let Some((seq, sent)) = awaiting {
-                            if c.seq.refl == seq {
-                                lock(&shared.round_trip).record(sent.elapsed());
-                                awaiting = None;
-                            }
-                        }
+                        lock(&shared.timing).answered(c.seq.refl, Instant::now());
                         let lost = lock(&shared.faults).incoming_lost();
                         lock(&shared.model).on_command(&c, lost);
                     }
                     Err(e) => lock(&shared.rejected).record(&e),
                 },
-                Err(_) => {
+                Err(e) => {
                     if Instant::now() >= deadline {
                         break;
                     }
-                    // Nothing there. A socket read timeout would be rounded up to the
-                    // kernel's tick (several ms), so poll with short high-resolution sleeps.
-                    let until = pending
-                        .front()
-                        .map_or(deadline, |(at, _)| (*at).min(deadline));
-                    let wait = until.saturating_duration_since(Instant::now());
-                    std::thread::sleep(wait.min(POLL));
+                    if e.kind() != std::io::ErrorKind::TimedOut {
+                        // A socket error is not a wait: do not spin on it.
+                        std::thread::sleep(Duration::from_micros(50));
+                    }
                 }
             }
         }
