@@ -19,6 +19,8 @@
 
 #[path = "../tests/service/postgres_db.rs"]
 mod postgres_db;
+#[path = "service/raw_http.rs"]
+mod raw_http;
 
 use dmp_planner::service::config::{open_postgres, open_sqlite};
 use dmp_planner::{AppState, ServiceConfig};
@@ -251,6 +253,18 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
     report("upload", &uploads, wall);
     println!("(upload: 5 trials x 401 samples, 4 s at 100 Hz, default options)");
     (Load::of(&plans, plan_wall), Load::of(&uploads, wall))
+}
+
+/// One row of the plan table.
+fn level_row(client: &str, clients: usize, lat: &[Duration], wall: f64) {
+    println!(
+        "{client:<7}  {clients:>7}  {:>8}  {:>12.0}  {:>6.2}  {:>6.2}  {:>6.2}",
+        lat.len(),
+        lat.len() as f64 / wall,
+        ms(percentile(lat, 0.5)),
+        ms(percentile(lat, 0.99)),
+        ms(*lat.last().unwrap_or(&Duration::ZERO))
+    );
 }
 
 fn report(what: &str, lat: &[Duration], wall: f64) {
@@ -532,7 +546,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     let rows = probe.headers()["x-rows"].to_str().unwrap().to_string();
     let bytes = probe.bytes().await.unwrap().len();
     println!("plan: {rows} samples x 22 columns, {bytes} bytes as f32");
-    println!("clients  requests  throughput/s  p50 ms  p99 ms  max ms");
+    println!("client   clients  requests  throughput/s  p50 ms  p99 ms  max ms");
     for clients in [1usize, 16, 64] {
         let until = Instant::now() + Duration::from_secs_f64(secs);
         let tasks: Vec<_> = (0..clients)
@@ -564,16 +578,24 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
         for t in tasks {
             all.extend(t.await.unwrap());
         }
-        let wall = started.elapsed().as_secs_f64();
         all.sort();
-        println!(
-            "{clients:>7}  {:>8}  {:>12.0}  {:>6.2}  {:>6.2}  {:>6.2}",
-            all.len(),
-            all.len() as f64 / wall,
-            ms(percentile(&all, 0.5)),
-            ms(percentile(&all, 0.99)),
-            ms(*all.last().unwrap_or(&Duration::ZERO))
-        );
+        level_row("reqwest", clients, &all, started.elapsed().as_secs_f64());
+    }
+    // The same requests from the lean client (see raw_http.rs).
+    let addr: std::net::SocketAddr = base.trim_start_matches("http://").parse().unwrap();
+    let path = plan_url.trim_start_matches(base.as_str()).to_string();
+    let auth = format!("Bearer {bridge}");
+    let request = raw_http::get(
+        addr,
+        &path,
+        &[
+            ("authorization", auth.as_str()),
+            ("accept", "application/octet-stream"),
+        ],
+    );
+    for clients in [1usize, 16, 64] {
+        let (all, wall) = raw_http::closed_loop(addr, clients, secs, request.clone()).await;
+        level_row("raw", clients, &all, wall);
     }
     let (plans, upload_load) = clinics_load(&client, &base, secs).await;
     let (database_bytes, disk_bytes) = sizes(&client, &base, db.as_ref()).await;

@@ -55,17 +55,30 @@ pub fn columns(plan: &Plan) -> Vec<String> {
     c
 }
 
-fn row(plan: &Plan, k: usize) -> impl Iterator<Item = f64> + '_ {
-    let (sp, sv): (&[Vec<f64>], &[Vec<f64>]) = match &plan.setpoints {
-        Some(s) => (&s.position, &s.velocity),
-        None => (&[], &[]),
-    };
-    std::iter::once(plan.times[k])
-        .chain(plan.position.iter().map(move |c| c[k]))
-        .chain(plan.velocity.iter().map(move |c| c[k]))
-        .chain(plan.acceleration.iter().map(move |c| c[k]))
-        .chain(sp.iter().map(move |c| c[k]))
-        .chain(sv.iter().map(move |c| c[k]))
+/// Every column of the table, in [`columns`] order.
+fn column_data(plan: &Plan) -> Vec<&[f64]> {
+    let mut c: Vec<&[f64]> = vec![&plan.times];
+    c.extend(plan.position.iter().map(Vec::as_slice));
+    c.extend(plan.velocity.iter().map(Vec::as_slice));
+    c.extend(plan.acceleration.iter().map(Vec::as_slice));
+    if let Some(s) = &plan.setpoints {
+        c.extend(s.position.iter().map(Vec::as_slice));
+        c.extend(s.velocity.iter().map(Vec::as_slice));
+    }
+    c
+}
+
+/// Row-major little-endian f32 of `data`'s `n` rows, written into place (this is the bridge's
+/// format, on every plan request: one pass, no per-value iterator chain).
+fn f32_rows(data: &[&[f64]], n: usize) -> Vec<u8> {
+    let width = data.len();
+    let mut out = vec![0u8; n * width * 4];
+    for (k, row) in out.chunks_exact_mut(width * 4).enumerate() {
+        for (cell, column) in row.chunks_exact_mut(4).zip(data) {
+            cell.copy_from_slice(&(column[k] as f32).to_le_bytes());
+        }
+    }
+    out
 }
 
 #[derive(Serialize)]
@@ -166,17 +179,16 @@ pub fn render(plan: &Plan, format: Format) -> Response {
         }
         Format::Csv => {
             use std::fmt::Write;
+            let data = column_data(plan);
             let mut out = String::with_capacity(n * columns.len() * 12);
             out.push_str(&columns.join(","));
             out.push('\n');
             for k in 0..n {
-                let mut first = true;
-                for v in row(plan, k) {
-                    if !first {
+                for (i, column) in data.iter().enumerate() {
+                    if i > 0 {
                         out.push(',');
                     }
-                    first = false;
-                    let _ = write!(out, "{v}");
+                    let _ = write!(out, "{}", column[k]);
                 }
                 out.push('\n');
             }
@@ -184,12 +196,7 @@ pub fn render(plan: &Plan, format: Format) -> Response {
             (headers, out).into_response()
         }
         Format::F32 => {
-            let mut out = Vec::with_capacity(n * columns.len() * 4);
-            for k in 0..n {
-                for v in row(plan, k) {
-                    out.extend_from_slice(&(v as f32).to_le_bytes());
-                }
-            }
+            let out = f32_rows(&column_data(plan), n);
             headers.insert(
                 header::CONTENT_TYPE,
                 HeaderValue::from_static("application/octet-stream"),

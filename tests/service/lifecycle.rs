@@ -124,6 +124,17 @@ async fn upload_summary_plan_export_erase() {
     assert_eq!(raw.len(), 4 * ncol * pos.len());
     let j1 = f32::from_le_bytes(raw[4..8].try_into().unwrap());
     assert!((j1 as f64 - start[0]).abs() < 1e-6);
+    // Every cell of the raw table is the CSV's, row by row in the same column order.
+    let cells: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .flat_map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()))
+        .collect();
+    assert_eq!(cells.len(), raw.len() / 4);
+    for (i, (bytes, v)) in raw.chunks_exact(4).zip(&cells).enumerate() {
+        let got = f32::from_le_bytes(bytes.try_into().unwrap());
+        assert_eq!(got, *v as f32, "row {} column {}", i / ncol, i % ncol);
+    }
     let res = app
         .get(&q, &s.bridge)
         .header("accept", "image/png")

@@ -599,15 +599,20 @@ async fn plan(
     let format = formats::negotiate(&headers)?;
     let (model, selection) =
         choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
-    let max_samples = state.config.max_plan_samples;
-    let mut planned = state
-        .plan_compute(move || {
-            let started = Instant::now();
-            let plan = learning::plan(&model, &spec, max_samples);
-            metrics::record_plan(started.elapsed().as_secs_f64());
-            plan
-        })
-        .await?;
+    let request = learning::plan::request::check(&model, &spec, state.config.max_plan_samples)?;
+    // Light plans are rolled out here; the rest (IK, long rollouts) on the blocking pool.
+    let request_is_light = request.is_light(&model);
+    let compute = move || {
+        let started = Instant::now();
+        let plan = learning::plan_checked(&model, &request);
+        metrics::record_plan(started.elapsed().as_secs_f64());
+        plan
+    };
+    let mut planned = if request_is_light {
+        compute()?
+    } else {
+        state.plan_compute(compute).await?
+    };
     planned.selection = Some(selection);
     state
         .storage

@@ -18,7 +18,8 @@ pub use figures::{
 };
 pub use learn::{learn, learn_reporting, subtask_demos, work_units, ActivityContext, SubtaskDemo};
 pub use plan::{
-    plan, plan_at_feasible_pace, Plan, PlanSpec, PlannedActivity, Selection, DEFAULT_DT,
+    plan, plan_at_feasible_pace, plan_checked, Plan, PlanSpec, PlannedActivity, Selection,
+    DEFAULT_DT,
 };
 pub use refusal::{Refusal, RefusalFields, SubtaskRef};
 pub use settings::{LearnSettings, MAX_KERNELS};

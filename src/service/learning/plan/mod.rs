@@ -179,8 +179,12 @@ fn not_an_activity() -> ApiError {
 
 /// Rolls `model` out as `spec` asks; `max_samples` bounds the plan's size.
 pub fn plan(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Plan, ApiError> {
-    let request = request::check(model, spec, max_samples)?;
-    Planner::new(model, &request)?.plan()
+    plan_checked(model, &request::check(model, spec, max_samples)?)
+}
+
+/// [`plan`] of a request already checked against `model` ([`request::check`]).
+pub fn plan_checked(model: &Compiled, request: &Request) -> Result<Plan, ApiError> {
+    Planner::new(model, request)?.plan()
 }
 
 /// [`plan`], and where it is refused only as too fast, the plan at the feasible duration the

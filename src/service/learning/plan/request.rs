@@ -33,6 +33,38 @@ pub struct Request {
     pub generalisation: GoalScaling,
 }
 
+/// A plan is light when it needs no inverse kinematics (no objects, no joint setpoints) and
+/// its rollouts take at most this many integration steps. A rollout steps at least as finely
+/// as the demonstration was sampled, so the steps are the larger of the plan's samples and
+/// the demonstration's, per subtask. The service benchmark's model (2001 demonstrated samples)
+/// rolls out in about 0.06 ms, so a light plan holds an async worker for a small fraction of
+/// a millisecond: less than handing it to the blocking pool and back costs.
+pub const LIGHT_STEPS: usize = 6000;
+
+impl Request {
+    /// Cheap enough to compute on the task that serves the request.
+    pub fn is_light(&self, model: &Compiled) -> bool {
+        if self.objects.is_some() || self.joint_setpoints {
+            return false;
+        }
+        let samples = (self.duration / self.dt).ceil();
+        if samples > LIGHT_STEPS as f64 {
+            return false;
+        }
+        let demonstrated: usize = model
+            .subtasks
+            .iter()
+            .map(|s| match (&s.joint, &s.cartesian) {
+                (Some(p), _) if self.space == Space::Joint => p.samples,
+                (_, Some(c)) => c.position.samples,
+                (Some(p), None) => p.samples,
+                (None, None) => 0,
+            })
+            .sum();
+        demonstrated.max(samples as usize) <= LIGHT_STEPS
+    }
+}
+
 pub(super) fn bad_plan(m: String) -> ApiError {
     ApiError::invalid(code::INVALID_PLAN_REQUEST, m)
 }
@@ -229,3 +261,38 @@ pub fn check(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Re
 
 /// Longest plan, s.
 pub const MAX_DURATION_S: f64 = 3600.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request(duration: f64) -> Request {
+        Request {
+            space: Space::Joint,
+            start: None,
+            start_joints: None,
+            goals: vec![],
+            objects: None,
+            duration,
+            dt: 0.01,
+            joint_setpoints: false,
+            generalisation: GoalScaling::Paper,
+        }
+    }
+
+    #[test]
+    fn only_short_plans_without_inverse_kinematics_are_light() {
+        let model = Compiled {
+            subtasks: vec![],
+            binding: None,
+        };
+        assert!(request(2.9).is_light(&model));
+        assert!(!request(LIGHT_STEPS as f64 * 0.01 + 1.0).is_light(&model));
+        let mut r = request(2.9);
+        r.joint_setpoints = true;
+        assert!(!r.is_light(&model));
+        let mut r = request(2.9);
+        r.objects = Some(BTreeMap::new());
+        assert!(!r.is_light(&model));
+    }
+}
