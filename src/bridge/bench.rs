@@ -266,7 +266,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let timing = report.timing;
     let rt = timing.round_trip;
     println!(
-        "  round trip seen by the KRC (measurement sent -> answer read, whole run): p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+        "  round trip seen by the KRC (measurement sent -> answer in its socket, whole run): p50 {:.0} us, p99 {:.0} us, max {:.0} us",
         rt.p50_us, rt.p99_us, rt.max_us
     );
     println!(
@@ -274,7 +274,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         report.miss_counter - miss0
     );
     println!(
-        "    answers later than one cycle after their measurement was sent: {}, measurements never answered: {}",
+        "    answers arriving more than one cycle after their measurement was sent: {}, measurements never answered: {}",
         timing.late_answers - timing0.late_answers,
         timing.unanswered - timing0.unanswered
     );

@@ -98,9 +98,20 @@ pub fn recv_from(
     expect: Expect,
     stalls: &mut Stalls,
 ) -> io::Result<(usize, SocketAddr)> {
+    wait_for(socket, expect, stalls, || socket.recv_from(buf))
+}
+
+/// [`recv_from`] with any non-blocking read of `socket` (`attempt`, which reports
+/// `WouldBlock` while nothing is there).
+pub fn wait_for<T>(
+    socket: &UdpSocket,
+    expect: Expect,
+    stalls: &mut Stalls,
+    mut attempt: impl FnMut() -> io::Result<T>,
+) -> io::Result<T> {
     let mut spun: Option<Instant> = None;
     loop {
-        match socket.recv_from(buf) {
+        match attempt() {
             Ok(got) => return Ok(got),
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
             Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,

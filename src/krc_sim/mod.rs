@@ -269,6 +269,7 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
     if socket.set_nonblocking(true).is_err() {
         return;
     }
+    timing::stamp_arrivals(&socket);
     let cycle = Duration::from_secs_f64(cfg.cycle_s);
     let mut out = [0u8; MSR_SIZE];
     let mut inbuf = [0u8; 2048];
@@ -325,10 +326,13 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
                 .front()
                 .map_or(deadline, |(at, _)| (*at).min(deadline));
             let expect = Expect::at(Some(deadline), spin, until);
-            match wait::recv_from(&socket, &mut inbuf, expect, &mut stalls) {
-                Ok((n, _)) => match Command::decode(&inbuf[..n]) {
+            let read = wait::wait_for(&socket, expect, &mut stalls, || {
+                timing::recv_stamped(&socket, &mut inbuf)
+            });
+            match read {
+                Ok((n, arrived)) => match Command::decode(&inbuf[..n]) {
                     Ok(c) => {
-                        lock(&shared.timing).answered(c.seq.refl, Instant::now());
+                        lock(&shared.timing).answered(c.seq.refl, arrived);
                         let lost = lock(&shared.faults).incoming_lost();
                         lock(&shared.model).on_command(&c, lost);
                     }

@@ -10,7 +10,82 @@
 //! remote's miss; a measurement sent late is the simulator's.
 
 use crate::bridge::latency::{Histogram, LatencySummary};
-use std::time::{Duration, Instant};
+use std::io;
+use std::net::UdpSocket;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// `SO_TIMESTAMPNS` (and its control message `SCM_TIMESTAMPNS`) on Linux x86-64 and arm64.
+#[cfg(target_os = "linux")]
+const SO_TIMESTAMPNS: libc::c_int = 35;
+
+/// Asks the kernel to stamp every datagram `socket` receives with its arrival time, so that an
+/// answer's round trip ends when it reached the simulator's socket, not when the simulator's
+/// thread got round to reading it. Best effort: without it, the read time is used.
+pub fn stamp_arrivals(socket: &UdpSocket) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        let on: libc::c_int = 1;
+        // SAFETY: a valid socket, a c_int option value that outlives the call.
+        unsafe {
+            libc::setsockopt(
+                socket.as_raw_fd(),
+                libc::SOL_SOCKET,
+                SO_TIMESTAMPNS,
+                (&on as *const libc::c_int).cast(),
+                std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+            );
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = socket;
+}
+
+/// One non-blocking read of `socket`: the datagram's length and when it arrived (the kernel's
+/// stamp, see [`stamp_arrivals`], else now).
+pub fn recv_stamped(socket: &UdpSocket, buf: &mut [u8]) -> io::Result<(usize, Instant)> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        let mut iov = libc::iovec {
+            iov_base: buf.as_mut_ptr().cast(),
+            iov_len: buf.len(),
+        };
+        let mut control = [0u64; 8];
+        // SAFETY: msghdr is plain data; every pointer set below outlives the recvmsg call.
+        let mut msg: libc::msghdr = unsafe { std::mem::zeroed() };
+        msg.msg_iov = &mut iov;
+        msg.msg_iovlen = 1;
+        msg.msg_control = control.as_mut_ptr().cast();
+        msg.msg_controllen = std::mem::size_of_val(&control) as _;
+        // SAFETY: as above.
+        let n = unsafe { libc::recvmsg(socket.as_raw_fd(), &mut msg, libc::MSG_DONTWAIT) };
+        if n < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        let read_at = Instant::now();
+        let mut arrived = read_at;
+        // SAFETY: the control messages the kernel wrote into `control`, walked with its macros.
+        unsafe {
+            let mut c = libc::CMSG_FIRSTHDR(&msg);
+            while !c.is_null() {
+                if (*c).cmsg_level == libc::SOL_SOCKET && (*c).cmsg_type == SO_TIMESTAMPNS {
+                    let ts: libc::timespec = std::ptr::read_unaligned(libc::CMSG_DATA(c).cast());
+                    let stamp = UNIX_EPOCH + Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32);
+                    let age = SystemTime::now().duration_since(stamp).unwrap_or_default();
+                    arrived = read_at.checked_sub(age).unwrap_or(read_at);
+                }
+                c = libc::CMSG_NXTHDR(&msg, c);
+            }
+        }
+        Ok((n as usize, arrived))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let (n, _) = socket.recv_from(buf)?;
+        Ok((n, Instant::now()))
+    }
+}
 
 /// Measurements remembered for matching answers: far more than any answer is late by.
 const REMEMBERED: usize = 64;
@@ -38,9 +113,11 @@ pub struct Timing {
 /// What [`Timing`] found.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct TimingReport {
-    /// Measurement sent -> its answer read, for every answered measurement.
+    /// Measurement sent -> its answer in the simulator's socket (the kernel's arrival stamp),
+    /// for every answered measurement.
     pub round_trip: LatencySummary,
-    /// Answers read more than one cycle after their measurement was sent: the remote's misses.
+    /// Answers that arrived more than one cycle after their measurement was sent: the
+    /// remote's misses.
     pub late_answers: u64,
     /// Measurements never answered (lost either way, or not answered at all).
     pub unanswered: u64,
@@ -150,6 +227,33 @@ mod tests {
         assert_eq!(r.unanswered, 1);
         assert_eq!(r.late_answers, 0);
         assert_eq!(r.round_trip.count, REMEMBERED as u64 + 9);
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn arrival_is_the_kernels_stamp_not_the_read_time() {
+        let a = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let b = UdpSocket::bind("127.0.0.1:0").unwrap();
+        a.set_nonblocking(true).unwrap();
+        stamp_arrivals(&a);
+        let sent = Instant::now();
+        b.send_to(b"answer", a.local_addr().unwrap()).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+        let mut buf = [0u8; 16];
+        let (n, arrived) = recv_stamped(&a, &mut buf).unwrap();
+        let read = Instant::now();
+        assert_eq!(&buf[..n], b"answer");
+        // Arrived right after the send, read 30 ms later.
+        assert!(
+            read - arrived >= Duration::from_millis(25),
+            "{:?}",
+            read - arrived
+        );
+        assert!(arrived + Duration::from_millis(5) >= sent);
+        assert_eq!(
+            recv_stamped(&a, &mut buf).unwrap_err().kind(),
+            io::ErrorKind::WouldBlock
+        );
     }
 
     #[test]
