@@ -255,27 +255,25 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
     (Load::of(&plans, plan_wall), Load::of(&uploads, wall))
 }
 
-/// One row of the plan table.
-fn level_row(client: &str, clients: usize, lat: &[Duration], wall: f64) {
-    println!(
-        "{client:<7}  {clients:>7}  {:>8}  {:>12.0}  {:>6.2}  {:>6.2}  {:>6.2}",
+/// Requests, throughput, p50, p99 and max of sorted latencies, as table cells.
+fn load_cells(lat: &[Duration], wall: f64) -> String {
+    format!(
+        "{:>8}  {:>12.1}  {:>6.2}  {:>6.2}  {:>6.2}",
         lat.len(),
         lat.len() as f64 / wall,
         ms(percentile(lat, 0.5)),
         ms(percentile(lat, 0.99)),
         ms(*lat.last().unwrap_or(&Duration::ZERO))
-    );
+    )
+}
+
+/// One row of the plan table.
+fn level_row(client: &str, clients: usize, lat: &[Duration], wall: f64) {
+    println!("{client:<7}  {clients:>7}  {}", load_cells(lat, wall));
 }
 
 fn report(what: &str, lat: &[Duration], wall: f64) {
-    println!(
-        "{what:<7}  {:>8}  {:>12.1}  {:>6.2}  {:>6.2}  {:>6.2}",
-        lat.len(),
-        lat.len() as f64 / wall,
-        ms(percentile(lat, 0.5)),
-        ms(percentile(lat, 0.99)),
-        ms(*lat.last().unwrap_or(&Duration::ZERO))
-    );
+    println!("{what:<7}  {}", load_cells(lat, wall));
 }
 
 /// Bytes per patient per task: 20 new patients, one 5-trial upload each (4 s at 500 Hz, the
@@ -548,38 +546,17 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     println!("plan: {rows} samples x 22 columns, {bytes} bytes as f32");
     println!("client   clients  requests  throughput/s  p50 ms  p99 ms  max ms");
     for clients in [1usize, 16, 64] {
-        let until = Instant::now() + Duration::from_secs_f64(secs);
-        let tasks: Vec<_> = (0..clients)
-            .map(|_| {
-                let client = client.clone();
-                let url = plan_url.clone();
-                let key = bridge.clone();
-                tokio::spawn(async move {
-                    let mut lat = Vec::new();
-                    while Instant::now() < until {
-                        let t = Instant::now();
-                        let res = client
-                            .get(url.as_str())
-                            .bearer_auth(&key)
-                            .header("accept", "application/octet-stream")
-                            .send()
-                            .await
-                            .unwrap();
-                        assert_eq!(res.status(), 200);
-                        let _ = res.bytes().await.unwrap();
-                        lat.push(t.elapsed());
-                    }
-                    lat
-                })
-            })
-            .collect();
-        let started = Instant::now();
-        let mut all = Vec::new();
-        for t in tasks {
-            all.extend(t.await.unwrap());
-        }
-        all.sort();
-        level_row("reqwest", clients, &all, started.elapsed().as_secs_f64());
+        let (all, wall) = closed_loop(clients, secs, {
+            let (client, url, key) = (client.clone(), plan_url.clone(), bridge.clone());
+            move |_| {
+                client
+                    .get(url.as_str())
+                    .bearer_auth(&key)
+                    .header("accept", "application/octet-stream")
+            }
+        })
+        .await;
+        level_row("reqwest", clients, &all, wall);
     }
     // The same requests from the lean client (see raw_http.rs).
     let addr: std::net::SocketAddr = base.trim_start_matches("http://").parse().unwrap();
