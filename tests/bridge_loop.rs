@@ -49,6 +49,25 @@ fn bridge(strategy: ControlStrategy) -> BridgeLoop {
     .unwrap()
 }
 
+/// A joint-position bridge and a simulator, both scheduled as `realtime` says.
+fn pair_with(realtime: RealtimeConfig) -> (BridgeLoop, KrcSim) {
+    let b = BridgeLoop::spawn(RemoteConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        initial_seq: 65500,
+        realtime,
+        ..RemoteConfig::default()
+    })
+    .unwrap();
+    let sim = sim_for(
+        &b,
+        SimConfig {
+            realtime,
+            ..SimConfig::default()
+        },
+    );
+    (b, sim)
+}
+
 fn sim_for(b: &BridgeLoop, cfg: SimConfig) -> KrcSim {
     KrcSim::spawn(SimConfig {
         remote: b.local_addr(),
@@ -124,20 +143,7 @@ fn streams_a_plan_to_the_goal_with_both_sides_spinning() {
 
 fn streams_to_the_goal(realtime: RealtimeConfig) -> SimReport {
     let _real_time = serial();
-    let b = BridgeLoop::spawn(RemoteConfig {
-        bind: "127.0.0.1:0".parse().unwrap(),
-        initial_seq: 65500,
-        realtime,
-        ..RemoteConfig::default()
-    })
-    .unwrap();
-    let sim = sim_for(
-        &b,
-        SimConfig {
-            realtime,
-            ..SimConfig::default()
-        },
-    );
+    let (b, sim) = pair_with(realtime);
     let id = Uuid::new_v4();
     b.control
         .send(ToLoop::Execute {
@@ -297,9 +303,22 @@ fn loss_reorder_duplicates_and_garbage_never_give_an_unsafe_command() {
 
 #[test]
 fn measurements_stopping_mid_motion_abort_the_execution() {
+    measurements_stop_mid_motion(RealtimeConfig::default());
+}
+
+/// The watchdog fires the same when the loop spins for measurements that no longer come.
+#[test]
+fn measurements_stopping_abort_a_spinning_loop_too() {
+    measurements_stop_mid_motion(RealtimeConfig {
+        fifo_priority: Some(10),
+        spin_us: 500,
+        ..RealtimeConfig::default()
+    });
+}
+
+fn measurements_stop_mid_motion(realtime: RealtimeConfig) {
     let _real_time = serial();
-    let b = bridge(ControlStrategy::JointPosition);
-    let sim = sim_for(&b, SimConfig::default());
+    let (b, sim) = pair_with(realtime);
     let id = Uuid::new_v4();
     b.control
         .send(ToLoop::Execute {

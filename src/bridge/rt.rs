@@ -84,7 +84,11 @@ pub fn run(
     let mut publish_every = 0u32;
     while !shared.stop.load(Ordering::Relaxed) {
         let watchdog = (cycle * missing_cycles.max(1)).max(Duration::from_millis(2));
-        let expect = Expect::at(cadence.next_due(), timing.spin, Instant::now() + watchdog);
+        let now = Instant::now();
+        // Spin only for a measurement at most a cycle overdue: when the KRC stops sending, the
+        // loop spins until the watchdog fires once, then blocks instead of burning its core.
+        let due = cadence.next_due().filter(|d| now < *d + cycle);
+        let expect = Expect::at(due, timing.spin, now + watchdog);
         match wait::recv_from(&socket, &mut inbuf, expect, &mut stalls) {
             Ok((n, from)) => {
                 let received = Instant::now();
