@@ -20,7 +20,8 @@ const SO_TIMESTAMPNS: libc::c_int = 35;
 
 /// Asks the kernel to stamp every datagram `socket` receives with its arrival time, so that an
 /// answer's round trip ends when it reached the simulator's socket, not when the simulator's
-/// thread got round to reading it. Best effort: without it, the read time is used.
+/// thread got round to reading it. Best effort: without it, the read time is used (so also for
+/// the first datagrams, since Linux switches receive stamping on a moment after it is asked).
 pub fn stamp_arrivals(socket: &UdpSocket) {
     #[cfg(target_os = "linux")]
     {
@@ -236,20 +237,27 @@ mod tests {
         let b = UdpSocket::bind("127.0.0.1:0").unwrap();
         a.set_nonblocking(true).unwrap();
         stamp_arrivals(&a);
-        let sent = Instant::now();
-        b.send_to(b"answer", a.local_addr().unwrap()).unwrap();
-        std::thread::sleep(Duration::from_millis(30));
         let mut buf = [0u8; 16];
-        let (n, arrived) = recv_stamped(&a, &mut buf).unwrap();
-        let read = Instant::now();
-        assert_eq!(&buf[..n], b"answer");
+        // The kernel turns receive stamping on for the whole system a moment after the first
+        // socket asks (deferred work); until then it stamps a datagram when it is read. So:
+        // a few tries, each sent only after a pause.
+        let mut waited = Duration::ZERO;
+        for _ in 0..5 {
+            std::thread::sleep(Duration::from_millis(100));
+            let sent = Instant::now();
+            b.send_to(b"answer", a.local_addr().unwrap()).unwrap();
+            std::thread::sleep(Duration::from_millis(30));
+            let (n, arrived) = recv_stamped(&a, &mut buf).unwrap();
+            let read = Instant::now();
+            assert_eq!(&buf[..n], b"answer");
+            assert!(arrived + Duration::from_millis(5) >= sent);
+            waited = read - arrived;
+            if waited >= Duration::from_millis(25) {
+                break;
+            }
+        }
         // Arrived right after the send, read 30 ms later.
-        assert!(
-            read - arrived >= Duration::from_millis(25),
-            "{:?}",
-            read - arrived
-        );
-        assert!(arrived + Duration::from_millis(5) >= sent);
+        assert!(waited >= Duration::from_millis(25), "{waited:?}");
         assert_eq!(
             recv_stamped(&a, &mut buf).unwrap_err().kind(),
             io::ErrorKind::WouldBlock
