@@ -22,6 +22,10 @@ mod postgres_db;
 #[path = "service/raw_http.rs"]
 mod raw_http;
 
+/// The service binary's allocator (see `src/main.rs`), so the benchmark measures what runs.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use dmp_planner::service::config::{open_postgres, open_sqlite};
 use dmp_planner::{AppState, ServiceConfig};
 use postgres_db::TestDatabase;

@@ -8,6 +8,15 @@ use dmp_planner::service::config::{serve, ServeArgs};
 use dmp_planner::service::healthcheck::{check, HealthcheckArgs};
 use dmp_planner::service::migrate::{migrate, MigrateArgs};
 
+/// mimalloc instead of the system allocator: a plan request allocates and frees its rollout
+/// and response buffers on whichever worker runs it, and with glibc's malloc the service
+/// benchmark spent about 15 % of its CPU in malloc and free. Alternating the benchmark built
+/// with each (README, "Service benchmark"), 64 clients got 9261 and 9684 plans/s with glibc,
+/// 15,200 and 14,309 with mimalloc. Set in the binaries, not in the library, so that the core
+/// imposes no allocator on another team's program.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "dmp-planner",
