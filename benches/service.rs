@@ -133,38 +133,47 @@ async fn new_patient(client: &reqwest::Client, base: &str, clinician: &str) -> S
         .to_string()
 }
 
-/// `clients` closed-loop clients for `secs`, client `i` sending `request(i)`; returns the
-/// latencies of successful requests, sorted, and the wall time.
+/// Runs `clients` closed-loop clients for `secs`: `client(i, until)` spawns client `i`, which
+/// returns its latencies once `until` has passed. All latencies sorted, and the wall time.
+pub async fn run_clients(
+    clients: usize,
+    secs: f64,
+    client: impl Fn(usize, Instant) -> tokio::task::JoinHandle<Vec<Duration>>,
+) -> (Vec<Duration>, f64) {
+    let until = Instant::now() + Duration::from_secs_f64(secs);
+    let started = Instant::now();
+    let tasks: Vec<_> = (0..clients).map(|i| client(i, until)).collect();
+    let mut all = Vec::new();
+    for t in tasks {
+        all.extend(t.await.expect("client task"));
+    }
+    all.sort();
+    (all, started.elapsed().as_secs_f64())
+}
+
+/// `clients` closed-loop reqwest clients for `secs`, client `i` sending `request(i)`; returns
+/// the latencies of successful requests, sorted, and the wall time.
 async fn closed_loop<F>(clients: usize, secs: f64, request: F) -> (Vec<Duration>, f64)
 where
     F: Fn(usize) -> reqwest::RequestBuilder + Send + Sync + 'static,
 {
     let request = Arc::new(request);
-    let until = Instant::now() + Duration::from_secs_f64(secs);
-    let started = Instant::now();
-    let tasks: Vec<_> = (0..clients)
-        .map(|i| {
-            let request = request.clone();
-            tokio::spawn(async move {
-                let mut lat = Vec::new();
-                while Instant::now() < until {
-                    let t = Instant::now();
-                    let res = request(i).send().await.unwrap();
-                    let status = res.status();
-                    let _ = res.bytes().await.unwrap();
-                    assert!(status.is_success(), "{status}");
-                    lat.push(t.elapsed());
-                }
-                lat
-            })
+    run_clients(clients, secs, |i, until| {
+        let request = request.clone();
+        tokio::spawn(async move {
+            let mut lat = Vec::new();
+            while Instant::now() < until {
+                let t = Instant::now();
+                let res = request(i).send().await.unwrap();
+                let status = res.status();
+                let _ = res.bytes().await.unwrap();
+                assert!(status.is_success(), "{status}");
+                lat.push(t.elapsed());
+            }
+            lat
         })
-        .collect();
-    let mut all = Vec::new();
-    for t in tasks {
-        all.extend(t.await.unwrap());
-    }
-    all.sort();
-    (all, started.elapsed().as_secs_f64())
+    })
+    .await
 }
 
 /// Requests, throughput and latency of one load.

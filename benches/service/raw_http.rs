@@ -60,30 +60,21 @@ pub async fn closed_loop(
     request: Vec<u8>,
 ) -> (Vec<Duration>, f64) {
     let request = std::sync::Arc::new(request);
-    let until = Instant::now() + Duration::from_secs_f64(secs);
-    let started = Instant::now();
-    let tasks: Vec<_> = (0..clients)
-        .map(|_| {
-            let request = request.clone();
-            tokio::spawn(async move {
-                let mut stream = TcpStream::connect(addr).await.expect("connect");
-                stream.set_nodelay(true).expect("nodelay");
-                let mut buf = Vec::with_capacity(64 * 1024);
-                let mut lat = Vec::new();
-                while Instant::now() < until {
-                    let t = Instant::now();
-                    let (status, _) = exchange(&mut stream, &request, &mut buf).await;
-                    assert_eq!(status, 200);
-                    lat.push(t.elapsed());
-                }
-                lat
-            })
+    crate::run_clients(clients, secs, |_, until| {
+        let request = request.clone();
+        tokio::spawn(async move {
+            let mut stream = TcpStream::connect(addr).await.expect("connect");
+            stream.set_nodelay(true).expect("nodelay");
+            let mut buf = Vec::with_capacity(64 * 1024);
+            let mut lat = Vec::new();
+            while Instant::now() < until {
+                let t = Instant::now();
+                let (status, _) = exchange(&mut stream, &request, &mut buf).await;
+                assert_eq!(status, 200);
+                lat.push(t.elapsed());
+            }
+            lat
         })
-        .collect();
-    let mut all = Vec::new();
-    for t in tasks {
-        all.extend(t.await.expect("client task"));
-    }
-    all.sort();
-    (all, started.elapsed().as_secs_f64())
+    })
+    .await
 }

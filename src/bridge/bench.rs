@@ -128,14 +128,22 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
     .await?;
 
     // The bridge and the simulated KRC at the benchmark's cycle.
+    let bridge_rt = RealtimeConfig {
+        fifo_priority: args.fifo_priority,
+        cpu: args.cpu,
+        spin_us: args.spin_us,
+    };
+    let sim_rt = RealtimeConfig {
+        fifo_priority: args.fifo_priority.map(|p| (p + 1).min(99)),
+        cpu: args
+            .cpu
+            .map(|c| (c + 1) % std::thread::available_parallelism().map_or(1, |n| n.get())),
+        spin_us: args.sim_spin_us,
+    };
     let bridge = Bridge::spawn(
         RemoteConfig {
             bind: "127.0.0.1:0".parse()?,
-            realtime: RealtimeConfig {
-                fifo_priority: args.fifo_priority,
-                cpu: args.cpu,
-                spin_us: args.spin_us,
-            },
+            realtime: bridge_rt,
             ..RemoteConfig::default()
         },
         Some(ServiceLink {
@@ -151,13 +159,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         cycle_s,
         initial_joints: HOME,
         start_after_cycles: Some((0.5 / cycle_s) as u64),
-        realtime: RealtimeConfig {
-            fifo_priority: args.fifo_priority.map(|p| (p + 1).min(99)),
-            cpu: args
-                .cpu
-                .map(|c| (c + 1) % std::thread::available_parallelism().map_or(1, |n| n.get())),
-            spin_us: args.sim_spin_us,
-        },
+        realtime: sim_rt,
         ..SimConfig::default()
     })?;
 
@@ -252,8 +254,8 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         args.http_clients,
         args.fifo_priority,
         args.cpu,
-        if args.fifo_priority.is_some() { args.spin_us } else { 0 },
-        if args.fifo_priority.is_some() { args.sim_spin_us } else { 0 },
+        bridge_rt.spin().as_micros(),
+        sim_rt.spin().as_micros(),
     );
     println!(
         "  answers: {} (of which {} before measuring began)",

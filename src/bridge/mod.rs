@@ -72,10 +72,7 @@ impl BridgeLoop {
         let (control, control_rx) = sync_channel(CONTROL_QUEUE);
         let (events_tx, events) = sync_channel(EVENT_QUEUE);
         let shared = Arc::new(LoopShared::default());
-        let timing = rt::LoopTiming {
-            missing_cycles: cfg.stream.missing_cycles_abort,
-            spin: cfg.realtime.spin(),
-        };
+        let missing_cycles = cfg.stream.missing_cycles_abort;
         let realtime = cfg.realtime;
         let remote = Remote::new(cfg);
         let thread = {
@@ -83,12 +80,10 @@ impl BridgeLoop {
             std::thread::Builder::new()
                 .name("fri-loop".into())
                 .spawn(move || {
-                    let mut timing = timing;
-                    if let Err(e) = realtime::apply(&realtime) {
-                        tracing::warn!(error = %e, "the FRI loop runs without real-time scheduling");
-                        eprintln!("warning: the FRI loop runs without real-time scheduling (and without spinning): {e}");
-                        timing.spin = std::time::Duration::ZERO;
-                    }
+                    let timing = rt::LoopTiming {
+                        missing_cycles,
+                        spin: realtime::enter(&realtime, "the FRI loop"),
+                    };
                     rt::run(socket, remote, control_rx, events_tx, shared, timing)
                 })?
         };

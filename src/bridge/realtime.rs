@@ -30,6 +30,22 @@ impl RealtimeConfig {
     }
 }
 
+/// Applies `cfg` to the calling thread, `who` (e.g. "the FRI loop") saying whose it is in the
+/// warning when it cannot; returns the spin that thread may use: zero unless SCHED_FIFO was
+/// applied (see [`RealtimeConfig::spin_us`]).
+pub fn enter(cfg: &RealtimeConfig, who: &str) -> std::time::Duration {
+    match apply(cfg) {
+        Ok(()) => cfg.spin(),
+        Err(e) => {
+            tracing::warn!(error = %e, "{who} runs without real-time scheduling");
+            eprintln!(
+                "warning: {who} runs without real-time scheduling (and without spinning): {e}"
+            );
+            std::time::Duration::ZERO
+        }
+    }
+}
+
 /// Applies `cfg` to the calling thread. Returns what could not be applied.
 pub fn apply(cfg: &RealtimeConfig) -> Result<(), String> {
     let mut errors = Vec::new();

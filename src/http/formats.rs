@@ -41,31 +41,34 @@ pub fn negotiate(headers: &HeaderMap) -> Result<Format, ApiError> {
     ))
 }
 
-/// Column names of the tabular formats: time, positions, velocities, accelerations, then a
-/// Cartesian plan's joint setpoints and their velocities.
-pub fn columns(plan: &Plan) -> Vec<String> {
-    let mut c = vec!["t".to_string()];
-    c.extend(plan.names.iter().cloned());
-    c.extend(plan.velocity_names.iter().cloned());
-    c.extend(plan.acceleration_names.iter().cloned());
-    if let Some(s) = &plan.setpoints {
-        c.extend(s.names.iter().cloned());
-        c.extend(s.names.iter().map(|n| format!("{n}_vel")));
-    }
-    c
+/// The tabular formats' columns, names and values side by side: time, positions,
+/// velocities, accelerations, then a Cartesian plan's joint setpoints and their velocities.
+struct Table<'a> {
+    names: Vec<String>,
+    data: Vec<&'a [f64]>,
 }
 
-/// Every column of the table, in [`columns`] order.
-fn column_data(plan: &Plan) -> Vec<&[f64]> {
-    let mut c: Vec<&[f64]> = vec![&plan.times];
-    c.extend(plan.position.iter().map(Vec::as_slice));
-    c.extend(plan.velocity.iter().map(Vec::as_slice));
-    c.extend(plan.acceleration.iter().map(Vec::as_slice));
-    if let Some(s) = &plan.setpoints {
-        c.extend(s.position.iter().map(Vec::as_slice));
-        c.extend(s.velocity.iter().map(Vec::as_slice));
+impl<'a> Table<'a> {
+    fn of(plan: &'a Plan) -> Table<'a> {
+        let mut t = Table {
+            names: vec!["t".to_string()],
+            data: vec![&plan.times],
+        };
+        t.add(&plan.names, &plan.position);
+        t.add(&plan.velocity_names, &plan.velocity);
+        t.add(&plan.acceleration_names, &plan.acceleration);
+        if let Some(s) = &plan.setpoints {
+            t.add(&s.names, &s.position);
+            let velocity_names: Vec<String> = s.names.iter().map(|n| format!("{n}_vel")).collect();
+            t.add(&velocity_names, &s.velocity);
+        }
+        t
     }
-    c
+
+    fn add(&mut self, names: &[String], columns: &'a [Vec<f64>]) {
+        self.names.extend(names.iter().cloned());
+        self.data.extend(columns.iter().map(Vec::as_slice));
+    }
 }
 
 /// Row-major little-endian f32 of `data`'s `n` rows, written into place (this is the bridge's
@@ -122,14 +125,14 @@ fn rows(cols: &[Vec<f64>], n: usize) -> Vec<Vec<f64>> {
 pub fn render(plan: &Plan, format: Format) -> Response {
     let n = plan.times.len();
     let mut headers = HeaderMap::new();
-    let columns = columns(plan);
+    let table = Table::of(plan);
     let put = |h: &mut HeaderMap, k: &'static str, v: String| {
         if let Ok(v) = HeaderValue::from_str(&v) {
             h.insert(k, v);
         }
     };
     put(&mut headers, "x-time-step", format!("{}", plan.dt));
-    put(&mut headers, "x-columns", columns.join(","));
+    put(&mut headers, "x-columns", table.names.join(","));
     put(&mut headers, "x-rows", n.to_string());
     put(&mut headers, "x-space", plan.space.as_str().to_string());
     put(
@@ -178,25 +181,13 @@ pub fn render(plan: &Plan, format: Format) -> Response {
             (headers, axum::Json(body)).into_response()
         }
         Format::Csv => {
-            use std::fmt::Write;
-            let data = column_data(plan);
-            let mut out = String::with_capacity(n * columns.len() * 12);
-            out.push_str(&columns.join(","));
-            out.push('\n');
-            for k in 0..n {
-                for (i, column) in data.iter().enumerate() {
-                    if i > 0 {
-                        out.push(',');
-                    }
-                    let _ = write!(out, "{}", column[k]);
-                }
-                out.push('\n');
-            }
+            let out =
+                crate::csv_table::write_columns(&table.names[1..], &plan.times, &table.data[1..]);
             headers.insert(header::CONTENT_TYPE, HeaderValue::from_static("text/csv"));
             (headers, out).into_response()
         }
         Format::F32 => {
-            let out = f32_rows(&column_data(plan), n);
+            let out = f32_rows(&table.data, n);
             headers.insert(
                 header::CONTENT_TYPE,
                 HeaderValue::from_static("application/octet-stream"),

@@ -261,11 +261,7 @@ impl Drop for KrcSim {
 /// with `realtime.spin_us`, spins the last part of the cycle so the next measurement leaves
 /// on time instead of when the thread is woken.
 fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
-    let mut spin = cfg.realtime.spin();
-    if let Err(e) = crate::bridge::realtime::apply(&cfg.realtime) {
-        eprintln!("warning: krc-sim runs without real-time scheduling (and without spinning): {e}");
-        spin = Duration::ZERO;
-    }
+    let spin = crate::bridge::realtime::enter(&cfg.realtime, "krc-sim");
     if socket.set_nonblocking(true).is_err() {
         return;
     }
@@ -273,7 +269,7 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
     let cycle = Duration::from_secs_f64(cfg.cycle_s);
     let mut out = [0u8; MSR_SIZE];
     let mut inbuf = [0u8; 2048];
-    let mut pending: VecDeque<(Instant, Vec<u8>)> = VecDeque::new();
+    let mut pending: VecDeque<Delayed> = VecDeque::new();
     let mut deadline = Instant::now();
     let mut cycles = 0u64;
     let mut stalls = Stalls::default();
@@ -294,7 +290,14 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
                         let _ = socket.send_to(&out, cfg.remote);
                         lock(&shared.timing).sent(m.seq.send, deadline, Instant::now());
                     } else {
-                        insert_sorted(&mut pending, now + after, out.to_vec());
+                        insert_sorted(
+                            &mut pending,
+                            Delayed {
+                                at: now + after,
+                                seq: m.seq.send,
+                                bytes: out.to_vec(),
+                            },
+                        );
                     }
                 }
             }
@@ -311,20 +314,16 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
         }
         loop {
             let now = Instant::now();
-            while pending.front().is_some_and(|(at, _)| *at <= now) {
-                let (_, bytes) = pending.pop_front().expect("checked");
-                let _ = socket.send_to(&bytes, cfg.remote);
+            while pending.front().is_some_and(|d| d.at <= now) {
+                let d = pending.pop_front().expect("checked");
+                let _ = socket.send_to(&d.bytes, cfg.remote);
                 // A delayed measurement's lateness is the fault injector's: book it on time.
-                if let Ok(m) = crate::fri::Measurement::decode(&bytes) {
-                    let now = Instant::now();
-                    lock(&shared.timing).sent(m.seq.send, now, now);
-                }
+                let now = Instant::now();
+                lock(&shared.timing).sent(d.seq, now, now);
             }
             // The socket is read empty before the cycle ends: an answer already in it when the
             // simulator itself wakes late still counts as in time, as it would on a real KRC.
-            let until = pending
-                .front()
-                .map_or(deadline, |(at, _)| (*at).min(deadline));
+            let until = pending.front().map_or(deadline, |d| d.at.min(deadline));
             let expect = Expect::at(Some(deadline), spin, until);
             let read = wait::wait_for(&socket, expect, &mut stalls, || {
                 timing::recv_stamped(&socket, &mut inbuf)
@@ -352,7 +351,14 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
     }
 }
 
-fn insert_sorted(q: &mut VecDeque<(Instant, Vec<u8>)>, at: Instant, bytes: Vec<u8>) {
-    let pos = q.partition_point(|(t, _)| *t <= at);
-    q.insert(pos, (at, bytes));
+/// A measurement the fault injector holds back until `at`.
+struct Delayed {
+    at: Instant,
+    seq: u16,
+    bytes: Vec<u8>,
+}
+
+fn insert_sorted(q: &mut VecDeque<Delayed>, d: Delayed) {
+    let pos = q.partition_point(|p| p.at <= d.at);
+    q.insert(pos, d);
 }

@@ -54,11 +54,9 @@ impl Request {
         let demonstrated: usize = model
             .subtasks
             .iter()
-            .map(|s| match (&s.joint, &s.cartesian) {
-                (Some(p), _) if self.space == Space::Joint => p.samples,
-                (_, Some(c)) => c.position.samples,
-                (Some(p), None) => p.samples,
-                (None, None) => 0,
+            .filter_map(|s| match self.space {
+                Space::Joint => s.joint.as_ref().map(|p| p.samples),
+                Space::Cartesian => s.cartesian.as_ref().map(|c| c.position.samples),
             })
             .sum();
         demonstrated.max(samples as usize) <= LIGHT_STEPS
