@@ -432,6 +432,9 @@ fn records_a_guided_demonstration_in_monitor_mode() {
     while sim.handle().playing() {
         std::thread::sleep(Duration::from_millis(10));
     }
+    // The playback ends when its last sample is ticked, not when the loop has read it: a few
+    // cycles more before stopping, so the recording holds the whole playback.
+    std::thread::sleep(Duration::from_secs_f64(10.0 * CYCLE));
     b.control.send(ToLoop::StopRecording { id }).unwrap();
     let samples = loop {
         if let Event::Recorded { id: i, samples } = rx.recv_timeout(Duration::from_secs(5)).unwrap()
