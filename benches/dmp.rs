@@ -1,9 +1,11 @@
-//! Speed of the core: fit, rollout and kernel-count search of a 7-dimensional, 1000-sample
+//! Speed of the core: fit, rollout, integration and kernel-count search of a 7-dimensional, 1000-sample
 //! trajectory. Run with `cargo bench --bench dmp`; the README quotes the medians. "fit" learns
 //! the weights (what other DMP libraries' fit does); "with-report" also reconstructs the
 //! demonstration for NDE and MSI, as `learn` does.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
+use dmp_planner::dmp::superposition::UnitResponses;
+use dmp_planner::dmp::transformation::{Boundary, Forcing, TransformationSystem};
 use dmp_planner::dmp::{
     fit_weights, learn, KernelCount, LayoutKind, LearnOptions, RegressionKind, RolloutSpec,
     Trajectory,
@@ -87,6 +89,72 @@ fn rollout(c: &mut Criterion) {
     group.finish();
 }
 
+/// The integration alone, 7 dimensions x 1000 steps (the rollout's inner loop): the blocked
+/// integrator against the plain loop it replaces, in one run.
+fn integrate(c: &mut Criterion) {
+    let system = TransformationSystem::default();
+    let samples = 1001;
+    let bounds: Vec<Boundary> = (0..7)
+        .map(|d| Boundary {
+            start: 0.1 * d as f64,
+            start_velocity: 0.0,
+            goal: 1.0 - 0.1 * d as f64,
+        })
+        .collect();
+    let profiles: Vec<Vec<f64>> = (0..7)
+        .map(|d| {
+            (0..samples)
+                .map(|k| (0.01 * (k * (d + 1)) as f64).sin())
+                .collect()
+        })
+        .collect();
+    let amplitudes = vec![1.0; 7];
+    let forcing = Forcing {
+        profiles: &profiles,
+        amplitudes: &amplitudes,
+    };
+    let h = 2.0 / (samples - 1) as f64;
+    let mut group = c.benchmark_group("euler_7x1000_keep_every_7th");
+    group.bench_function("blocked", |b| {
+        b.iter(|| system.euler_many(2.0, black_box(&bounds), h, &forcing, samples, 7))
+    });
+    group.bench_function("plain-loop", |b| {
+        b.iter(|| system.euler_many_reference(2.0, black_box(&bounds), h, &forcing, samples, 7))
+    });
+    group.finish();
+
+    // 146 kept samples of 7 dimensions (a 100 Hz plan's subtask), integrated with m sub-steps
+    // each, or summed from unit responses as a rollout does.
+    let mut group = c.benchmark_group("euler_7x146_kept");
+    for m in [1usize, 2, 4, 7] {
+        let samples = 145 * m + 1;
+        let profiles: Vec<Vec<f64>> = (0..7)
+            .map(|d| {
+                (0..samples)
+                    .map(|k| (0.01 * (k * (d + 1)) as f64 / m as f64).sin())
+                    .collect()
+            })
+            .collect();
+        let forcing = Forcing {
+            profiles: &profiles,
+            amplitudes: &amplitudes,
+        };
+        let h = 2.0 / (samples - 1) as f64;
+        group.bench_with_input(BenchmarkId::new("integrated", m), &m, |b, &m| {
+            b.iter(|| system.euler_many(2.0, black_box(&bounds), h, &forcing, samples, m))
+        });
+        let responses = UnitResponses::integrate(&system, &profiles, samples, m);
+        group.bench_with_input(BenchmarkId::new("superposed", m), &m, |b, _| {
+            b.iter(|| {
+                (0..7)
+                    .map(|d| responses.states(d, black_box(bounds[d]), 1.0, 2.0))
+                    .collect::<Vec<_>>()
+            })
+        });
+    }
+    group.finish();
+}
+
 fn search(c: &mut Criterion) {
     let demo = joints();
     let mut group = c.benchmark_group("kernel_search_7x1000");
@@ -109,6 +177,6 @@ fn search(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500));
-    targets = fit, rollout, search
+    targets = fit, rollout, integrate, search
 }
 criterion_main!(benches);

@@ -230,8 +230,19 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         }
     }
     let targets = Arc::new(targets);
+    let plan_path = "tasks/drinking/plan?start=0.05,0.35,0.02,-1.1,0.05,0.55,0.05&dt=0.01";
+    let (_, bridge, patient) = &targets[0];
+    let probe = client
+        .get(format!("{base}/v1/patients/{patient}/{plan_path}"))
+        .bearer_auth(bridge)
+        .header("accept", "application/octet-stream")
+        .send()
+        .await
+        .unwrap();
+    let rows = probe.headers()["x-rows"].to_str().unwrap().to_string();
+    let bytes = probe.bytes().await.unwrap().len();
     println!(
-        "{CLINICS} clinics x {PATIENTS} patients, {CLIENTS} clients (client i -> patient i mod {}):",
+        "{CLINICS} clinics x {PATIENTS} patients, {CLIENTS} clients (client i -> patient i mod {}), plans of {rows} samples ({bytes} bytes):",
         CLINICS * PATIENTS
     );
     println!("load     requests  throughput/s  p50 ms  p99 ms  max ms");
@@ -240,9 +251,7 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         move |i| {
             let (_, bridge, patient) = &targets[i % targets.len()];
             client
-                .get(format!(
-                    "{base}/v1/patients/{patient}/tasks/drinking/plan?start=0.05,0.35,0.02,-1.1,0.05,0.55,0.05&dt=0.01"
-                ))
+                .get(format!("{base}/v1/patients/{patient}/{plan_path}"))
                 .bearer_auth(bridge)
                 .header("accept", "application/octet-stream")
         }

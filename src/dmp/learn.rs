@@ -184,7 +184,7 @@ pub fn fit_weights(demo: &Trajectory, opts: &LearnOptions) -> Result<Primitive, 
         system: opts.system,
         phase: opts.phase,
         dims,
-        profile: Default::default(),
+        memo: Default::default(),
     })
 }
 
@@ -247,7 +247,7 @@ pub fn learn_each(
             system: opts.system,
             phase: opts.phase,
             dims,
-            profile: Default::default(),
+            memo: Default::default(),
         },
         report,
     })

@@ -14,6 +14,7 @@
 //! | regression: LWR and least squares | [`regression`] | eq. 11-12 |
 //! | one learned dimension and its fit | [`dimension`] | eq. 10 |
 //! | multi-dimensional primitive, rollout | [`primitive`] | |
+//! | a rollout as a sum of unit responses | [`superposition`] | eq. 1 |
 //! | generalisation to a new start and goal: eq. 2 or shape-kept offsets | [`generalisation`] | eq. 2 |
 //! | learning, kernel-count search | [`learn`], [`search`] | III.B |
 //! | metrics: NDE, MSI, memory, T_ind | [`metrics`] | eq. 13-16 |
@@ -39,6 +40,7 @@ pub mod primitive;
 pub mod quaternion;
 pub mod regression;
 pub mod search;
+pub mod superposition;
 pub mod trajectory;
 pub mod transformation;
 

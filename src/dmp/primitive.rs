@@ -4,14 +4,15 @@
 use serde::{Deserialize, Serialize};
 
 use std::rc::Rc;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use super::basis::BasisRows;
 use super::dimension::DimensionPrimitive;
 use super::forcing::{phases, unit_grid};
 use super::generalisation::{add_offsets, extent, GoalScaling, Progress, Similarity};
 use super::phase::PhaseSystem;
-use super::transformation::{Boundary, Forcing, Integrator, States, TransformationSystem};
+use super::superposition::UnitResponses;
+use super::transformation::{Boundary, Integrator, States, TransformationSystem};
 use super::DmpError;
 
 /// Dimensions that share one phase: they start and end together.
@@ -24,9 +25,9 @@ pub struct Primitive {
     pub system: TransformationSystem,
     pub phase: PhaseSystem,
     pub dims: Vec<DimensionPrimitive>,
-    /// The last forcing profile a rollout computed (see [`ForcingProfile`]).
+    /// The last forcing profile and unit responses a rollout computed (see [`RolloutMemo`]).
     #[serde(skip)]
-    pub profile: ProfileMemo,
+    pub memo: RolloutMemo,
 }
 
 /// `x(s_k) * Sum_i phi_i(s_k) w_i` of every dimension on a uniform grid of normalised time: the
@@ -39,18 +40,42 @@ pub struct ForcingProfile {
     pub dims: Vec<Vec<f64>>,
 }
 
-/// A one-entry memo of the last [`ForcingProfile`]. It is a cache, not data: clones start
-/// empty, comparisons ignore it, and it is never serialised.
+/// What a rollout on one grid computes that depends only on the primitive and the grid: the
+/// last [`ForcingProfile`] and the last [`UnitResponses`] (one entry each). It is a cache, not
+/// data: clones start empty, comparisons ignore it, and it is never serialised.
 #[derive(Debug, Default)]
-pub struct ProfileMemo(std::sync::Mutex<Option<Arc<ForcingProfile>>>);
+pub struct RolloutMemo {
+    profile: Mutex<Option<Arc<ForcingProfile>>>,
+    responses: Mutex<Option<Arc<UnitResponses>>>,
+}
 
-impl Clone for ProfileMemo {
+/// The entry of `slot` if `fits` it, else the one `make` gives, remembered.
+fn remembered<T>(
+    slot: &Mutex<Option<Arc<T>>>,
+    fits: impl Fn(&T) -> bool,
+    make: impl FnOnce() -> T,
+) -> Arc<T> {
+    if let Some(hit) = slot
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .as_ref()
+        .filter(|t| fits(t))
+    {
+        return hit.clone();
+    }
+    // Computed outside the lock: other rollouts of the primitive keep going meanwhile.
+    let made = Arc::new(make());
+    *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(made.clone());
+    made
+}
+
+impl Clone for RolloutMemo {
     fn clone(&self) -> Self {
         Self::default()
     }
 }
 
-impl PartialEq for ProfileMemo {
+impl PartialEq for RolloutMemo {
     fn eq(&self, _: &Self) -> bool {
         true
     }
@@ -140,24 +165,37 @@ impl Primitive {
     /// The forcing profile on a uniform grid of `samples` samples, from the memo when the last
     /// rollout used the same grid.
     pub fn forcing_profile(&self, samples: usize) -> Arc<ForcingProfile> {
-        let mut memo = self.profile.0.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(p) = memo.as_ref().filter(|p| p.samples == samples) {
-            return p.clone();
-        }
-        let s = unit_grid(samples);
-        let x = phases(&s, &self.phase);
-        let rows = self.shared_rows(&s);
-        let profile = Arc::new(ForcingProfile {
-            samples,
-            dims: self
-                .dims
-                .iter()
-                .zip(&rows)
-                .map(|(d, r)| d.forcing.values_on(r, &x, 1.0))
-                .collect(),
-        });
-        *memo = Some(profile.clone());
-        profile
+        remembered(
+            &self.memo.profile,
+            |p| p.samples == samples,
+            || {
+                let s = unit_grid(samples);
+                let x = phases(&s, &self.phase);
+                let rows = self.shared_rows(&s);
+                ForcingProfile {
+                    samples,
+                    dims: self
+                        .dims
+                        .iter()
+                        .zip(&rows)
+                        .map(|(d, r)| d.forcing.values_on(r, &x, 1.0))
+                        .collect(),
+                }
+            },
+        )
+    }
+
+    /// The unit responses on a uniform grid of `samples` samples keeping every `stride`-th,
+    /// from the memo when the last rollout used the same grid.
+    pub fn unit_responses(&self, samples: usize, stride: usize) -> Arc<UnitResponses> {
+        remembered(
+            &self.memo.responses,
+            |r| r.samples == samples && r.stride == stride,
+            || {
+                let profile = self.forcing_profile(samples);
+                UnitResponses::integrate(&self.system, &profile.dims, samples, stride)
+            },
+        )
     }
 
     /// Kernel activations on the grid `s` for every dimension, computed once for dimensions that
@@ -255,22 +293,10 @@ impl Primitive {
                 // demonstration's, on which learning made the scheme exact; only every m-th
                 // state is kept.
                 let m = self.euler_substeps(grid.steps);
-                let fine = TimeGrid {
-                    duration,
-                    steps: grid.steps * m,
-                };
-                let profile = self.forcing_profile(fine.steps + 1);
-                self.system.euler_many(
-                    duration,
-                    &boundaries,
-                    fine.dt(),
-                    &Forcing {
-                        profiles: &profile.dims,
-                        amplitudes: &amplitudes,
-                    },
-                    fine.steps + 1,
-                    m,
-                )
+                let responses = self.unit_responses(grid.steps * m + 1, m);
+                (0..n)
+                    .map(|i| responses.states(i, boundaries[i], amplitudes[i], duration))
+                    .collect()
             }
             Integrator::Rk4 => {
                 let profile = self.forcing_profile(2 * grid.steps + 1);

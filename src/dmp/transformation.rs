@@ -120,9 +120,14 @@ impl TransformationSystem {
     }
 
     /// [`TransformationSystem::euler`] for several dimensions at once on a uniform grid of
-    /// `samples` samples with step `h`, keeping every `stride`-th state. Each dimension's step
-    /// depends on its previous one; interleaving independent dimensions in one loop lets the
-    /// processor overlap those chains instead of waiting on each in turn.
+    /// `samples` samples with step `h`, keeping every `stride`-th state.
+    ///
+    /// Each dimension's step depends on its previous one, so one dimension alone leaves the
+    /// processor waiting on that chain. The dimensions are integrated [`LANES`] at a time as
+    /// fixed-size arrays, which the compiler keeps in vector registers and steps together; the
+    /// sub-steps between two kept states run without the bookkeeping of keeping one. Every
+    /// dimension sees exactly the arithmetic of [`TransformationSystem::euler`] with a constant
+    /// step, in the same order, so the result does not depend on how dimensions are grouped.
     pub fn euler_many(
         &self,
         tau: f64,
@@ -132,37 +137,46 @@ impl TransformationSystem {
         samples: usize,
         stride: usize,
     ) -> Vec<States> {
-        let dims = boundaries.len();
         let stride = stride.max(1);
-        let kept = samples.div_ceil(stride);
-        let inv_tau = 1.0 / tau;
-        let inv_tau2 = inv_tau * inv_tau;
-        let (alpha, alpha_beta) = (self.alpha_y, self.alpha_y * self.beta_y);
-        let c = h * inv_tau;
-        let (keep, from_y) = (1.0 - c * alpha, -c * alpha_beta);
+        let mut out = vec![States::default(); boundaries.len()];
+        let step = EulerStep::new(self, tau, h);
+        for (block, first) in out.chunks_mut(LANES).zip((0..).step_by(LANES)) {
+            let lanes = block.len();
+            let profiles = &forcing.profiles[first..first + lanes];
+            let amplitudes = &forcing.amplitudes[first..first + lanes];
+            let bounds = &boundaries[first..first + lanes];
+            step.integrate_block(bounds, profiles, amplitudes, samples, stride, block);
+        }
+        out
+    }
+    /// [`TransformationSystem::euler_many`] written as the plain loop over steps and
+    /// dimensions: the reference the blocked one is tested against and benchmarked with.
+    pub fn euler_many_reference(
+        &self,
+        tau: f64,
+        boundaries: &[Boundary],
+        h: f64,
+        forcing: &Forcing,
+        samples: usize,
+        stride: usize,
+    ) -> Vec<States> {
+        let stride = stride.max(1);
+        let step = EulerStep::new(self, tau, h);
         let mut y: Vec<f64> = boundaries.iter().map(|b| b.start).collect();
         let mut z: Vec<f64> = boundaries.iter().map(|b| tau * b.start_velocity).collect();
-        let pull: Vec<f64> = boundaries.iter().map(|b| alpha_beta * b.goal).collect();
-        let mut out: Vec<States> = (0..dims)
-            .map(|_| States {
-                position: Vec::with_capacity(kept),
-                velocity: Vec::with_capacity(kept),
-                acceleration: Vec::with_capacity(kept),
-            })
-            .collect();
+        let mut out = vec![States::default(); boundaries.len()];
         for k in 0..samples {
-            let record = k % stride == 0;
-            for d in 0..dims {
-                let drive = pull[d] + forcing.amplitudes[d] * forcing.profiles[d][k];
-                if record {
-                    let dz = drive - alpha_beta * y[d] - alpha * z[d];
-                    let o = &mut out[d];
-                    o.position.push(y[d]);
-                    o.velocity.push(z[d] * inv_tau);
-                    o.acceleration.push(dz * inv_tau2);
+            for (d, b) in boundaries.iter().enumerate() {
+                let drive =
+                    step.alpha_beta * b.goal + forcing.amplitudes[d] * forcing.profiles[d][k];
+                if k % stride == 0 {
+                    let dz = drive - step.alpha_beta * y[d] - step.alpha * z[d];
+                    out[d].position.push(y[d]);
+                    out[d].velocity.push(z[d] * step.inv_tau);
+                    out[d].acceleration.push(dz * step.inv_tau2);
                 }
-                z[d] = keep * z[d] + (from_y * y[d] + c * drive);
-                y[d] += c * z[d];
+                z[d] = step.keep * z[d] + (step.from_y * y[d] + step.c * drive);
+                y[d] += step.c * z[d];
             }
         }
         out
@@ -194,5 +208,178 @@ impl TransformationSystem {
             }
         }
         out
+    }
+}
+
+/// Dimensions [`TransformationSystem::euler_many`] integrates together.
+pub const LANES: usize = 8;
+
+/// The constants of one semi-implicit Euler step of fixed size `h`.
+struct EulerStep {
+    tau: f64,
+    alpha: f64,
+    alpha_beta: f64,
+    inv_tau: f64,
+    inv_tau2: f64,
+    /// `h / tau`.
+    c: f64,
+    /// `1 - c alpha_y`: what is left of `z` after one step's damping.
+    keep: f64,
+    /// `-c alpha_y beta_y`: the spring's pull per unit of `y`.
+    from_y: f64,
+}
+
+impl EulerStep {
+    fn new(system: &TransformationSystem, tau: f64, h: f64) -> Self {
+        let inv_tau = 1.0 / tau;
+        let (alpha, alpha_beta) = (system.alpha_y, system.alpha_y * system.beta_y);
+        let c = h * inv_tau;
+        Self {
+            tau,
+            alpha,
+            alpha_beta,
+            inv_tau,
+            inv_tau2: inv_tau * inv_tau,
+            c,
+            keep: 1.0 - c * alpha,
+            from_y: -c * alpha_beta,
+        }
+    }
+
+    /// Up to [`LANES`] dimensions (`bounds`, their forcing profiles and amplitudes) into `out`.
+    /// Unused lanes start at rest with no pull and no forcing, and stay there.
+    // The lane loops index several fixed-size arrays in step, which is what lets them be
+    // vectorised; iterator chains over five arrays would say the same less plainly.
+    #[allow(clippy::needless_range_loop)]
+    fn integrate_block(
+        &self,
+        bounds: &[Boundary],
+        profiles: &[Vec<f64>],
+        amplitudes: &[f64],
+        samples: usize,
+        stride: usize,
+        out: &mut [States],
+    ) {
+        let lanes = bounds.len();
+        debug_assert!(lanes <= LANES && profiles.len() == lanes && amplitudes.len() == lanes);
+        let (mut y, mut z) = ([0.0; LANES], [0.0; LANES]);
+        let (mut pull, mut amplitude) = ([0.0; LANES], [0.0; LANES]);
+        for (l, b) in bounds.iter().enumerate() {
+            y[l] = b.start;
+            z[l] = self.tau * b.start_velocity;
+            pull[l] = self.alpha_beta * b.goal;
+            amplitude[l] = amplitudes[l];
+        }
+        // An unused lane reads the first profile, times a zero amplitude.
+        let profile: [&[f64]; LANES] =
+            std::array::from_fn(|l| &profiles[if l < lanes { l } else { 0 }][..samples]);
+        let (c, keep, from_y) = (self.c, self.keep, self.from_y);
+        // Kept states, a row of lanes per kept sample: one store of all lanes at a time, spread
+        // into the dimensions' columns at the end.
+        let kept = samples.div_ceil(stride);
+        let (mut ys, mut vs, mut accs) = (
+            Vec::with_capacity(kept),
+            Vec::with_capacity(kept),
+            Vec::with_capacity(kept),
+        );
+        let mut k = 0;
+        while k < samples {
+            let mut dz = [0.0; LANES];
+            let mut v = [0.0; LANES];
+            for l in 0..LANES {
+                let drive = pull[l] + amplitude[l] * profile[l][k];
+                dz[l] = (drive - self.alpha_beta * y[l] - self.alpha * z[l]) * self.inv_tau2;
+                v[l] = z[l] * self.inv_tau;
+            }
+            ys.push(y);
+            vs.push(v);
+            accs.push(dz);
+            let end = (k + stride).min(samples);
+            for i in k..end {
+                let f: [f64; LANES] = std::array::from_fn(|l| profile[l][i]);
+                for l in 0..LANES {
+                    let drive = pull[l] + amplitude[l] * f[l];
+                    z[l] = keep * z[l] + (from_y * y[l] + c * drive);
+                    y[l] += c * z[l];
+                }
+            }
+            k = end;
+        }
+        for (l, o) in out.iter_mut().enumerate() {
+            o.position = ys.iter().map(|r| r[l]).collect();
+            o.velocity = vs.iter().map(|r| r[l]).collect();
+            o.acceleration = accs.iter().map(|r| r[l]).collect();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `dims` dimensions with different starts, goals, velocities and forcing.
+    fn case(dims: usize, samples: usize) -> (Vec<Boundary>, Vec<Vec<f64>>, Vec<f64>) {
+        let bounds = (0..dims)
+            .map(|d| Boundary {
+                start: 0.1 * d as f64 - 0.3,
+                start_velocity: 0.05 * (d % 3) as f64,
+                goal: 1.0 - 0.2 * d as f64,
+            })
+            .collect();
+        let profiles = (0..dims)
+            .map(|d| {
+                (0..samples)
+                    .map(|k| (0.01 * k as f64 * (d + 1) as f64).sin() * 40.0)
+                    .collect()
+            })
+            .collect();
+        let amplitudes = (0..dims).map(|d| 0.5 + 0.25 * d as f64).collect();
+        (bounds, profiles, amplitudes)
+    }
+
+    #[test]
+    fn blocked_integration_equals_the_plain_loop_bit_for_bit() {
+        let system = TransformationSystem::default();
+        // Fewer, exactly as many and more dimensions than a block; strides that divide the
+        // samples and that do not.
+        for dims in [1, 7, LANES, LANES + 1, 2 * LANES + 3] {
+            for (samples, stride) in [(1001, 1), (1001, 7), (1000, 7), (5, 9), (1, 1)] {
+                let (bounds, profiles, amplitudes) = case(dims, samples);
+                let forcing = Forcing {
+                    profiles: &profiles,
+                    amplitudes: &amplitudes,
+                };
+                let h = 2.0 / (samples.max(2) - 1) as f64;
+                let blocked = system.euler_many(2.0, &bounds, h, &forcing, samples, stride);
+                let plain = system.euler_many_reference(2.0, &bounds, h, &forcing, samples, stride);
+                assert_eq!(blocked.len(), dims);
+                assert_eq!(blocked[0].position.len(), samples.div_ceil(stride));
+                assert_eq!(
+                    blocked, plain,
+                    "{dims} dimensions, {samples} samples / {stride}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn many_dimensions_at_once_follow_the_single_dimension_integration() {
+        let system = TransformationSystem::default();
+        let (samples, tau) = (501, 1.5);
+        let (bounds, profiles, amplitudes) = case(7, samples);
+        let h = tau / (samples - 1) as f64;
+        let forcing = Forcing {
+            profiles: &profiles,
+            amplitudes: &amplitudes,
+        };
+        let many = system.euler_many(tau, &bounds, h, &forcing, samples, 1);
+        let times: Vec<f64> = (0..samples).map(|k| k as f64 * h).collect();
+        for d in 0..7 {
+            let f: Vec<f64> = profiles[d].iter().map(|p| p * amplitudes[d]).collect();
+            let one = system.euler(tau, bounds[d], &times, &f);
+            for (a, b) in many[d].position.iter().zip(&one.position) {
+                assert!((a - b).abs() < 1e-9, "dimension {d}: {a} against {b}");
+            }
+        }
     }
 }

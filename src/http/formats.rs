@@ -72,13 +72,14 @@ impl<'a> Table<'a> {
 }
 
 /// Row-major little-endian f32 of `data`'s `n` rows, written into place (this is the bridge's
-/// format, on every plan request: one pass, no per-value iterator chain).
+/// format, on every plan request). Column by column: each column is read in order and its
+/// cells are written a fixed stride apart, with no per-row walk over the columns.
 fn f32_rows(data: &[&[f64]], n: usize) -> Vec<u8> {
-    let width = data.len();
-    let mut out = vec![0u8; n * width * 4];
-    for (k, row) in out.chunks_exact_mut(width * 4).enumerate() {
-        for (cell, column) in row.chunks_exact_mut(4).zip(data) {
-            cell.copy_from_slice(&(column[k] as f32).to_le_bytes());
+    let row = data.len() * 4;
+    let mut out = vec![0u8; n * row];
+    for (j, column) in data.iter().enumerate() {
+        for (cells, v) in out.chunks_exact_mut(row).zip(&column[..n]) {
+            cells[j * 4..j * 4 + 4].copy_from_slice(&(*v as f32).to_le_bytes());
         }
     }
     out

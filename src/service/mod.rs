@@ -39,8 +39,14 @@ impl Default for ServiceConfig {
     }
 }
 
+/// What every handler shares. One `Arc` around all of it: each request clones the state a few
+/// times (extractors, middleware), and one reference count is cheaper to bump from both cores
+/// than one per part.
 #[derive(Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+/// The parts of [`AppState`].
+pub struct Shared {
     pub storage: Arc<dyn Storage>,
     pub config: Arc<ServiceConfig>,
     pub metrics: metrics_exporter_prometheus::PrometheusHandle,
@@ -57,9 +63,16 @@ pub struct AppState {
     pub learn_jobs: Arc<learn_jobs::LearnJobs>,
 }
 
+impl std::ops::Deref for AppState {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
+}
+
 impl AppState {
     pub fn new(storage: Arc<dyn Storage>, config: ServiceConfig) -> AppState {
-        AppState {
+        AppState(Arc::new(Shared {
             storage,
             learn_slots: Arc::new(Semaphore::new(config.learn_concurrency.max(1))),
             plan_slots: Arc::new(Semaphore::new(config.learn_concurrency.max(1))),
@@ -68,7 +81,7 @@ impl AppState {
             writes: TaskTracker::new(),
             models: Arc::new(learning::ModelCache::default()),
             learn_jobs: Arc::new(learn_jobs::LearnJobs::default()),
-        }
+        }))
     }
 
     /// Run a write to completion on its own task, whatever happens to the request.

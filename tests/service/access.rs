@@ -184,8 +184,8 @@ async fn clinic_names_are_unique_and_keys_need_a_known_clinic() {
     assert_eq!(problem(res, 400).await, "malformed_json");
 }
 
-/// Reads are audited in batches of multi-row INSERTs: a burst larger than one statement's rows
-/// must come back whole, once each, with the request ids of the reads.
+/// Reads are audited in batches, one INSERT of a JSON array per clinic and batch: a burst must
+/// come back whole, once each, with the request ids, the key and the role of the reads.
 #[tokio::test]
 async fn every_read_of_a_burst_is_audited_once() {
     let app = spawn_app().await;
@@ -212,6 +212,12 @@ async fn every_read_of_a_burst_is_audited_once() {
         .unwrap()
         .iter()
         .filter(|e| e["action"] == "read" && e["resource"] == url.trim_start_matches("/v1/"))
+        .inspect(|e| {
+            assert_eq!(e["role"], "clinician", "{e}");
+            assert!(e["actor"].as_str().is_some_and(|a| !a.is_empty()), "{e}");
+            assert!(e["at"].as_str().is_some_and(|t| t.starts_with("20")), "{e}");
+            assert!(e["detail"].is_null(), "{e}");
+        })
         .map(|e| e["request_id"].as_str().expect("a read has its request id"))
         .collect();
     assert_eq!(read_ids.len(), reads);

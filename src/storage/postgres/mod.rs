@@ -102,7 +102,10 @@ impl PostgresStorage {
         let pool = connect::pool(&config).await?;
         tokio::fs::create_dir_all(&config.export_dir).await?;
         Ok(PostgresStorage {
-            reads: ReadAudit::start(Arc::new(audit::ReadWriter { pool: pool.clone() })),
+            reads: ReadAudit::start(
+                Arc::new(audit::ReadWriter { pool: pool.clone() }),
+                crate::storage::read_audit::LINGER,
+            ),
             pool,
             models: std::sync::Mutex::new(HashMap::new()),
             export_dir: config.export_dir,

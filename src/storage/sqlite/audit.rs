@@ -2,7 +2,7 @@
 //! every clinic catalog). Triggers in the migrations refuse UPDATE and DELETE on it.
 
 use crate::storage::read_audit::Read;
-use crate::storage::{now, Actor, AuditEntry, Result};
+use crate::storage::{now, Actor, AuditEntry, Result, StorageError};
 use sqlx::{Row, SqliteConnection, SqlitePool};
 
 pub async fn append(
@@ -40,27 +40,45 @@ pub async fn append_at(
     Ok(())
 }
 
-/// Rows per INSERT statement: 7 bound values each, far below SQLite's limit on parameters.
-const ROWS_PER_STATEMENT: usize = 128;
+/// One read as the JSON object [`append_reads`] unpacks.
+#[derive(serde::Serialize)]
+struct ReadRow<'a> {
+    at: &'a str,
+    actor: &'a str,
+    role: &'a str,
+    action: &'a str,
+    resource: &'a str,
+    request_id: Option<&'a str>,
+}
 
-/// Append a batch of reads with few statements: every statement is a round trip to the SQLite worker
-/// thread, so one multi-row INSERT per 128 rows costs a fraction of one INSERT per row.
+/// Append a batch of reads in one statement: the rows go in as one JSON array bound to one
+/// parameter, and `json_each` unpacks them in order. Every statement is a round trip to the
+/// SQLite worker thread, and this one's text never changes, so it is prepared once per
+/// connection and a batch of any size costs one round trip (multi-row INSERTs cost one per
+/// chunk, and a new preparation for every chunk size).
 pub async fn append_reads(conn: &mut SqliteConnection, rows: &[Read]) -> Result<()> {
-    for chunk in rows.chunks(ROWS_PER_STATEMENT) {
-        let mut insert = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
-            "INSERT INTO audit (at, actor, role, action, resource, request_id, detail) ",
-        );
-        insert.push_values(chunk, |mut row, e| {
-            row.push_bind(&e.at)
-                .push_bind(&e.actor.key_id)
-                .push_bind(e.actor.role.as_str())
-                .push_bind(&e.action)
-                .push_bind(&e.resource)
-                .push_bind(e.actor.request_id.as_deref())
-                .push_bind(None::<&str>);
-        });
-        insert.build().execute(&mut *conn).await?;
-    }
+    let rows: Vec<ReadRow> = rows
+        .iter()
+        .map(|r| ReadRow {
+            at: &r.at,
+            actor: &r.actor.key_id,
+            role: r.actor.role.as_str(),
+            action: &r.action,
+            resource: &r.resource,
+            request_id: r.actor.request_id.as_deref(),
+        })
+        .collect();
+    let json = serde_json::to_string(&rows)
+        .map_err(|e| StorageError::Internal(format!("audit rows as JSON: {e}")))?;
+    sqlx::query(
+        "INSERT INTO audit (at, actor, role, action, resource, request_id, detail) \
+         SELECT value ->> 'at', value ->> 'actor', value ->> 'role', value ->> 'action', \
+                value ->> 'resource', value ->> 'request_id', NULL \
+         FROM json_each(?) ORDER BY key",
+    )
+    .bind(json)
+    .execute(conn)
+    .await?;
     Ok(())
 }
 

@@ -124,7 +124,7 @@ impl SqliteStorage {
         Ok(SqliteStorage {
             root,
             deployment,
-            reads: ReadAudit::start(catalogs.clone()),
+            reads: ReadAudit::start(catalogs.clone(), crate::storage::read_audit::LINGER),
             catalogs,
             keys: std::sync::RwLock::new(HashMap::new()),
             patients: Mutex::new(HashMap::new()),

@@ -1,5 +1,5 @@
 //! Where the batched read audit ([`crate::storage::read_audit`]) writes on SQLite: a batch of
-//! one clinic goes into that clinic's catalog in one transaction, with multi-row INSERTs.
+//! one clinic goes into that clinic's catalog in one transaction, as one INSERT.
 
 use super::audit;
 use super::catalogs::Catalogs;

@@ -4,7 +4,7 @@
 
 use super::request::{pose_of, pose_row};
 use super::Plan;
-use crate::dmp::{DmpError, GoalScaling, RolloutSpec};
+use crate::dmp::{DmpError, GoalScaling, RolloutSpec, TimeGrid};
 use crate::http::error::{code, ApiError};
 use crate::service::learning::codec::Compiled;
 use crate::service::learning::CARTESIAN_COLUMNS;
@@ -65,13 +65,23 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
             Vec::new(),
         ),
     };
+    // The samples the subtasks will give (chained ones share their first with the previous
+    // one's last), so the plan's columns are allocated once.
+    let samples: usize = recorded
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            TimeGrid::new(r * scale, chain.dt).map_or(0, |g| g.steps + 1 - usize::from(i > 0))
+        })
+        .sum();
+    let columns = |n: usize| (0..n).map(|_| Vec::with_capacity(samples)).collect();
     let mut plan = Plan {
         space: chain.space,
         dt: chain.dt,
-        times: Vec::new(),
-        position: vec![Vec::new(); dims],
-        velocity: vec![Vec::new(); velocity_names.len()],
-        acceleration: vec![Vec::new(); acceleration_names.len()],
+        times: Vec::with_capacity(samples),
+        position: columns(dims),
+        velocity: columns(velocity_names.len()),
+        acceleration: columns(acceleration_names.len()),
         names,
         velocity_names,
         acceleration_names,
@@ -148,14 +158,14 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
             .push(plan.times.len().saturating_sub(skip));
         plan.times
             .extend(piece.times.iter().skip(skip).map(|t| t + offset));
-        for (dst, src) in plan.position.iter_mut().zip(&piece.position) {
-            dst.extend(src.iter().skip(skip));
-        }
-        for (dst, src) in plan.velocity.iter_mut().zip(&piece.velocity) {
-            dst.extend(src.iter().skip(skip));
-        }
-        for (dst, src) in plan.acceleration.iter_mut().zip(&piece.acceleration) {
-            dst.extend(src.iter().skip(skip));
+        for (dst, src) in [
+            (&mut plan.position, &piece.position),
+            (&mut plan.velocity, &piece.velocity),
+            (&mut plan.acceleration, &piece.acceleration),
+        ] {
+            for (dst, src) in dst.iter_mut().zip(src) {
+                dst.extend_from_slice(&src[skip..]);
+            }
         }
         offset += piece.times[piece.times.len() - 1];
         start = Some(piece.position.iter().map(|c| c[c.len() - 1]).collect());

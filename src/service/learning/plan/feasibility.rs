@@ -30,7 +30,14 @@ impl JointTrack<'_> {
 
     /// The first position violation anywhere, else the first velocity violation: a position
     /// violation cannot be cured by slowing down, so it is the one to report.
+    ///
+    /// Every plan is checked, and nearly every one is within its limits: a pass over each
+    /// column finds that (NaN and infinities fail it), and only a track that fails it is
+    /// searched sample by sample for the first violation to report.
     pub fn check(&self, limits: &JointLimits) -> Result<(), Violation> {
+        if self.within(limits) {
+            return Ok(());
+        }
         for k in 0..self.times.len() {
             if let Err(limit) = limits.check_position(&self.at(self.position, k), 0.0) {
                 return Err(Violation { sample: k, limit });
@@ -42,6 +49,24 @@ impl JointTrack<'_> {
             }
         }
         Ok(())
+    }
+
+    /// Whether every position and velocity is a number inside its limits.
+    fn within(&self, limits: &JointLimits) -> bool {
+        // `&` rather than a short-circuiting `all`, so the pass over a column is branch-free.
+        let inside = |col: &[f64], lo: f64, hi: f64| {
+            col.iter().fold(true, |ok, &v| ok & (v >= lo) & (v <= hi))
+        };
+        let positions = self
+            .position
+            .iter()
+            .enumerate()
+            .all(|(j, col)| inside(col, limits.lower(j, 0.0), limits.upper(j, 0.0)));
+        positions
+            && self.velocity.iter().enumerate().all(|(j, col)| {
+                let limit = limits.velocity_rad_s[j];
+                inside(col, -limit, limit)
+            })
     }
 
     /// Largest `|velocity| / limit` over every joint and sample.
@@ -96,6 +121,41 @@ mod tests {
         assert!(matches!(e.limit, LimitViolation::Position { joint: 4, .. }));
         assert!((tr.velocity_ratio(&limits) - 3.0 / 110f64.to_radians()).abs() < 1e-12);
         assert!((tr.position_margin(&limits) - (120f64.to_radians() - 2.2)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_track_inside_its_limits_passes_and_a_number_that_is_not_finite_does_not() {
+        let limits = JointLimits::default();
+        let q: Vec<Vec<f64>> = (0..7)
+            .map(|j| vec![0.0, limits.upper(j, 0.0), limits.lower(j, 0.0)])
+            .collect();
+        let v: Vec<Vec<f64>> = (0..7).map(|j| vec![limits.velocity_rad_s[j]; 3]).collect();
+        let (t, q, v) = track(q, v);
+        let tr = |q: &[Vec<f64>], v: &[Vec<f64>]| {
+            JointTrack {
+                times: &t,
+                position: q,
+                velocity: v,
+            }
+            .check(&limits)
+        };
+        assert_eq!(tr(&q, &v), Ok(()), "limits themselves are inside");
+        for bad in [f64::NAN, f64::INFINITY] {
+            let mut v = v.clone();
+            v[6][2] = bad;
+            let e = tr(&q, &v).unwrap_err();
+            assert_eq!(e.sample, 2);
+            assert!(matches!(
+                e.limit,
+                LimitViolation::NotFinite { joint: 7, .. }
+            ));
+            let mut q = q.clone();
+            q[0][1] = bad;
+            assert!(matches!(
+                tr(&q, &v).unwrap_err().limit,
+                LimitViolation::NotFinite { joint: 1, .. }
+            ));
+        }
     }
 
     #[test]
