@@ -20,10 +20,10 @@
 //! sample, with no step waiting on the one before. A robot bridge planning at its fixed cycle
 //! pays the integration once instead of on every plan. Measured on 146 kept samples of 7
 //! dimensions (`cargo bench --bench dmp -- euler_7x146`): integrating with 1, 2, 4 and 7
-//! sub-steps per sample took 5.3, 6.0, 7.1 and 9.5 us, the sum 2.2-2.4 us at every sub-step
-//! count (keeping the integrated states is itself most of the cost at one sub-step). The sum
-//! reads more memory (four stored responses per output), so a service planning for many
-//! patients in turn, whose responses are not in cache, gains less. The sum rounds differently from stepping
+//! sub-steps per sample took 3.6, 4.4, 6.1 and 8.7 us, the sum 2.3-2.4 us at every sub-step
+//! count. The price is the first rollout on a grid, which integrates the responses and sums
+//! them, and memory: the sum reads stored responses, so a service planning for many patients
+//! in turn, whose responses are not in cache, gains less. The sum rounds differently from stepping
 //! the state itself, by a few units of the last place of the movement's size (tests bound it);
 //! it is used on the first rollout of a grid too, so a plan does not depend on what was
 //! remembered.
