@@ -133,6 +133,19 @@ async fn new_patient(client: &reqwest::Client, base: &str, clinician: &str) -> S
         .to_string()
 }
 
+/// One plan in the bridge's format: its rows (the `x-rows` header) and bytes.
+async fn probe_plan(client: &reqwest::Client, url: &str, bridge: &str) -> (String, usize) {
+    let res = client
+        .get(url)
+        .bearer_auth(bridge)
+        .header("accept", "application/octet-stream")
+        .send()
+        .await
+        .unwrap();
+    let rows = res.headers()["x-rows"].to_str().unwrap().to_string();
+    (rows, res.bytes().await.unwrap().len())
+}
+
 /// Runs `clients` closed-loop clients for `secs`: `client(i, until)` spawns client `i`, which
 /// returns its latencies once `until` has passed. All latencies sorted, and the wall time.
 pub async fn run_clients(
@@ -232,15 +245,12 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
     let targets = Arc::new(targets);
     let plan_path = "tasks/drinking/plan?start=0.05,0.35,0.02,-1.1,0.05,0.55,0.05&dt=0.01";
     let (_, bridge, patient) = &targets[0];
-    let probe = client
-        .get(format!("{base}/v1/patients/{patient}/{plan_path}"))
-        .bearer_auth(bridge)
-        .header("accept", "application/octet-stream")
-        .send()
-        .await
-        .unwrap();
-    let rows = probe.headers()["x-rows"].to_str().unwrap().to_string();
-    let bytes = probe.bytes().await.unwrap().len();
+    let (rows, bytes) = probe_plan(
+        client,
+        &format!("{base}/v1/patients/{patient}/{plan_path}"),
+        bridge,
+    )
+    .await;
     println!(
         "{CLINICS} clinics x {PATIENTS} patients, {CLIENTS} clients (client i -> patient i mod {}), plans of {rows} samples ({bytes} bytes):",
         CLINICS * PATIENTS
@@ -556,15 +566,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     let plan_url = Arc::new(format!(
         "{base}/v1/patients/{patient}/tasks/drinking/plan?start=0.05,0.35,0.02,-1.1,0.05,0.55,0.05&dt=0.01"
     ));
-    let probe = client
-        .get(plan_url.as_str())
-        .bearer_auth(&bridge)
-        .header("accept", "application/octet-stream")
-        .send()
-        .await
-        .unwrap();
-    let rows = probe.headers()["x-rows"].to_str().unwrap().to_string();
-    let bytes = probe.bytes().await.unwrap().len();
+    let (rows, bytes) = probe_plan(&client, &plan_url, &bridge).await;
     println!("plan: {rows} samples x 22 columns, {bytes} bytes as f32");
     println!("client   clients  requests  throughput/s  p50 ms  p99 ms  max ms");
     for clients in [1usize, 16, 64] {

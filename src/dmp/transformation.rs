@@ -149,6 +149,7 @@ impl TransformationSystem {
         }
         out
     }
+
     /// [`TransformationSystem::euler_many`] written as the plain loop over steps and
     /// dimensions: the reference the blocked one is tested against and benchmarked with.
     pub fn euler_many_reference(
