@@ -37,9 +37,8 @@ use std::sync::{Arc, Mutex};
 pub struct UnitResponses {
     pub samples: usize,
     pub stride: usize,
-    /// `alpha_y` and `alpha_y beta_y`, for the acceleration.
-    alpha: f64,
-    alpha_beta: f64,
+    /// The gains the responses were integrated with (the acceleration needs them too).
+    system: TransformationSystem,
     spring: Arc<SpringResponses>,
     /// Each dimension's forcing profile at amplitude 1, from rest at 0 towards 0.
     forcing: Vec<Response>,
@@ -101,35 +100,32 @@ fn spring_responses(
     if let Some((_, hit)) = lock().iter().find(|(k, _)| *k == key) {
         return hit.clone();
     }
-    let h = 1.0 / (samples.max(2) - 1) as f64;
     let unit = |start, start_velocity, goal| Boundary {
         start,
         start_velocity,
         goal,
     };
     let quiet = vec![vec![0.0; samples]; 3];
-    let [start, velocity, goal]: [States; 3] = system
-        .euler_many(
-            1.0,
-            &[
-                unit(1.0, 0.0, 0.0),
-                unit(0.0, 1.0, 0.0),
-                unit(0.0, 0.0, 1.0),
-            ],
-            h,
-            &Forcing {
-                profiles: &quiet,
-                amplitudes: &[0.0; 3],
-            },
-            samples,
-            stride,
-        )
-        .try_into()
-        .expect("three responses");
+    let [start, velocity, goal]: [Response; 3] = normalised(
+        system,
+        &[
+            unit(1.0, 0.0, 0.0),
+            unit(0.0, 1.0, 0.0),
+            unit(0.0, 0.0, 1.0),
+        ],
+        &Forcing {
+            profiles: &quiet,
+            amplitudes: &[0.0; 3],
+        },
+        samples,
+        stride,
+    )
+    .try_into()
+    .expect("three responses");
     let made = Arc::new(SpringResponses {
-        start: start.into(),
-        velocity: velocity.into(),
-        goal: goal.into(),
+        start,
+        velocity,
+        goal,
     });
     let mut table = lock();
     if table.len() >= SHARED_GRIDS {
@@ -137,6 +133,23 @@ fn spring_responses(
     }
     table.push((key, made.clone()));
     made
+}
+
+/// The scheme run from `bounds` with `forcing` in normalised time (`tau = 1`, step
+/// `1 / (samples - 1)`), every `stride`-th state kept.
+fn normalised(
+    system: &TransformationSystem,
+    bounds: &[Boundary],
+    forcing: &Forcing,
+    samples: usize,
+    stride: usize,
+) -> Vec<Response> {
+    let h = 1.0 / (samples.max(2) - 1) as f64;
+    system
+        .euler_many(1.0, bounds, h, forcing, samples, stride)
+        .into_iter()
+        .map(Response::from)
+        .collect()
 }
 
 impl UnitResponses {
@@ -147,16 +160,14 @@ impl UnitResponses {
         samples: usize,
         stride: usize,
     ) -> Self {
-        let h = 1.0 / (samples.max(2) - 1) as f64;
         let rest = Boundary {
             start: 0.0,
             start_velocity: 0.0,
             goal: 0.0,
         };
-        let forcing = system.euler_many(
-            1.0,
+        let forcing = normalised(
+            system,
             &vec![rest; profiles.len()],
-            h,
             &Forcing {
                 profiles,
                 amplitudes: &vec![1.0; profiles.len()],
@@ -167,10 +178,9 @@ impl UnitResponses {
         Self {
             samples,
             stride,
-            alpha: system.alpha_y,
-            alpha_beta: system.alpha_y * system.beta_y,
+            system: *system,
             spring: spring_responses(system, samples, stride),
-            forcing: forcing.into_iter().map(Response::from).collect(),
+            forcing,
             forcing_kept: profiles
                 .iter()
                 .map(|p| {
@@ -207,13 +217,17 @@ impl UnitResponses {
         let position = sum(|r| &r.position);
         let mut velocity = sum(|r| &r.velocity);
         // The scheme's own acceleration of the summed state: `tau z' = drive - a b y - a z`.
-        let pull = self.alpha_beta * b.goal;
+        let (alpha, alpha_beta) = (
+            self.system.alpha_y,
+            self.system.alpha_y * self.system.beta_y,
+        );
+        let pull = alpha_beta * b.goal;
         let n = position.len();
         let (kept, y, z) = (&self.forcing_kept[d][..n], &position[..n], &velocity[..n]);
         let acceleration = (0..n)
             .map(|k| {
                 let drive = pull + amplitude * kept[k];
-                (drive - self.alpha_beta * y[k] - self.alpha * z[k]) * inv_tau2
+                (drive - alpha_beta * y[k] - alpha * z[k]) * inv_tau2
             })
             .collect();
         for v in &mut velocity {
