@@ -1120,7 +1120,14 @@ components:
         action: { type: string, description: "create, read, plan, export, erase, relearn, revoke" }
         resource: { type: string }
         request_id: { type: [string, "null"] }
-        detail: { type: [string, "null"] }
+        detail:
+          type: [string, "null"]
+          description: >-
+            What else the action needs said. Identical reads (same key, role, action and
+            resource) audited in one batch (the audit writer's 20 ms window, at most 1000 reads)
+            are one entry: its `at` and `request_id` are the first read's, and its detail is
+            JSON text `{"reads": n, "at": [...], "request_id": [...]}` with every read's time
+            and request id in order. A single read has no detail.
     AuditPage:
       type: object
       required: [entries]

@@ -2,7 +2,7 @@
 //!
 //! A read changes nothing, so its audit row need not share a transaction with anything; writing
 //! one transaction per plan would put a catalog write on the bridge's hot path and make every
-//! plan of a clinic queue behind the others. The row's time is taken when the read happens.
+//! plan of a clinic queue behind the others. The read's time is taken when the read happens.
 //! Listing the audit log first flushes what is queued, so a reader sees every read before it;
 //! closing drains the queue. Each backend says how a batch of one clinic is written
 //! ([`ReadSink`], one INSERT per clinic and batch on either backend); the batching is the same
@@ -14,10 +14,20 @@
 //! pays a queue push and nothing else. A crash loses at most the reads of that window, which
 //! were never acknowledged as audited to anyone (the plans themselves were answered). A flush
 //! ends the wait at once.
+//!
+//! Identical reads of one window (same key, role, action and resource: a bridge planning the
+//! same task again and again) are one row, a [`ReadRun`]: the row's time and request id are
+//! the first read's, and its detail lists every read's time and request id, so nothing is lost.
+//! A single read is a row of its own with no detail, as before. Why: a row costs the catalog a
+//! B-tree insert of a few microseconds on the database's worker thread, which shares the cores
+//! with the requests, and under a burst these writes were the largest part of the plans' tail
+//! latency (README, "Service benchmark"); a run costs one insert however many reads it holds.
+//! A run holds at most [`RUN`] reads, so that no row grows without bound.
 
 use crate::storage::{now, Actor, Result, StorageError};
 use async_trait::async_trait;
-use std::collections::BTreeMap;
+use serde::Serialize;
+use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::sync::{mpsc, oneshot};
@@ -32,10 +42,81 @@ pub struct Read {
     pub resource: String,
 }
 
-/// Where a backend writes the reads of one clinic, in one transaction.
+/// Identical reads (same key, role, action and resource) of one window: one audit row.
+pub struct ReadRun {
+    /// The first read: the row's time, key, action and resource.
+    pub first: Read,
+    /// Every read's time and request id, in order, the first's included.
+    pub reads: Vec<(String, Option<String>)>,
+}
+
+/// The detail of a run of more than one read.
+#[derive(Serialize)]
+struct RunDetail<'a> {
+    reads: usize,
+    at: Vec<&'a str>,
+    request_id: Vec<Option<&'a str>>,
+}
+
+impl ReadRun {
+    fn of(first: Read) -> ReadRun {
+        let reads = vec![(first.at.clone(), first.actor.request_id.clone())];
+        ReadRun { first, reads }
+    }
+
+    /// The row's detail: none for a single read, else JSON text
+    /// `{"reads": n, "at": [...], "request_id": [...]}` with every read's time and request id.
+    pub fn detail(&self) -> Option<String> {
+        (self.reads.len() > 1).then(|| {
+            let detail = RunDetail {
+                reads: self.reads.len(),
+                at: self.reads.iter().map(|(at, _)| at.as_str()).collect(),
+                request_id: self.reads.iter().map(|(_, id)| id.as_deref()).collect(),
+            };
+            serde_json::to_string(&detail).expect("strings serialise")
+        })
+    }
+}
+
+/// Groups one clinic's reads, in order, into runs of identical reads of at most [`RUN`]; the
+/// runs are in the order of their first reads.
+fn runs(reads: Vec<Read>) -> Vec<ReadRun> {
+    let mut members: Vec<Vec<usize>> = Vec::new();
+    let mut open: HashMap<(&str, &str, &str, &str), usize> = HashMap::new();
+    for (k, r) in reads.iter().enumerate() {
+        let key = (
+            r.actor.key_id.as_str(),
+            r.actor.role.as_str(),
+            r.action.as_str(),
+            r.resource.as_str(),
+        );
+        match open.get(&key) {
+            Some(&i) if members[i].len() < RUN => members[i].push(k),
+            _ => {
+                open.insert(key, members.len());
+                members.push(vec![k]);
+            }
+        }
+    }
+    let mut reads: Vec<Option<Read>> = reads.into_iter().map(Some).collect();
+    let mut take = |k: usize| reads[k].take().expect("each read is in one run");
+    members
+        .into_iter()
+        .map(|m| {
+            let mut run = ReadRun::of(take(m[0]));
+            for &k in &m[1..] {
+                let r = take(k);
+                run.reads.push((r.at, r.actor.request_id));
+            }
+            run
+        })
+        .collect()
+}
+
+/// Where a backend writes runs of reads of one clinic, one row per run, in one transaction.
 #[async_trait]
 pub trait ReadSink: Send + Sync + 'static {
-    async fn write(&self, clinic: Uuid, reads: &[Read]) -> Result<()>;
+    async fn write(&self, clinic: Uuid, runs: &[ReadRun]) -> Result<()>;
 }
 
 enum Message {
@@ -43,8 +124,11 @@ enum Message {
     Flush(oneshot::Sender<()>),
 }
 
-/// Most reads of one clinic written in one transaction.
+/// Most rows (runs) of one clinic written in one transaction.
 const BATCH: usize = 1024;
+
+/// Most reads in one run (one row): about 70 bytes of detail each.
+pub const RUN: usize = 1000;
 
 /// How long the writer collects reads after the first one before writing them.
 pub const LINGER: Duration = Duration::from_millis(20);
@@ -134,9 +218,10 @@ async fn writer<S: ReadSink>(
             }
         }
         for (clinic, reads) in by_clinic {
-            for reads in reads.chunks(BATCH) {
-                if let Err(e) = sink.write(clinic, reads).await {
-                    tracing::error!(%clinic, error = %e, lost = reads.len(), "could not write read audit rows");
+            for runs in runs(reads).chunks(BATCH) {
+                if let Err(e) = sink.write(clinic, runs).await {
+                    let lost: usize = runs.iter().map(|r| r.reads.len()).sum();
+                    tracing::error!(%clinic, error = %e, lost, "could not write read audit rows");
                 }
             }
         }
@@ -149,16 +234,17 @@ async fn writer<S: ReadSink>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::storage::Role;
     use std::sync::Mutex;
 
-    /// Remembers each write: the clinic and how many reads.
+    /// Remembers each write: the clinic and how many rows (runs).
     #[derive(Default)]
     struct Book(Mutex<Vec<(Uuid, usize)>>);
 
     #[async_trait]
     impl ReadSink for Book {
-        async fn write(&self, clinic: Uuid, reads: &[Read]) -> Result<()> {
-            self.0.lock().unwrap().push((clinic, reads.len()));
+        async fn write(&self, clinic: Uuid, runs: &[ReadRun]) -> Result<()> {
+            self.0.lock().unwrap().push((clinic, runs.len()));
             Ok(())
         }
     }
@@ -169,6 +255,66 @@ mod tests {
             role: crate::storage::Role::Bridge,
             request_id: None,
         }
+    }
+
+    fn read(key: &str, role: Role, action: &str, resource: &str, k: usize) -> Read {
+        Read {
+            clinic: Uuid::nil(),
+            at: format!("t{k}"),
+            actor: Actor {
+                key_id: key.into(),
+                role,
+                request_id: Some(format!("r{k}")),
+            },
+            action: action.into(),
+            resource: resource.into(),
+        }
+    }
+
+    #[test]
+    fn identical_reads_are_one_run_that_keeps_every_time_and_request_id() {
+        use Role::{Bridge, Clinician};
+        let reads = vec![
+            read("a", Bridge, "plan", "p/1", 0),
+            read("a", Bridge, "plan", "p/2", 1),
+            read("a", Bridge, "plan", "p/1", 2),
+            read("b", Bridge, "plan", "p/1", 3),
+            read("a", Clinician, "plan", "p/1", 4),
+            read("a", Bridge, "read", "p/1", 5),
+            read("a", Bridge, "plan", "p/1", 6),
+        ];
+        let runs = runs(reads);
+        let firsts: Vec<&str> = runs.iter().map(|r| r.first.at.as_str()).collect();
+        assert_eq!(
+            firsts,
+            ["t0", "t1", "t3", "t4", "t5"],
+            "in order of first reads"
+        );
+        let sizes: Vec<usize> = runs.iter().map(|r| r.reads.len()).collect();
+        assert_eq!(sizes, [3, 1, 1, 1, 1]);
+        assert_eq!(runs[0].first.actor.request_id.as_deref(), Some("r0"));
+        let detail: serde_json::Value =
+            serde_json::from_str(&runs[0].detail().expect("a run of three has detail")).unwrap();
+        assert_eq!(
+            detail,
+            serde_json::json!({"reads": 3, "at": ["t0", "t2", "t6"], "request_id": ["r0", "r2", "r6"]})
+        );
+        assert!(
+            runs[1..].iter().all(|r| r.detail().is_none()),
+            "single reads"
+        );
+    }
+
+    #[test]
+    fn a_run_holds_at_most_run_reads() {
+        let reads = (0..2 * RUN + 1)
+            .map(|k| read("a", Role::Bridge, "plan", "p", k))
+            .collect();
+        let runs = runs(reads);
+        let sizes: Vec<usize> = runs.iter().map(|r| r.reads.len()).collect();
+        assert_eq!(sizes, [RUN, RUN, 1]);
+        assert_eq!(runs[1].first.at, format!("t{RUN}"));
+        assert_eq!(runs[2].first.at, format!("t{}", 2 * RUN));
     }
 
     fn written(book: &Book) -> Vec<(Uuid, usize)> {
@@ -190,14 +336,16 @@ mod tests {
         // A window far longer than the test: only a flush can end it.
         let audit = ReadAudit::start(book.clone(), Duration::from_secs(3600));
         let (a, b) = (Uuid::new_v4(), Uuid::new_v4());
+        // Clinic a: BATCH + 10 different resources, one run each (two writes); clinic b: one
+        // resource read again and again, one run.
         for i in 0..(BATCH + 10) {
-            audit.record(a, &actor(), "plan", "x").unwrap();
+            audit.record(a, &actor(), "plan", &format!("x{i}")).unwrap();
             if i % 2 == 0 {
                 audit.record(b, &actor(), "plan", "y").unwrap();
             }
         }
         soon(audit.flush()).await.unwrap();
-        let mut expected = vec![(a, BATCH), (a, 10), (b, BATCH / 2 + 5)];
+        let mut expected = vec![(a, BATCH), (a, 10), (b, 1)];
         expected.sort();
         assert_eq!(written(&book), expected);
 

@@ -184,8 +184,9 @@ async fn clinic_names_are_unique_and_keys_need_a_known_clinic() {
     assert_eq!(problem(res, 400).await, "malformed_json");
 }
 
-/// Reads are audited in batches, one INSERT of a JSON array per clinic and batch: a burst must
-/// come back whole, once each, with the request ids, the key and the role of the reads.
+/// Reads are audited in batches, identical reads of a batch as one row whose detail lists each
+/// read: a burst must come back whole, every read once, with its time and request id, and the
+/// key and role of the reads.
 #[tokio::test]
 async fn every_read_of_a_burst_is_audited_once() {
     let app = spawn_app().await;
@@ -196,8 +197,11 @@ async fn every_read_of_a_burst_is_audited_once() {
     for _ in 0..reads {
         requests.spawn(app.get(&url, &s.clinician).send());
     }
+    let mut answered = std::collections::HashSet::new();
     while let Some(res) = requests.join_next().await {
-        assert!(res.unwrap().unwrap().status().is_success());
+        let res = res.unwrap().unwrap();
+        assert!(res.status().is_success());
+        answered.insert(res.headers()["x-request-id"].to_str().unwrap().to_string());
     }
     let audit: Value = app
         .get("/v1/audit?limit=1000", &s.clinician)
@@ -207,22 +211,52 @@ async fn every_read_of_a_burst_is_audited_once() {
         .json()
         .await
         .unwrap();
-    let read_ids: Vec<&str> = audit["entries"]
+    let rows: Vec<&Value> = audit["entries"]
         .as_array()
         .unwrap()
         .iter()
         .filter(|e| e["action"] == "read" && e["resource"] == url.trim_start_matches("/v1/"))
-        .inspect(|e| {
-            assert_eq!(e["role"], "clinician", "{e}");
-            assert!(e["actor"].as_str().is_some_and(|a| !a.is_empty()), "{e}");
-            assert!(e["at"].as_str().is_some_and(|t| t.starts_with("20")), "{e}");
-            assert!(e["detail"].is_null(), "{e}");
-        })
-        .map(|e| e["request_id"].as_str().expect("a read has its request id"))
         .collect();
-    assert_eq!(read_ids.len(), reads);
-    let distinct: std::collections::HashSet<&str> = read_ids.iter().copied().collect();
-    assert_eq!(distinct.len(), reads, "each read once");
+    let mut audited = Vec::new();
+    for e in &rows {
+        assert_eq!(e["role"], "clinician", "{e}");
+        assert!(e["actor"].as_str().is_some_and(|a| !a.is_empty()), "{e}");
+        let at = e["at"].as_str().expect("a time");
+        assert!(at.starts_with("20"), "{e}");
+        let id = e["request_id"].as_str().expect("a read has its request id");
+        match e["detail"].as_str() {
+            None => audited.push(id.to_string()),
+            Some(detail) => {
+                let d: Value = serde_json::from_str(detail).expect("a run's detail is JSON");
+                let (times, ids) = (
+                    d["at"].as_array().unwrap(),
+                    d["request_id"].as_array().unwrap(),
+                );
+                assert_eq!(d["reads"].as_u64(), Some(times.len() as u64), "{e}");
+                assert_eq!(ids.len(), times.len(), "{e}");
+                assert_eq!(
+                    (times[0].as_str(), ids[0].as_str()),
+                    (Some(at), Some(id)),
+                    "{e}"
+                );
+                assert!(
+                    times.windows(2).all(|w| w[0].as_str() <= w[1].as_str()),
+                    "{e}"
+                );
+                audited.extend(ids.iter().map(|i| i.as_str().unwrap().to_string()));
+            }
+        }
+    }
+    assert_eq!(audited.len(), reads, "every read once");
+    let distinct: std::collections::HashSet<String> = audited.into_iter().collect();
+    assert_eq!(
+        distinct, answered,
+        "the request ids the reads were answered with"
+    );
+    assert!(
+        rows.len() < reads,
+        "a burst of identical reads is fewer rows than reads"
+    );
 }
 
 #[tokio::test]

@@ -3,7 +3,7 @@
 //! insert and select, and triggers refuse UPDATE, DELETE and TRUNCATE to everyone.
 
 use super::tx::{self, Mode};
-use crate::storage::read_audit::{Read, ReadSink};
+use crate::storage::read_audit::{ReadRun, ReadSink};
 use crate::storage::{now, Actor, AuditEntry, Result};
 use async_trait::async_trait;
 use sqlx::postgres::PgRow;
@@ -126,24 +126,26 @@ pub struct ReadWriter {
 
 #[async_trait]
 impl ReadSink for ReadWriter {
-    async fn write(&self, clinic: Uuid, reads: &[Read]) -> Result<()> {
+    async fn write(&self, clinic: Uuid, runs: &[ReadRun]) -> Result<()> {
         let mut tx = tx::begin(&self.pool, clinic, Mode::Write).await?;
-        let column = |f: fn(&Read) -> &str| reads.iter().map(f).collect::<Vec<&str>>();
-        let request_ids: Vec<Option<&str>> = reads
+        let column = |f: fn(&ReadRun) -> &str| runs.iter().map(f).collect::<Vec<&str>>();
+        let request_ids: Vec<Option<&str>> = runs
             .iter()
-            .map(|r| r.actor.request_id.as_deref())
+            .map(|r| r.first.actor.request_id.as_deref())
             .collect();
+        let details: Vec<Option<String>> = runs.iter().map(ReadRun::detail).collect();
         sqlx::query(
-            "INSERT INTO audit (clinic_id, at, actor, role, action, resource, request_id) \
-             SELECT $1, * FROM unnest($2::text[], $3::text[], $4::text[], $5::text[], $6::text[], $7::text[])",
+            "INSERT INTO audit (clinic_id, at, actor, role, action, resource, request_id, detail) \
+             SELECT $1, * FROM unnest($2::text[], $3::text[], $4::text[], $5::text[], $6::text[], $7::text[], $8::text[])",
         )
         .bind(clinic)
-        .bind(column(|r| &r.at))
-        .bind(column(|r| &r.actor.key_id))
-        .bind(column(|r| r.actor.role.as_str()))
-        .bind(column(|r| &r.action))
-        .bind(column(|r| &r.resource))
+        .bind(column(|r| &r.first.at))
+        .bind(column(|r| &r.first.actor.key_id))
+        .bind(column(|r| r.first.actor.role.as_str()))
+        .bind(column(|r| &r.first.action))
+        .bind(column(|r| &r.first.resource))
         .bind(request_ids)
+        .bind(details)
         .execute(&mut *tx)
         .await?;
         tx.commit().await?;

@@ -1,7 +1,7 @@
 //! Appending to and reading an audit table (the same shape in the deployment database and in
 //! every clinic catalog). Triggers in the migrations refuse UPDATE and DELETE on it.
 
-use crate::storage::read_audit::Read;
+use crate::storage::read_audit::ReadRun;
 use crate::storage::{now, Actor, AuditEntry, Result, StorageError};
 use sqlx::{Row, SqliteConnection, SqlitePool};
 
@@ -40,7 +40,7 @@ pub async fn append_at(
     Ok(())
 }
 
-/// One read as the JSON object [`append_reads`] unpacks.
+/// One row (a run of identical reads) as the JSON object [`append_reads`] unpacks.
 #[derive(serde::Serialize)]
 struct ReadRow<'a> {
     at: &'a str,
@@ -49,23 +49,26 @@ struct ReadRow<'a> {
     action: &'a str,
     resource: &'a str,
     request_id: Option<&'a str>,
+    detail: Option<String>,
 }
 
-/// Append a batch of reads in one statement: the rows go in as one JSON array bound to one
-/// parameter, and `json_each` unpacks them in order. Every statement is a round trip to the
-/// SQLite worker thread, and this one's text never changes, so it is prepared once per
-/// connection and a batch of any size costs one round trip (multi-row INSERTs cost one per
-/// chunk, and a new preparation for every chunk size).
-pub async fn append_reads(conn: &mut SqliteConnection, rows: &[Read]) -> Result<()> {
-    let rows: Vec<ReadRow> = rows
+/// Append a batch of read rows in one statement, one row per run of identical reads (see
+/// [`crate::storage::read_audit`]): the rows go in as one JSON array bound to one parameter,
+/// and `json_each` unpacks them in order. Every statement is a round trip to the SQLite worker
+/// thread, and this one's text never changes, so it is prepared once per connection and a
+/// batch of any size costs one round trip (multi-row INSERTs cost one per chunk, and a new
+/// preparation for every chunk size).
+pub async fn append_reads(conn: &mut SqliteConnection, runs: &[ReadRun]) -> Result<()> {
+    let rows: Vec<ReadRow> = runs
         .iter()
         .map(|r| ReadRow {
-            at: &r.at,
-            actor: &r.actor.key_id,
-            role: r.actor.role.as_str(),
-            action: &r.action,
-            resource: &r.resource,
-            request_id: r.actor.request_id.as_deref(),
+            at: &r.first.at,
+            actor: &r.first.actor.key_id,
+            role: r.first.actor.role.as_str(),
+            action: &r.first.action,
+            resource: &r.first.resource,
+            request_id: r.first.actor.request_id.as_deref(),
+            detail: r.detail(),
         })
         .collect();
     let json = serde_json::to_string(&rows)
@@ -73,7 +76,7 @@ pub async fn append_reads(conn: &mut SqliteConnection, rows: &[Read]) -> Result<
     sqlx::query(
         "INSERT INTO audit (at, actor, role, action, resource, request_id, detail) \
          SELECT value ->> 'at', value ->> 'actor', value ->> 'role', value ->> 'action', \
-                value ->> 'resource', value ->> 'request_id', NULL \
+                value ->> 'resource', value ->> 'request_id', value ->> 'detail' \
          FROM json_each(?) ORDER BY key",
     )
     .bind(json)
