@@ -4,11 +4,14 @@
 //! server in the process (tests start several) shares it.
 
 use axum::extract::{MatchedPath, Request};
+use axum::http::Method;
 use axum::middleware::Next;
 use axum::response::Response;
+use metrics::{Counter, Histogram};
 use metrics_exporter_prometheus::{PrometheusBuilder, PrometheusHandle};
-use std::sync::OnceLock;
-use std::time::Instant;
+use std::collections::HashMap;
+use std::sync::{OnceLock, RwLock};
+use std::time::{Duration, Instant};
 
 const BUCKETS: &[f64] = &[
     0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0,
@@ -33,26 +36,115 @@ pub fn handle() -> PrometheusHandle {
 
 /// Middleware: count and time every request by method, route template and status.
 pub async fn track(req: Request, next: Next) -> Response {
-    let route = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map(|p| p.as_str().to_string())
-        .unwrap_or_else(|| "unmatched".into());
-    let method = req.method().to_string();
+    let route = req.extensions().get::<MatchedPath>().cloned();
+    let method = req.method().clone();
     let started = Instant::now();
     let res = next.run(req).await;
-    let status = res.status().as_u16().to_string();
-    let labels = [("method", method), ("route", route), ("status", status)];
-    metrics::counter!("http_requests_total", &labels).increment(1);
-    metrics::histogram!("http_request_duration_seconds", &labels)
-        .record(started.elapsed().as_secs_f64());
+    let route = route.as_ref().map_or("unmatched", MatchedPath::as_str);
+    observe(route, &method, res.status().as_u16(), started.elapsed());
     res
 }
 
+/// One route's request counter and latency histogram for one method and status.
+struct Series {
+    method: Method,
+    status: u16,
+    requests: Counter,
+    duration: Histogram,
+}
+
+/// Counts and times one request. The handles of each (route, method, status) are looked up in
+/// the recorder once and kept: building the three labels and finding them in the recorder's
+/// registry on every request was 2 % of the CPU of a 64-client plan load.
+fn observe(route: &str, method: &Method, status: u16, took: Duration) {
+    static SERIES: OnceLock<RwLock<HashMap<String, Vec<Series>>>> = OnceLock::new();
+    let series = SERIES.get_or_init(Default::default);
+    let record = |s: &Series| {
+        s.requests.increment(1);
+        s.duration.record(took.as_secs_f64());
+    };
+    let known = |all: &HashMap<String, Vec<Series>>| {
+        all.get(route).and_then(|v| {
+            v.iter()
+                .position(|s| s.method == *method && s.status == status)
+        })
+    };
+    {
+        let all = series.read().expect("lock");
+        if let Some(i) = known(&all) {
+            return record(&all[route][i]);
+        }
+    }
+    let mut all = series.write().expect("lock");
+    if known(&all).is_none() {
+        let labels = [
+            ("method", method.to_string()),
+            ("route", route.to_string()),
+            ("status", status.to_string()),
+        ];
+        all.entry(route.to_string()).or_default().push(Series {
+            method: method.clone(),
+            status,
+            requests: metrics::counter!("http_requests_total", &labels),
+            duration: metrics::histogram!("http_request_duration_seconds", &labels),
+        });
+    }
+    let i = known(&all).expect("just added");
+    record(&all[route][i]);
+}
+
 pub fn record_learn(seconds: f64) {
-    metrics::histogram!("dmp_learn_duration_seconds").record(seconds);
+    static LEARN: OnceLock<Histogram> = OnceLock::new();
+    LEARN
+        .get_or_init(|| metrics::histogram!("dmp_learn_duration_seconds"))
+        .record(seconds);
 }
 
 pub fn record_plan(seconds: f64) {
-    metrics::histogram!("dmp_plan_duration_seconds").record(seconds);
+    static PLAN: OnceLock<Histogram> = OnceLock::new();
+    PLAN.get_or_init(|| metrics::histogram!("dmp_plan_duration_seconds"))
+        .record(seconds);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The value of the first line of `text` that starts with `series`.
+    fn value(text: &str, series: &str) -> Option<f64> {
+        text.lines()
+            .find_map(|l| l.strip_prefix(series))
+            .and_then(|v| v.trim().parse().ok())
+    }
+
+    #[test]
+    fn each_route_method_and_status_counts_its_own_requests() {
+        let handle = handle();
+        let route = "/test/{each_route_counts}";
+        for _ in 0..3 {
+            observe(route, &Method::GET, 200, Duration::from_millis(2));
+        }
+        observe(route, &Method::GET, 404, Duration::from_millis(1));
+        observe(route, &Method::POST, 200, Duration::from_millis(1));
+        let text = handle.render();
+        let count = |method: &str, status: u16| {
+            value(
+                &text,
+                &format!(
+                    "http_requests_total{{method=\"{method}\",route=\"{route}\",status=\"{status}\"}}"
+                ),
+            )
+        };
+        assert_eq!(count("GET", 200), Some(3.0), "{text}");
+        assert_eq!(count("GET", 404), Some(1.0), "{text}");
+        assert_eq!(count("POST", 200), Some(1.0), "{text}");
+        let seconds = value(
+            &text,
+            &format!(
+                "http_request_duration_seconds_sum{{method=\"GET\",route=\"{route}\",status=\"200\"}}"
+            ),
+        )
+        .expect("the histogram's sum");
+        assert!((seconds - 0.006).abs() < 1e-9, "{seconds}");
+    }
 }
