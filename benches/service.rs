@@ -146,27 +146,46 @@ async fn probe_plan(client: &reqwest::Client, url: &str, bridge: &str) -> (Strin
     (rows, res.bytes().await.unwrap().len())
 }
 
+/// One load level: the latencies of its requests (sorted), its wall time and the CPU time the
+/// process (server and clients) spent in it, both in seconds.
+pub struct Run {
+    pub lat: Vec<Duration>,
+    pub wall: f64,
+    pub cpu: f64,
+}
+
+/// CPU time (user and system) of this process so far, seconds. Less sensitive than the wall
+/// time to what else the shared machine runs, so a change is judged by CPU per request too.
+fn process_cpu() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    secs(usage.ru_utime) + secs(usage.ru_stime)
+}
+
 /// Runs `clients` closed-loop clients for `secs`: `client(i, until)` spawns client `i`, which
-/// returns its latencies once `until` has passed. All latencies sorted, and the wall time.
+/// returns its latencies once `until` has passed.
 pub async fn run_clients(
     clients: usize,
     secs: f64,
     client: impl Fn(usize, Instant) -> tokio::task::JoinHandle<Vec<Duration>>,
-) -> (Vec<Duration>, f64) {
+) -> Run {
     let until = Instant::now() + Duration::from_secs_f64(secs);
-    let started = Instant::now();
+    let (started, cpu) = (Instant::now(), process_cpu());
     let tasks: Vec<_> = (0..clients).map(|i| client(i, until)).collect();
-    let mut all = Vec::new();
+    let mut lat = Vec::new();
     for t in tasks {
-        all.extend(t.await.expect("client task"));
+        lat.extend(t.await.expect("client task"));
     }
-    all.sort();
-    (all, started.elapsed().as_secs_f64())
+    let (wall, cpu) = (started.elapsed().as_secs_f64(), process_cpu() - cpu);
+    lat.sort();
+    Run { lat, wall, cpu }
 }
 
-/// `clients` closed-loop reqwest clients for `secs`, client `i` sending `request(i)`; returns
-/// the latencies of successful requests, sorted, and the wall time.
-async fn closed_loop<F>(clients: usize, secs: f64, request: F) -> (Vec<Duration>, f64)
+/// `clients` closed-loop reqwest clients for `secs`, client `i` sending `request(i)` (every
+/// request must succeed).
+async fn closed_loop<F>(clients: usize, secs: f64, request: F) -> Run
 where
     F: Fn(usize) -> reqwest::RequestBuilder + Send + Sync + 'static,
 {
@@ -199,12 +218,12 @@ struct Load {
 }
 
 impl Load {
-    fn of(lat: &[Duration], wall: f64) -> Load {
+    fn of(run: &Run) -> Load {
         Load {
-            requests: lat.len(),
-            per_second: lat.len() as f64 / wall,
-            p50_ms: ms(percentile(lat, 0.5)),
-            p99_ms: ms(percentile(lat, 0.99)),
+            requests: run.lat.len(),
+            per_second: run.lat.len() as f64 / run.wall,
+            p50_ms: ms(percentile(&run.lat, 0.5)),
+            p99_ms: ms(percentile(&run.lat, 0.99)),
         }
     }
 }
@@ -255,8 +274,8 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         "{CLINICS} clinics x {PATIENTS} patients, {CLIENTS} clients (client i -> patient i mod {}), plans of {rows} samples ({bytes} bytes):",
         CLINICS * PATIENTS
     );
-    println!("load     requests  throughput/s  p50 ms  p99 ms  max ms");
-    let (plans, wall) = closed_loop(CLIENTS, secs, {
+    println!("load     requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us");
+    let plans = closed_loop(CLIENTS, secs, {
         let (client, base, targets) = (client.clone(), base.to_string(), targets.clone());
         move |i| {
             let (_, bridge, patient) = &targets[i % targets.len()];
@@ -267,9 +286,8 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         }
     })
     .await;
-    report("plan", &plans, wall);
-    let plan_wall = wall;
-    let (uploads, wall) = closed_loop(CLIENTS, secs, {
+    report("plan", &plans);
+    let uploads = closed_loop(CLIENTS, secs, {
         let (client, base, targets) = (client.clone(), base.to_string(), targets.clone());
         move |i| {
             let (clinician, _, patient) = &targets[i % targets.len()];
@@ -282,30 +300,32 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         }
     })
     .await;
-    report("upload", &uploads, wall);
+    report("upload", &uploads);
     println!("(upload: 5 trials x 401 samples, 4 s at 100 Hz, default options)");
-    (Load::of(&plans, plan_wall), Load::of(&uploads, wall))
+    (Load::of(&plans), Load::of(&uploads))
 }
 
-/// Requests, throughput, p50, p99 and max of sorted latencies, as table cells.
-fn load_cells(lat: &[Duration], wall: f64) -> String {
+/// Requests, throughput, p50, p99 and max latency, and CPU per request, as table cells.
+fn load_cells(run: &Run) -> String {
+    let lat = &run.lat;
     format!(
-        "{:>8}  {:>12.1}  {:>6.2}  {:>6.2}  {:>6.2}",
+        "{:>8}  {:>12.1}  {:>6.2}  {:>6.2}  {:>6.2}  {:>10.1}",
         lat.len(),
-        lat.len() as f64 / wall,
+        lat.len() as f64 / run.wall,
         ms(percentile(lat, 0.5)),
         ms(percentile(lat, 0.99)),
-        ms(*lat.last().unwrap_or(&Duration::ZERO))
+        ms(*lat.last().unwrap_or(&Duration::ZERO)),
+        run.cpu / lat.len().max(1) as f64 * 1e6
     )
 }
 
 /// One row of the plan table.
-fn level_row(client: &str, clients: usize, lat: &[Duration], wall: f64) {
-    println!("{client:<7}  {clients:>7}  {}", load_cells(lat, wall));
+fn level_row(client: &str, clients: usize, run: &Run) {
+    println!("{client:<7}  {clients:>7}  {}", load_cells(run));
 }
 
-fn report(what: &str, lat: &[Duration], wall: f64) {
-    println!("{what:<7}  {}", load_cells(lat, wall));
+fn report(what: &str, run: &Run) {
+    println!("{what:<7}  {}", load_cells(run));
 }
 
 /// Bytes per patient per task: 20 new patients, one 5-trial upload each (4 s at 500 Hz, the
@@ -568,9 +588,9 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     ));
     let (rows, bytes) = probe_plan(&client, &plan_url, &bridge).await;
     println!("plan: {rows} samples x 22 columns, {bytes} bytes as f32");
-    println!("client   clients  requests  throughput/s  p50 ms  p99 ms  max ms");
+    println!("client   clients  requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us");
     for clients in [1usize, 16, 64] {
-        let (all, wall) = closed_loop(clients, secs, {
+        let run = closed_loop(clients, secs, {
             let (client, url, key) = (client.clone(), plan_url.clone(), bridge.clone());
             move |_| {
                 client
@@ -580,7 +600,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
             }
         })
         .await;
-        level_row("reqwest", clients, &all, wall);
+        level_row("reqwest", clients, &run);
     }
     // The same requests from the lean client (see raw_http.rs).
     let addr: std::net::SocketAddr = base.trim_start_matches("http://").parse().unwrap();
@@ -595,8 +615,8 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
         ],
     );
     for clients in [1usize, 16, 64] {
-        let (all, wall) = raw_http::closed_loop(addr, clients, secs, request.clone()).await;
-        level_row("raw", clients, &all, wall);
+        let run = raw_http::closed_loop(addr, clients, secs, request.clone()).await;
+        level_row("raw", clients, &run);
     }
     let (plans, upload_load) = clinics_load(&client, &base, secs).await;
     let (database_bytes, disk_bytes) = sizes(&client, &base, db.as_ref()).await;

@@ -5,7 +5,7 @@
 //! stream) does, and the benchmark reports both.
 
 use std::net::SocketAddr;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
@@ -51,14 +51,13 @@ async fn exchange(stream: &mut TcpStream, request: &[u8], buf: &mut Vec<u8>) -> 
     (status, length)
 }
 
-/// `clients` closed-loop connections sending `request` for `secs`; the sorted latencies and
-/// the wall time.
+/// `clients` closed-loop connections sending `request` for `secs` (every answer must be 200).
 pub async fn closed_loop(
     addr: SocketAddr,
     clients: usize,
     secs: f64,
     request: Vec<u8>,
-) -> (Vec<Duration>, f64) {
+) -> crate::Run {
     let request = std::sync::Arc::new(request);
     crate::run_clients(clients, secs, |_, until| {
         let request = request.clone();
