@@ -137,6 +137,33 @@ impl TransformationSystem {
         samples: usize,
         stride: usize,
     ) -> Vec<States> {
+        self.euler_blocks::<true>(tau, boundaries, h, forcing, samples, stride)
+    }
+
+    /// [`TransformationSystem::euler_many`] keeping positions and velocities only (the
+    /// accelerations are left empty): for a caller that computes the accelerations itself,
+    /// as the sum of unit responses does, a third less to record.
+    pub fn euler_many_without_acceleration(
+        &self,
+        tau: f64,
+        boundaries: &[Boundary],
+        h: f64,
+        forcing: &Forcing,
+        samples: usize,
+        stride: usize,
+    ) -> Vec<States> {
+        self.euler_blocks::<false>(tau, boundaries, h, forcing, samples, stride)
+    }
+
+    fn euler_blocks<const ACCELERATION: bool>(
+        &self,
+        tau: f64,
+        boundaries: &[Boundary],
+        h: f64,
+        forcing: &Forcing,
+        samples: usize,
+        stride: usize,
+    ) -> Vec<States> {
         let stride = stride.max(1);
         let mut out = vec![States::default(); boundaries.len()];
         let step = EulerStep::new(self, tau, h);
@@ -145,7 +172,9 @@ impl TransformationSystem {
             let profiles = &forcing.profiles[first..first + lanes];
             let amplitudes = &forcing.amplitudes[first..first + lanes];
             let bounds = &boundaries[first..first + lanes];
-            step.integrate_block(bounds, profiles, amplitudes, samples, stride, block);
+            step.integrate_block::<ACCELERATION>(
+                bounds, profiles, amplitudes, samples, stride, block,
+            );
         }
         out
     }
@@ -247,12 +276,13 @@ impl EulerStep {
         }
     }
 
-    /// Up to [`LANES`] dimensions (`bounds`, their forcing profiles and amplitudes) into `out`.
-    /// Unused lanes start at rest with no pull and no forcing, and stay there.
+    /// Up to [`LANES`] dimensions (`bounds`, their forcing profiles and amplitudes) into `out`,
+    /// with the accelerations if `ACCELERATION`. Unused lanes start at rest with no pull and no
+    /// forcing, and stay there.
     // The lane loops index several fixed-size arrays in step, which is what lets them be
     // vectorised; iterator chains over five arrays would say the same less plainly.
     #[allow(clippy::needless_range_loop)]
-    fn integrate_block(
+    fn integrate_block<const ACCELERATION: bool>(
         &self,
         bounds: &[Boundary],
         profiles: &[Vec<f64>],
@@ -281,20 +311,24 @@ impl EulerStep {
         let (mut ys, mut vs, mut accs) = (
             Vec::with_capacity(kept),
             Vec::with_capacity(kept),
-            Vec::with_capacity(kept),
+            Vec::with_capacity(if ACCELERATION { kept } else { 0 }),
         );
         let mut k = 0;
         while k < samples {
-            let mut dz = [0.0; LANES];
             let mut v = [0.0; LANES];
             for l in 0..LANES {
-                let drive = pull[l] + amplitude[l] * profile[l][k];
-                dz[l] = (drive - self.alpha_beta * y[l] - self.alpha * z[l]) * self.inv_tau2;
                 v[l] = z[l] * self.inv_tau;
+            }
+            if ACCELERATION {
+                let mut dz = [0.0; LANES];
+                for l in 0..LANES {
+                    let drive = pull[l] + amplitude[l] * profile[l][k];
+                    dz[l] = (drive - self.alpha_beta * y[l] - self.alpha * z[l]) * self.inv_tau2;
+                }
+                accs.push(dz);
             }
             ys.push(y);
             vs.push(v);
-            accs.push(dz);
             let end = (k + stride).min(samples);
             for i in k..end {
                 let f: [f64; LANES] = std::array::from_fn(|l| profile[l][i]);
@@ -309,7 +343,7 @@ impl EulerStep {
         for (l, o) in out.iter_mut().enumerate() {
             o.position = ys.iter().map(|r| r[l]).collect();
             o.velocity = vs.iter().map(|r| r[l]).collect();
-            o.acceleration = accs.iter().map(|r| r[l]).collect();
+            o.acceleration = accs.iter().map(|r: &[f64; LANES]| r[l]).collect();
         }
     }
 }
@@ -339,7 +373,7 @@ mod tests {
     }
 
     #[test]
-    fn blocked_integration_equals_the_plain_loop_bit_for_bit() {
+    fn blocked_integration_with_or_without_accelerations_equals_the_plain_loop_bit_for_bit() {
         let system = TransformationSystem::default();
         // Fewer, exactly as many and more dimensions than a block; strides that divide the
         // samples and that do not.
@@ -359,6 +393,15 @@ mod tests {
                     blocked, plain,
                     "{dims} dimensions, {samples} samples / {stride}"
                 );
+                let lean = system
+                    .euler_many_without_acceleration(2.0, &bounds, h, &forcing, samples, stride);
+                for (lean, full) in lean.iter().zip(&blocked) {
+                    assert_eq!(
+                        (&lean.position, &lean.velocity),
+                        (&full.position, &full.velocity)
+                    );
+                    assert!(lean.acceleration.is_empty());
+                }
             }
         }
     }
