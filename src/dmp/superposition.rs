@@ -146,7 +146,7 @@ fn normalised(
 ) -> Vec<Response> {
     let h = 1.0 / (samples.max(2) - 1) as f64;
     system
-        .euler_many_without_acceleration(1.0, bounds, h, forcing, samples, stride)
+        .euler_blocks::<false>(1.0, bounds, h, forcing, samples, stride)
         .into_iter()
         .map(Response::from)
         .collect()

@@ -140,22 +140,10 @@ impl TransformationSystem {
         self.euler_blocks::<true>(tau, boundaries, h, forcing, samples, stride)
     }
 
-    /// [`TransformationSystem::euler_many`] keeping positions and velocities only (the
-    /// accelerations are left empty): for a caller that computes the accelerations itself,
-    /// as the sum of unit responses does, a third less to record.
-    pub fn euler_many_without_acceleration(
-        &self,
-        tau: f64,
-        boundaries: &[Boundary],
-        h: f64,
-        forcing: &Forcing,
-        samples: usize,
-        stride: usize,
-    ) -> Vec<States> {
-        self.euler_blocks::<false>(tau, boundaries, h, forcing, samples, stride)
-    }
-
-    fn euler_blocks<const ACCELERATION: bool>(
+    /// [`TransformationSystem::euler_many`], with the accelerations only if `ACCELERATION`
+    /// (else they are left empty): a caller that computes them itself, as the sum of unit
+    /// responses does, records a third less.
+    pub(crate) fn euler_blocks<const ACCELERATION: bool>(
         &self,
         tau: f64,
         boundaries: &[Boundary],
@@ -393,8 +381,7 @@ mod tests {
                     blocked, plain,
                     "{dims} dimensions, {samples} samples / {stride}"
                 );
-                let lean = system
-                    .euler_many_without_acceleration(2.0, &bounds, h, &forcing, samples, stride);
+                let lean = system.euler_blocks::<false>(2.0, &bounds, h, &forcing, samples, stride);
                 for (lean, full) in lean.iter().zip(&blocked) {
                     assert_eq!(
                         (&lean.position, &lean.velocity),
