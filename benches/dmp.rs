@@ -116,7 +116,7 @@ fn integrate(c: &mut Criterion) {
     let h = 2.0 / (samples - 1) as f64;
     let mut group = c.benchmark_group("euler_7x1000_keep_every_7th");
     group.bench_function("blocked", |b| {
-        b.iter(|| system.euler_many(2.0, black_box(&bounds), h, &forcing, samples, 7))
+        b.iter(|| system.euler_many::<true>(2.0, black_box(&bounds), h, &forcing, samples, 7))
     });
     group.bench_function("plain-loop", |b| {
         b.iter(|| system.euler_many_reference(2.0, black_box(&bounds), h, &forcing, samples, 7))
@@ -141,7 +141,7 @@ fn integrate(c: &mut Criterion) {
         };
         let h = 2.0 / (samples - 1) as f64;
         group.bench_with_input(BenchmarkId::new("integrated", m), &m, |b, &m| {
-            b.iter(|| system.euler_many(2.0, black_box(&bounds), h, &forcing, samples, m))
+            b.iter(|| system.euler_many::<true>(2.0, black_box(&bounds), h, &forcing, samples, m))
         });
         let responses = UnitResponses::integrate(&system, &profiles, samples, m);
         group.bench_with_input(BenchmarkId::new("superposed", m), &m, |b, _| {

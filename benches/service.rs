@@ -36,6 +36,9 @@ use std::time::{Duration, Instant};
 
 const ADMIN: &str = "bench-admin-key-0123456789abcdefghijklmnopqrstuvwxyz";
 
+/// The bridge's plan request, under a patient: a new start, the recorded goals, 100 Hz.
+const PLAN: &str = "tasks/drinking/plan?start=0.05,0.35,0.02,-1.1,0.05,0.55,0.05&dt=0.01";
+
 fn min_jerk(s: f64) -> f64 {
     let s = s.clamp(0.0, 1.0);
     s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
@@ -262,11 +265,10 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         }
     }
     let targets = Arc::new(targets);
-    let plan_path = "tasks/drinking/plan?start=0.05,0.35,0.02,-1.1,0.05,0.55,0.05&dt=0.01";
     let (_, bridge, patient) = &targets[0];
     let (rows, bytes) = probe_plan(
         client,
-        &format!("{base}/v1/patients/{patient}/{plan_path}"),
+        &format!("{base}/v1/patients/{patient}/{PLAN}"),
         bridge,
     )
     .await;
@@ -280,7 +282,7 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         move |i| {
             let (_, bridge, patient) = &targets[i % targets.len()];
             client
-                .get(format!("{base}/v1/patients/{patient}/{plan_path}"))
+                .get(format!("{base}/v1/patients/{patient}/{PLAN}"))
                 .bearer_auth(bridge)
                 .header("accept", "application/octet-stream")
         }
@@ -307,15 +309,15 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
 
 /// Requests, throughput, p50, p99 and max latency, and CPU per request, as table cells.
 fn load_cells(run: &Run) -> String {
-    let lat = &run.lat;
+    let load = Load::of(run);
     format!(
         "{:>8}  {:>12.1}  {:>6.2}  {:>6.2}  {:>6.2}  {:>10.1}",
-        lat.len(),
-        lat.len() as f64 / run.wall,
-        ms(percentile(lat, 0.5)),
-        ms(percentile(lat, 0.99)),
-        ms(*lat.last().unwrap_or(&Duration::ZERO)),
-        run.cpu / lat.len().max(1) as f64 * 1e6
+        load.requests,
+        load.per_second,
+        load.p50_ms,
+        load.p99_ms,
+        ms(*run.lat.last().unwrap_or(&Duration::ZERO)),
+        run.cpu / load.requests.max(1) as f64 * 1e6
     )
 }
 
@@ -583,9 +585,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     );
 
     // Plans: the bridge's request, from a new start, to the recorded goals, at 100 Hz.
-    let plan_url = Arc::new(format!(
-        "{base}/v1/patients/{patient}/tasks/drinking/plan?start=0.05,0.35,0.02,-1.1,0.05,0.55,0.05&dt=0.01"
-    ));
+    let plan_url = Arc::new(format!("{base}/v1/patients/{patient}/{PLAN}"));
     let (rows, bytes) = probe_plan(&client, &plan_url, &bridge).await;
     println!("plan: {rows} samples x 22 columns, {bytes} bytes as f32");
     println!("client   clients  requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us");

@@ -146,7 +146,7 @@ fn normalised(
 ) -> Vec<Response> {
     let h = 1.0 / (samples.max(2) - 1) as f64;
     system
-        .euler_blocks::<false>(1.0, bounds, h, forcing, samples, stride)
+        .euler_many::<false>(1.0, bounds, h, forcing, samples, stride)
         .into_iter()
         .map(Response::from)
         .collect()
@@ -267,7 +267,7 @@ mod tests {
         let amplitudes = [0.7, -1.3, 2.0, 0.01];
         for tau in [0.4, 1.0, 3.7] {
             let h = tau / (samples - 1) as f64;
-            let direct = system.euler_many(
+            let direct = system.euler_many::<true>(
                 tau,
                 &bounds,
                 h,

@@ -128,22 +128,11 @@ impl TransformationSystem {
     /// sub-steps between two kept states run without the bookkeeping of keeping one. Every
     /// dimension sees exactly the arithmetic of [`TransformationSystem::euler`] with a constant
     /// step, in the same order, so the result does not depend on how dimensions are grouped.
-    pub fn euler_many(
-        &self,
-        tau: f64,
-        boundaries: &[Boundary],
-        h: f64,
-        forcing: &Forcing,
-        samples: usize,
-        stride: usize,
-    ) -> Vec<States> {
-        self.euler_blocks::<true>(tau, boundaries, h, forcing, samples, stride)
-    }
-
-    /// [`TransformationSystem::euler_many`], with the accelerations only if `ACCELERATION`
-    /// (else they are left empty): a caller that computes them itself, as the sum of unit
-    /// responses does, records a third less.
-    pub(crate) fn euler_blocks<const ACCELERATION: bool>(
+    ///
+    /// `ACCELERATION` says whether the accelerations are recorded too (else they are left
+    /// empty): a caller that computes them itself, as the sum of unit responses does, records
+    /// a third less.
+    pub fn euler_many<const ACCELERATION: bool>(
         &self,
         tau: f64,
         boundaries: &[Boundary],
@@ -373,7 +362,7 @@ mod tests {
                     amplitudes: &amplitudes,
                 };
                 let h = 2.0 / (samples.max(2) - 1) as f64;
-                let blocked = system.euler_many(2.0, &bounds, h, &forcing, samples, stride);
+                let blocked = system.euler_many::<true>(2.0, &bounds, h, &forcing, samples, stride);
                 let plain = system.euler_many_reference(2.0, &bounds, h, &forcing, samples, stride);
                 assert_eq!(blocked.len(), dims);
                 assert_eq!(blocked[0].position.len(), samples.div_ceil(stride));
@@ -381,7 +370,7 @@ mod tests {
                     blocked, plain,
                     "{dims} dimensions, {samples} samples / {stride}"
                 );
-                let lean = system.euler_blocks::<false>(2.0, &bounds, h, &forcing, samples, stride);
+                let lean = system.euler_many::<false>(2.0, &bounds, h, &forcing, samples, stride);
                 for (lean, full) in lean.iter().zip(&blocked) {
                     assert_eq!(
                         (&lean.position, &lean.velocity),
@@ -403,7 +392,7 @@ mod tests {
             profiles: &profiles,
             amplitudes: &amplitudes,
         };
-        let many = system.euler_many(tau, &bounds, h, &forcing, samples, 1);
+        let many = system.euler_many::<true>(tau, &bounds, h, &forcing, samples, 1);
         let times: Vec<f64> = (0..samples).map(|k| k as f64 * h).collect();
         for d in 0..7 {
             let f: Vec<f64> = profiles[d].iter().map(|p| p * amplitudes[d]).collect();

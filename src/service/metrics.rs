@@ -53,44 +53,46 @@ struct Series {
     duration: Histogram,
 }
 
+/// Every series seen so far, by route.
+type Registry = HashMap<String, Vec<Series>>;
+
+/// The series of (route, method, status), if it has been seen.
+fn find<'a>(all: &'a Registry, route: &str, method: &Method, status: u16) -> Option<&'a Series> {
+    all.get(route)?
+        .iter()
+        .find(|s| s.method == *method && s.status == status)
+}
+
 /// Counts and times one request. The handles of each (route, method, status) are looked up in
 /// the recorder once and kept: building the three labels and finding them in the recorder's
 /// registry on every request was 2 % of the CPU of a 64-client plan load.
 fn observe(route: &str, method: &Method, status: u16, took: Duration) {
-    static SERIES: OnceLock<RwLock<HashMap<String, Vec<Series>>>> = OnceLock::new();
+    static SERIES: OnceLock<RwLock<Registry>> = OnceLock::new();
     let series = SERIES.get_or_init(Default::default);
     let record = |s: &Series| {
         s.requests.increment(1);
         s.duration.record(took.as_secs_f64());
     };
-    let known = |all: &HashMap<String, Vec<Series>>| {
-        all.get(route).and_then(|v| {
-            v.iter()
-                .position(|s| s.method == *method && s.status == status)
-        })
-    };
-    {
-        let all = series.read().expect("lock");
-        if let Some(i) = known(&all) {
-            return record(&all[route][i]);
-        }
+    if let Some(s) = find(&series.read().expect("lock"), route, method, status) {
+        return record(s);
     }
     let mut all = series.write().expect("lock");
-    if known(&all).is_none() {
-        let labels = [
-            ("method", method.to_string()),
-            ("route", route.to_string()),
-            ("status", status.to_string()),
-        ];
-        all.entry(route.to_string()).or_default().push(Series {
-            method: method.clone(),
-            status,
-            requests: metrics::counter!("http_requests_total", &labels),
-            duration: metrics::histogram!("http_request_duration_seconds", &labels),
-        });
+    if let Some(s) = find(&all, route, method, status) {
+        return record(s);
     }
-    let i = known(&all).expect("just added");
-    record(&all[route][i]);
+    let labels = [
+        ("method", method.to_string()),
+        ("route", route.to_string()),
+        ("status", status.to_string()),
+    ];
+    let s = Series {
+        method: method.clone(),
+        status,
+        requests: metrics::counter!("http_requests_total", &labels),
+        duration: metrics::histogram!("http_request_duration_seconds", &labels),
+    };
+    record(&s);
+    all.entry(route.to_string()).or_default().push(s);
 }
 
 pub fn record_learn(seconds: f64) {

@@ -39,28 +39,28 @@ impl Default for ServiceConfig {
     }
 }
 
-/// What every handler shares. One `Arc` around all of it: each request clones the state a few
-/// times (extractors, middleware), and one reference count is cheaper to bump from both cores
-/// than one per part.
+/// What every handler shares. One `Arc` around all of it (the parts themselves are not
+/// reference counted): each request clones the state a few times (extractors, middleware), and
+/// one reference count is cheaper to bump from both cores than one per part.
 #[derive(Clone)]
 pub struct AppState(Arc<Shared>);
 
 /// The parts of [`AppState`].
 pub struct Shared {
     pub storage: Arc<dyn Storage>,
-    pub config: Arc<ServiceConfig>,
+    pub config: ServiceConfig,
     pub metrics: metrics_exporter_prometheus::PrometheusHandle,
     /// Bounds CPU-heavy learning so plans keep their latency while uploads are learned.
-    pub learn_slots: Arc<Semaphore>,
+    pub learn_slots: Semaphore,
     /// Rollouts at once: one per core, so a burst of plans queues instead of thrashing.
-    pub plan_slots: Arc<Semaphore>,
+    pub plan_slots: Semaphore,
     /// Writes run as tracked tasks: they finish even if the client goes away, and shutdown
     /// waits for them.
     pub writes: TaskTracker,
     /// Stored models rebuilt into the core's primitives, by primitive id.
-    pub models: Arc<learning::ModelCache>,
+    pub models: learning::ModelCache,
     /// Uploads learned in the background (`Prefer: respond-async`), with their progress.
-    pub learn_jobs: Arc<learn_jobs::LearnJobs>,
+    pub learn_jobs: learn_jobs::LearnJobs,
 }
 
 impl std::ops::Deref for AppState {
@@ -74,13 +74,13 @@ impl AppState {
     pub fn new(storage: Arc<dyn Storage>, config: ServiceConfig) -> AppState {
         AppState(Arc::new(Shared {
             storage,
-            learn_slots: Arc::new(Semaphore::new(config.learn_concurrency.max(1))),
-            plan_slots: Arc::new(Semaphore::new(config.learn_concurrency.max(1))),
-            config: Arc::new(config),
+            learn_slots: Semaphore::new(config.learn_concurrency.max(1)),
+            plan_slots: Semaphore::new(config.learn_concurrency.max(1)),
+            config,
             metrics: metrics::handle(),
             writes: TaskTracker::new(),
-            models: Arc::new(learning::ModelCache::default()),
-            learn_jobs: Arc::new(learn_jobs::LearnJobs::default()),
+            models: learning::ModelCache::default(),
+            learn_jobs: learn_jobs::LearnJobs::default(),
         }))
     }
 

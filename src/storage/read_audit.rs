@@ -44,10 +44,10 @@ pub struct Read {
 
 /// Identical reads (same key, role, action and resource) of one window: one audit row.
 pub struct ReadRun {
-    /// The first read: the row's time, key, action and resource.
+    /// The first read: the row's time, key, request id, action and resource.
     pub first: Read,
-    /// Every read's time and request id, in order, the first's included.
-    pub reads: Vec<(String, Option<String>)>,
+    /// The later reads' times and request ids, in order.
+    later: Vec<(String, Option<String>)>,
 }
 
 /// The detail of a run of more than one read.
@@ -59,19 +59,32 @@ struct RunDetail<'a> {
 }
 
 impl ReadRun {
-    fn of(first: Read) -> ReadRun {
-        let reads = vec![(first.at.clone(), first.actor.request_id.clone())];
-        ReadRun { first, reads }
+    /// How many reads the run holds.
+    pub fn read_count(&self) -> usize {
+        1 + self.later.len()
+    }
+
+    /// Every read's time and request id, in order, the first's included.
+    fn reads(&self) -> impl Iterator<Item = (&str, Option<&str>)> {
+        let first = (
+            self.first.at.as_str(),
+            self.first.actor.request_id.as_deref(),
+        );
+        std::iter::once(first).chain(
+            self.later
+                .iter()
+                .map(|(at, id)| (at.as_str(), id.as_deref())),
+        )
     }
 
     /// The row's detail: none for a single read, else JSON text
     /// `{"reads": n, "at": [...], "request_id": [...]}` with every read's time and request id.
     pub fn detail(&self) -> Option<String> {
-        (self.reads.len() > 1).then(|| {
+        (!self.later.is_empty()).then(|| {
             let detail = RunDetail {
-                reads: self.reads.len(),
-                at: self.reads.iter().map(|(at, _)| at.as_str()).collect(),
-                request_id: self.reads.iter().map(|(_, id)| id.as_deref()).collect(),
+                reads: self.read_count(),
+                at: self.reads().map(|(at, _)| at).collect(),
+                request_id: self.reads().map(|(_, id)| id).collect(),
             };
             serde_json::to_string(&detail).expect("strings serialise")
         })
@@ -81,36 +94,39 @@ impl ReadRun {
 /// Groups one clinic's reads, in order, into runs of identical reads of at most [`RUN`]; the
 /// runs are in the order of their first reads.
 fn runs(reads: Vec<Read>) -> Vec<ReadRun> {
-    let mut members: Vec<Vec<usize>> = Vec::new();
+    // The run each read joins, numbered in the order the runs start.
+    let mut run_of = Vec::with_capacity(reads.len());
+    let mut sizes: Vec<usize> = Vec::new();
     let mut open: HashMap<(&str, &str, &str, &str), usize> = HashMap::new();
-    for (k, r) in reads.iter().enumerate() {
+    for r in &reads {
         let key = (
             r.actor.key_id.as_str(),
             r.actor.role.as_str(),
             r.action.as_str(),
             r.resource.as_str(),
         );
-        match open.get(&key) {
-            Some(&i) if members[i].len() < RUN => members[i].push(k),
+        let i = match open.get(&key) {
+            Some(&i) if sizes[i] < RUN => i,
             _ => {
-                open.insert(key, members.len());
-                members.push(vec![k]);
+                open.insert(key, sizes.len());
+                sizes.push(0);
+                sizes.len() - 1
             }
+        };
+        sizes[i] += 1;
+        run_of.push(i);
+    }
+    let mut runs: Vec<ReadRun> = Vec::with_capacity(sizes.len());
+    for (r, i) in reads.into_iter().zip(run_of) {
+        match runs.get_mut(i) {
+            Some(run) => run.later.push((r.at, r.actor.request_id)),
+            None => runs.push(ReadRun {
+                first: r,
+                later: Vec::new(),
+            }),
         }
     }
-    let mut reads: Vec<Option<Read>> = reads.into_iter().map(Some).collect();
-    let mut take = |k: usize| reads[k].take().expect("each read is in one run");
-    members
-        .into_iter()
-        .map(|m| {
-            let mut run = ReadRun::of(take(m[0]));
-            for &k in &m[1..] {
-                let r = take(k);
-                run.reads.push((r.at, r.actor.request_id));
-            }
-            run
-        })
-        .collect()
+    runs
 }
 
 /// Where a backend writes runs of reads of one clinic, one row per run, in one transaction.
@@ -220,7 +236,7 @@ async fn writer<S: ReadSink>(
         for (clinic, reads) in by_clinic {
             for runs in runs(reads).chunks(BATCH) {
                 if let Err(e) = sink.write(clinic, runs).await {
-                    let lost: usize = runs.iter().map(|r| r.reads.len()).sum();
+                    let lost: usize = runs.iter().map(ReadRun::read_count).sum();
                     tracing::error!(%clinic, error = %e, lost, "could not write read audit rows");
                 }
             }
@@ -290,7 +306,7 @@ mod tests {
             ["t0", "t1", "t3", "t4", "t5"],
             "in order of first reads"
         );
-        let sizes: Vec<usize> = runs.iter().map(|r| r.reads.len()).collect();
+        let sizes: Vec<usize> = runs.iter().map(ReadRun::read_count).collect();
         assert_eq!(sizes, [3, 1, 1, 1, 1]);
         assert_eq!(runs[0].first.actor.request_id.as_deref(), Some("r0"));
         let detail: serde_json::Value =
@@ -311,7 +327,7 @@ mod tests {
             .map(|k| read("a", Role::Bridge, "plan", "p", k))
             .collect();
         let runs = runs(reads);
-        let sizes: Vec<usize> = runs.iter().map(|r| r.reads.len()).collect();
+        let sizes: Vec<usize> = runs.iter().map(ReadRun::read_count).collect();
         assert_eq!(sizes, [RUN, RUN, 1]);
         assert_eq!(runs[1].first.at, format!("t{RUN}"));
         assert_eq!(runs[2].first.at, format!("t{}", 2 * RUN));
