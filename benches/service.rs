@@ -3,7 +3,9 @@
 //!
 //! Reports plan latency p50/p99 and throughput at 1, 16 and 64 concurrent clients (the
 //! bridge's format, little-endian f32), and learn latency of a 5-trial upload (default
-//! options: optimized layout, kernel-count search, joint and Cartesian space).
+//! options: optimized layout, kernel-count search, joint and Cartesian space). Then the same
+//! plan request through the router in the benchmark's task, one at a time: the server's own
+//! time and CPU per plan, without sockets or clients.
 //!
 //! Then the multi-clinic load: 10 clinics with 2 patients each, 64 clients spread over them,
 //! planning (p50/p99, throughput), then uploading (uploads/s, p50/p99); and the storage a
@@ -180,6 +182,34 @@ pub async fn run_clients(
     let mut lat = Vec::new();
     for t in tasks {
         lat.extend(t.await.expect("client task"));
+    }
+    let (wall, cpu) = (started.elapsed().as_secs_f64(), process_cpu() - cpu);
+    lat.sort();
+    Run { lat, wall, cpu }
+}
+
+/// The plan request through the service's router in this task, one after another for `secs`:
+/// what the server spends on a plan without the sockets, the connections' tasks or the
+/// clients (every response must succeed).
+async fn in_process(router: &axum::Router, path: &str, key: &str, secs: f64) -> Run {
+    use tower::ServiceExt;
+    let until = Instant::now() + Duration::from_secs_f64(secs);
+    let (started, cpu) = (Instant::now(), process_cpu());
+    let mut lat = Vec::new();
+    while Instant::now() < until {
+        let t = Instant::now();
+        let request = axum::http::Request::get(path)
+            .header("authorization", format!("Bearer {key}"))
+            .header("accept", "application/octet-stream")
+            .body(axum::body::Body::empty())
+            .unwrap();
+        let response = router.clone().oneshot(request).await.unwrap();
+        assert!(response.status().is_success(), "{}", response.status());
+        let body = axum::body::to_bytes(response.into_body(), usize::MAX)
+            .await
+            .unwrap();
+        assert!(!body.is_empty());
+        lat.push(t.elapsed());
     }
     let (wall, cpu) = (started.elapsed().as_secs_f64(), process_cpu() - cpu);
     lat.sort();
@@ -507,6 +537,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let router = dmp_planner::http::router(state.clone());
     let server = tokio::spawn(dmp_planner::run(listener, state, async {
         let _ = stopped.await;
     }));
@@ -618,6 +649,14 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
         let run = raw_http::closed_loop(addr, clients, secs, request.clone()).await;
         level_row("raw", clients, &run);
     }
+    let request = format!("/v1/patients/{patient}/{PLAN}");
+    let alone = in_process(&router, &request, &bridge, secs).await;
+    println!(
+        "in process, one request at a time (the router without sockets or other clients): {} plans, {:.1} us each, {:.1} us CPU each",
+        alone.lat.len(),
+        1e6 * alone.wall / alone.lat.len() as f64,
+        1e6 * alone.cpu / alone.lat.len() as f64
+    );
     let (plans, upload_load) = clinics_load(&client, &base, secs).await;
     let (database_bytes, disk_bytes) = sizes(&client, &base, db.as_ref()).await;
 

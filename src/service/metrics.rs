@@ -26,12 +26,42 @@ pub fn handle() -> PrometheusHandle {
                 .expect("buckets are not empty")
                 .build_recorder();
             let handle = recorder.handle();
+            spawn_upkeep(handle.clone(), UPKEEP);
             // Another recorder may already be installed (an embedding program's): then ours
             // still renders what it records through the handle, only the facade misses it.
             let _ = metrics::set_global_recorder(recorder);
             handle
         })
         .clone()
+}
+
+/// How often the recorded latencies are folded into the histograms' buckets: often enough
+/// that each fold is short (a few thousand values under load), so that it takes a core from
+/// the requests only briefly.
+pub const UPKEEP: Duration = Duration::from_millis(100);
+
+/// Folds what the histograms recorded into their buckets every `every`, on a thread of its own.
+///
+/// Why: the exporter keeps every recorded value in a list until the histograms are folded,
+/// which it does only when it renders (a scrape of `/metrics`) or when its upkeep runs, and
+/// a recorder built rather than installed has no upkeep of its own. Unscraped, the lists grew
+/// with every request, on fresh memory, and a scrape then folded millions of values at once.
+/// With the upkeep they hold the values of one [`UPKEEP`] interval. Measured over the whole
+/// service benchmark (`perf stat -e page-faults` around `cargo bench --bench service`'s binary,
+/// two runs each): 176,000-229,000 page faults without it, 76,000-82,000 with it;
+/// `tests/metrics_upkeep.rs` shows the bound. A thread, not a task: the handle is made
+/// wherever the first server or test asks for it, inside a runtime or not.
+pub fn spawn_upkeep(handle: PrometheusHandle, every: Duration) {
+    let upkeep = move || loop {
+        std::thread::sleep(every);
+        handle.run_upkeep();
+    };
+    if let Err(e) = std::thread::Builder::new()
+        .name("metrics-upkeep".into())
+        .spawn(upkeep)
+    {
+        tracing::warn!(error = %e, "no metrics upkeep thread: histograms fold only when scraped");
+    }
 }
 
 /// Middleware: count and time every request by method, route template and status.

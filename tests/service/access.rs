@@ -1,6 +1,6 @@
 //! Roles, keys and clinic scoping.
 
-use crate::support::{problem, spawn_app, ADMIN_KEY};
+use crate::support::{problem, spawn_app, TestApp, ADMIN_KEY};
 use serde_json::{json, Value};
 
 #[tokio::test]
@@ -186,77 +186,101 @@ async fn clinic_names_are_unique_and_keys_need_a_known_clinic() {
 
 /// Reads are audited in batches, identical reads of a batch as one row whose detail lists each
 /// read: a burst must come back whole, every read once, with its time and request id, and the
-/// key and role of the reads.
+/// key and role of the reads. One resource: every batch is one run of reads.
 #[tokio::test]
 async fn every_read_of_a_burst_is_audited_once() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Burst").await;
     let url = format!("/v1/patients/{}", s.patient);
-    let reads = 300;
+    audit_burst(&app, &s.clinician, &[url], 300).await;
+}
+
+/// The same with two patients read in turn: a batch holds a run of each, side by side.
+#[tokio::test]
+async fn every_read_of_a_mixed_burst_is_audited_once() {
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Mixed burst").await;
+    let other = app.create_patient(&s.clinician).await;
+    let urls = [
+        format!("/v1/patients/{}", s.patient),
+        format!("/v1/patients/{other}"),
+    ];
+    audit_burst(&app, &s.clinician, &urls, 150).await;
+}
+
+/// `reads` concurrent reads of each of `urls` (in turn), then the audit: for each URL every
+/// read once, by the request ids the reads were answered with, in fewer rows than reads.
+async fn audit_burst(app: &TestApp, clinician: &str, urls: &[String], reads: usize) {
     let mut requests = tokio::task::JoinSet::new();
     for _ in 0..reads {
-        requests.spawn(app.get(&url, &s.clinician).send());
+        for (u, url) in urls.iter().enumerate() {
+            let read = app.get(url, clinician).send();
+            requests.spawn(async move { (u, read.await) });
+        }
     }
-    let mut answered = std::collections::HashSet::new();
+    let mut answered = vec![std::collections::HashSet::new(); urls.len()];
     while let Some(res) = requests.join_next().await {
-        let res = res.unwrap().unwrap();
+        let (u, res) = res.unwrap();
+        let res = res.unwrap();
         assert!(res.status().is_success());
-        answered.insert(res.headers()["x-request-id"].to_str().unwrap().to_string());
+        answered[u].insert(res.headers()["x-request-id"].to_str().unwrap().to_string());
     }
     let audit: Value = app
-        .get("/v1/audit?limit=1000", &s.clinician)
+        .get("/v1/audit?limit=1000", clinician)
         .send()
         .await
         .unwrap()
         .json()
         .await
         .unwrap();
-    let rows: Vec<&Value> = audit["entries"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|e| e["action"] == "read" && e["resource"] == url.trim_start_matches("/v1/"))
-        .collect();
-    let mut audited = Vec::new();
-    for e in &rows {
-        assert_eq!(e["role"], "clinician", "{e}");
-        assert!(e["actor"].as_str().is_some_and(|a| !a.is_empty()), "{e}");
-        let at = e["at"].as_str().expect("a time");
-        assert!(at.starts_with("20"), "{e}");
-        let id = e["request_id"].as_str().expect("a read has its request id");
-        match e["detail"].as_str() {
-            None => audited.push(id.to_string()),
-            Some(detail) => {
-                let d: Value = serde_json::from_str(detail).expect("a run's detail is JSON");
-                let (times, ids) = (
-                    d["at"].as_array().unwrap(),
-                    d["request_id"].as_array().unwrap(),
-                );
-                assert_eq!(d["reads"].as_u64(), Some(times.len() as u64), "{e}");
-                assert_eq!(ids.len(), times.len(), "{e}");
-                assert_eq!(
-                    (times[0].as_str(), ids[0].as_str()),
-                    (Some(at), Some(id)),
-                    "{e}"
-                );
-                assert!(
-                    times.windows(2).all(|w| w[0].as_str() <= w[1].as_str()),
-                    "{e}"
-                );
-                audited.extend(ids.iter().map(|i| i.as_str().unwrap().to_string()));
+    for (url, answered) in urls.iter().zip(answered) {
+        let rows: Vec<&Value> = audit["entries"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["action"] == "read" && e["resource"] == url.trim_start_matches("/v1/"))
+            .collect();
+        let mut audited = Vec::new();
+        for e in &rows {
+            assert_eq!(e["role"], "clinician", "{e}");
+            assert!(e["actor"].as_str().is_some_and(|a| !a.is_empty()), "{e}");
+            let at = e["at"].as_str().expect("a time");
+            assert!(at.starts_with("20"), "{e}");
+            let id = e["request_id"].as_str().expect("a read has its request id");
+            match e["detail"].as_str() {
+                None => audited.push(id.to_string()),
+                Some(detail) => {
+                    let d: Value = serde_json::from_str(detail).expect("a run's detail is JSON");
+                    let (times, ids) = (
+                        d["at"].as_array().unwrap(),
+                        d["request_id"].as_array().unwrap(),
+                    );
+                    assert_eq!(d["reads"].as_u64(), Some(times.len() as u64), "{e}");
+                    assert_eq!(ids.len(), times.len(), "{e}");
+                    assert_eq!(
+                        (times[0].as_str(), ids[0].as_str()),
+                        (Some(at), Some(id)),
+                        "{e}"
+                    );
+                    assert!(
+                        times.windows(2).all(|w| w[0].as_str() <= w[1].as_str()),
+                        "{e}"
+                    );
+                    audited.extend(ids.iter().map(|i| i.as_str().unwrap().to_string()));
+                }
             }
         }
+        assert_eq!(audited.len(), reads, "every read of {url} once");
+        let distinct: std::collections::HashSet<String> = audited.into_iter().collect();
+        assert_eq!(
+            distinct, answered,
+            "the request ids the reads of {url} were answered with"
+        );
+        assert!(
+            rows.len() < reads,
+            "a burst of identical reads is fewer rows than reads"
+        );
     }
-    assert_eq!(audited.len(), reads, "every read once");
-    let distinct: std::collections::HashSet<String> = audited.into_iter().collect();
-    assert_eq!(
-        distinct, answered,
-        "the request ids the reads were answered with"
-    );
-    assert!(
-        rows.len() < reads,
-        "a burst of identical reads is fewer rows than reads"
-    );
 }
 
 #[tokio::test]

@@ -57,8 +57,24 @@ struct ReadRow<'a> {
 /// and `json_each` unpacks them in order. Every statement is a round trip to the SQLite worker
 /// thread, and this one's text never changes, so it is prepared once per connection and a
 /// batch of any size costs one round trip (multi-row INSERTs cost one per chunk, and a new
-/// preparation for every chunk size).
+/// preparation for every chunk size). A batch of one run, the common one, is the plain
+/// prepared INSERT of [`append_at`]: one round trip too, and no JSON array to build, escape
+/// and unpack. Tests: `tests/service/access.rs` (a burst of one resource, and of two).
 pub async fn append_reads(conn: &mut SqliteConnection, runs: &[ReadRun]) -> Result<()> {
+    if let [run] = runs {
+        // The common batch under load, a bridge planning one task again and again: one run,
+        // inserted with its values bound (no JSON array to build, escape and unpack).
+        let first = &run.first;
+        return append_at(
+            conn,
+            &first.at,
+            &first.actor,
+            &first.action,
+            &first.resource,
+            run.detail().as_deref(),
+        )
+        .await;
+    }
     let rows: Vec<ReadRow> = runs
         .iter()
         .map(|r| ReadRow {
