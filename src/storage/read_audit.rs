@@ -8,12 +8,10 @@
 //! ([`ReadSink`], one INSERT per clinic and batch on either backend); the batching is the same
 //! for all.
 //!
-//! The writer waits [`LINGER`] after the first queued read and then takes everything queued:
-//! under a burst of plans, one transaction per clinic every 20 ms instead of one per plan. While
-//! it waits it is not woken by each read (a plan only queues its row), so the bridge's hot path
-//! pays a queue push and nothing else. A crash loses at most the reads of that window, which
-//! were never acknowledged as audited to anyone (the plans themselves were answered). A flush
-//! ends the wait at once.
+//! The writer waits [`LINGER`] after a window's first read and then takes the whole window:
+//! under a burst of plans, one transaction per clinic every 20 ms instead of one per plan. A
+//! crash loses at most the reads of that window, which were never acknowledged as audited to
+//! anyone (the plans themselves were answered). A flush ends the wait at once.
 //!
 //! Identical reads of one window (same key, role, action and resource: a bridge planning the
 //! same task again and again) are one row, a [`ReadRun`]: the row's time and request id are
@@ -23,14 +21,23 @@
 //! with the requests, and under a burst these writes were the largest part of the plans' tail
 //! latency (README, "Service benchmark"); a run costs one insert however many reads it holds.
 //! A run holds at most [`RUN`] reads, so that no row grows without bound.
+//!
+//! **Choice: a read joins its run when it is recorded**, in the [`Window`] under a lock: the
+//! first read of a run is kept whole, a later one only appends its time and request id, as JSON
+//! array elements, to the run's detail. So the writer's share of a window is to take it and
+//! close each run's detail, a few copies, and not a pass that groups every read of the window
+//! and encodes each read's strings. Why: that pass ran on one of the runtime's two worker
+//! threads for a contiguous stretch every window, the requests queued on that worker waited
+//! behind it, and with the read audits switched off the plans' p99 at one client halved
+//! (README, "Service benchmark").
 
 use crate::storage::{now, Actor, Result, StorageError};
 use async_trait::async_trait;
-use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
-use std::sync::Arc;
+use std::hash::{Hash, Hasher};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use tokio::sync::{mpsc, oneshot};
+use tokio::sync::{mpsc, oneshot, Notify};
 use uuid::Uuid;
 
 /// One read to record, timed when it happened.
@@ -46,98 +53,137 @@ pub struct Read {
 pub struct ReadRun {
     /// The first read: the row's time, key, request id, action and resource.
     pub first: Read,
-    /// The later reads' times and request ids, in order.
-    later: Vec<(String, Option<String>)>,
-}
-
-/// The detail of a run of more than one read.
-#[derive(Serialize)]
-struct RunDetail<'a> {
-    reads: usize,
-    at: Vec<&'a str>,
-    request_id: Vec<Option<&'a str>>,
+    /// How many reads the run holds, the first included.
+    count: usize,
+    /// The later reads' times, each as `,"<time>"`: the tail of the detail's `at` array.
+    later_at: Vec<u8>,
+    /// The later reads' request ids, each as `,"<id>"` or `,null`.
+    later_request_ids: Vec<u8>,
 }
 
 impl ReadRun {
-    /// How many reads the run holds.
-    pub fn read_count(&self) -> usize {
-        1 + self.later.len()
+    fn new(first: Read) -> Self {
+        ReadRun {
+            first,
+            count: 1,
+            later_at: Vec::new(),
+            later_request_ids: Vec::new(),
+        }
     }
 
-    /// Every read's time and request id, in order, the first's included.
-    fn reads(&self) -> impl Iterator<Item = (&str, Option<&str>)> {
-        let first = (
-            self.first.at.as_str(),
-            self.first.actor.request_id.as_deref(),
-        );
-        std::iter::once(first).chain(
-            self.later
-                .iter()
-                .map(|(at, id)| (at.as_str(), id.as_deref())),
-        )
+    /// How many reads the run holds.
+    pub fn read_count(&self) -> usize {
+        self.count
+    }
+
+    /// Whether a read of `clinic` by `actor` would be identical to this run's.
+    fn is_of(&self, clinic: Uuid, actor: &Actor, action: &str, resource: &str) -> bool {
+        let f = &self.first;
+        f.clinic == clinic
+            && f.actor.key_id == actor.key_id
+            && f.actor.role == actor.role
+            && f.action == action
+            && f.resource == resource
+    }
+
+    /// A later read of the run.
+    fn push(&mut self, at: &str, request_id: Option<&str>) {
+        self.count += 1;
+        self.later_at.push(b',');
+        json_string(&mut self.later_at, at);
+        self.later_request_ids.push(b',');
+        match request_id {
+            Some(id) => json_string(&mut self.later_request_ids, id),
+            None => self.later_request_ids.extend_from_slice(b"null"),
+        }
     }
 
     /// The row's detail: none for a single read, else JSON text
-    /// `{"reads": n, "at": [...], "request_id": [...]}` with every read's time and request id.
+    /// `{"reads":n,"at":[...],"request_id":[...]}` with every read's time and request id.
     pub fn detail(&self) -> Option<String> {
-        (!self.later.is_empty()).then(|| {
-            let detail = RunDetail {
-                reads: self.read_count(),
-                at: self.reads().map(|(at, _)| at).collect(),
-                request_id: self.reads().map(|(_, id)| id).collect(),
-            };
-            serde_json::to_string(&detail).expect("strings serialise")
+        (self.count > 1).then(|| {
+            let first = &self.first;
+            let mut d = Vec::with_capacity(
+                64 + first.at.len() + self.later_at.len() + self.later_request_ids.len(),
+            );
+            d.extend_from_slice(format!("{{\"reads\":{},\"at\":[", self.count).as_bytes());
+            json_string(&mut d, &first.at);
+            d.extend_from_slice(&self.later_at);
+            d.extend_from_slice(b"],\"request_id\":[");
+            match &first.actor.request_id {
+                Some(id) => json_string(&mut d, id),
+                None => d.extend_from_slice(b"null"),
+            }
+            d.extend_from_slice(&self.later_request_ids);
+            d.extend_from_slice(b"]}");
+            String::from_utf8(d).expect("JSON text of strings is UTF-8")
         })
     }
 }
 
-/// Groups one clinic's reads, in order, into runs of identical reads of at most [`RUN`]; the
-/// runs are in the order of their first reads.
-fn runs(reads: Vec<Read>) -> Vec<ReadRun> {
-    // The run each read joins, numbered in the order the runs start.
-    let mut run_of = Vec::with_capacity(reads.len());
-    let mut sizes: Vec<usize> = Vec::new();
-    let mut open: HashMap<(&str, &str, &str, &str), usize> = HashMap::new();
-    for r in &reads {
-        let key = (
-            r.actor.key_id.as_str(),
-            r.actor.role.as_str(),
-            r.action.as_str(),
-            r.resource.as_str(),
-        );
-        let i = match open.get(&key) {
-            Some(&i) if sizes[i] < RUN => i,
-            _ => {
-                open.insert(key, sizes.len());
-                sizes.push(0);
-                sizes.len() - 1
+/// `s` as a JSON string, quoted and escaped.
+fn json_string(out: &mut Vec<u8>, s: &str) {
+    serde_json::to_writer(&mut *out, s).expect("a string serialises");
+}
+
+/// The reads of the current window, grouped into runs as they are recorded.
+#[derive(Default)]
+struct Window {
+    /// In the order of their first reads.
+    runs: Vec<ReadRun>,
+    /// The run that takes further identical reads, by the hash of what makes reads identical
+    /// (a run whose hash another read shares without being identical starts no new reads:
+    /// that read starts a run of its own, so a collision costs a row, never a wrong one).
+    open: HashMap<u64, usize>,
+    /// Closed for good: the audit is shutting down.
+    closed: bool,
+}
+
+impl Window {
+    fn add(&mut self, clinic: Uuid, actor: &Actor, action: &str, resource: &str, at: String) {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        (clinic, &actor.key_id, actor.role.as_str(), action, resource).hash(&mut h);
+        let identity = h.finish();
+        if let Some(&i) = self.open.get(&identity) {
+            let run = &mut self.runs[i];
+            if run.is_of(clinic, actor, action, resource) {
+                run.push(&at, actor.request_id.as_deref());
+                if run.count >= RUN {
+                    self.open.remove(&identity);
+                }
+                return;
             }
-        };
-        sizes[i] += 1;
-        run_of.push(i);
-    }
-    let mut runs: Vec<ReadRun> = Vec::with_capacity(sizes.len());
-    for (r, i) in reads.into_iter().zip(run_of) {
-        match runs.get_mut(i) {
-            Some(run) => run.later.push((r.at, r.actor.request_id)),
-            None => runs.push(ReadRun {
-                first: r,
-                later: Vec::new(),
-            }),
         }
+        self.open.insert(identity, self.runs.len());
+        self.runs.push(ReadRun::new(Read {
+            clinic,
+            at,
+            actor: actor.clone(),
+            action: action.to_string(),
+            resource: resource.to_string(),
+        }));
     }
-    runs
+
+    fn take(&mut self) -> Vec<ReadRun> {
+        self.open.clear();
+        std::mem::take(&mut self.runs)
+    }
+}
+
+/// Groups reads, in order, into runs as the window does (the tests' way in).
+#[cfg(test)]
+fn runs(reads: Vec<Read>) -> Vec<ReadRun> {
+    let mut w = Window::default();
+    for r in reads {
+        w.add(r.clinic, &r.actor, &r.action, &r.resource, r.at);
+    }
+    w.take()
 }
 
 /// Where a backend writes runs of reads of one clinic, one row per run, in one transaction.
 #[async_trait]
 pub trait ReadSink: Send + Sync + 'static {
     async fn write(&self, clinic: Uuid, runs: &[ReadRun]) -> Result<()>;
-}
-
-enum Message {
-    Read(Read),
-    Flush(oneshot::Sender<()>),
 }
 
 /// Most rows (runs) of one clinic written in one transaction.
@@ -150,9 +196,13 @@ pub const RUN: usize = 1000;
 pub const LINGER: Duration = Duration::from_millis(20);
 
 pub struct ReadAudit {
-    tx: std::sync::Mutex<Option<mpsc::UnboundedSender<Message>>>,
-    /// Ends the writer's wait when a flush is queued.
-    flush_now: Arc<tokio::sync::Notify>,
+    window: Arc<Mutex<Window>>,
+    /// Wakes the writer at a window's first read.
+    first_read: Arc<Notify>,
+    /// Flushes waiting for the writer; dropped when the audit closes.
+    flushes: Mutex<Option<mpsc::UnboundedSender<oneshot::Sender<()>>>>,
+    /// Ends the writer's wait when a flush is queued or the audit closes.
+    flush_now: Arc<Notify>,
     task: tokio::sync::Mutex<Option<tokio::task::JoinHandle<()>>>,
 }
 
@@ -160,38 +210,55 @@ impl ReadAudit {
     /// Starts the writer; it collects reads for `linger` ([`LINGER`] in the service).
     pub fn start<S: ReadSink>(sink: Arc<S>, linger: Duration) -> ReadAudit {
         let (tx, rx) = mpsc::unbounded_channel();
-        let flush_now = Arc::new(tokio::sync::Notify::new());
-        let task = tokio::spawn(writer(sink, rx, flush_now.clone(), linger));
+        let window = Arc::new(Mutex::new(Window::default()));
+        let (first_read, flush_now) = (Arc::new(Notify::new()), Arc::new(Notify::new()));
+        let task = tokio::spawn(writer(
+            sink,
+            Wake {
+                window: window.clone(),
+                first_read: first_read.clone(),
+                flush_now: flush_now.clone(),
+                flushes: rx,
+            },
+            linger,
+        ));
         ReadAudit {
-            tx: std::sync::Mutex::new(Some(tx)),
+            window,
+            first_read,
+            flushes: Mutex::new(Some(tx)),
             flush_now,
             task: tokio::sync::Mutex::new(Some(task)),
         }
     }
 
-    fn send(&self, m: Message) -> Result<()> {
-        self.tx
-            .lock()
-            .expect("lock")
-            .as_ref()
-            .and_then(|tx| tx.send(m).ok())
-            .ok_or_else(|| StorageError::Unavailable("shutting down".into()))
+    fn window(&self) -> std::sync::MutexGuard<'_, Window> {
+        self.window.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     pub fn record(&self, clinic: Uuid, actor: &Actor, action: &str, resource: &str) -> Result<()> {
-        self.send(Message::Read(Read {
-            clinic,
-            at: now(),
-            actor: actor.clone(),
-            action: action.to_string(),
-            resource: resource.to_string(),
-        }))
+        let at = now();
+        let mut window = self.window();
+        if window.closed {
+            return Err(StorageError::Unavailable("shutting down".into()));
+        }
+        let first = window.runs.is_empty();
+        window.add(clinic, actor, action, resource, at);
+        drop(window);
+        if first {
+            self.first_read.notify_one();
+        }
+        Ok(())
     }
 
     /// Wait until everything recorded so far is committed.
     pub async fn flush(&self) -> Result<()> {
         let (done, wait) = oneshot::channel();
-        self.send(Message::Flush(done))?;
+        self.flushes
+            .lock()
+            .expect("lock")
+            .as_ref()
+            .and_then(|tx| tx.send(done).ok())
+            .ok_or_else(|| StorageError::Unavailable("shutting down".into()))?;
         self.flush_now.notify_one();
         wait.await
             .map_err(|_| StorageError::Unavailable("audit writer stopped".into()))
@@ -199,49 +266,64 @@ impl ReadAudit {
 
     /// Stop taking reads and write the rest.
     pub async fn close(&self) {
-        self.tx.lock().expect("lock").take();
+        self.window().closed = true;
+        self.flushes.lock().expect("lock").take();
+        self.flush_now.notify_one();
         if let Some(task) = self.task.lock().await.take() {
             let _ = task.await;
         }
     }
 }
 
-async fn writer<S: ReadSink>(
-    sink: Arc<S>,
-    mut rx: mpsc::UnboundedReceiver<Message>,
-    flush_now: Arc<tokio::sync::Notify>,
-    linger: Duration,
-) {
-    let mut batch = Vec::new();
-    while let Some(first) = rx.recv().await {
-        if !matches!(first, Message::Flush(_)) {
-            // Not polling the queue meanwhile: reads are queued without waking this task.
-            tokio::select! {
-                _ = tokio::time::sleep(linger) => {}
-                _ = flush_now.notified() => {}
+/// What the writer waits on, and the window it takes.
+struct Wake {
+    window: Arc<Mutex<Window>>,
+    first_read: Arc<Notify>,
+    flush_now: Arc<Notify>,
+    flushes: mpsc::UnboundedReceiver<oneshot::Sender<()>>,
+}
+
+async fn writer<S: ReadSink>(sink: Arc<S>, mut wake: Wake, linger: Duration) {
+    let mut waiting = Vec::new();
+    let mut open = true;
+    while open {
+        tokio::select! {
+            _ = wake.first_read.notified() => {
+                // Collect the window's reads; a flush or the close ends the wait.
+                tokio::select! {
+                    _ = tokio::time::sleep(linger) => {}
+                    _ = wake.flush_now.notified() => {}
+                }
+            }
+            flush = wake.flushes.recv() => match flush {
+                Some(done) => waiting.push(done),
+                None => open = false,
+            },
+        }
+        loop {
+            match wake.flushes.try_recv() {
+                Ok(done) => waiting.push(done),
+                Err(mpsc::error::TryRecvError::Empty) => break,
+                Err(mpsc::error::TryRecvError::Disconnected) => {
+                    open = false;
+                    break;
+                }
             }
         }
-        batch.push(first);
-        while let Ok(m) = rx.try_recv() {
-            batch.push(m);
+        let runs = wake.window.lock().unwrap_or_else(|e| e.into_inner()).take();
+        let mut by_clinic: BTreeMap<Uuid, Vec<ReadRun>> = BTreeMap::new();
+        for run in runs {
+            by_clinic.entry(run.first.clinic).or_default().push(run);
         }
-        let mut by_clinic: BTreeMap<Uuid, Vec<Read>> = BTreeMap::new();
-        let mut flushes = Vec::new();
-        for m in batch.drain(..) {
-            match m {
-                Message::Read(r) => by_clinic.entry(r.clinic).or_default().push(r),
-                Message::Flush(done) => flushes.push(done),
-            }
-        }
-        for (clinic, reads) in by_clinic {
-            for runs in runs(reads).chunks(BATCH) {
+        for (clinic, runs) in by_clinic {
+            for runs in runs.chunks(BATCH) {
                 if let Err(e) = sink.write(clinic, runs).await {
                     let lost: usize = runs.iter().map(ReadRun::read_count).sum();
                     tracing::error!(%clinic, error = %e, lost, "could not write read audit rows");
                 }
             }
         }
-        for done in flushes {
+        for done in waiting.drain(..) {
             let _ = done.send(());
         }
     }
@@ -371,6 +453,24 @@ mod tests {
         soon(audit.flush()).await.unwrap();
         assert_eq!(written(&book).len(), 4);
         soon(audit.close()).await;
+    }
+
+    #[tokio::test]
+    async fn closing_writes_the_window_at_once_and_refuses_later_reads() {
+        let book = Arc::new(Book::default());
+        // A window far longer than the test: the close must end it.
+        let audit = ReadAudit::start(book.clone(), Duration::from_secs(3600));
+        let clinic = Uuid::new_v4();
+        for _ in 0..3 {
+            audit.record(clinic, &actor(), "plan", "x").unwrap();
+        }
+        soon(audit.close()).await;
+        assert_eq!(written(&book), vec![(clinic, 1)], "one run of three");
+        assert!(matches!(
+            audit.record(clinic, &actor(), "plan", "x"),
+            Err(StorageError::Unavailable(_))
+        ));
+        assert!(audit.flush().await.is_err());
     }
 
     #[tokio::test]
