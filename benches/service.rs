@@ -454,6 +454,13 @@ async fn server_times(client: &reqwest::Client, base: &str) -> ((f64, f64), (f64
 }
 
 fn main() {
+    // The service's own logs (a line per request, on standard output), as `serve` installs
+    // them: `DMP_BENCH_LOG=json` or `text`; unset, the benchmark runs without logs.
+    match std::env::var("DMP_BENCH_LOG").as_deref() {
+        Ok("json") => dmp_planner::service::config::init_logging(true),
+        Ok("text") => dmp_planner::service::config::init_logging(false),
+        _ => {}
+    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -212,12 +212,15 @@ async fn bootstrap_admin_key(
     Ok(())
 }
 
-fn init_logging(json: bool) {
+/// The service's logs: `DMP_LOG` (default `info`: a line per request), as JSON or text.
+pub fn init_logging(json: bool) {
     let filter = tracing_subscriber::EnvFilter::try_from_env("DMP_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let builder = tracing_subscriber::fmt().with_env_filter(filter);
     let _ = if json {
-        builder.json().try_init()
+        // The request's span once (method, route, request id), not again as a list of the
+        // spans it is in: a request has one, and the list doubled every line.
+        builder.json().with_span_list(false).try_init()
     } else {
         builder.try_init()
     };
