@@ -12,7 +12,8 @@
 //! patient's task takes (bytes per patient per task, 20 patients with one 5-trial upload).
 //!
 //! `cargo bench --bench service`; `DMP_BENCH_SECS` sets the seconds per load level (default
-//! 5), `DMP_BENCH_UPLOADS` the number of timed uploads (default 10). Everything runs on each
+//! 5), `DMP_BENCH_UPLOADS` the number of timed uploads (default 10), `DMP_BENCH_LOG=json` or
+//! `text` the service's own logs on standard output (default none). Everything runs on each
 //! backend of `DMP_BENCH_BACKENDS` in turn, in one process, and a table compares them at the
 //! end: `sqlite,postgres` by default when `DMP_TEST_POSTGRES_URL` names a PostgreSQL server
 //! (a superuser's URL, as for the tests: the run gets a scratch database of its own), else
