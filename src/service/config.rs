@@ -212,11 +212,22 @@ async fn bootstrap_admin_key(
     Ok(())
 }
 
-/// The service's logs: `DMP_LOG` (default `info`: a line per request), as JSON or text.
+/// The service's logs: `DMP_LOG` (default `info`: a line per request), as JSON or text, on
+/// standard output.
 pub fn init_logging(json: bool) {
+    init_logging_to(json, std::io::stdout);
+}
+
+/// [`init_logging`] to another writer (the tests read the lines back).
+pub fn init_logging_to<W>(json: bool, writer: W)
+where
+    W: for<'w> tracing_subscriber::fmt::MakeWriter<'w> + Send + Sync + 'static,
+{
     let filter = tracing_subscriber::EnvFilter::try_from_env("DMP_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt().with_env_filter(filter);
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(writer);
     let _ = if json {
         // The request's span once (method, route, request id), not again as a list of the
         // spans it is in: a request has one, and the list doubled every line.
