@@ -189,32 +189,36 @@ pub async fn run_clients(
     Run { lat, wall, cpu }
 }
 
-/// The plan request through the service's router in this task, one after another for `secs`:
+/// The plan request through the service's router, one after another for `secs` on one task:
 /// what the server spends on a plan without the sockets, the connections' tasks or the
 /// clients (every response must succeed).
-async fn in_process(router: &axum::Router, path: &str, key: &str, secs: f64) -> Run {
+async fn in_process(router: &axum::Router, path: &str, auth: &str, secs: f64) -> Run {
     use tower::ServiceExt;
-    let until = Instant::now() + Duration::from_secs_f64(secs);
-    let (started, cpu) = (Instant::now(), process_cpu());
-    let mut lat = Vec::new();
-    while Instant::now() < until {
-        let t = Instant::now();
-        let request = axum::http::Request::get(path)
-            .header("authorization", format!("Bearer {key}"))
-            .header("accept", "application/octet-stream")
-            .body(axum::body::Body::empty())
-            .unwrap();
-        let response = router.clone().oneshot(request).await.unwrap();
-        assert!(response.status().is_success(), "{}", response.status());
-        let body = axum::body::to_bytes(response.into_body(), usize::MAX)
-            .await
-            .unwrap();
-        assert!(!body.is_empty());
-        lat.push(t.elapsed());
-    }
-    let (wall, cpu) = (started.elapsed().as_secs_f64(), process_cpu() - cpu);
-    lat.sort();
-    Run { lat, wall, cpu }
+    let (router, path) = (router.clone(), path.to_string());
+    let auth = axum::http::HeaderValue::from_str(auth).unwrap();
+    run_clients(1, secs, move |_, until| {
+        let (router, path, auth) = (router.clone(), path.clone(), auth.clone());
+        tokio::spawn(async move {
+            let mut lat = Vec::new();
+            while Instant::now() < until {
+                let t = Instant::now();
+                let request = axum::http::Request::get(path.as_str())
+                    .header("authorization", auth.clone())
+                    .header("accept", "application/octet-stream")
+                    .body(axum::body::Body::empty())
+                    .unwrap();
+                let response = router.clone().oneshot(request).await.unwrap();
+                assert!(response.status().is_success(), "{}", response.status());
+                let body = axum::body::to_bytes(response.into_body(), usize::MAX)
+                    .await
+                    .unwrap();
+                assert!(!body.is_empty());
+                lat.push(t.elapsed());
+            }
+            lat
+        })
+    })
+    .await
 }
 
 /// `clients` closed-loop reqwest clients for `secs`, client `i` sending `request(i)` (every
@@ -657,8 +661,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
         let run = raw_http::closed_loop(addr, clients, secs, request.clone()).await;
         level_row("raw", clients, &run);
     }
-    let request = format!("/v1/patients/{patient}/{PLAN}");
-    let alone = in_process(&router, &request, &bridge, secs).await;
+    let alone = in_process(&router, &path, &auth, secs).await;
     println!(
         "in process, one request at a time (the router without sockets or other clients): {} plans, {:.1} us each, {:.1} us CPU each",
         alone.lat.len(),

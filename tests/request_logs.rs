@@ -2,8 +2,17 @@
 //! (the caller's `x-request-id`, or the one the service made and answered with). Its own test
 //! binary: the log subscriber is the process's, installed once.
 
-use dmp_planner::service::config::{init_logging_to, open_sqlite};
-use dmp_planner::{AppState, ServiceConfig};
+#[path = "service/postgres_db.rs"]
+mod postgres_db;
+// The service tests' harness; this binary uses only `spawn_app`.
+#[allow(dead_code)]
+#[path = "service/support.rs"]
+mod support;
+
+/// The storage `support` starts the service on.
+const BACKEND: support::Backend = support::Backend::Sqlite;
+
+use dmp_planner::service::config::init_logging_to;
 use serde_json::Value;
 use std::io::Write;
 use std::sync::{Arc, Mutex};
@@ -38,35 +47,26 @@ async fn every_request_is_a_json_line_with_its_request_id() {
     let lines = Lines::default();
     let sink = lines.clone();
     init_logging_to(true, move || sink.clone());
-    let dir = tempfile::tempdir().unwrap();
-    let storage = open_sqlite(dir.path(), 16, None).await.unwrap();
-    let state = AppState::new(storage, ServiceConfig::default());
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let base = format!("http://{}", listener.local_addr().unwrap());
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(dmp_planner::run(listener, state, async {
-        let _ = stopped.await;
-    }));
-    let client = reqwest::Client::new();
-
+    let app = support::spawn_app().await;
     // The caller's id is kept.
-    let res = client
-        .get(format!("{base}/healthz"))
+    let res = app
+        .client
+        .get(app.url("/healthz"))
         .header("x-request-id", "log-probe-1")
         .send()
         .await
         .unwrap();
     assert_eq!(res.status(), 200);
     // The service's own id, as it answered it.
-    let res = client
-        .get(format!("{base}/v1/patients"))
+    let res = app
+        .client
+        .get(app.url("/v1/patients"))
         .send()
         .await
         .unwrap();
     assert_eq!(res.status(), 401);
     let made = res.headers()["x-request-id"].to_str().unwrap().to_string();
-    let _ = stop.send(());
-    server.await.unwrap().unwrap();
+    app.stop().await;
 
     let probe = response_line(&lines, "log-probe-1");
     assert_eq!(probe["level"], "INFO", "{probe}");

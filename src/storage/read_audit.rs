@@ -170,6 +170,12 @@ impl Window {
     }
 }
 
+/// The window, also if a thread panicked while holding it: the audit goes on recording rather
+/// than failing every later read.
+fn locked(window: &Mutex<Window>) -> std::sync::MutexGuard<'_, Window> {
+    window.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// Groups reads, in order, into runs as the window does (the tests' way in).
 #[cfg(test)]
 fn runs(reads: Vec<Read>) -> Vec<ReadRun> {
@@ -231,13 +237,9 @@ impl ReadAudit {
         }
     }
 
-    fn window(&self) -> std::sync::MutexGuard<'_, Window> {
-        self.window.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
     pub fn record(&self, clinic: Uuid, actor: &Actor, action: &str, resource: &str) -> Result<()> {
         let at = now();
-        let mut window = self.window();
+        let mut window = locked(&self.window);
         if window.closed {
             return Err(StorageError::Unavailable("shutting down".into()));
         }
@@ -266,7 +268,7 @@ impl ReadAudit {
 
     /// Stop taking reads and write the rest.
     pub async fn close(&self) {
-        self.window().closed = true;
+        locked(&self.window).closed = true;
         self.flushes.lock().expect("lock").take();
         self.flush_now.notify_one();
         if let Some(task) = self.task.lock().await.take() {
@@ -310,7 +312,7 @@ async fn writer<S: ReadSink>(sink: Arc<S>, mut wake: Wake, linger: Duration) {
                 }
             }
         }
-        let runs = wake.window.lock().unwrap_or_else(|e| e.into_inner()).take();
+        let runs = locked(&wake.window).take();
         let mut by_clinic: BTreeMap<Uuid, Vec<ReadRun>> = BTreeMap::new();
         for run in runs {
             by_clinic.entry(run.first.clinic).or_default().push(run);

@@ -62,8 +62,6 @@ struct ReadRow<'a> {
 /// and unpack. Tests: `tests/service/access.rs` (a burst of one resource, and of two).
 pub async fn append_reads(conn: &mut SqliteConnection, runs: &[ReadRun]) -> Result<()> {
     if let [run] = runs {
-        // The common batch under load, a bridge planning one task again and again: one run,
-        // inserted with its values bound (no JSON array to build, escape and unpack).
         let first = &run.first;
         return append_at(
             conn,
