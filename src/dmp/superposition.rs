@@ -200,34 +200,42 @@ impl UnitResponses {
         let z0 = tau * b.start_velocity;
         let (inv_tau, inv_tau2) = (1.0 / tau, 1.0 / (tau * tau));
         let f = &self.forcing[d];
-        // `y0 s + z0 v + (g g_k + a f_k)` over the kept samples; the four inputs cut to one
-        // length so the loop has no bounds checks and vectorises.
-        let sum = |pick: fn(&Response) -> &[f64]| -> Vec<f64> {
-            let s = pick(&self.spring.start);
-            let n = s.len();
-            let (v, g, f) = (
-                &pick(&self.spring.velocity)[..n],
-                &pick(&self.spring.goal)[..n],
-                &pick(f)[..n],
-            );
-            (0..n)
-                .map(|k| b.start * s[k] + z0 * v[k] + (b.goal * g[k] + amplitude * f[k]))
+        let spring = &*self.spring;
+        // `y0 s + z0 v + (g g_k + a f_k)` over the kept samples, as one zipped pass over the
+        // four inputs (no indexing, so it vectorises).
+        let sum = |s: &[f64], v: &[f64], g: &[f64], f: &[f64]| -> Vec<f64> {
+            s.iter()
+                .zip(v)
+                .zip(g)
+                .zip(f)
+                .map(|(((s, v), g), f)| b.start * s + z0 * v + (b.goal * g + amplitude * f))
                 .collect()
         };
-        let position = sum(|r| &r.position);
-        let mut velocity = sum(|r| &r.velocity);
+        let position = sum(
+            &spring.start.position,
+            &spring.velocity.position,
+            &spring.goal.position,
+            &f.position,
+        );
+        let mut velocity = sum(
+            &spring.start.velocity,
+            &spring.velocity.velocity,
+            &spring.goal.velocity,
+            &f.velocity,
+        );
         // The scheme's own acceleration of the summed state: `tau z' = drive - a b y - a z`.
         let (alpha, alpha_beta) = (
             self.system.alpha_y,
             self.system.alpha_y * self.system.beta_y,
         );
         let pull = alpha_beta * b.goal;
-        let n = position.len();
-        let (kept, y, z) = (&self.forcing_kept[d][..n], &position[..n], &velocity[..n]);
-        let acceleration = (0..n)
-            .map(|k| {
-                let drive = pull + amplitude * kept[k];
-                (drive - alpha_beta * y[k] - alpha * z[k]) * inv_tau2
+        let acceleration = self.forcing_kept[d]
+            .iter()
+            .zip(&position)
+            .zip(&velocity)
+            .map(|((kept, y), z)| {
+                let drive = pull + amplitude * kept;
+                (drive - alpha_beta * y - alpha * z) * inv_tau2
             })
             .collect();
         for v in &mut velocity {

@@ -3,7 +3,8 @@
 
 use super::error::ApiError;
 use crate::service::learning::{Plan, PlannedActivity, Selection};
-use axum::http::{header, HeaderMap, HeaderValue};
+use axum::extract::FromRequestParts;
+use axum::http::{header, request::Parts, HeaderMap, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
@@ -12,6 +13,16 @@ pub enum Format {
     Json,
     Csv,
     F32,
+}
+
+/// A plan route's format, read from the request's `Accept` header as [`negotiate`] says
+/// (an extractor, so that the handler need not take a copy of every header).
+impl<S: Send + Sync> FromRequestParts<S> for Format {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
+        negotiate(&parts.headers)
+    }
 }
 
 /// The first media type in `Accept` we can produce (no `Accept` means JSON).
@@ -123,21 +134,56 @@ fn rows(cols: &[Vec<f64>], n: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// The plan as `format`, with the headers every format carries (written into the response
+/// itself, not into a map merged into it afterwards).
 pub fn render(plan: &Plan, format: Format) -> Response {
     let n = plan.times.len();
-    let mut headers = HeaderMap::new();
     let table = Table::of(plan);
-    let put = |h: &mut HeaderMap, k: &'static str, v: String| {
+    let mut res = match format {
+        Format::Json => axum::Json(PlanJson {
+            space: plan.space,
+            dt: plan.dt,
+            samples: n,
+            names: &plan.names,
+            velocity_names: &plan.velocity_names,
+            acceleration_names: &plan.acceleration_names,
+            subtask_starts: &plan.subtask_starts,
+            times: &plan.times,
+            position: rows(&plan.position, n),
+            velocity: rows(&plan.velocity, n),
+            acceleration: rows(&plan.acceleration, n),
+            setpoints: plan.setpoints.as_ref().map(|s| SetpointsJson {
+                names: &s.names,
+                position: rows(&s.position, n),
+                velocity: rows(&s.velocity, n),
+            }),
+            activity: plan.activity.as_ref(),
+            selection: plan.selection.as_ref(),
+            path_bend_m: plan.path_bend_m,
+        })
+        .into_response(),
+        Format::Csv => (
+            [(header::CONTENT_TYPE, "text/csv")],
+            crate::csv_table::write_columns(&table.names[1..], &plan.times, &table.data[1..]),
+        )
+            .into_response(),
+        Format::F32 => (
+            [(header::CONTENT_TYPE, "application/octet-stream")],
+            f32_rows(&table.data, n),
+        )
+            .into_response(),
+    };
+    let headers = res.headers_mut();
+    let mut put = |k: &'static str, v: String| {
         if let Ok(v) = HeaderValue::from_str(&v) {
-            h.insert(k, v);
+            headers.insert(k, v);
         }
     };
-    put(&mut headers, "x-time-step", format!("{}", plan.dt));
-    put(&mut headers, "x-columns", table.names.join(","));
-    put(&mut headers, "x-rows", n.to_string());
-    put(&mut headers, "x-space", plan.space.as_str().to_string());
+    put("x-time-step", format!("{}", plan.dt));
+    put("x-columns", table.names.join(","));
+    put("x-rows", n.to_string());
+    put("x-space", plan.space.as_str().to_string());
     put(
-        &mut headers,
         "x-subtask-starts",
         plan.subtask_starts
             .iter()
@@ -146,54 +192,11 @@ pub fn render(plan: &Plan, format: Format) -> Response {
             .join(","),
     );
     if let Some(sel) = &plan.selection {
-        put(
-            &mut headers,
-            "x-demonstration-id",
-            sel.demonstration_id.to_string(),
-        );
-        put(&mut headers, "x-primitive-id", sel.primitive_id.to_string());
+        put("x-demonstration-id", sel.demonstration_id.to_string());
+        put("x-primitive-id", sel.primitive_id.to_string());
         if let Some(d) = sel.distance_m {
-            put(&mut headers, "x-object-distance", format!("{d}"));
+            put("x-object-distance", format!("{d}"));
         }
     }
-    match format {
-        Format::Json => {
-            let body = PlanJson {
-                space: plan.space,
-                dt: plan.dt,
-                samples: n,
-                names: &plan.names,
-                velocity_names: &plan.velocity_names,
-                acceleration_names: &plan.acceleration_names,
-                subtask_starts: &plan.subtask_starts,
-                times: &plan.times,
-                position: rows(&plan.position, n),
-                velocity: rows(&plan.velocity, n),
-                acceleration: rows(&plan.acceleration, n),
-                setpoints: plan.setpoints.as_ref().map(|s| SetpointsJson {
-                    names: &s.names,
-                    position: rows(&s.position, n),
-                    velocity: rows(&s.velocity, n),
-                }),
-                activity: plan.activity.as_ref(),
-                selection: plan.selection.as_ref(),
-                path_bend_m: plan.path_bend_m,
-            };
-            (headers, axum::Json(body)).into_response()
-        }
-        Format::Csv => {
-            let out =
-                crate::csv_table::write_columns(&table.names[1..], &plan.times, &table.data[1..]);
-            headers.insert(header::CONTENT_TYPE, HeaderValue::from_static("text/csv"));
-            (headers, out).into_response()
-        }
-        Format::F32 => {
-            let out = f32_rows(&table.data, n);
-            headers.insert(
-                header::CONTENT_TYPE,
-                HeaderValue::from_static("application/octet-stream"),
-            );
-            (headers, out).into_response()
-        }
-    }
+    res
 }

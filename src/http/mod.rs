@@ -273,24 +273,29 @@ pub fn routes() -> Vec<Route> {
 
 /// The service's router with its middleware: request ids, tracing, metrics, panics as 500
 /// problems, the body limit, problem+json for unknown routes and methods.
+///
+/// **Choice: the middleware wraps the router once, not every route.** `Router::layer` wraps
+/// each route's boxed service in every layer, one box per layer, and a request clones its
+/// route's whole chain of boxes. Only what needs the matched route (the metrics, which label
+/// by route template, and the role check) is applied per route; the rest wraps the routed
+/// service as one unboxed stack, in the same order as before (request id outermost).
 pub fn router(state: AppState) -> Router {
-    let mut router = Router::new();
+    let mut routed = Router::new();
     for route in routes() {
         let layered = route
             .handler
             .route_layer(from_fn_with_state((state.clone(), route.access), authorize));
-        router = router.route(route.path, layered);
+        routed = routed.route(route.path, layered);
     }
-    router
+    let body_limit = state.config.body_limit;
+    let routed = routed
         .fallback(|| async { ApiError::not_found("route") })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
-        .layer(DefaultBodyLimit::max(state.config.body_limit))
         .layer(axum::middleware::from_fn(crate::service::metrics::track))
-        .layer(CatchPanicLayer::custom(|_| {
-            axum::response::IntoResponse::into_response(ApiError::Internal(
-                "handler panicked".into(),
-            ))
-        }))
+        .with_state(state);
+    let stack = tower::ServiceBuilder::new()
+        .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+        .layer(PropagateRequestIdLayer::x_request_id())
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(|req: &Request<_>| {
@@ -307,7 +312,12 @@ pub fn router(state: AppState) -> Router {
                     },
                 ),
         )
-        .layer(PropagateRequestIdLayer::x_request_id())
-        .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
-        .with_state(state)
+        .layer(CatchPanicLayer::custom(|_| {
+            axum::response::IntoResponse::into_response(ApiError::Internal(
+                "handler panicked".into(),
+            ))
+        }))
+        .layer(DefaultBodyLimit::max(body_limit))
+        .service(routed);
+    Router::new().fallback_service(stack)
 }

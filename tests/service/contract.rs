@@ -94,10 +94,19 @@ async fn the_served_spec_is_the_file() {
     );
 }
 
+/// Unknown routes and methods pass through the same middleware as routed requests: a problem
+/// body, the request id (the caller's, when it sent one), and a metrics series.
 #[tokio::test]
 async fn unknown_route_and_method_are_problems() {
     let app = spawn_app().await;
-    let res = app.client.get(app.url("/nope")).send().await.unwrap();
+    let res = app
+        .client
+        .get(app.url("/nope"))
+        .header("x-request-id", "probe-404")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.headers()["x-request-id"], "probe-404");
     assert_eq!(crate::support::problem(res, 404).await, "no_route");
     let res = app
         .client
@@ -105,10 +114,30 @@ async fn unknown_route_and_method_are_problems() {
         .send()
         .await
         .unwrap();
+    assert!(res.headers().get("x-request-id").is_some());
     assert_eq!(
         crate::support::problem(res, 405).await,
         "method_not_allowed"
     );
+    let text = app
+        .client
+        .get(app.url("/metrics"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    for series in [
+        r#"route="unmatched",status="404""#,
+        r#"route="/v1/patients",status="405""#,
+    ] {
+        assert!(
+            text.lines()
+                .any(|l| l.starts_with("http_requests_total") && l.contains(series)),
+            "no {series} in {text}"
+        );
+    }
 }
 
 #[tokio::test]

@@ -5,7 +5,7 @@ use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
 use crate::http::extract::{self, id, task_name, ApiJson, ApiQuery, Body};
-use crate::http::formats;
+use crate::http::formats::{self, Format};
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
 use crate::service::{activities, metrics, upload, AppState};
@@ -591,12 +591,11 @@ async fn plan(
     caller: Caller,
     patient_id: String,
     task: String,
-    headers: HeaderMap,
+    format: Format,
     spec: PlanSpec,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
-    let format = formats::negotiate(&headers)?;
     let (model, selection) =
         choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
     let request = learning::plan::request::check(&model, &spec, state.config.max_plan_samples)?;
@@ -630,21 +629,21 @@ pub async fn plan_get(
     State(state): State<AppState>,
     caller: Caller,
     Path((patient_id, task)): Path<(String, String)>,
-    headers: HeaderMap,
     ApiQuery(q): ApiQuery<PlanQuery>,
+    format: Format,
 ) -> ApiResult<Response> {
     let spec = q.into_spec()?;
-    plan(state, caller, patient_id, task, headers, spec).await
+    plan(state, caller, patient_id, task, format, spec).await
 }
 
 pub async fn plan_post(
     State(state): State<AppState>,
     caller: Caller,
     Path((patient_id, task)): Path<(String, String)>,
-    headers: HeaderMap,
+    format: Format,
     ApiJson(spec): ApiJson<PlanSpec>,
 ) -> ApiResult<Response> {
-    plan(state, caller, patient_id, task, headers, spec).await
+    plan(state, caller, patient_id, task, format, spec).await
 }
 
 #[derive(Deserialize)]
