@@ -20,7 +20,7 @@
 //! sample, with no step waiting on the one before. A robot bridge planning at its fixed cycle
 //! pays the integration once instead of on every plan. Measured on 146 kept samples of 7
 //! dimensions (`cargo bench --bench dmp -- euler_7x146`): integrating with 1, 2, 4 and 7
-//! sub-steps per sample took 3.6, 4.4, 6.1 and 8.7 us, the sum 2.3-2.4 us at every sub-step
+//! sub-steps per sample took 3.4, 4.0, 5.7 and 8.4 us, the sum 2.0-2.3 us at every sub-step
 //! count. The price is the first rollout on a grid, which integrates the responses and sums
 //! them, and memory: the sum reads stored responses, so a service planning for many patients
 //! in turn, whose responses are not in cache, gains less. The sum rounds differently from stepping
