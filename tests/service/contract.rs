@@ -81,15 +81,8 @@ async fn every_spec_route_is_served() {
 #[tokio::test]
 async fn the_served_spec_is_the_file() {
     let app = spawn_app().await;
-    let res = app
-        .client
-        .get(app.url("/openapi.yaml"))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
     assert_eq!(
-        res.text().await.unwrap(),
+        app.text("/openapi.yaml").await,
         include_str!("../../openapi.yaml")
     );
 }
@@ -119,15 +112,7 @@ async fn unknown_route_and_method_are_problems() {
         crate::support::problem(res, 405).await,
         "method_not_allowed"
     );
-    let text = app
-        .client
-        .get(app.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = app.text("/metrics").await;
     for series in [
         r#"route="unmatched",status="404""#,
         r#"route="/v1/patients",status="405""#,
@@ -148,15 +133,7 @@ async fn health_readiness_metrics() {
         assert_eq!(res.status(), 200, "{p}");
         assert!(res.headers().get("x-request-id").is_some());
     }
-    let text = app
-        .client
-        .get(app.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = app.text("/metrics").await;
     assert!(text.contains("http_requests_total"), "{text}");
     assert!(text.contains("route=\"/healthz\""), "{text}");
 }

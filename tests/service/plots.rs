@@ -517,15 +517,7 @@ async fn the_page_and_its_assets_are_served_from_the_binary() {
             "{path}"
         );
     }
-    let html = app
-        .client
-        .get(app.url("/"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let html = app.text("/").await;
     for id in [
         "key",
         "upload-file",

@@ -109,6 +109,13 @@ impl TestApp {
         self.client.delete(self.url(path)).bearer_auth(key)
     }
 
+    /// The body of an unauthenticated GET of `path` (a public page, the spec, the metrics).
+    pub async fn text(&self, path: &str) -> String {
+        let res = self.client.get(self.url(path)).send().await.unwrap();
+        assert!(res.status().is_success(), "{path}: {}", res.status());
+        res.text().await.unwrap()
+    }
+
     pub async fn create_clinic(&self, name: &str) -> String {
         let res = self
             .post("/v1/clinics", ADMIN_KEY)
