@@ -50,20 +50,14 @@ async fn every_request_is_a_json_line_with_its_request_id() {
     let app = support::spawn_app().await;
     // The caller's id is kept.
     let res = app
-        .client
-        .get(app.url("/healthz"))
+        .anonymous("/healthz")
         .header("x-request-id", "log-probe-1")
         .send()
         .await
         .unwrap();
     assert_eq!(res.status(), 200);
     // The service's own id, as it answered it.
-    let res = app
-        .client
-        .get(app.url("/v1/patients"))
-        .send()
-        .await
-        .unwrap();
+    let res = app.anonymous("/v1/patients").send().await.unwrap();
     assert_eq!(res.status(), 401);
     let made = res.headers()["x-request-id"].to_str().unwrap().to_string();
     app.stop().await;

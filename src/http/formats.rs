@@ -26,7 +26,7 @@ impl<S: Send + Sync> FromRequestParts<S> for Format {
 }
 
 /// The first media type in `Accept` we can produce (no `Accept` means JSON).
-pub fn negotiate(headers: &HeaderMap) -> Result<Format, ApiError> {
+fn negotiate(headers: &HeaderMap) -> Result<Format, ApiError> {
     let Some(accept) = headers.get(header::ACCEPT) else {
         return Ok(Format::Json);
     };

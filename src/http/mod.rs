@@ -278,7 +278,8 @@ pub fn routes() -> Vec<Route> {
 /// each route's boxed service in every layer, one box per layer, and a request clones its
 /// route's whole chain of boxes. Only what needs the matched route (the metrics, which label
 /// by route template, and the role check) is applied per route; the rest wraps the routed
-/// service as one unboxed stack, in the same order as before (request id outermost).
+/// service as one unboxed stack (request id outermost, then propagation, tracing, panics, the
+/// body limit).
 pub fn router(state: AppState) -> Router {
     let mut routed = Router::new();
     for route in routes() {

@@ -6,12 +6,7 @@ use serde_json::{json, Value};
 #[tokio::test]
 async fn missing_wrong_and_revoked_keys_are_401() {
     let app = spawn_app().await;
-    let res = app
-        .client
-        .get(app.url("/v1/patients"))
-        .send()
-        .await
-        .unwrap();
+    let res = app.anonymous("/v1/patients").send().await.unwrap();
     assert_eq!(problem(res, 401).await, "unauthorized");
     let res = app
         .get("/v1/patients", "dmpk_nonsense")

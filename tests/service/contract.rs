@@ -93,8 +93,7 @@ async fn the_served_spec_is_the_file() {
 async fn unknown_route_and_method_are_problems() {
     let app = spawn_app().await;
     let res = app
-        .client
-        .get(app.url("/nope"))
+        .anonymous("/nope")
         .header("x-request-id", "probe-404")
         .send()
         .await
@@ -129,7 +128,7 @@ async fn unknown_route_and_method_are_problems() {
 async fn health_readiness_metrics() {
     let app = spawn_app().await;
     for p in ["/healthz", "/readyz"] {
-        let res = app.client.get(app.url(p)).send().await.unwrap();
+        let res = app.anonymous(p).send().await.unwrap();
         assert_eq!(res.status(), 200, "{p}");
         assert!(res.headers().get("x-request-id").is_some());
     }

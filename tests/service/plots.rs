@@ -502,7 +502,7 @@ async fn the_page_and_its_assets_are_served_from_the_binary() {
         ("/ui/app.js", "text/javascript; charset=utf-8"),
         ("/ui/app.css", "text/css; charset=utf-8"),
     ] {
-        let res = app.client.get(app.url(path)).send().await.unwrap();
+        let res = app.anonymous(path).send().await.unwrap();
         assert_eq!(res.status(), 200, "{path}");
         assert_eq!(res.headers()["content-type"], kind, "{path}");
         let csp = res.headers()["content-security-policy"]

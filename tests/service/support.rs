@@ -109,9 +109,14 @@ impl TestApp {
         self.client.delete(self.url(path)).bearer_auth(key)
     }
 
-    /// The body of an unauthenticated GET of `path` (a public page, the spec, the metrics).
+    /// A GET of `path` without a key.
+    pub fn anonymous(&self, path: &str) -> reqwest::RequestBuilder {
+        self.client.get(self.url(path))
+    }
+
+    /// The body of a GET of `path` without a key (a public page, the spec, the metrics).
     pub async fn text(&self, path: &str) -> String {
-        let res = self.client.get(self.url(path)).send().await.unwrap();
+        let res = self.anonymous(path).send().await.unwrap();
         assert!(res.status().is_success(), "{path}: {}", res.status());
         res.text().await.unwrap()
     }
