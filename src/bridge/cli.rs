@@ -2,6 +2,9 @@
 
 use super::client::ServiceLink;
 use super::config::{ControlStrategy, RemoteConfig};
+use super::latency::LatencySummary;
+use super::messages::Snapshot;
+use super::session::PeerAddress;
 use super::Bridge;
 use crate::fri::Quality;
 use anyhow::{bail, Context};
@@ -24,9 +27,14 @@ pub struct BridgeArgs {
     /// JSON file with `remote` (RemoteConfig) and `service` (ServiceLink); flags override.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// UDP address the KRC sends to (`FRISOCK`).
+    /// UDP address the KRC sends to (`FRISOCK`) [default: 0.0.0.0:49938, or the config
+    /// file's].
     #[arg(long)]
     pub bind: Option<SocketAddr>,
+    /// The KRC's address, IP or IP:port: only it is answered [default: the first sender of
+    /// each session, until the session ends].
+    #[arg(long)]
+    pub krc: Option<PeerAddress>,
     /// The service, e.g. http://127.0.0.1:8080. Without it the bridge only mirrors and
     /// holds (commissioning the FRI link).
     #[arg(long)]
@@ -43,9 +51,10 @@ pub struct BridgeArgs {
     /// joint-position or cartesian-impedance.
     #[arg(long)]
     pub strategy: Option<String>,
-    /// Lowest quality streamed at: bad, ok or perfect.
+    /// Lowest quality streamed at: bad, ok or perfect [default: ok].
     #[arg(long)]
     pub min_quality: Option<String>,
+    /// Interval between two polls of the service for this robot's work, ms [default: 200].
     #[arg(long)]
     pub poll_ms: Option<u64>,
 }
@@ -60,6 +69,9 @@ pub fn load(args: &BridgeArgs) -> anyhow::Result<BridgeFile> {
     };
     if let Some(b) = args.bind {
         file.remote.bind = b;
+    }
+    if let Some(k) = args.krc {
+        file.remote.session.krc = Some(k);
     }
     if let Some(s) = &args.strategy {
         file.remote.strategy = match s.as_str() {
@@ -129,26 +141,97 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
             stop.store(true, std::sync::atomic::Ordering::SeqCst);
         });
     }
+    let mut foreign_logged = 0;
     while !stop.load(std::sync::atomic::Ordering::SeqCst) {
         std::thread::sleep(Duration::from_secs(1));
         let s = bridge.rt_loop.snapshot();
         let stats = bridge.rt_loop.shared.stats.lock().map(|s| s.clone());
         if let Ok(stats) = stats {
-            let l = stats.latency_summary();
-            eprintln!(
-                "state={} quality={} measurements={} missed={} stale={} rejected={} answer p50={:.0}us p99={:.0}us max={:.0}us",
-                s.state.as_str(),
-                s.quality.as_str(),
-                s.measurements,
-                s.missed,
-                s.stale,
-                s.rejected,
-                l.p50_us,
-                l.p99_us,
-                l.max_us
+            eprintln!("{}", status_line(&s, &stats.latency_summary()));
+        }
+        // At most one line a second, however many datagrams others send.
+        if s.counters.foreign > foreign_logged {
+            tracing::warn!(
+                dropped = s.counters.foreign - foreign_logged,
+                last_sender = %s.last_foreign.map_or("-".into(), |a| a.to_string()),
+                krc = %s.peer.map_or("-".into(), |a| a.to_string()),
+                "datagrams from a sender other than the KRC were dropped"
             );
+            foreign_logged = s.counters.foreign;
         }
     }
     bridge.stop();
     Ok(())
+}
+
+/// The bridge's status line: the link as it is now (no session: `link=no_measurements
+/// quality=none`), its counters since start and the answer latency.
+pub fn status_line(s: &Snapshot, l: &LatencySummary) -> String {
+    let c = &s.counters;
+    format!(
+        "link={} quality={} krc={} sessions={} measurements={} missed={} stale={} off_stream={} implausible={} foreign={} rejected={} answer p50={:.0}us p99={:.0}us max={:.0}us",
+        s.link.as_str(),
+        s.quality.map_or("none", |q| q.as_str()),
+        s.peer.map_or("none".into(), |a| a.to_string()),
+        c.sessions,
+        c.measurements,
+        c.missed,
+        c.stale,
+        c.off_stream,
+        c.implausible,
+        c.foreign,
+        c.rejected,
+        l.p50_us,
+        l.p99_us,
+        l.max_us
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bridge::session::LinkState;
+    use crate::fri::Quality;
+    use clap::{CommandFactory, Parser};
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        bridge: BridgeArgs,
+    }
+
+    #[test]
+    fn the_status_line_says_when_there_is_no_session() {
+        let l = LatencySummary::default();
+        let mut s = Snapshot {
+            link: LinkState::Command,
+            quality: Some(Quality::Perfect),
+            peer: Some("127.0.0.1:49939".parse().unwrap()),
+            ..Snapshot::default()
+        };
+        s.counters.foreign = 3;
+        let line = status_line(&s, &l);
+        assert!(
+            line.starts_with("link=command quality=perfect krc=127.0.0.1:49939 "),
+            "{line}"
+        );
+        assert!(line.contains(" foreign=3 "), "{line}");
+        let line = status_line(&Snapshot::default(), &l);
+        assert!(
+            line.starts_with("link=no_measurements quality=none krc=none "),
+            "{line}"
+        );
+    }
+
+    #[test]
+    fn help_names_every_default() {
+        let help = Cli::command().render_long_help().to_string();
+        for needle in ["0.0.0.0:49938", "[default: 200]", "[default: ok]", "--krc"] {
+            assert!(help.contains(needle), "{needle} missing from:\n{help}");
+        }
+        let cli = Cli::try_parse_from(["bridge", "--krc", "10.0.0.5"]).unwrap();
+        let file = load(&cli.bridge).unwrap();
+        assert_eq!(file.remote.session.krc, Some("10.0.0.5".parse().unwrap()));
+        assert!(Cli::try_parse_from(["bridge", "--krc", "not-an-ip"]).is_err());
+    }
 }

@@ -450,7 +450,7 @@ impl Client {
             .snapshot
             .lock()
             .unwrap_or_else(|e| e.into_inner());
-        if snapshot.measurements == 0 {
+        if !snapshot.link.live() {
             return Ok(()); // nothing to plan from yet; the next poll tries again
         }
         let measured = snapshot.msr_jnt_pos.map(f64::from);
@@ -514,7 +514,7 @@ impl Client {
             .lock()
             .unwrap_or_else(|e| e.into_inner());
         let cycle = f64::from(snapshot.cmd_sample_time_s);
-        if snapshot.measurements == 0 || !(cycle > 0.0 && cycle <= 0.1) {
+        if !snapshot.link.live() || !(cycle > 0.0 && cycle <= 0.1) {
             return Err(ClientError::NoMeasurement);
         }
         let mut body = json!({ "space": "joint", "start": from, "dt": self.link.plan_dt });

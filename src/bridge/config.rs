@@ -123,6 +123,8 @@ pub struct RemoteConfig {
     pub krl: KrlConvention,
     pub stream: StreamConfig,
     pub safety: SafetyConfig,
+    /// Which controller is answered, and how counters and plausibility are judged.
+    pub session: super::session::SessionConfig,
     /// First own `sendSeqCount` (tests set it near 65535 to exercise the wrap).
     pub initial_seq: u16,
     /// Longest recording, s (its buffer is reserved when the recording starts).
@@ -140,6 +142,7 @@ impl Default for RemoteConfig {
             krl: KrlConvention::default(),
             stream: StreamConfig::default(),
             safety: SafetyConfig::default(),
+            session: super::session::SessionConfig::default(),
             initial_seq: 0,
             max_recording_s: 120.0,
             realtime: super::realtime::RealtimeConfig::default(),

@@ -2,7 +2,9 @@
 //! bounded channels the loop only ever `try_`s, so the loop never waits on the HTTP side.
 
 use super::plan::JointPlan;
-use crate::fri::{FriState, Quality};
+use super::session::{LinkState, LinkStats};
+use crate::fri::Quality;
+use std::net::SocketAddr;
 use std::sync::Arc;
 use uuid::Uuid;
 
@@ -49,6 +51,11 @@ pub enum AbortReason {
     QualityBelowThreshold,
     /// No measurement for more than the configured number of cycles.
     MeasurementsMissing,
+    /// A measurement that cannot be true (a jump beyond the velocity limits, a value outside
+    /// the joint ranges, ...): a fault of the link or of the KRC.
+    ImplausibleMeasurement,
+    /// The KRC's counter restarted within the session: a restarted controller.
+    ControllerRestarted,
     /// The safety guard refused a setpoint (limit or step).
     SafetyLimit,
     /// The plan does not start at the measured pose and re-planning is off or failed.
@@ -68,6 +75,8 @@ impl AbortReason {
             AbortReason::PowerOff => "power_off",
             AbortReason::QualityBelowThreshold => "quality_below_threshold",
             AbortReason::MeasurementsMissing => "measurements_missing",
+            AbortReason::ImplausibleMeasurement => "implausible_measurement",
+            AbortReason::ControllerRestarted => "controller_restarted",
             AbortReason::SafetyLimit => "safety_limit",
             AbortReason::StartMismatch => "start_mismatch",
             AbortReason::Cancelled => "cancelled",
@@ -170,34 +179,37 @@ pub enum Event {
     },
 }
 
-/// The newest state of the link, for the HTTP side and reports.
+/// The newest state of the link, for the HTTP side and reports. Everything here comes from
+/// the current session's fresh, plausible measurements: with no session the state is
+/// [`LinkState::NoMeasurements`], the quality `None` and the cycle times zero, so nothing is
+/// planned from a pose of a session that is over.
 #[derive(Debug, Clone, Copy)]
 pub struct Snapshot {
-    pub measurements: u64,
-    pub state: FriState,
-    pub quality: Quality,
+    pub link: LinkState,
+    pub quality: Option<Quality>,
+    /// The controller answered in this session.
+    pub peer: Option<SocketAddr>,
+    /// The last sender refused (not the peer), for the log.
+    pub last_foreign: Option<SocketAddr>,
     pub power: u16,
     pub msr_jnt_pos: [f32; 7],
     pub cmd_sample_time_s: f32,
     pub msr_sample_time_s: f32,
-    pub stale: u64,
-    pub missed: u64,
-    pub rejected: u64,
+    pub counters: LinkStats,
 }
 
 impl Default for Snapshot {
     fn default() -> Self {
         Snapshot {
-            measurements: 0,
-            state: FriState::Off,
-            quality: Quality::Unacceptable,
+            link: LinkState::NoMeasurements,
+            quality: None,
+            peer: None,
+            last_foreign: None,
             power: 0,
             msr_jnt_pos: [0.0; 7],
             cmd_sample_time_s: 0.0,
             msr_sample_time_s: 0.0,
-            stale: 0,
-            missed: 0,
-            rejected: 0,
+            counters: LinkStats::default(),
         }
     }
 }

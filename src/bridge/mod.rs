@@ -13,6 +13,7 @@
 //! |---|---|
 //! | [`config`] | [`RemoteConfig`] and its parts: strategy, impedance, KRL convention, stream rules |
 //! | [`plan`] | [`JointPlan`], resampling to the command cycle |
+//! | [`session`] | [`session::Session`]: the peer lock, the KRC's counter, plausibility, when a session begins and ends; pure |
 //! | [`remote`] | [`Remote`]: the per-measurement logic, pure |
 //! | [`rt`] | the loop thread |
 //! | [`latency`] | allocation-free latency histogram |
@@ -33,6 +34,7 @@ pub mod plan;
 pub mod realtime;
 pub mod remote;
 pub mod rt;
+pub mod session;
 pub mod wait;
 
 pub use config::{ControlStrategy, ImpedanceConfig, KrlConvention, RemoteConfig, StreamConfig};
@@ -40,6 +42,7 @@ pub use messages::{AbortReason, Event, Progress, Sample, Snapshot, ToLoop};
 pub use plan::{resample, JointPlan, PlanError};
 pub use remote::Remote;
 pub use rt::{LoopShared, LoopStats};
+pub use session::{LinkState, LinkStats, PeerAddress, SessionConfig};
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::Ordering;
@@ -64,9 +67,9 @@ pub struct BridgeLoop {
 impl BridgeLoop {
     /// Binds `cfg.bind` and starts the loop thread.
     pub fn spawn(cfg: RemoteConfig) -> std::io::Result<BridgeLoop> {
-        cfg.safety
-            .validate()
-            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()))?;
+        let invalid = |e: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, e);
+        cfg.safety.validate().map_err(|e| invalid(e.to_string()))?;
+        cfg.session.validate().map_err(|e| invalid(e.to_string()))?;
         let socket = UdpSocket::bind(cfg.bind)?;
         let addr = socket.local_addr()?;
         let (control, control_rx) = sync_channel(CONTROL_QUEUE);

@@ -8,23 +8,27 @@
 //! - Streaming: one plan setpoint per new measurement, a small start offset blended out,
 //!   every setpoint through the guard. A lost measurement therefore delays the plan by one
 //!   cycle rather than doubling a step.
-//! - Stale measurements (a duplicate, or one overtaken on the way) are answered with the
-//!   current setpoint, unchanged, and counted.
-//! - Abort on CMD -> MON, power off, quality below the threshold, measurements missing,
-//!   or a refused setpoint: stop streaming and hold the last accepted setpoint.
+//! - What is not a fresh, plausible measurement of the session's controller is never used
+//!   ([`super::session`]): a datagram from another sender is not answered at all; a stale,
+//!   off-stream or implausible measurement is answered with the current command, unchanged,
+//!   and counted.
+//! - Abort on CMD -> MON, power off, quality below the threshold, measurements missing, an
+//!   implausible measurement, the end of the session (silence, `friClose`, a restarted
+//!   controller), or a refused setpoint: stop streaming and hold the last accepted setpoint.
 //!
 //! Nothing here allocates per cycle: the plan arrives resampled, the recording buffer
 //! reserved, and events go into a vector whose capacity is kept.
 
 use super::config::{ControlStrategy, RemoteConfig};
-use super::messages::{AbortReason, Event, Progress, Sample, ToLoop, Trace};
+use super::messages::{AbortReason, Event, Progress, Sample, Snapshot, ToLoop, Trace};
 use super::plan::JointPlan;
+use super::session::{Admission, End, Hold, LinkStats, Session};
 use crate::fri::frame::{position, to_frame};
-use crate::fri::header::seq_newer;
 use crate::fri::wire::{narrow, widen};
-use crate::fri::{CmdFlags, Command, FriState, Measurement, SafetyGuard};
+use crate::fri::{CmdFlags, Command, FriState, Measurement, RejectCounts, SafetyGuard};
 use crate::kinematics::forward;
 use crate::service::robots::TRACE_RATE_HZ;
+use std::net::SocketAddr;
 use std::sync::Arc;
 use uuid::Uuid;
 
@@ -68,16 +72,13 @@ struct Recording {
     cycle_s: f64,
 }
 
-/// Counters of the link, since start.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct LinkStats {
-    pub measurements: u64,
-    /// Duplicates and measurements overtaken on the way, answered without advancing.
-    pub stale: u64,
-    /// Gaps in the KRC's counter: measurements that never arrived.
-    pub missed: u64,
-    /// Timeouts of the receive watchdog.
-    pub timeouts: u64,
+/// What the snapshot reports of the session's newest fresh measurement.
+#[derive(Debug, Clone, Copy, Default)]
+struct Newest {
+    power: u16,
+    msr_jnt_pos: [f32; 7],
+    cmd_sample_time_s: f32,
+    msr_sample_time_s: f32,
 }
 
 /// The remote side's state.
@@ -85,7 +86,10 @@ pub struct Remote {
     cfg: RemoteConfig,
     flags: CmdFlags,
     seq: u16,
-    last_msr: Option<u16>,
+    session: Session,
+    /// `cmd` belongs to the current session: it may answer a measurement that is not used.
+    answerable: bool,
+    newest: Newest,
     cmd: Command,
     guard: Option<SafetyGuard>,
     in_cmd: bool,
@@ -93,7 +97,8 @@ pub struct Remote {
     recording: Option<Recording>,
     missing: u32,
     events: Vec<Event>,
-    pub stats: LinkStats,
+    /// Datagrams from the peer (or, with no session, anyone) that were not measurements.
+    pub rejected: RejectCounts,
 }
 
 fn max_abs_diff(a: &[f64; 7], b: &[f64; 7]) -> f64 {
@@ -126,8 +131,10 @@ impl Remote {
         Remote {
             seq: cfg.initial_seq,
             flags,
+            session: Session::new(cfg.session, cfg.safety.limits),
+            answerable: false,
+            newest: Newest::default(),
             cfg,
-            last_msr: None,
             cmd,
             guard: None,
             in_cmd: false,
@@ -135,8 +142,41 @@ impl Remote {
             recording: None,
             missing: 0,
             events: Vec::with_capacity(64),
-            stats: LinkStats::default(),
+            rejected: RejectCounts::default(),
         }
+    }
+
+    /// The link's counters.
+    pub fn stats(&self) -> LinkStats {
+        self.session.stats
+    }
+
+    /// The session keeper (peer, state, quality).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// The measurement cycle of the running session, s.
+    pub fn cycle_s(&self) -> Option<f64> {
+        let t = f64::from(self.newest.msr_sample_time_s);
+        (self.session.live() && t > 0.0).then_some(t)
+    }
+
+    /// Writes the link's state into `out` (no allocation).
+    pub fn snapshot(&self, out: &mut Snapshot) {
+        let live = self.session.live();
+        let n = if live { self.newest } else { Newest::default() };
+        *out = Snapshot {
+            link: self.session.state(),
+            quality: self.session.quality(),
+            peer: self.session.peer(),
+            last_foreign: self.session.last_foreign(),
+            power: n.power,
+            msr_jnt_pos: n.msr_jnt_pos,
+            cmd_sample_time_s: n.cmd_sample_time_s,
+            msr_sample_time_s: n.msr_sample_time_s,
+            counters: self.session.stats,
+        };
     }
 
     /// Events produced since the last drain.
@@ -153,22 +193,67 @@ impl Remote {
         self.in_cmd
     }
 
-    /// The command answering measurement `m`.
-    pub fn on_measurement(&mut self, m: &Measurement) -> &Command {
-        self.stats.measurements += 1;
-        self.missing = 0;
-        if let Some(last) = self.last_msr {
-            if !seq_newer(m.seq.send, last) {
-                self.stats.stale += 1;
-                return self.answer(m.seq.send);
-            }
-            let gap = u64::from(m.seq.send.wrapping_sub(last).wrapping_sub(1));
-            self.stats.missed += gap;
-            if let Job::Running(r) = &mut self.job {
-                r.progress.missed_cycles += gap;
+    /// The answer to datagram `bytes` from `from`; `None` when it is not answered: from
+    /// another sender than the session's controller, not a measurement, or not usable before
+    /// this session has a command of its own.
+    pub fn on_datagram(&mut self, from: SocketAddr, bytes: &[u8]) -> Option<&Command> {
+        if !self.session.screen(from) {
+            return None;
+        }
+        match Measurement::decode(bytes) {
+            Ok(m) => self.on_measurement(from, &m),
+            Err(e) => {
+                self.rejected.record(&e);
+                self.session.rejected();
+                None
             }
         }
-        self.last_msr = Some(m.seq.send);
+    }
+
+    /// The answer to measurement `m` from `from` (see [`on_datagram`](Self::on_datagram)).
+    pub fn on_measurement(&mut self, from: SocketAddr, m: &Measurement) -> Option<&Command> {
+        let admission = self.session.admit(from, m);
+        let ended = self.session.take_end();
+        if let Some(end @ End::Restarted { .. }) = ended {
+            self.end_session(end);
+        }
+        match admission {
+            Admission::Foreign => return None,
+            Admission::Hold(hold) => {
+                self.missing = 0;
+                if let Hold::Implausible(e) = hold {
+                    if matches!(self.job, Job::Running(_)) {
+                        let detail = format!("measurement {}: {e}", m.seq.send);
+                        self.abort(AbortReason::ImplausibleMeasurement, Some(detail));
+                    }
+                }
+                if !self.answerable {
+                    return None;
+                }
+            }
+            Admission::Fresh { missed, .. } => {
+                self.missing = 0;
+                if let Job::Running(r) = &mut self.job {
+                    r.progress.missed_cycles += u64::from(missed);
+                }
+                self.newest = Newest {
+                    power: m.power,
+                    msr_jnt_pos: m.msr_jnt_pos,
+                    cmd_sample_time_s: m.desired_cmd_sample_time,
+                    msr_sample_time_s: m.desired_msr_sample_time,
+                };
+                self.use_measurement(m);
+                self.answerable = true;
+                if let Some(end @ End::Closed) = ended {
+                    self.end_session(end);
+                }
+            }
+        }
+        Some(self.answer(m.seq.send))
+    }
+
+    /// A fresh, plausible measurement of the session: the state machine and the command.
+    fn use_measurement(&mut self, m: &Measurement) {
         if m.state == FriState::Cmd && m.power != 0 {
             if !self.in_cmd {
                 self.enter_command_mode(m);
@@ -182,19 +267,43 @@ impl Remote {
             self.mirror(m);
             self.record(m);
         }
-        self.answer(m.seq.send)
     }
 
-    /// The receive watchdog fired: `cycles` cycles passed with no measurement.
+    /// The receive watchdog fired: `cycles` cycles passed with no measurement. Past the
+    /// configured number the session is over.
     pub fn on_timeout(&mut self, cycles: u32) {
-        self.stats.timeouts += 1;
+        self.session.timed_out();
         self.missing = self.missing.saturating_add(cycles);
-        if self.missing > self.cfg.stream.missing_cycles_abort
-            && matches!(self.job, Job::Running(_))
-        {
-            let detail = format!("no measurement for {} cycles", self.missing);
-            self.abort(AbortReason::MeasurementsMissing, Some(detail));
+        if self.missing > self.cfg.stream.missing_cycles_abort {
+            self.session.end_silent();
+            if let Some(end) = self.session.take_end() {
+                self.end_session(end);
+            }
         }
+    }
+
+    /// The session ended: whatever ran in it stops, and its command answers nothing more.
+    fn end_session(&mut self, end: End) {
+        let (reason, detail) = match end {
+            End::Silent => (
+                AbortReason::MeasurementsMissing,
+                format!("no measurement for {} cycles", self.missing),
+            ),
+            End::Closed => (
+                AbortReason::CommandModeLost,
+                "the KRC closed FRI (friClose)".to_string(),
+            ),
+            End::Restarted { from } => (
+                AbortReason::ControllerRestarted,
+                format!("the KRC's counter restarted after {from}: a new session"),
+            ),
+        };
+        if matches!(self.job, Job::Running(_)) {
+            self.abort(reason, Some(detail));
+        }
+        self.drop_command_mode();
+        self.fail_recording("the session with the KRC ended");
+        self.answerable = false;
     }
 
     /// A message from the HTTP side.
@@ -291,14 +400,18 @@ impl Remote {
         };
     }
 
-    fn leave_command_mode(&mut self, m: &Measurement) {
-        if !self.in_cmd {
-            return;
-        }
+    fn drop_command_mode(&mut self) {
         self.in_cmd = false;
         if let Some(g) = &mut self.guard {
             g.end();
         }
+    }
+
+    fn leave_command_mode(&mut self, m: &Measurement) {
+        if !self.in_cmd {
+            return;
+        }
+        self.drop_command_mode();
         if matches!(self.job, Job::Running(_)) {
             let reason = if m.state != FriState::Cmd {
                 AbortReason::CommandModeLost
@@ -529,7 +642,11 @@ mod tests {
     use super::*;
     use crate::fri::{Quality, SeqCounters};
 
+    const KRC: SocketAddr =
+        SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 4000);
+
     fn msr(seq: u16, state: FriState, q: [f32; 7]) -> Measurement {
+        let frame = to_frame(&forward(&widen(&q)));
         Measurement {
             seq: SeqCounters { send: seq, refl: 0 },
             state,
@@ -539,6 +656,8 @@ mod tests {
             desired_cmd_sample_time: 0.002,
             cmd_jnt_pos: q,
             msr_jnt_pos: q,
+            msr_cart_pos: frame,
+            cmd_cart_pos: frame,
             ..Measurement::default()
         }
     }
@@ -550,62 +669,213 @@ mod tests {
         })
     }
 
+    /// The answer to `m` from the KRC (every test measurement is answered).
+    fn feed(r: &mut Remote, m: &Measurement) -> Command {
+        *r.on_measurement(KRC, m).expect("answered")
+    }
+
+    fn reach_plan(from: [f64; 7]) -> JointPlan {
+        JointPlan {
+            cycle_s: 0.002,
+            setpoints: (0..100)
+                .map(|k| {
+                    let mut p = from;
+                    p[0] += 0.001 * k as f64;
+                    p
+                })
+                .collect(),
+        }
+    }
+
     #[test]
     fn counters_mirror_offset_and_krl_convention() {
         let mut r = remote();
         let mut m = msr(10, FriState::Mon, [0.1; 7]);
         m.cmd_jnt_pos_fri_offset = [0.01; 7];
-        let c = *r.on_measurement(&m);
+        let c = feed(&mut r, &m);
         assert_eq!((c.seq.send, c.seq.refl), (65535, 10));
         assert_eq!(c.jnt_pos, [0.1f32 + 0.01; 7]);
         assert_eq!(c.flags, CmdFlags::JOINT_POSITION);
         assert_eq!(c.krl.int[15], 10);
-        let c = *r.on_measurement(&msr(11, FriState::Mon, [0.2; 7]));
+        let c = feed(&mut r, &msr(11, FriState::Mon, [0.1005; 7]));
         assert_eq!((c.seq.send, c.seq.refl), (0, 11), "own counter wraps");
     }
 
     #[test]
     fn stale_measurements_are_answered_unchanged_and_gaps_counted() {
         let mut r = remote();
-        r.on_measurement(&msr(5, FriState::Mon, [0.1; 7]));
-        let c = *r.on_measurement(&msr(8, FriState::Mon, [0.3; 7]));
-        assert_eq!(r.stats.missed, 2);
-        let stale = *r.on_measurement(&msr(7, FriState::Mon, [0.9; 7]));
-        assert_eq!(r.stats.stale, 1);
+        feed(&mut r, &msr(5, FriState::Mon, [0.1; 7]));
+        let c = feed(&mut r, &msr(7, FriState::Mon, [0.101; 7]));
+        assert_eq!(r.stats().missed, 1);
+        let stale = feed(&mut r, &msr(6, FriState::Mon, [0.9; 7]));
+        assert_eq!(r.stats().stale, 1);
         assert_eq!(
             stale.jnt_pos, c.jnt_pos,
             "an overtaken measurement changes nothing"
         );
-        assert_eq!(stale.seq.refl, 7);
+        assert_eq!(stale.seq.refl, 6);
         assert_eq!(stale.seq.send, c.seq.send.wrapping_add(1));
+        // Three lost in a row: the first after them is held, the second confirms the gap.
+        let held = feed(&mut r, &msr(11, FriState::Mon, [0.102; 7]));
+        assert_eq!(held.jnt_pos, c.jnt_pos);
+        let c = feed(&mut r, &msr(12, FriState::Mon, [0.102; 7]));
+        assert_eq!(c.jnt_pos, [0.102; 7]);
+        assert_eq!(r.stats().missed, 1 + 3);
+    }
+
+    #[test]
+    fn other_senders_are_not_answered_and_change_nothing() {
+        let mut r = remote();
+        let q = [0.0f32, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
+        let c = feed(&mut r, &msr(1, FriState::Mon, q));
+        let spoofer: SocketAddr = "127.0.0.1:5000".parse().unwrap();
+        let mut far = q;
+        far[0] += 0.3;
+        let mut bytes = [0u8; crate::fri::MSR_SIZE];
+        msr(30001, FriState::Mon, far).encode(&mut bytes);
+        for _ in 0..10 {
+            assert!(r.on_datagram(spoofer, &bytes).is_none());
+        }
+        // Garbage from it is not even read.
+        assert!(r.on_datagram(spoofer, b"junk").is_none());
+        assert_eq!(r.rejected.total(), 0);
+        let next = feed(&mut r, &msr(2, FriState::Mon, q));
+        assert_eq!(next.jnt_pos, c.jnt_pos);
+        assert_eq!(
+            next.seq.send,
+            c.seq.send.wrapping_add(1),
+            "no answer went out"
+        );
+        let mut snap = Snapshot::default();
+        r.snapshot(&mut snap);
+        assert_eq!(
+            (snap.counters.foreign, snap.last_foreign),
+            (11, Some(spoofer))
+        );
+        assert_eq!((snap.peer, snap.msr_jnt_pos), (Some(KRC), q));
+    }
+
+    #[test]
+    fn an_implausible_measurement_stops_a_running_execution_and_is_never_mirrored() {
+        let mut r = remote();
+        let q = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
+        let id = Uuid::new_v4();
+        r.apply(ToLoop::Execute {
+            id,
+            plan: Arc::new(reach_plan(q)),
+        });
+        let qf = q.map(|v| v as f32);
+        for s in 1..10 {
+            feed(&mut r, &msr(s, FriState::Cmd, qf));
+        }
+        assert!(r.drain_events().any(|e| matches!(e, Event::Started { .. })));
+        let held = r.cmd.jnt_pos;
+        let mut jump = qf;
+        jump[1] += 0.3;
+        let mut bad = msr(10, FriState::Cmd, jump);
+        bad.cmd_jnt_pos = jump;
+        let c = feed(&mut r, &bad);
+        assert_eq!(
+            c.jnt_pos, held,
+            "the command is held, not the pose followed"
+        );
+        let events: Vec<_> = r.drain_events().collect();
+        assert!(
+            matches!(
+                events.as_slice(),
+                [Event::Aborted {
+                    reason: AbortReason::ImplausibleMeasurement,
+                    detail: Some(d),
+                    ..
+                }] if d.contains("joint 2")
+            ),
+            "{events:?}"
+        );
+        // In MON an implausible measurement is not mirrored either.
+        let mut r = remote();
+        let c = feed(&mut r, &msr(1, FriState::Mon, qf));
+        let mut out = qf;
+        out[0] = 3.1;
+        assert_eq!(feed(&mut r, &msr(2, FriState::Mon, out)).jnt_pos, c.jnt_pos);
+        assert_eq!(r.stats().implausible, 1);
+        // And a session whose first measurement is a fault is not answered at all.
+        let mut r = remote();
+        assert!(r.on_measurement(KRC, &msr(1, FriState::Cmd, out)).is_none());
+    }
+
+    #[test]
+    fn the_end_of_a_session_stops_what_ran_in_it() {
+        let q = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
+        let qf = q.map(|v| v as f32);
+        // Silence, friClose and a restarted counter, each mid-motion.
+        for (end, reason) in [
+            (0, AbortReason::MeasurementsMissing),
+            (1, AbortReason::CommandModeLost),
+            (2, AbortReason::ControllerRestarted),
+        ] {
+            let mut r = remote();
+            r.apply(ToLoop::Execute {
+                id: Uuid::new_v4(),
+                plan: Arc::new(reach_plan(q)),
+            });
+            for s in 100..110 {
+                feed(&mut r, &msr(s, FriState::Cmd, qf));
+            }
+            let _ = r.drain_events().count();
+            match end {
+                0 => {
+                    r.on_timeout(10);
+                    r.on_timeout(10);
+                }
+                1 => {
+                    // friStop, then friClose: three measurements in OFF.
+                    feed(&mut r, &msr(110, FriState::Mon, qf));
+                    for s in 111..114 {
+                        feed(&mut r, &msr(s, FriState::Off, qf));
+                    }
+                }
+                _ => {
+                    for s in 0..3 {
+                        feed(&mut r, &msr(s, FriState::Mon, qf));
+                    }
+                }
+            }
+            let events: Vec<_> = r.drain_events().collect();
+            assert!(
+                events
+                    .iter()
+                    .any(|e| matches!(e, Event::Aborted { reason: x, .. } if *x == reason)),
+                "{reason:?}: {events:?}"
+            );
+            assert!(!r.in_command_mode());
+            let mut snap = Snapshot::default();
+            r.snapshot(&mut snap);
+            if end < 2 {
+                assert_eq!(snap.link, crate::bridge::LinkState::NoMeasurements);
+                assert_eq!((snap.quality, snap.msr_sample_time_s), (None, 0.0));
+            } else {
+                assert_eq!(snap.link, crate::bridge::LinkState::Monitor);
+                assert_eq!(snap.counters.resyncs, 1);
+            }
+        }
     }
 
     #[test]
     fn power_off_in_cmd_only_mirrors_and_aborts_a_running_execution() {
         let mut r = remote();
         let q = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
-        let plan = JointPlan {
-            cycle_s: 0.002,
-            setpoints: (0..100)
-                .map(|k| {
-                    let mut p = q;
-                    p[0] += 0.001 * k as f64;
-                    p
-                })
-                .collect(),
-        };
         let id = Uuid::new_v4();
         r.apply(ToLoop::Execute {
             id,
-            plan: Arc::new(plan),
+            plan: Arc::new(reach_plan(q)),
         });
         let qf = q.map(|v| v as f32);
-        r.on_measurement(&msr(1, FriState::Cmd, qf));
-        r.on_measurement(&msr(2, FriState::Cmd, qf));
+        feed(&mut r, &msr(1, FriState::Cmd, qf));
+        feed(&mut r, &msr(2, FriState::Cmd, qf));
         assert!(r.drain_events().any(|e| matches!(e, Event::Started { .. })));
         let mut off = msr(3, FriState::Cmd, qf);
         off.power = 0;
-        let c = *r.on_measurement(&off);
+        let c = feed(&mut r, &off);
         assert_eq!(c.jnt_pos, qf, "mirrors with power off");
         let events: Vec<_> = r.drain_events().collect();
         assert!(
@@ -634,12 +904,20 @@ mod tests {
         });
         let qf = q.map(|v| v as f32);
         for s in 1..20 {
-            r.on_measurement(&msr(s, FriState::Cmd, qf));
+            feed(&mut r, &msr(s, FriState::Cmd, qf));
         }
         let held = r.cmd.jnt_pos;
-        let mut bad = msr(20, FriState::Cmd, qf);
+        // PERFECT -> OK (still streamed) -> BAD: one level a cycle, as the KRC's average moves.
+        let mut ok = msr(20, FriState::Cmd, qf);
+        ok.quality = Quality::Ok;
+        feed(&mut r, &ok);
+        let held = {
+            assert_ne!(r.cmd.jnt_pos, held, "streamed at OK");
+            r.cmd.jnt_pos
+        };
+        let mut bad = msr(21, FriState::Cmd, qf);
         bad.quality = Quality::Bad;
-        let c = *r.on_measurement(&bad);
+        let c = feed(&mut r, &bad);
         assert_eq!(c.jnt_pos, held);
         assert!(r.drain_events().any(|e| matches!(
             e,
@@ -649,7 +927,7 @@ mod tests {
             }
         )));
         // And nothing moves afterwards.
-        let c = *r.on_measurement(&msr(21, FriState::Cmd, qf));
+        let c = feed(&mut r, &msr(22, FriState::Cmd, qf));
         assert_eq!(c.jnt_pos, held);
     }
 }

@@ -1,20 +1,24 @@
 //! The real-time loop: one thread, one UDP socket, blocking receive, answer at once.
 //!
-//! Per measurement: decode (refusals counted), [`Remote::on_measurement`], encode into a
-//! fixed buffer, send to the measurement's source; only then are control messages taken
+//! Per datagram: [`Remote::on_datagram`] (the sender screened, the datagram decoded, the
+//! measurement judged and answered), encode into a fixed buffer, send to the measurement's
+//! source; only then are control messages taken
 //! (`try_recv`), events handed on (`try_send`; progress dropped, never waited for, if the
 //! HTTP side lags) and the snapshot updated (`try_lock`). The loop never blocks on anything
 //! but its socket, and allocates nothing per cycle.
 //!
 //! The receive waits as [`super::wait`] does: blocked until `spin` before the next
 //! measurement is due (one cycle after the last), then spinning. Its timeout, a
-//! high-resolution one, is the missing-measurement watchdog.
+//! high-resolution one, is the missing-measurement watchdog. Only datagrams the loop answers
+//! (the session's controller's) move the expected time and the watchdog: a sender that is
+//! not answered can neither keep a silent session alive nor shift the loop's timing.
 
 use super::latency::{Histogram, LatencySummary};
 use super::messages::{Event, Snapshot, ToLoop};
-use super::remote::{LinkStats, Remote};
+use super::remote::Remote;
+use super::session::LinkStats;
 use super::wait::{self, Cadence, Expect, Stalls};
-use crate::fri::{Measurement, RejectCounts, CMD_SIZE};
+use crate::fri::{RejectCounts, CMD_SIZE};
 use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
@@ -73,45 +77,34 @@ pub fn run(
     let mut inbuf = [0u8; 2048];
     let mut out = [0u8; CMD_SIZE];
     let mut latency = Histogram::default();
-    let mut rejected = RejectCounts::default();
     let mut backlog: Vec<Event> = Vec::with_capacity(256);
     let mut retry: Vec<Event> = Vec::with_capacity(256);
     let mut events_dropped = 0u64;
     let mut cycle = Duration::from_millis(10);
+    let watchdog = |cycle: Duration| (cycle * missing_cycles.max(1)).max(Duration::from_millis(2));
+    let mut give_up = Instant::now() + watchdog(cycle);
     let mut cadence = Cadence::default();
     let mut stalls = Stalls::default();
     let mut snapshot = Snapshot::default();
     let mut publish_every = 0u32;
     while !shared.stop.load(Ordering::Relaxed) {
-        let watchdog = (cycle * missing_cycles.max(1)).max(Duration::from_millis(2));
         let now = Instant::now();
         // Spin only for a measurement at most a cycle overdue: when the KRC stops sending, the
         // loop spins until the watchdog fires once, then blocks instead of burning its core.
         let due = cadence.next_due().filter(|d| now < *d + cycle);
-        let expect = Expect::at(due, timing.spin, now + watchdog);
+        let expect = Expect::at(due, timing.spin, give_up.max(now));
         match wait::recv_from(&socket, &mut inbuf, expect, &mut stalls) {
             Ok((n, from)) => {
                 let received = Instant::now();
-                match Measurement::decode(&inbuf[..n]) {
-                    Ok(m) => {
-                        let c = remote.on_measurement(&m);
-                        c.encode(&mut out);
-                        let _ = socket.send_to(&out, from);
-                        latency.record(received.elapsed());
-                        let t = f64::from(m.desired_msr_sample_time);
-                        if t > 0.0 && t <= 0.1 {
-                            cycle = Duration::from_secs_f64(t);
-                        }
-                        cadence.arrived(received, cycle);
-                        snapshot.measurements += 1;
-                        snapshot.state = m.state;
-                        snapshot.quality = m.quality;
-                        snapshot.power = m.power;
-                        snapshot.msr_jnt_pos = m.msr_jnt_pos;
-                        snapshot.cmd_sample_time_s = m.desired_cmd_sample_time;
-                        snapshot.msr_sample_time_s = m.desired_msr_sample_time;
+                if let Some(c) = remote.on_datagram(from, &inbuf[..n]) {
+                    c.encode(&mut out);
+                    let _ = socket.send_to(&out, from);
+                    latency.record(received.elapsed());
+                    if let Some(t) = remote.cycle_s().filter(|t| *t <= 0.1) {
+                        cycle = Duration::from_secs_f64(t);
                     }
-                    Err(e) => rejected.record(&e),
+                    cadence.arrived(received, cycle);
+                    give_up = received + watchdog(cycle);
                 }
             }
             Err(e)
@@ -121,6 +114,7 @@ pub fn run(
                 ) =>
             {
                 remote.on_timeout(missing_cycles.max(1));
+                give_up = Instant::now() + watchdog(cycle);
             }
             // A socket error is not a wait: do not spin on it.
             Err(_) => std::thread::sleep(Duration::from_micros(50)),
@@ -143,9 +137,7 @@ pub fn run(
                 Err(TrySendError::Disconnected(_)) => {}
             }
         }
-        snapshot.stale = remote.stats.stale;
-        snapshot.missed = remote.stats.missed;
-        snapshot.rejected = rejected.total();
+        remote.snapshot(&mut snapshot);
         if let Ok(mut s) = shared.snapshot.try_lock() {
             *s = snapshot;
         }
@@ -154,8 +146,8 @@ pub fn run(
             if let Ok(mut s) = shared.stats.try_lock() {
                 publish_every = 0;
                 s.latency.copy_from(&latency);
-                s.link = remote.stats;
-                s.rejected = rejected;
+                s.link = remote.stats();
+                s.rejected = remote.rejected;
                 s.events_dropped = events_dropped;
                 s.stalls = stalls;
             }
@@ -163,8 +155,8 @@ pub fn run(
     }
     if let Ok(mut s) = shared.stats.lock() {
         s.latency = latency;
-        s.link = remote.stats;
-        s.rejected = rejected;
+        s.link = remote.stats();
+        s.rejected = remote.rejected;
         s.events_dropped = events_dropped;
         s.stalls = stalls;
     }

@@ -13,6 +13,8 @@
 //! | [`command`] | remote -> KRC: [`Command`], [`CmdFlags`] |
 //! | [`reject`] | why a datagram was refused ([`DecodeError`]) and the counts ([`RejectCounts`]) |
 //! | [`safety`] | the guard every commanded joint position passes ([`SafetyGuard`]) |
+//! | [`sequence`] | following the KRC's counter so no single datagram moves it ([`SeqTracker`]) |
+//! | [`plausibility`] | whether a measurement can be true after the one before ([`Plausibility`]) |
 //! | [`frame`] | the 3x4 row-major Cartesian frame of the wire and conversions to nalgebra |
 //!
 //! The layout was written from the project's FRI fact sheet (offsets, types, ids), not from
@@ -25,14 +27,18 @@ pub mod frame;
 pub mod header;
 pub mod krl;
 pub mod measurement;
+pub mod plausibility;
 pub mod reject;
 pub mod safety;
+pub mod sequence;
 pub mod wire;
 
 pub use command::{CmdFlags, Command};
 pub use header::SeqCounters;
 pub use krl::KrlData;
 pub use measurement::{ControlMode, FriState, Measurement, Quality};
+pub use plausibility::{Implausible, Plausibility, PlausibilityConfig};
 pub use reject::{DecodeError, RejectCounts};
 pub use safety::{SafetyConfig, SafetyGuard, SafetyViolation};
+pub use sequence::{SeqConfig, SeqTracker, SeqVerdict};
 pub use wire::{CMD_ID, CMD_SIZE, MSR_ID, MSR_SIZE};
