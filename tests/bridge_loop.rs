@@ -1,14 +1,18 @@
 //! The bridge's real-time loop against the simulated KRC on loopback, plans handed over
-//! directly (no service): streaming, aborts, faults, Cartesian mode, recording.
+//! directly (no service): streaming, aborts, faults, Cartesian mode, recording; and the link's
+//! robustness: spoofed datagrams from another socket (one, a burst, a replay with a raised
+//! counter), the simulator restarted mid-session, flipped bits.
 
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
 use dmp_planner::bridge::realtime::RealtimeConfig;
 use dmp_planner::bridge::{
-    resample, AbortReason, BridgeLoop, ControlStrategy, Event, JointPlan, RemoteConfig, ToLoop,
+    resample, AbortReason, BridgeLoop, ControlStrategy, Event, JointPlan, LinkState, LoopStats,
+    RemoteConfig, SessionConfig, ToLoop,
 };
-use dmp_planner::fri::{FriState, SafetyConfig};
+use dmp_planner::fri::{FriState, Measurement, SafetyConfig, MSR_SIZE};
 use dmp_planner::krc_sim::{human_guided_reach, KrcSim, SimConfig, SimReport};
+use std::net::UdpSocket;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use uuid::Uuid;
@@ -368,7 +372,8 @@ fn a_plan_away_from_the_measured_pose_is_replanned_or_refused() {
             plan: min_jerk_plan(measured, GOAL, 0.5, CYCLE),
         })
         .unwrap();
-    assert!(matches!(outcome(&b, id, 10.0), Event::Succeeded { .. }));
+    let e = outcome(&b, id, 10.0);
+    assert!(matches!(e, Event::Succeeded { .. }), "{e:?}");
     let r = sim.stop();
     assert_safe(&r);
 
@@ -460,4 +465,406 @@ fn records_a_guided_demonstration_in_monitor_mode() {
     }
     let p = dmp_planner::kinematics::forward(&GOAL).translation.vector;
     assert!((f64::from(last.frame[3]) - p.x).abs() < 1e-5);
+}
+
+// --- the link answers only its own controller, and survives the controller's restart -------
+
+/// Waits for the first event that `pick` accepts (events before it are dropped), or panics
+/// after `secs`.
+fn wait_event(b: &BridgeLoop, secs: f64, mut pick: impl FnMut(&Event) -> bool) -> Event {
+    let rx = b.events.as_ref().unwrap();
+    let deadline = Instant::now() + Duration::from_secs_f64(secs);
+    while Instant::now() < deadline {
+        if let Ok(e) = rx.recv_timeout(Duration::from_millis(20)) {
+            if pick(&e) {
+                return e;
+            }
+        }
+    }
+    panic!("no such event within {secs} s");
+}
+
+/// Polls `done` every 5 ms until it holds; returns how long that took, or panics after `secs`.
+fn until(secs: f64, what: &str, mut done: impl FnMut() -> bool) -> Duration {
+    let start = Instant::now();
+    while !done() {
+        assert!(
+            start.elapsed() < Duration::from_secs_f64(secs),
+            "{what}: not within {secs} s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    start.elapsed()
+}
+
+/// A socket on another port of this host, as a spoofer on the KRC's network would have.
+fn spoofer() -> UdpSocket {
+    let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    s
+}
+
+/// The simulator's newest measurement as a spoofer could have captured it: put back in MON,
+/// its counter raised by `raise` and joint A1 moved by `dq` rad (mirrored joints and frames
+/// moved alike).
+fn forged(sim: &KrcSim, raise: u16, dq: f32) -> [u8; MSR_SIZE] {
+    let mut m = sim
+        .handle()
+        .last_measurement()
+        .expect("the simulator has sent");
+    m.state = FriState::Mon;
+    m.seq.send = m.seq.send.wrapping_add(raise);
+    m.msr_jnt_pos[0] += dq;
+    m.cmd_jnt_pos[0] += dq;
+    let mut out = [0u8; MSR_SIZE];
+    m.encode(&mut out);
+    out
+}
+
+/// The spoofer got no answer at all.
+fn assert_unanswered(s: &UdpSocket) {
+    let mut buf = [0u8; 2048];
+    match s.recv_from(&mut buf) {
+        Ok((n, from)) => panic!("the bridge answered the spoofer: {n} bytes from {from}"),
+        Err(e) => assert!(matches!(
+            e.kind(),
+            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+        )),
+    }
+}
+
+/// Starts a 1 s reach and waits until the bridge streams it; returns its id.
+fn streaming(b: &BridgeLoop) -> Uuid {
+    let id = Uuid::new_v4();
+    b.control
+        .send(ToLoop::Execute {
+            id,
+            plan: min_jerk_plan(START, GOAL, 1.0, CYCLE),
+        })
+        .unwrap();
+    wait_event(
+        b,
+        10.0,
+        |e| matches!(e, Event::Started { id: i } if *i == id),
+    );
+    // Well into the motion.
+    std::thread::sleep(Duration::from_millis(100));
+    id
+}
+
+/// The execution went on to the goal and the simulated KRC saw only safe, smooth commands
+/// (no interpolation error), and nothing of the real stream was made stale.
+fn assert_went_on(b: BridgeLoop, sim: KrcSim, id: Uuid) -> LoopStats {
+    match outcome(&b, id, 10.0) {
+        Event::Succeeded { .. } => {}
+        other => panic!("the execution did not go on: {other:?}"),
+    }
+    let r = sim.stop();
+    let stats = b.stop();
+    assert_safe(&r);
+    for j in 0..7 {
+        assert!((r.joints[j] - GOAL[j]).abs() < 0.003, "{:?}", r.joints);
+    }
+    let l = stats.link;
+    assert_eq!(
+        (l.stale, l.off_stream, l.implausible, l.sessions),
+        (0, 0, 0, 1),
+        "{l:?}"
+    );
+    stats
+}
+
+/// The probe: one replayed monitor-mode measurement from another port, its counter
+/// raised by 30000, 0.3 rad away (and the same with no pose difference), in the middle of a
+/// motion. Must hold: it is not answered, it is counted, no real measurement becomes stale, the
+/// execution goes on to the goal, zero interpolation errors.
+#[test]
+fn a_single_spoofed_datagram_changes_nothing() {
+    let _real_time = serial();
+    for dq in [0.3f32, 0.0] {
+        let (b, sim) = pair_with(RealtimeConfig::default());
+        let id = streaming(&b);
+        let s = spoofer();
+        s.send_to(&forged(&sim, 30000, dq), b.local_addr()).unwrap();
+        assert_unanswered(&s);
+        let stats = assert_went_on(b, sim, id);
+        assert_eq!(stats.link.foreign, 1);
+    }
+}
+
+/// A burst: 3000 forged measurements as fast as the spoofer can send, counters raised by
+/// anything, poses up to 0.3 rad away, some garbage. Must hold: none answered, all counted, the
+/// execution goes on, zero interpolation errors.
+#[test]
+fn a_burst_of_spoofed_datagrams_changes_nothing() {
+    let _real_time = serial();
+    let (b, sim) = pair_with(RealtimeConfig::default());
+    let id = streaming(&b);
+    let s = spoofer();
+    let to = b.local_addr();
+    let mut sent = 0u64;
+    for k in 0..3000u16 {
+        let bytes = forged(&sim, k.wrapping_mul(7919), f32::from(k % 31) * 0.01);
+        let n = if k % 10 == 0 { 100 } else { MSR_SIZE };
+        if s.send_to(&bytes[..n], to).is_ok() {
+            sent += 1;
+        }
+        if k % 100 == 0 {
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+    assert_unanswered(&s);
+    let stats = assert_went_on(b, sim, id);
+    // Loopback may drop datagrams from a full socket buffer; none of what arrived was answered.
+    assert!(
+        stats.link.foreign > 0 && stats.link.foreign <= sent,
+        "{sent} sent, {:?}",
+        stats.link
+    );
+    assert_eq!(
+        stats.rejected.total(),
+        0,
+        "nothing from others was even decoded"
+    );
+}
+
+/// With the KRC's address configured, a spoofer that sends before the KRC does is never
+/// answered, and the KRC's session begins as usual.
+#[test]
+fn a_configured_krc_address_keeps_out_a_spoofer_that_comes_first() {
+    let _real_time = serial();
+    let krc = UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap();
+    let b = BridgeLoop::spawn(RemoteConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        session: SessionConfig {
+            krc: Some(krc.to_string().parse().unwrap()),
+            ..SessionConfig::default()
+        },
+        ..RemoteConfig::default()
+    })
+    .unwrap();
+    // A spoofer's well-formed measurement stream, before there is any session.
+    let s = spoofer();
+    let mut m = Measurement {
+        state: FriState::Mon,
+        quality: dmp_planner::fri::Quality::Perfect,
+        power: 0x7F,
+        desired_msr_sample_time: CYCLE as f32,
+        desired_cmd_sample_time: CYCLE as f32,
+        msr_cart_pos: dmp_planner::fri::frame::to_frame(&dmp_planner::kinematics::forward(&START)),
+        ..Measurement::default()
+    };
+    m.cmd_cart_pos = m.msr_cart_pos;
+    let mut bytes = [0u8; MSR_SIZE];
+    for k in 0..50 {
+        m.seq.send = k;
+        m.encode(&mut bytes);
+        s.send_to(&bytes, b.local_addr()).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert_unanswered(&s);
+    assert_eq!(b.snapshot().link, LinkState::NoMeasurements);
+    let sim = sim_for(
+        &b,
+        SimConfig {
+            bind: krc,
+            ..SimConfig::default()
+        },
+    );
+    let id = streaming(&b);
+    let stats = assert_went_on(b, sim, id);
+    assert_eq!(stats.link.foreign, 50);
+}
+
+/// `krc-sim` stopped mid-motion and started again (counter from 0), from a new port after a
+/// pause and from the same port at once. Must hold: the motion is stopped with a reason; the
+/// bridge follows the new controller without a restart, is in command mode within 1 s of the
+/// new friStart, and a new execution runs to its goal with zero interpolation errors.
+#[test]
+fn the_simulator_restarted_mid_session_is_followed_within_a_second() {
+    let _real_time = serial();
+    for same_port in [false, true] {
+        let b = bridge(ControlStrategy::JointPosition);
+        let first = sim_for(&b, SimConfig::default());
+        let id = streaming(&b);
+        let old = first.local_addr();
+        let r = first.stop();
+        assert_eq!(r.interpolation_errors(), 0);
+        if !same_port {
+            // The first run's last commands are done; give the session time to end by silence.
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        match outcome(&b, id, 5.0) {
+            Event::Aborted { reason, .. } => assert!(
+                matches!(
+                    reason,
+                    AbortReason::MeasurementsMissing | AbortReason::ControllerRestarted
+                ),
+                "{reason:?}"
+            ),
+            other => panic!("{other:?}"),
+        }
+        let second = KrcSim::spawn(SimConfig {
+            remote: b.local_addr(),
+            bind: if same_port {
+                old
+            } else {
+                "127.0.0.1:0".parse().unwrap()
+            },
+            cycle_s: CYCLE,
+            initial_joints: r.joints,
+            ..SimConfig::default()
+        })
+        .unwrap();
+        let h = second.handle();
+        until(5.0, "the new controller in MON", || {
+            h.state() == FriState::Mon
+        });
+        h.request_start(); // KRL friStart
+        let took = until(1.0, "the link back in command mode", || {
+            let s = b.snapshot();
+            s.link == LinkState::Command && s.peer == Some(second.local_addr())
+        });
+        eprintln!("same port {same_port}: command mode {took:?} after friStart");
+        let back = Uuid::new_v4();
+        b.control
+            .send(ToLoop::Execute {
+                id: back,
+                plan: min_jerk_plan(r.joints, START, 0.5, CYCLE),
+            })
+            .unwrap();
+        let e = outcome(&b, back, 10.0);
+        assert!(matches!(e, Event::Succeeded { .. }), "{e:?}");
+        let r2 = second.stop();
+        assert_safe(&r2);
+        let stats = b.stop();
+        assert_eq!(stats.link.sessions, 2, "{:?}", stats.link);
+    }
+}
+
+/// Every tenth measurement with one flipped bit among the fields the bridge uses (header,
+/// state, cycle times, joints, frames), then every second one anywhere, with the arm standing
+/// in MON. Must hold: no command ever follows an implausible pose (every command the KRC gets
+/// is its own mirrored position, up to what a few cycles of motion at the velocity limits
+/// could explain), the bridge counts them, zero interpolation errors.
+#[test]
+fn bit_flipped_measurements_are_never_mirrored() {
+    let _real_time = serial();
+    for (p, bytes) in [(0.1, [0usize, 444]), (0.5, [0, MSR_SIZE])] {
+        let b = bridge(ControlStrategy::JointPosition);
+        let mut cfg = SimConfig::default();
+        cfg.faults.bit_flip = p;
+        cfg.faults.bit_flip_bytes = bytes;
+        cfg.faults.seed = 11;
+        let sim = KrcSim::spawn(SimConfig {
+            remote: b.local_addr(),
+            cycle_s: CYCLE,
+            ..cfg
+        })
+        .unwrap();
+        let h = sim.handle();
+        until(20.0, "1500 cycles", || h.cycle() >= 1500);
+        let r = sim.stop();
+        let stats = b.stop();
+        // A flip that leaves a value within plausible motion may pass, and is harmless:
+        // nothing beyond a few cycles of motion at the velocity limits ever reaches a command.
+        let bound = plausible_move(4.0);
+        let mut worst = [0f64; 7];
+        let mut answered = 0;
+        for c in r.seen.iter().filter(|c| c.state == FriState::Mon) {
+            answered += 1;
+            for j in 0..7 {
+                let off = (f64::from(c.jnt_pos[j]) - f64::from(c.krc_cmd[j])).abs();
+                worst[j] = worst[j].max(off);
+            }
+        }
+        for j in 0..7 {
+            assert!(
+                worst[j] <= bound[j],
+                "joint {j}: a command {} rad off",
+                worst[j]
+            );
+        }
+        let l = stats.link;
+        let caught = l.implausible + l.off_stream + l.rejected;
+        eprintln!(
+            "{p}: {} flipped, {caught} caught ({} implausible, {} off the stream, {} not measurements), {answered} answered in MON, worst per joint {worst:?} rad",
+            r.injected.bit_flipped, l.implausible, l.off_stream, l.rejected
+        );
+        assert!(r.injected.bit_flipped > 100 && caught > 0, "{l:?}");
+        assert_eq!(r.interpolation_errors(), 0);
+        assert!(own_counter_errors(&r).is_empty());
+    }
+}
+
+/// The largest plausible move per joint over `cycles` cycles (the plausibility defaults).
+fn plausible_move(cycles: f64) -> [f64; 7] {
+    let p = dmp_planner::fri::PlausibilityConfig::default();
+    SafetyConfig::default()
+        .limits
+        .velocity_rad_s
+        .map(|v| v * p.velocity_factor * CYCLE * cycles + p.step_slack_rad)
+}
+
+/// Errors of the bridge's own counter (a flipped counter may be reflected: the KRC then does
+/// not take that answer, which is all a flipped counter can cause).
+fn own_counter_errors(r: &SimReport) -> Vec<String> {
+    r.counter_errors()
+        .into_iter()
+        .filter(|e| e.contains("sendSeqCount"))
+        .collect()
+}
+
+/// Bit flips during a motion, in the fields the bridge uses, one measurement in twenty. Must
+/// hold: zero interpolation errors and only safe commands; the execution goes on, or stops
+/// with the reason `implausible_measurement` (or the KRC's own reactions to a bad link).
+#[test]
+fn bit_flips_during_a_motion_stop_it_safely_with_a_reason() {
+    let _real_time = serial();
+    let b = bridge(ControlStrategy::JointPosition);
+    let mut cfg = SimConfig::default();
+    cfg.faults.bit_flip = 0.05;
+    cfg.faults.bit_flip_bytes = [0, 444];
+    cfg.faults.seed = 5;
+    let sim = sim_for(&b, cfg);
+    let id = streaming(&b);
+    let e = outcome(&b, id, 10.0);
+    std::thread::sleep(Duration::from_millis(100));
+    let r = sim.stop();
+    let stats = b.stop();
+    eprintln!("{e:?}\n{:?}", stats.link);
+    match e {
+        Event::Succeeded { .. } => {}
+        Event::Aborted { reason, detail, .. } => {
+            assert!(
+                matches!(
+                    reason,
+                    AbortReason::ImplausibleMeasurement
+                        | AbortReason::QualityBelowThreshold
+                        | AbortReason::CommandModeLost
+                ),
+                "{reason:?} {detail:?}"
+            );
+            assert!(detail.is_some_and(|d| !d.is_empty()));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(r.injected.bit_flipped > 0);
+    assert_eq!(r.interpolation_errors(), 0, "{:?}", r.events);
+    assert!(own_counter_errors(&r).is_empty());
+    // The guard's rules on every executed command: inside the limits, no step too large.
+    let safety = SafetyConfig::default();
+    let max_step = safety.max_step(CYCLE);
+    let cmd: Vec<_> = r.seen.iter().filter(|c| c.state == FriState::Cmd).collect();
+    for w in cmd.windows(2) {
+        safety.check_position(&w[1].jnt_pos).unwrap();
+        for j in 0..7 {
+            let step = (f64::from(w[1].jnt_pos[j]) - f64::from(w[0].jnt_pos[j])).abs();
+            assert!(step <= max_step[j] + 1e-6, "joint {j} step {step}");
+        }
+    }
 }

@@ -89,6 +89,8 @@ pub struct Remote {
     session: Session,
     /// `cmd` belongs to the current session: it may answer a measurement that is not used.
     answerable: bool,
+    /// The mirrored joints of the session's previous fresh measurement.
+    previous_mirror: Option<[f32; 7]>,
     newest: Newest,
     cmd: Command,
     guard: Option<SafetyGuard>,
@@ -133,6 +135,7 @@ impl Remote {
             flags,
             session: Session::new(cfg.session, cfg.safety.limits),
             answerable: false,
+            previous_mirror: None,
             newest: Newest::default(),
             cfg,
             cmd,
@@ -194,8 +197,8 @@ impl Remote {
     }
 
     /// The answer to datagram `bytes` from `from`; `None` when it is not answered: from
-    /// another sender than the session's controller, not a measurement, or not usable before
-    /// this session has a command of its own.
+    /// another sender than the session's controller, not a measurement, a counter off the
+    /// stream, or anything not used before this session has a command of its own.
     pub fn on_datagram(&mut self, from: SocketAddr, bytes: &[u8]) -> Option<&Command> {
         if !self.session.screen(from) {
             return None;
@@ -227,7 +230,9 @@ impl Remote {
                         self.abort(AbortReason::ImplausibleMeasurement, Some(detail));
                     }
                 }
-                if !self.answerable {
+                // An off-stream counter is not believed, so neither is an answer reflecting
+                // it: the KRC would not take it as the answer to its newest measurement.
+                if !self.answerable || hold == Hold::OffStream {
                     return None;
                 }
             }
@@ -254,19 +259,43 @@ impl Remote {
 
     /// A fresh, plausible measurement of the session: the state machine and the command.
     fn use_measurement(&mut self, m: &Measurement) {
+        let mirrored = m.mirrored_joints();
         if m.state == FriState::Cmd && m.power != 0 {
-            if !self.in_cmd {
-                self.enter_command_mode(m);
-            }
             if self.recording.as_ref().is_some_and(|r| r.started) {
                 self.fail_recording("left monitor mode");
             }
-            self.command(m);
+            if !self.in_cmd && !self.may_enter(m, &mirrored) {
+                // Not yet: mirror, as outside command mode, until two measurements in a row
+                // agree on the position the KRC holds.
+                self.mirror(m);
+            } else {
+                if !self.in_cmd {
+                    self.enter_command_mode(m);
+                }
+                self.command(m);
+            }
         } else {
             self.leave_command_mode(m);
             self.mirror(m);
             self.record(m);
         }
+        self.previous_mirror = Some(mirrored);
+    }
+
+    /// May command mode begin from `m`? Only when the previous measurement of the session
+    /// mirrored the same position, up to one cycle's step of the guard: the KRC holds still
+    /// at `friStart`, and the guard begins from this mirror, so a mirror that a flipped bit
+    /// moved (yet plausibly) by more than the KRC tolerates in one cycle never becomes the
+    /// first command. A session's first measurement therefore never begins command mode.
+    fn may_enter(&self, m: &Measurement, mirrored: &[f32; 7]) -> bool {
+        let Some(previous) = self.previous_mirror else {
+            return false;
+        };
+        let max = self
+            .cfg
+            .safety
+            .max_step(f64::from(m.desired_cmd_sample_time));
+        (0..7).all(|j| (f64::from(mirrored[j]) - f64::from(previous[j])).abs() <= max[j])
     }
 
     /// The receive watchdog fired: `cycles` cycles passed with no measurement. Past the
@@ -304,6 +333,7 @@ impl Remote {
         self.drop_command_mode();
         self.fail_recording("the session with the KRC ended");
         self.answerable = false;
+        self.previous_mirror = None;
     }
 
     /// A message from the HTTP side.
@@ -715,9 +745,11 @@ mod tests {
         );
         assert_eq!(stale.seq.refl, 6);
         assert_eq!(stale.seq.send, c.seq.send.wrapping_add(1));
-        // Three lost in a row: the first after them is held, the second confirms the gap.
-        let held = feed(&mut r, &msr(11, FriState::Mon, [0.102; 7]));
-        assert_eq!(held.jnt_pos, c.jnt_pos);
+        // Three lost in a row: the first after them is not answered (its counter is not
+        // believed yet), the second confirms the gap.
+        assert!(r
+            .on_measurement(KRC, &msr(11, FriState::Mon, [0.102; 7]))
+            .is_none());
         let c = feed(&mut r, &msr(12, FriState::Mon, [0.102; 7]));
         assert_eq!(c.jnt_pos, [0.102; 7]);
         assert_eq!(r.stats().missed, 1 + 3);
@@ -835,8 +867,10 @@ mod tests {
                     }
                 }
                 _ => {
+                    // The first two of the new counter are not answered; the third is.
                     for s in 0..3 {
-                        feed(&mut r, &msr(s, FriState::Mon, qf));
+                        let answered = r.on_measurement(KRC, &msr(s, FriState::Mon, qf));
+                        assert_eq!(answered.is_some(), s == 2);
                     }
                 }
             }

@@ -23,8 +23,9 @@
 //!
 //! 1. From anyone but the peer: [`Admission::Foreign`]: not read, not answered, counted (and
 //!    the last such sender kept for the log). It never changes what is sent to the KRC.
-//! 2. The counter ([`SeqTracker`]): stale or off the stream: [`Admission::Hold`], answered with
-//!    the command unchanged.
+//! 2. The counter ([`SeqTracker`]): stale: [`Hold::Stale`], answered with the command
+//!    unchanged; off the stream: [`Hold::OffStream`], not answered (an answer reflecting a
+//!    counter that is not believed is no answer to the KRC).
 //! 3. Plausibility ([`Plausibility`]): a measurement that cannot be true is a fault,
 //!    [`Hold::Implausible`], answered unchanged and never mirrored into a command.
 //! 4. Otherwise [`Admission::Fresh`]: used.
@@ -162,7 +163,7 @@ pub struct LinkStats {
     pub stale: u64,
     /// Gaps in the KRC's counter: measurements that never arrived.
     pub missed: u64,
-    /// Counters off the stream not (yet) confirmed, answered unchanged.
+    /// Counters off the stream not (yet) confirmed: not answered.
     pub off_stream: u64,
     /// Measurements that cannot be true (a fault), answered unchanged.
     pub implausible: u64,
@@ -205,7 +206,8 @@ pub enum Hold {
 pub enum Admission {
     /// From someone other than the peer: do not read or answer it.
     Foreign,
-    /// Do not use it: answer with the command unchanged (if this session has one).
+    /// Do not use it: answer a stale or implausible one with the command unchanged (if this
+    /// session has one), an off-stream one not at all.
     Hold(Hold),
     /// Use it: `missed` measurements before it never arrived; `first` when it is the session's
     /// first.

@@ -7,8 +7,7 @@
 //! - the next counter, or the one after it (one measurement lost): **next**, used at once;
 //! - a counter at or a little behind the newest (a duplicate, or a measurement overtaken on the
 //!   way): **stale**, answered unchanged;
-//! - anything else is **off the stream**: answered unchanged, and remembered as the start of a
-//!   *run*. A run of off-stream counters that follow each other (each one or two above the one
+//! - anything else is **off the stream**: not used, and remembered as the start of a *run*. A run of off-stream counters that follow each other (each one or two above the one
 //!   before) is believed only once it is long enough:
 //!   - a run that starts a little ahead of the newest (two or more measurements lost in a row)
 //!     is a *gap*, confirmed by its second datagram, and continues the stream;
@@ -76,21 +75,11 @@ pub enum SeqVerdict {
     Next { missed: u16 },
     /// At or a little behind the newest: a duplicate or overtaken. Answer unchanged.
     Stale,
-    /// Off the stream, not (yet) confirmed by what follows. Answer unchanged.
+    /// Off the stream, not (yet) confirmed by what follows. Not used.
     Off,
     /// A confirmed run of off-stream counters: the stream is followed from this one on, as a
     /// new stream (a restarted controller). `from` is the newest counter of the old stream.
     Resync { from: u16 },
-}
-
-impl SeqVerdict {
-    /// Is the measurement new, to be used (not answered unchanged)?
-    pub fn is_fresh(self) -> bool {
-        matches!(
-            self,
-            SeqVerdict::First | SeqVerdict::Next { .. } | SeqVerdict::Resync { .. }
-        )
-    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -233,7 +222,7 @@ mod tests {
     #[test]
     fn a_gap_of_lost_measurements_is_confirmed_by_the_next_datagram() {
         let mut t = tracker_at(65530);
-        // 65531..65535 and 0 lost: 1 arrives (answered unchanged), then 2.
+        // 65531..65535 and 0 lost: 1 arrives (not used yet), then 2.
         assert_eq!(t.observe(1), SeqVerdict::Off);
         assert_eq!(t.observe(2), SeqVerdict::Next { missed: 6 });
         assert_eq!(t.observe(3), SeqVerdict::Next { missed: 0 });

@@ -137,6 +137,14 @@ pub struct FaultConfig {
     /// Probability per cycle of an extra garbage datagram (random bytes, wrong id, wrong
     /// size field, undefined state).
     pub garbage: f64,
+    /// Probability that a measurement goes out with bits flipped, in place of the real one
+    /// (FRI 1.x has no checksum: the remote can catch it only by plausibility).
+    pub bit_flip: f64,
+    /// Bits flipped in such a measurement (default 1).
+    pub bits_per_flip: u32,
+    /// The bytes `[from, to)` of the measurement the flipped bits lie in (default the whole
+    /// datagram; `[0, 444]` is every field the remote side uses).
+    pub bit_flip_bytes: [usize; 2],
     /// Fall from CMD to MON after this many cycles in command mode (a fault mid-motion).
     pub drop_to_mon_after_cmd_cycles: Option<u64>,
 }
@@ -152,6 +160,9 @@ impl Default for FaultConfig {
             reorder: 0.0,
             duplicate: 0.0,
             garbage: 0.0,
+            bit_flip: 0.0,
+            bits_per_flip: 1,
+            bit_flip_bytes: [0, crate::fri::MSR_SIZE],
             drop_to_mon_after_cmd_cycles: None,
         }
     }

@@ -1,6 +1,6 @@
 //! Injected faults on the simulated link: what happens to each measurement on its way out
-//! (lost, delayed, overtaken, duplicated), extra garbage datagrams, and commands lost on
-//! their way in. Seeded, so a failing run can be replayed.
+//! (lost, delayed, overtaken, duplicated, bits flipped), extra garbage datagrams, and commands
+//! lost on their way in. Seeded, so a failing run can be replayed.
 
 use super::config::FaultConfig;
 use crate::fri::{MSR_ID, MSR_SIZE};
@@ -28,6 +28,8 @@ pub struct Injected {
     pub reordered: u64,
     pub duplicated: u64,
     pub garbage: u64,
+    /// Measurements sent with bits flipped.
+    pub bit_flipped: u64,
 }
 
 pub struct Faults {
@@ -70,6 +72,25 @@ impl Faults {
             Duration::ZERO
         };
         Fate::Send { after, twice }
+    }
+
+    /// Flips bits of the measurement about to be sent, if this one is due: each of
+    /// `bits_per_flip` bits at a random position within `bit_flip_bytes`.
+    pub fn flip(&mut self, bytes: &mut [u8]) -> bool {
+        if !self.chance(self.cfg.bit_flip) {
+            return false;
+        }
+        let [from, to] = self.cfg.bit_flip_bytes;
+        let (from, to) = (from.min(bytes.len()), to.min(bytes.len()));
+        if from >= to {
+            return false;
+        }
+        self.injected.bit_flipped += 1;
+        for _ in 0..self.cfg.bits_per_flip.max(1) {
+            let bit = self.rng.gen_range(from * 8..to * 8);
+            bytes[bit / 8] ^= 1 << (bit % 8);
+        }
+        true
     }
 
     /// Is the command just received lost on its way in?

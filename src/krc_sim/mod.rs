@@ -6,7 +6,7 @@
 //! `friStart` would, integrates the commanded joints with a first-order lag, raises the
 //! interpolation error (brakes, back to MON) on a jump, reports the flange frame by forward
 //! kinematics, plays back a human-guided demonstration in monitor mode, and injects faults
-//! (loss, delay, reordering, duplicates, garbage, a drop to MON mid-motion).
+//! (loss, delay, reordering, duplicates, flipped bits, garbage, a drop to MON mid-motion).
 //!
 //! | file | contents |
 //! |---|---|
@@ -168,6 +168,11 @@ impl KrcSimHandle {
     pub fn cycle(&self) -> u64 {
         lock(&self.shared.model).cycle()
     }
+    /// The newest measurement sent (as the model made it, before any injected fault): what a
+    /// spoofer on the network could have captured.
+    pub fn last_measurement(&self) -> Option<crate::fri::Measurement> {
+        lock(&self.shared.model).last_measurement()
+    }
     /// A snapshot of everything seen so far.
     pub fn report(&self) -> SimReport {
         let m = lock(&self.shared.model);
@@ -283,6 +288,7 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
         let now = Instant::now();
         {
             let mut faults = lock(&shared.faults);
+            faults.flip(&mut out);
             if let Fate::Send { after, twice } = faults.outgoing(cycle) {
                 let copies = if twice { 2 } else { 1 };
                 for _ in 0..copies {

@@ -50,6 +50,9 @@ pub struct SeenCommand {
     pub flags: CmdFlags,
     pub jnt_pos: [f32; 7],
     pub cart_pos: [f32; 12],
+    /// The joint position the KRC was holding when the command arrived (what a mirror of its
+    /// real measurement says), rad.
+    pub krc_cmd: [f32; 7],
     /// Discarded by the injected inbound loss.
     pub lost: bool,
     /// Executed as the KRC's new command (in CMD and answering the newest measurement).
@@ -85,6 +88,7 @@ pub struct KrcModel {
     cmd_cycles: u64,
     playback: Option<(Playback, u64)>,
     error: u16,
+    last: Option<Measurement>,
     pub events: Vec<(u64, SimEvent)>,
     pub seen: Vec<SeenCommand>,
 }
@@ -111,6 +115,7 @@ impl KrcModel {
             cmd_cycles: 0,
             playback: None,
             error: 0,
+            last: None,
             events: Vec::with_capacity(64),
             seen: Vec::with_capacity(1 << 16),
             cycle: 0,
@@ -133,6 +138,11 @@ impl KrcModel {
 
     pub fn miss_counter(&self) -> u32 {
         self.miss_counter
+    }
+
+    /// The newest measurement made.
+    pub fn last_measurement(&self) -> Option<Measurement> {
+        self.last
     }
 
     /// KRL `friStart`: enter CMD as soon as quality is at least OK.
@@ -357,6 +367,7 @@ impl KrcModel {
                 m.jacobian[row * 7 + col] = j[(src, col)] as f32;
             }
         }
+        self.last = Some(m);
         m
     }
 
@@ -372,6 +383,7 @@ impl KrcModel {
             flags: c.flags,
             jnt_pos: c.jnt_pos,
             cart_pos: c.cart_pos,
+            krc_cmd: self.q_cmd.map(|v| v as f32),
             lost,
             executed: false,
         };
