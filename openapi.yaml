@@ -928,6 +928,49 @@ paths:
               schema: { $ref: "#/components/schemas/RobotRecording" }
         default: { $ref: "#/components/responses/Problem" }
 
+  /v1/robots/{robot}/link:
+    parameters:
+      - $ref: "#/components/parameters/Robot"
+    put:
+      tags: [robots]
+      summary: The bridge reports its FRI link
+      description: |
+        Role: bridge. About once a second, and at once when the link's state, quality or
+        controller changes. Replaces the robot's previous report. A device's telemetry, not
+        patient data: not audited. 422 invalid_field when the report does not hold together
+        (a link with a session names its quality, controller and cycle; one without names
+        none of them).
+      operationId: reportLink
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/LinkReport" }
+      responses:
+        "200":
+          description: The link as now stored.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/RobotLink" }
+        default: { $ref: "#/components/responses/Problem" }
+    get:
+      tags: [robots]
+      summary: The robot's FRI link, as its bridge last reported it
+      description: |
+        Role: clinician or bridge. Is the robot's controller connected (`no_measurements`
+        when no measurement comes, the controller fell silent or closed FRI), in monitor or
+        command mode, at which quality, and how clean the link has been. `current` is false
+        when the report is older than three of the bridge's report intervals: the bridge, or
+        the network to it, is gone. 404 unknown_robot before its bridge ever reported.
+      operationId: getLink
+      responses:
+        "200":
+          description: The link.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/RobotLink" }
+        default: { $ref: "#/components/responses/Problem" }
+
 components:
   securitySchemes:
     bearer:
@@ -1519,6 +1562,51 @@ components:
             type: [array, "null"]
             items: { type: number }
         duration: { type: [number, "null"], exclusiveMinimum: 0 }
+    LinkReport:
+      type: object
+      additionalProperties: false
+      required: [state, report_every_s, counters]
+      properties:
+        state:
+          type: string
+          enum: [no_measurements, off, monitor, command]
+          description: No session with the controller, or the state of its newest plausible measurement.
+        quality: { type: [string, "null"], enum: [unacceptable, bad, ok, perfect, null], description: "The controller's quality; with a session only." }
+        krc: { type: [string, "null"], description: "The controller answered in the session, IP:port; with a session only." }
+        cycle_s: { type: [number, "null"], exclusiveMinimum: 0, maximum: 0.1, description: "The measurement cycle, s; with a session only." }
+        report_every_s: { type: number, exclusiveMinimum: 0, maximum: 3600, description: How often the bridge reports, s. }
+        counters: { $ref: "#/components/schemas/LinkCounters" }
+    LinkCounters:
+      type: object
+      additionalProperties: false
+      description: The link's counters since the bridge started.
+      required: [measurements, stale, missed, off_stream, implausible, foreign, rejected, sessions, resyncs, timeouts]
+      properties:
+        measurements: { type: integer, minimum: 0, description: Measurements from the controller, each answered or judged. }
+        stale: { type: integer, minimum: 0, description: Duplicates and measurements overtaken on the way, answered unchanged. }
+        missed: { type: integer, minimum: 0, description: Gaps in the controller's counter, measurements that never arrived. }
+        off_stream: { type: integer, minimum: 0, description: Counters off the controller's stream, not (yet) confirmed; not answered. }
+        implausible: { type: integer, minimum: 0, description: "Measurements that cannot be true (a jump beyond the velocity limits, a value outside the joint ranges): never mirrored, answered unchanged; a motion in command mode stops (implausible_measurement)." }
+        foreign: { type: integer, minimum: 0, description: Datagrams from other senders than the session's controller; dropped, never answered. }
+        rejected: { type: integer, minimum: 0, description: Datagrams that were not a measurement (length, id, size field, an undefined value). }
+        sessions: { type: integer, minimum: 0, description: Sessions begun. }
+        resyncs: { type: integer, minimum: 0, description: Of those, begun because the controller's counter restarted. }
+        timeouts: { type: integer, minimum: 0, description: Timeouts of the receive watchdog. }
+    RobotLink:
+      type: object
+      description: The newest LinkReport of the robot, when it came, and whether it is current.
+      required: [robot, state, report_every_s, counters, reported_at, age_s, current]
+      properties:
+        robot: { type: string }
+        state: { type: string, enum: [no_measurements, off, monitor, command] }
+        quality: { type: [string, "null"], enum: [unacceptable, bad, ok, perfect, null] }
+        krc: { type: [string, "null"] }
+        cycle_s: { type: [number, "null"] }
+        report_every_s: { type: number }
+        counters: { $ref: "#/components/schemas/LinkCounters" }
+        reported_at: { type: string, description: "RFC 3339, UTC." }
+        age_s: { type: number, minimum: 0, description: Seconds since the report came. }
+        current: { type: boolean, description: Younger than three report intervals. }
     RobotExecution:
       type: object
       required: [id, robot, patient_id, task, request, state, stop_requested, progress, tracking_error, tracking_error_max, missed_cycles, krc_missed_answers, reason, detail, created_at, updated_at]
@@ -1535,7 +1623,7 @@ components:
         tracking_error_max: { type: [number, "null"], description: Largest so far, same unit. }
         missed_cycles: { type: integer, description: Measurements that never reached the bridge during the execution. }
         krc_missed_answers: { type: integer, description: Answers the KRC reports missing (its missCounter) during the execution. }
-        reason: { type: [string, "null"], description: "Why it ended early: command_mode_lost, power_off, quality_below_threshold, measurements_missing, safety_limit, start_mismatch, not_settled, cancelled, superseded, plan_failed." }
+        reason: { type: [string, "null"], description: "Why it ended early: command_mode_lost, power_off, quality_below_threshold, measurements_missing, implausible_measurement, controller_restarted, safety_limit, start_mismatch, not_settled, cancelled, superseded, plan_failed." }
         detail: { type: [string, "null"] }
         demonstration_id: { type: [string, "null"] }
         created_at: { type: string }

@@ -754,7 +754,7 @@ fn the_simulator_restarted_mid_session_is_followed_within_a_second() {
 #[test]
 fn bit_flipped_measurements_are_never_mirrored() {
     let _real_time = serial();
-    for (p, bytes) in [(0.1, [0usize, 444]), (0.5, [0, MSR_SIZE])] {
+    for (p, bytes) in [(0.1, [144usize, 444]), (0.5, [0, MSR_SIZE])] {
         let b = bridge(ControlStrategy::JointPosition);
         let mut cfg = SimConfig::default();
         cfg.faults.bit_flip = p;
@@ -820,8 +820,8 @@ fn own_counter_errors(r: &SimReport) -> Vec<String> {
 }
 
 /// Bit flips during a motion, in the fields the bridge uses, one measurement in twenty. Must
-/// hold: zero interpolation errors and only safe commands; the execution goes on, or stops
-/// with the reason `implausible_measurement` (or the KRC's own reactions to a bad link).
+/// hold: zero interpolation errors and only safe commands; the execution stops with the
+/// reason `implausible_measurement` and holds.
 #[test]
 fn bit_flips_during_a_motion_stop_it_safely_with_a_reason() {
     let _real_time = serial();
@@ -837,22 +837,16 @@ fn bit_flips_during_a_motion_stop_it_safely_with_a_reason() {
     let r = sim.stop();
     let stats = b.stop();
     eprintln!("{e:?}\n{:?}", stats.link);
+    // About 25 flips land during the second of motion, most of them implausible: it stops
+    // with that reason, long before it could end.
     match e {
-        Event::Succeeded { .. } => {}
         Event::Aborted { reason, detail, .. } => {
-            assert!(
-                matches!(
-                    reason,
-                    AbortReason::ImplausibleMeasurement
-                        | AbortReason::QualityBelowThreshold
-                        | AbortReason::CommandModeLost
-                ),
-                "{reason:?} {detail:?}"
-            );
-            assert!(detail.is_some_and(|d| !d.is_empty()));
+            assert_eq!(reason, AbortReason::ImplausibleMeasurement, "{detail:?}");
+            assert!(detail.is_some_and(|d| d.starts_with("measurement ")));
         }
         other => panic!("{other:?}"),
     }
+    assert!(stats.link.implausible > 0);
     assert!(r.injected.bit_flipped > 0);
     assert_eq!(r.interpolation_errors(), 0, "{:?}", r.events);
     assert!(own_counter_errors(&r).is_empty());

@@ -6,6 +6,7 @@
 //! Why polling and not a held stream: see [`crate::service::robots`].
 
 use super::config::StreamConfig;
+use super::link_report::LinkReporter;
 use super::messages::{AbortReason, Event, Progress, Sample, ToLoop, Trace};
 use super::plan::{resample, JointPlan};
 use super::rt::LoopShared;
@@ -40,6 +41,9 @@ pub struct ServiceLink {
     pub progress_ms: u64,
     /// Longest recording, s.
     pub max_recording_s: f64,
+    /// Interval between two reports of the FRI link's state and counters, ms (a change of
+    /// state is reported at once).
+    pub link_report_ms: u64,
 }
 
 impl Default for ServiceLink {
@@ -52,6 +56,7 @@ impl Default for ServiceLink {
             plan_dt: 0.01,
             progress_ms: 250,
             max_recording_s: 120.0,
+            link_report_ms: 1000,
         }
     }
 }
@@ -134,6 +139,7 @@ pub struct Client {
     current: Option<Current>,
     finished: HashSet<Uuid>,
     recordings: HashMap<Uuid, RecordingLocal>,
+    link_reporter: LinkReporter,
 }
 
 impl Client {
@@ -146,6 +152,7 @@ impl Client {
         shared: Arc<LoopShared>,
     ) -> Client {
         Client {
+            link_reporter: LinkReporter::new(Duration::from_millis(link.link_report_ms)),
             http: reqwest::Client::builder()
                 .timeout(Duration::from_secs(30))
                 .build()
@@ -183,7 +190,27 @@ impl Client {
                     tracing::warn!(error = %err, "polling the service failed");
                 }
             }
+            if let Err(err) = self.report_link().await {
+                tracing::warn!(error = %err, "reporting the FRI link failed");
+            }
         }
+    }
+
+    /// Reports the FRI link when a report is due ([`LinkReporter`]).
+    async fn report_link(&mut self) -> Result<(), ClientError> {
+        let snapshot = *self
+            .shared
+            .snapshot
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        let Some(report) = self.link_reporter.due(&snapshot, Instant::now()) else {
+            return Ok(());
+        };
+        let path = format!("/v1/robots/{}/link", self.link.robot);
+        self.send(self.http.put(self.url(&path)).json(&report))
+            .await?;
+        self.link_reporter.sent(&report, &snapshot, Instant::now());
+        Ok(())
     }
 
     fn url(&self, path: &str) -> String {

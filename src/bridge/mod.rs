@@ -21,6 +21,7 @@
 //! | [`wait`] | waiting for the next datagram: block, then spin shortly before it is due |
 //! | [`messages`] | what the halves exchange |
 //! | [`client`] | the service client (polling; why in its doc) |
+//! | [`link_report`] | the link's state and counters as reported to the service |
 //! | [`cli`] | `dmp-planner bridge` |
 //! | [`bench`] | `dmp-planner bench-bridge`: 1 ms latency with the service under load |
 
@@ -29,6 +30,7 @@ pub mod cli;
 pub mod client;
 pub mod config;
 pub mod latency;
+pub mod link_report;
 pub mod messages;
 pub mod plan;
 pub mod realtime;

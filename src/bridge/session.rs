@@ -154,8 +154,10 @@ impl From<FriState> for LinkState {
     }
 }
 
-/// Counters of the link since the bridge started.
+/// Counters of the link since the bridge started (also what the bridge reports to the
+/// service: every field is required there).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LinkStats {
     /// Measurements from the peer (every one answered, used or not).
     pub measurements: u64,

@@ -100,6 +100,7 @@ impl ApiError {
             "demonstration" => "No such demonstration for this task.".into(),
             "activity" => "Your clinic has no activity by that name (GET /v1/activities lists the built-in ones and yours).".into(),
             "learn job" => "No such learn job for this task. Jobs are kept for 10 minutes after they finish.".into(),
+            "robot" => "No bridge has reported this robot's link yet. Check the robot's name, and that its bridge runs with that name (--robot) and can reach the service.".into(),
             other => format!("No such {other}."),
         };
         ApiError::NotFound { what, detail }

@@ -39,7 +39,7 @@ fn r(method: Method, path: &'static str, access: Access, handler: MethodRouter<A
 
 /// Every route of the service.
 pub fn routes() -> Vec<Route> {
-    use routes::{activities, admin, ops, patients, plots, robots, tasks, ui};
+    use routes::{activities, admin, ops, patients, plots, robot_link, robots, tasks, ui};
     use Access::*;
     vec![
         r(Method::GET, "/", Public, get(ui::page)),
@@ -267,6 +267,18 @@ pub fn routes() -> Vec<Route> {
             "/v1/robots/{robot}/recordings/{recording_id}",
             Bridge,
             put(robots::report_recording),
+        ),
+        r(
+            Method::PUT,
+            "/v1/robots/{robot}/link",
+            Bridge,
+            put(robot_link::put_link),
+        ),
+        r(
+            Method::GET,
+            "/v1/robots/{robot}/link",
+            Planning,
+            get(robot_link::get_link),
         ),
     ]
 }

@@ -8,6 +8,7 @@ pub mod learn_jobs;
 pub mod learning;
 pub mod metrics;
 pub mod migrate;
+pub mod robot_link;
 pub mod robots;
 pub mod upload;
 

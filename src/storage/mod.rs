@@ -13,6 +13,7 @@ pub mod postgres;
 pub mod read_audit;
 pub mod records;
 pub mod robot_jobs;
+pub mod robot_links;
 pub mod sqlite;
 
 use async_trait::async_trait;
@@ -482,6 +483,21 @@ pub trait Storage: Send + Sync + 'static {
               + Sync),
         history: Option<(Outcome, Option<String>)>,
     ) -> Result<robot_jobs::RobotJob>;
+
+    // --- robot links (each robot's FRI link, as its bridge last reported it) ---------------
+    /// Replaces robot `robot`'s link report. Telemetry of a device: not audited.
+    async fn put_robot_link(
+        &self,
+        clinic: Uuid,
+        robot: &str,
+        link: &robot_links::StoredLink,
+    ) -> Result<()>;
+    /// The newest report of `robot`'s link, if its bridge ever sent one.
+    async fn get_robot_link(
+        &self,
+        clinic: Uuid,
+        robot: &str,
+    ) -> Result<Option<robot_links::StoredLink>>;
 
     /// Finish writes in flight and close every database.
     async fn close(&self);

@@ -509,3 +509,42 @@ async fn robot_routes_check_roles_and_ids() {
         .unwrap();
     assert_eq!(support::problem(res, 404).await, "unknown_execution");
 }
+
+/// The bridge reports its link to the service as it is: monitor, then command with the
+/// controller it answers, then, once the controller stops sending, no measurements (not the
+/// last quality it saw).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_bridge_reports_its_link_as_it_is() {
+    let _real_time = serial();
+    let c = cell(FaultConfig::default()).await;
+    let link = format!("/v1/robots/{ROBOT}/link");
+    let krc = c.sim.local_addr().to_string();
+    let v = until(&c.app, &c.s.clinician, &link, 10.0, |v| {
+        v["state"] == "monitor"
+    })
+    .await;
+    assert_eq!(v["krc"], krc.as_str(), "{v}");
+    c.sim.handle().request_start(); // KRL friStart
+    let v = until(&c.app, &c.s.clinician, &link, 10.0, |v| {
+        v["state"] == "command" && v["quality"] == "perfect"
+    })
+    .await;
+    assert!(v["counters"]["measurements"].as_u64().unwrap() > 0, "{v}");
+    assert_eq!(v["counters"]["sessions"], 1, "{v}");
+    assert_eq!(v["current"], true);
+    let Cell {
+        app,
+        s,
+        bridge,
+        sim,
+        ..
+    } = c;
+    sim.stop();
+    let v = until(&app, &s.clinician, &link, 10.0, |v| {
+        v["state"] == "no_measurements"
+    })
+    .await;
+    assert!(v["quality"].is_null() && v["krc"].is_null(), "{v}");
+    assert!(v["counters"]["timeouts"].as_u64().unwrap() > 0, "{v}");
+    bridge.stop();
+}

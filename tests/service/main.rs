@@ -12,4 +12,5 @@ mod contract;
 mod lifecycle;
 mod plots;
 mod postgres_db;
+mod robot_link;
 mod support;

@@ -33,6 +33,9 @@ mod lifecycle;
 #[path = "../service/postgres_db.rs"]
 mod postgres_db;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/robot_link.rs"]
+mod robot_link;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
 mod support;
 

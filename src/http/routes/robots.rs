@@ -23,7 +23,7 @@ use serde::Serialize;
 use std::time::Instant;
 use uuid::Uuid;
 
-fn robot_name(s: &str) -> ApiResult<String> {
+pub(super) fn robot_name(s: &str) -> ApiResult<String> {
     if !valid_robot_name(s) {
         return Err(ApiError::InvalidParameter(
             "Robot names are 1 to 64 characters: lower-case letters, digits, '-' and '_' (e.g. lwr-1).".into(),

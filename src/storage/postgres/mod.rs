@@ -27,6 +27,7 @@ mod keys;
 pub mod patient;
 pub mod records;
 mod robot_jobs;
+mod robot_links;
 pub mod tx;
 
 use crate::storage::read_audit::ReadAudit;
@@ -848,6 +849,26 @@ impl Storage for PostgresStorage {
         }
         tx.commit().await?;
         Ok(job)
+    }
+
+    async fn put_robot_link(
+        &self,
+        clinic: Uuid,
+        robot: &str,
+        link: &crate::storage::robot_links::StoredLink,
+    ) -> Result<()> {
+        let mut tx = self.begin(clinic, Mode::Write).await?;
+        robot_links::put(&mut tx, clinic, robot, link).await?;
+        Ok(tx.commit().await?)
+    }
+
+    async fn get_robot_link(
+        &self,
+        clinic: Uuid,
+        robot: &str,
+    ) -> Result<Option<crate::storage::robot_links::StoredLink>> {
+        let mut tx = self.begin(clinic, Mode::Read).await?;
+        robot_links::get(&mut tx, clinic, robot).await
     }
 
     async fn close(&self) {

@@ -23,6 +23,7 @@ mod patient;
 mod read_audit;
 pub mod records;
 mod robot_jobs;
+mod robot_links;
 
 use crate::storage::{
     now, ActivityRecord, Actor, AuditEntry, Clinic, Demonstration, Execution, KeyRecord,
@@ -950,6 +951,27 @@ impl Storage for SqliteStorage {
             }
         }
         Ok(job)
+    }
+
+    async fn put_robot_link(
+        &self,
+        clinic: Uuid,
+        robot: &str,
+        link: &crate::storage::robot_links::StoredLink,
+    ) -> Result<()> {
+        let catalog = self.catalog(clinic).await?;
+        let mut tx = catalog.begin_write().await?;
+        robot_links::put(&mut tx.tx, robot, link).await?;
+        tx.commit().await
+    }
+
+    async fn get_robot_link(
+        &self,
+        clinic: Uuid,
+        robot: &str,
+    ) -> Result<Option<crate::storage::robot_links::StoredLink>> {
+        let catalog = self.catalog(clinic).await?;
+        robot_links::get(&catalog.pool, robot).await
     }
 
     async fn close(&self) {

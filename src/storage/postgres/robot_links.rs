@@ -1,0 +1,42 @@
+//! The `robot_links` table (`migrations/postgres/0005_robot_links.sql`). Every function runs
+//! inside a clinic transaction ([`super::tx`]) and names the clinic in its own queries as well.
+
+use crate::storage::robot_links::StoredLink;
+use crate::storage::Result;
+use sqlx::{PgConnection, Row};
+use uuid::Uuid;
+
+/// Replaces `robot`'s report.
+pub async fn put(
+    conn: &mut PgConnection,
+    clinic: Uuid,
+    robot: &str,
+    link: &StoredLink,
+) -> Result<()> {
+    sqlx::query(
+        "INSERT INTO robot_links (clinic_id, robot, report, reported_at) VALUES ($1, $2, $3, $4) \
+         ON CONFLICT (clinic_id, robot) DO UPDATE SET report = excluded.report, \
+         reported_at = excluded.reported_at",
+    )
+    .bind(clinic)
+    .bind(robot)
+    .bind(&link.report)
+    .bind(&link.reported_at)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+pub async fn get(conn: &mut PgConnection, clinic: Uuid, robot: &str) -> Result<Option<StoredLink>> {
+    let row = sqlx::query(
+        "SELECT report, reported_at FROM robot_links WHERE clinic_id = $1 AND robot = $2",
+    )
+    .bind(clinic)
+    .bind(robot)
+    .fetch_optional(conn)
+    .await?;
+    Ok(row.map(|r| StoredLink {
+        report: r.get(0),
+        reported_at: r.get(1),
+    }))
+}

@@ -1,0 +1,31 @@
+//! The `robot_links` table of a clinic catalog (`migrations/catalog/0005_robot_links.sql`).
+
+use crate::storage::robot_links::StoredLink;
+use crate::storage::Result;
+use sqlx::{Row, SqliteConnection, SqlitePool};
+
+/// Replaces `robot`'s report.
+pub async fn put(conn: &mut SqliteConnection, robot: &str, link: &StoredLink) -> Result<()> {
+    sqlx::query(
+        "INSERT INTO robot_links (robot, report, reported_at) VALUES (?, ?, ?) \
+         ON CONFLICT (robot) DO UPDATE SET report = excluded.report, \
+         reported_at = excluded.reported_at",
+    )
+    .bind(robot)
+    .bind(&link.report)
+    .bind(&link.reported_at)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+pub async fn get(pool: &SqlitePool, robot: &str) -> Result<Option<StoredLink>> {
+    let row = sqlx::query("SELECT report, reported_at FROM robot_links WHERE robot = ?")
+        .bind(robot)
+        .fetch_optional(pool)
+        .await?;
+    Ok(row.map(|r| StoredLink {
+        report: r.get(0),
+        reported_at: r.get(1),
+    }))
+}

@@ -1,0 +1,147 @@
+//! A robot's FRI link as its bridge reports it: who may report and read it, what is refused,
+//! and that one clinic never sees another's.
+
+use crate::support::{problem, spawn_app, TestApp};
+use serde_json::{json, Value};
+
+fn report(state: &str) -> Value {
+    let live = state != "no_measurements";
+    json!({
+        "state": state,
+        "quality": if live { json!("perfect") } else { Value::Null },
+        "krc": if live { json!("192.168.0.20:49938") } else { Value::Null },
+        "cycle_s": if live { json!(0.001) } else { Value::Null },
+        "report_every_s": 1.0,
+        "counters": {
+            "measurements": 12000, "stale": 0, "missed": 3, "off_stream": 1, "implausible": 2,
+            "foreign": 7, "rejected": 0, "sessions": 1, "resyncs": 0, "timeouts": 0
+        }
+    })
+}
+
+async fn put(app: &TestApp, robot: &str, key: &str, body: &Value) -> reqwest::Response {
+    app.client
+        .put(app.url(&format!("/v1/robots/{robot}/link")))
+        .bearer_auth(key)
+        .json(body)
+        .send()
+        .await
+        .unwrap()
+}
+
+#[tokio::test]
+async fn the_bridge_reports_and_clinicians_read_the_newest() {
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Link").await;
+    let res = app
+        .get("/v1/robots/lwr-1/link", &s.clinician)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        problem(res, 404).await,
+        "unknown_robot",
+        "nothing reported yet"
+    );
+    let res = put(&app, "lwr-1", &s.bridge, &report("command")).await;
+    assert_eq!(res.status(), 200);
+    let v: Value = app
+        .get("/v1/robots/lwr-1/link", &s.clinician)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(v["robot"], "lwr-1");
+    assert_eq!(
+        (v["state"].as_str(), v["quality"].as_str()),
+        (Some("command"), Some("perfect"))
+    );
+    assert_eq!(v["counters"]["foreign"], 7);
+    assert_eq!(v["current"], true, "{v}");
+    assert!(v["age_s"].as_f64().unwrap() < 5.0);
+    // The next report replaces it; the bridge may read it too.
+    put(&app, "lwr-1", &s.bridge, &report("no_measurements")).await;
+    let v: Value = app
+        .get("/v1/robots/lwr-1/link", &s.bridge)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(
+        (v["state"].as_str(), v["quality"].is_null()),
+        (Some("no_measurements"), true)
+    );
+}
+
+#[tokio::test]
+async fn link_routes_check_roles_input_and_clinics() {
+    let app = spawn_app().await;
+    let a = app.clinic_setup("A").await;
+    let b = app.clinic_setup("B").await;
+    // Only a bridge reports.
+    let res = put(&app, "lwr-1", &a.clinician, &report("monitor")).await;
+    assert_eq!(problem(res, 403).await, "forbidden");
+    // Inconsistent, unknown or malformed reports are refused, and nothing is stored.
+    let mut no_quality = report("command");
+    no_quality["quality"] = Value::Null;
+    let mut quality_without_session = report("no_measurements");
+    quality_without_session["quality"] = json!("ok");
+    let mut bad_krc = report("command");
+    bad_krc["krc"] = json!("the robot");
+    let mut slow = report("command");
+    slow["cycle_s"] = json!(2.0);
+    for body in [no_quality, quality_without_session, bad_krc, slow] {
+        let res = put(&app, "lwr-1", &a.bridge, &body).await;
+        assert_eq!(problem(res, 422).await, "invalid_field", "{body}");
+    }
+    let mut unknown = report("command");
+    unknown["counters"]["extra"] = json!(1);
+    let mut negative = report("command");
+    negative["counters"]["missed"] = json!(-1);
+    let mut state = report("command");
+    state["state"] = json!("dancing");
+    for body in [unknown, negative, state, json!({})] {
+        let res = put(&app, "lwr-1", &a.bridge, &body).await;
+        assert!(res.status().is_client_error(), "{body}: {}", res.status());
+    }
+    let res = app
+        .get("/v1/robots/lwr-1/link", &a.clinician)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(problem(res, 404).await, "unknown_robot");
+    let res = put(&app, "LWR 1", &a.bridge, &report("command")).await;
+    assert_eq!(problem(res, 400).await, "invalid_parameter");
+    // One clinic's robot is not another's, even by the same name.
+    assert_eq!(
+        put(&app, "lwr-1", &a.bridge, &report("command"))
+            .await
+            .status(),
+        200
+    );
+    let res = app
+        .get("/v1/robots/lwr-1/link", &b.clinician)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(problem(res, 404).await, "unknown_robot");
+    assert_eq!(
+        put(&app, "lwr-1", &b.bridge, &report("off")).await.status(),
+        200
+    );
+    for (s, state) in [(&a, "command"), (&b, "off")] {
+        let v: Value = app
+            .get("/v1/robots/lwr-1/link", &s.clinician)
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        assert_eq!(v["state"], state);
+    }
+}
