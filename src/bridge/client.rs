@@ -541,7 +541,7 @@ impl Client {
             .lock()
             .unwrap_or_else(|e| e.into_inner());
         let cycle = f64::from(snapshot.cmd_sample_time_s);
-        if !snapshot.link.live() || !(cycle > 0.0 && cycle <= 0.1) {
+        if !(snapshot.link.live() && cycle > 0.0 && cycle <= 0.1) {
             return Err(ClientError::NoMeasurement);
         }
         let mut body = json!({ "space": "joint", "start": from, "dt": self.link.plan_dt });

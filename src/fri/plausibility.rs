@@ -325,8 +325,7 @@ impl Plausibility {
             for (i, v) in q.iter().enumerate() {
                 let limit = self.limits.position_rad[i] + self.cfg.range_slack_rad;
                 let v = f64::from(*v);
-                // NaN fails the comparison and is reported with its value.
-                if !(v.abs() <= limit) {
+                if !v.is_finite() || v.abs() > limit {
                     return Err(Implausible::OutOfRange {
                         which,
                         joint: i + 1,
@@ -345,7 +344,7 @@ impl Plausibility {
             }
         }
         let deviation = orthonormal_deviation(&r.msr_frame);
-        if !(deviation <= self.cfg.rotation_tolerance) {
+        if !deviation.is_finite() || deviation > self.cfg.rotation_tolerance {
             return Err(Implausible::NotRotation { deviation });
         }
         Ok(())
