@@ -2,6 +2,8 @@
 //! the ones chosen), its keys, patients, audit log and robot jobs (executions on a named
 //! robot, recordings), and every patient's demonstrations, primitives (all of them, not only
 //! the current ones) and executions, with their ids, times and order. Key hashes are copied, so the keys handed out keep working.
+//! The robots' link reports are not copied: they are the newest telemetry of a device, and the
+//! bridges send them again within a second ([`crate::service::robot_link`]).
 //!
 //! A clinic is copied in one transaction: it lands whole or not at all, and a clinic already
 //! in the target is refused rather than merged. After each clinic commits, it is read back
