@@ -25,8 +25,8 @@ async fn count(conn: &mut PgConnection, table: &str, clinic: Option<&str>) -> i6
     sqlx::query_scalar(&sql).fetch_one(conn).await.unwrap()
 }
 
-/// A clinic with a learned task, a reported execution, an execution queued on a robot and
-/// an activity of its own: a row in every clinic table.
+/// A clinic with a learned task, a reported execution, an execution queued on a robot, an
+/// activity of its own and a robot's link report: a row in every clinic table.
 async fn populated(app: &TestApp, name: &str) -> Setup {
     let s = app.clinic_setup(name).await;
     let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
@@ -66,6 +66,21 @@ async fn populated(app: &TestApp, name: &str) -> Setup {
         .await
         .unwrap();
     assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let link = serde_json::json!({
+        "state": "no_measurements", "report_every_s": 1.0,
+        "counters": { "measurements": 0, "stale": 0, "missed": 0, "off_stream": 0,
+            "implausible": 0, "foreign": 0, "rejected": 0, "sessions": 0, "resyncs": 0,
+            "timeouts": 1 }
+    });
+    let res = app
+        .client
+        .put(app.url("/v1/robots/lwr-1/link"))
+        .bearer_auth(&s.bridge)
+        .json(&link)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200, "{}", res.text().await.unwrap());
     s
 }
 
@@ -151,6 +166,17 @@ async fn a_query_without_the_clinic_set_returns_nothing() {
         cancelled.rows_affected(),
         0,
         "A cannot cancel B's robot jobs"
+    );
+    let overwritten =
+        sqlx::query("UPDATE robot_links SET report = '{}' WHERE clinic_id = $1::uuid")
+            .bind(&b.clinic)
+            .execute(&mut *tx)
+            .await
+            .unwrap();
+    assert_eq!(
+        overwritten.rows_affected(),
+        0,
+        "A cannot overwrite B's robot links"
     );
     let planted = sqlx::query(
         "INSERT INTO patients (clinic_id, id, label, created_at) VALUES ($1::uuid, gen_random_uuid(), 'planted', 'now')",

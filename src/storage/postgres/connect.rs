@@ -15,7 +15,7 @@ pub static MIGRATOR: Migrator = sqlx::migrate!("./migrations/postgres");
 pub const APP_ROLE: &str = "dmp_app";
 
 /// Tables holding clinic data: each must have row-level security enabled and forced.
-pub const CLINIC_TABLES: [&str; 12] = [
+pub const CLINIC_TABLES: [&str; 13] = [
     "keys",
     "patients",
     "audit",
@@ -28,6 +28,7 @@ pub const CLINIC_TABLES: [&str; 12] = [
     "executions",
     "robot_jobs",
     "activities",
+    "robot_links",
 ];
 
 /// Apply the migrations as the role that owns (or will own) the tables.
