@@ -567,11 +567,7 @@ fn assert_went_on(b: BridgeLoop, sim: KrcSim, id: Uuid) -> LoopStats {
         assert!((r.joints[j] - GOAL[j]).abs() < 0.003, "{:?}", r.joints);
     }
     let l = stats.link;
-    assert_eq!(
-        (l.stale, l.off_stream, l.implausible, l.sessions),
-        (0, 0, 0, 1),
-        "{l:?}"
-    );
+    assert_eq!((l.stale, l.implausible, l.sessions), (0, 0, 1), "{l:?}");
     stats
 }
 
@@ -589,7 +585,8 @@ fn a_single_spoofed_datagram_changes_nothing() {
         s.send_to(&forged(&sim, 30000, dq), b.local_addr()).unwrap();
         assert_unanswered(&s);
         let stats = assert_went_on(b, sim, id);
-        assert_eq!(stats.link.foreign, 1);
+        let l = stats.link;
+        assert_eq!((l.foreign, l.off_stream, l.missed), (1, 0, 0), "{l:?}");
     }
 }
 
@@ -615,8 +612,10 @@ fn a_burst_of_spoofed_datagrams_changes_nothing() {
         }
     }
     assert_unanswered(&s);
+    // A burst can fill the socket's buffer, and loopback then drops datagrams, the KRC's too
+    // (counted as missed, or off the stream after two in a row); none of the spoofer's that
+    // arrived was answered, and no real measurement was made stale.
     let stats = assert_went_on(b, sim, id);
-    // Loopback may drop datagrams from a full socket buffer; none of what arrived was answered.
     assert!(
         stats.link.foreign > 0 && stats.link.foreign <= sent,
         "{sent} sent, {:?}",
