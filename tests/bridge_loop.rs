@@ -99,8 +99,20 @@ fn outcome(b: &BridgeLoop, id: Uuid, secs: f64) -> Event {
     panic!("no outcome for {id} within {secs} s");
 }
 
-/// No command executed in CMD crossed a limit (with the guard's margin) or a step bound.
+/// No command executed in CMD crossed a limit (with the guard's margin) or a step bound, no
+/// interpolation error, and both counters right in every command.
 fn assert_safe(r: &SimReport) {
+    assert_safe_commands(r);
+    assert!(
+        r.counter_errors().is_empty(),
+        "{:?}",
+        &r.counter_errors()[..3.min(r.counter_errors().len())]
+    );
+}
+
+/// No command executed in CMD crossed a limit (with the guard's margin) or a step bound, and
+/// no interpolation error.
+fn assert_safe_commands(r: &SimReport) {
     let safety = SafetyConfig::default();
     let max_step = safety.max_step(CYCLE);
     let mut prev: Option<[f32; 7]> = None;
@@ -119,11 +131,6 @@ fn assert_safe(r: &SimReport) {
         prev = Some(c.jnt_pos);
     }
     assert_eq!(r.interpolation_errors(), 0, "{:?}", r.events);
-    assert!(
-        r.counter_errors().is_empty(),
-        "{:?}",
-        &r.counter_errors()[..3.min(r.counter_errors().len())]
-    );
 }
 
 #[test]
@@ -648,16 +655,7 @@ fn a_configured_krc_address_keeps_out_a_spoofer_that_comes_first() {
     .unwrap();
     // A spoofer's well-formed measurement stream, before there is any session.
     let s = spoofer();
-    let mut m = Measurement {
-        state: FriState::Mon,
-        quality: dmp_planner::fri::Quality::Perfect,
-        power: 0x7F,
-        desired_msr_sample_time: CYCLE as f32,
-        desired_cmd_sample_time: CYCLE as f32,
-        msr_cart_pos: dmp_planner::fri::frame::to_frame(&dmp_planner::kinematics::forward(&START)),
-        ..Measurement::default()
-    };
-    m.cmd_cart_pos = m.msr_cart_pos;
+    let mut m = Measurement::holding(0, FriState::Mon, &START, CYCLE as f32);
     let mut bytes = [0u8; MSR_SIZE];
     for k in 0..50 {
         m.seq.send = k;
@@ -847,17 +845,6 @@ fn bit_flips_during_a_motion_stop_it_safely_with_a_reason() {
     }
     assert!(stats.link.implausible > 0);
     assert!(r.injected.bit_flipped > 0);
-    assert_eq!(r.interpolation_errors(), 0, "{:?}", r.events);
+    assert_safe_commands(&r);
     assert!(own_counter_errors(&r).is_empty());
-    // The guard's rules on every executed command: inside the limits, no step too large.
-    let safety = SafetyConfig::default();
-    let max_step = safety.max_step(CYCLE);
-    let cmd: Vec<_> = r.seen.iter().filter(|c| c.state == FriState::Cmd).collect();
-    for w in cmd.windows(2) {
-        safety.check_position(&w[1].jnt_pos).unwrap();
-        for j in 0..7 {
-            let step = (f64::from(w[1].jnt_pos[j]) - f64::from(w[0].jnt_pos[j])).abs();
-            assert!(step <= max_step[j] + 1e-6, "joint {j} step {step}");
-        }
-    }
 }

@@ -670,26 +670,13 @@ impl Remote {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fri::{Quality, SeqCounters};
+    use crate::fri::Quality;
 
     const KRC: SocketAddr =
         SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 4000);
 
     fn msr(seq: u16, state: FriState, q: [f32; 7]) -> Measurement {
-        let frame = to_frame(&forward(&widen(&q)));
-        Measurement {
-            seq: SeqCounters { send: seq, refl: 0 },
-            state,
-            quality: Quality::Perfect,
-            power: 0x7F,
-            desired_msr_sample_time: 0.002,
-            desired_cmd_sample_time: 0.002,
-            cmd_jnt_pos: q,
-            msr_jnt_pos: q,
-            msr_cart_pos: frame,
-            cmd_cart_pos: frame,
-            ..Measurement::default()
-        }
+        Measurement::holding(seq, state, &widen(&q), 0.002)
     }
 
     fn remote() -> Remote {
@@ -704,17 +691,31 @@ mod tests {
         *r.on_measurement(KRC, m).expect("answered")
     }
 
-    fn reach_plan(from: [f64; 7]) -> JointPlan {
-        JointPlan {
+    const HOME: [f64; 7] = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
+
+    /// A remote streaming a slow reach from HOME, its KRC in CMD at HOME with counters
+    /// `1..=n`, the Started event drained.
+    fn running(n: u16) -> Remote {
+        let mut r = remote();
+        let plan = JointPlan {
             cycle_s: 0.002,
             setpoints: (0..100)
                 .map(|k| {
-                    let mut p = from;
+                    let mut p = HOME;
                     p[0] += 0.001 * k as f64;
                     p
                 })
                 .collect(),
+        };
+        r.apply(ToLoop::Execute {
+            id: Uuid::new_v4(),
+            plan: Arc::new(plan),
+        });
+        for s in 1..=n {
+            feed(&mut r, &msr(s, FriState::Cmd, narrow(&HOME)));
         }
+        assert!(r.drain_events().any(|e| matches!(e, Event::Started { .. })));
+        r
     }
 
     #[test]
@@ -789,18 +790,8 @@ mod tests {
 
     #[test]
     fn an_implausible_measurement_stops_a_running_execution_and_is_never_mirrored() {
-        let mut r = remote();
-        let q = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
-        let id = Uuid::new_v4();
-        r.apply(ToLoop::Execute {
-            id,
-            plan: Arc::new(reach_plan(q)),
-        });
-        let qf = q.map(|v| v as f32);
-        for s in 1..10 {
-            feed(&mut r, &msr(s, FriState::Cmd, qf));
-        }
-        assert!(r.drain_events().any(|e| matches!(e, Event::Started { .. })));
+        let mut r = running(9);
+        let qf = narrow(&HOME);
         let held = r.cmd.jnt_pos;
         let mut jump = qf;
         jump[1] += 0.3;
@@ -837,23 +828,14 @@ mod tests {
 
     #[test]
     fn the_end_of_a_session_stops_what_ran_in_it() {
-        let q = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
-        let qf = q.map(|v| v as f32);
+        let qf = narrow(&HOME);
         // Silence, friClose and a restarted counter, each mid-motion.
         for (end, reason) in [
             (0, AbortReason::MeasurementsMissing),
             (1, AbortReason::CommandModeLost),
             (2, AbortReason::ControllerRestarted),
         ] {
-            let mut r = remote();
-            r.apply(ToLoop::Execute {
-                id: Uuid::new_v4(),
-                plan: Arc::new(reach_plan(q)),
-            });
-            for s in 100..110 {
-                feed(&mut r, &msr(s, FriState::Cmd, qf));
-            }
-            let _ = r.drain_events().count();
+            let mut r = running(109);
             match end {
                 0 => {
                     r.on_timeout(10);
@@ -896,17 +878,8 @@ mod tests {
 
     #[test]
     fn power_off_in_cmd_only_mirrors_and_aborts_a_running_execution() {
-        let mut r = remote();
-        let q = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
-        let id = Uuid::new_v4();
-        r.apply(ToLoop::Execute {
-            id,
-            plan: Arc::new(reach_plan(q)),
-        });
-        let qf = q.map(|v| v as f32);
-        feed(&mut r, &msr(1, FriState::Cmd, qf));
-        feed(&mut r, &msr(2, FriState::Cmd, qf));
-        assert!(r.drain_events().any(|e| matches!(e, Event::Started { .. })));
+        let mut r = running(2);
+        let qf = narrow(&HOME);
         let mut off = msr(3, FriState::Cmd, qf);
         off.power = 0;
         let c = feed(&mut r, &off);

@@ -395,9 +395,6 @@ impl Session {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fri::frame::to_frame;
-    use crate::fri::SeqCounters;
-    use crate::kinematics::forward;
 
     const HOME: [f64; 7] = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
 
@@ -406,21 +403,7 @@ mod tests {
     }
 
     fn msr(seq: u16, state: FriState, q: [f64; 7]) -> Measurement {
-        let qf = q.map(|v| v as f32);
-        let frame = to_frame(&forward(&q));
-        Measurement {
-            seq: SeqCounters { send: seq, refl: 0 },
-            state,
-            quality: Quality::Perfect,
-            power: 0x7F,
-            desired_msr_sample_time: 0.002,
-            desired_cmd_sample_time: 0.002,
-            msr_jnt_pos: qf,
-            cmd_jnt_pos: qf,
-            msr_cart_pos: frame,
-            cmd_cart_pos: frame,
-            ..Measurement::default()
-        }
+        Measurement::holding(seq, state, &q, 0.002)
     }
 
     fn session() -> Session {

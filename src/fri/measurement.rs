@@ -283,6 +283,27 @@ impl Measurement {
         debug_assert_eq!(w.position(), MSR_SIZE);
     }
 
+    /// A measurement of a KRC holding the arm still at `q` (rad): measured and commanded
+    /// joints `q`, both flange frames by forward kinematics, quality PERFECT, drives on, both
+    /// cycle times `cycle_s`. What the remote side's tests feed it.
+    pub fn holding(seq: u16, state: FriState, q: &[f64; JOINTS], cycle_s: f32) -> Measurement {
+        let qf = q.map(|v| v as f32);
+        let frame = super::frame::to_frame(&crate::kinematics::forward(q));
+        Measurement {
+            seq: SeqCounters { send: seq, refl: 0 },
+            state,
+            quality: Quality::Perfect,
+            power: 0x7F,
+            desired_msr_sample_time: cycle_s,
+            desired_cmd_sample_time: cycle_s,
+            msr_jnt_pos: qf,
+            cmd_jnt_pos: qf,
+            msr_cart_pos: frame,
+            cmd_cart_pos: frame,
+            ..Measurement::default()
+        }
+    }
+
     /// The joint position the remote must send to keep the robot where it is commanded:
     /// `cmdJntPos + cmdJntPosFriOffset`, in f32 like the wire.
     pub fn mirrored_joints(&self) -> [f32; JOINTS] {

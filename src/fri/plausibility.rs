@@ -380,23 +380,17 @@ impl Plausibility {
             (Which::Mirrored, &now.mirrored_frame, &p.mirrored_frame),
         ] {
             let (lin, rot) = frame_motion(a, b);
-            if lin > max_lin {
-                return Err(Implausible::FrameJump {
-                    which,
-                    moved: lin,
-                    max: max_lin,
-                    unit: "m",
-                    cycles,
-                });
-            }
-            if rot > max_rot {
-                return Err(Implausible::FrameJump {
-                    which,
-                    moved: rot,
-                    max: max_rot,
-                    unit: "(rotation, Frobenius)",
-                    cycles,
-                });
+            for (moved, max, unit) in [(lin, max_lin, "m"), (rot, max_rot, "(rotation, Frobenius)")]
+            {
+                if moved > max {
+                    return Err(Implausible::FrameJump {
+                        which,
+                        moved,
+                        max,
+                        unit,
+                        cycles,
+                    });
+                }
             }
         }
         if !state_step(p.state, now.state) {
@@ -428,28 +422,13 @@ impl Plausibility {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fri::frame::to_frame;
-    use crate::fri::SeqCounters;
     use crate::kinematics::forward;
 
     const CYCLE: f32 = 0.001;
     const HOME: [f64; 7] = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
 
     fn at(seq: u16, q: [f64; 7]) -> Measurement {
-        let qf = q.map(|v| v as f32);
-        let frame = to_frame(&forward(&q));
-        Measurement {
-            seq: SeqCounters { send: seq, refl: 0 },
-            state: FriState::Mon,
-            quality: Quality::Perfect,
-            desired_msr_sample_time: CYCLE,
-            desired_cmd_sample_time: CYCLE,
-            msr_jnt_pos: qf,
-            cmd_jnt_pos: qf,
-            msr_cart_pos: frame,
-            cmd_cart_pos: frame,
-            ..Measurement::default()
-        }
+        Measurement::holding(seq, FriState::Mon, &q, CYCLE)
     }
 
     fn checker() -> Plausibility {

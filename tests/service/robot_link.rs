@@ -19,6 +19,13 @@ fn report(state: &str) -> Value {
     })
 }
 
+/// The link of robot `lwr-1` as `key` reads it.
+async fn link(app: &TestApp, key: &str) -> Value {
+    let res = app.get("/v1/robots/lwr-1/link", key).send().await.unwrap();
+    assert_eq!(res.status(), 200);
+    res.json().await.unwrap()
+}
+
 async fn put(app: &TestApp, robot: &str, key: &str, body: &Value) -> reqwest::Response {
     app.client
         .put(app.url(&format!("/v1/robots/{robot}/link")))
@@ -45,14 +52,7 @@ async fn the_bridge_reports_and_clinicians_read_the_newest() {
     );
     let res = put(&app, "lwr-1", &s.bridge, &report("command")).await;
     assert_eq!(res.status(), 200);
-    let v: Value = app
-        .get("/v1/robots/lwr-1/link", &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let v = link(&app, &s.clinician).await;
     assert_eq!(v["robot"], "lwr-1");
     assert_eq!(
         (v["state"].as_str(), v["quality"].as_str()),
@@ -63,14 +63,7 @@ async fn the_bridge_reports_and_clinicians_read_the_newest() {
     assert!(v["age_s"].as_f64().unwrap() < 5.0);
     // The next report replaces it; the bridge may read it too.
     put(&app, "lwr-1", &s.bridge, &report("no_measurements")).await;
-    let v: Value = app
-        .get("/v1/robots/lwr-1/link", &s.bridge)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let v = link(&app, &s.bridge).await;
     assert_eq!(
         (v["state"].as_str(), v["quality"].is_null()),
         (Some("no_measurements"), true)
@@ -134,14 +127,6 @@ async fn link_routes_check_roles_input_and_clinics() {
         200
     );
     for (s, state) in [(&a, "command"), (&b, "off")] {
-        let v: Value = app
-            .get("/v1/robots/lwr-1/link", &s.clinician)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
-        assert_eq!(v["state"], state);
+        assert_eq!(link(&app, &s.clinician).await["state"], state);
     }
 }
