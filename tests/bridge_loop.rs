@@ -82,6 +82,13 @@ fn sim_for(b: &BridgeLoop, cfg: SimConfig) -> KrcSim {
     .unwrap()
 }
 
+/// Hands `plan` to the loop as a new execution; returns its id.
+fn execute(b: &BridgeLoop, plan: Arc<JointPlan>) -> Uuid {
+    let id = Uuid::new_v4();
+    b.control.send(ToLoop::Execute { id, plan }).unwrap();
+    id
+}
+
 /// Waits for the first terminal event of `id` (or panics after `secs`).
 fn outcome(b: &BridgeLoop, id: Uuid, secs: f64) -> Event {
     let rx = b.events.as_ref().unwrap();
@@ -155,13 +162,7 @@ fn streams_a_plan_to_the_goal_with_both_sides_spinning() {
 fn streams_to_the_goal(realtime: RealtimeConfig) -> SimReport {
     let _real_time = serial();
     let (b, sim) = pair_with(realtime);
-    let id = Uuid::new_v4();
-    b.control
-        .send(ToLoop::Execute {
-            id,
-            plan: min_jerk_plan(START, GOAL, 1.0, CYCLE),
-        })
-        .unwrap();
+    let id = execute(&b, min_jerk_plan(START, GOAL, 1.0, CYCLE));
     match outcome(&b, id, 10.0) {
         Event::Succeeded { progress, .. } => {
             assert!((progress.fraction - 1.0).abs() < 1e-12);
@@ -203,13 +204,7 @@ fn cartesian_impedance_mode_reaches_the_goal_frame() {
             ..SimConfig::default()
         },
     );
-    let id = Uuid::new_v4();
-    b.control
-        .send(ToLoop::Execute {
-            id,
-            plan: min_jerk_plan(START, GOAL, 1.0, CYCLE),
-        })
-        .unwrap();
+    let id = execute(&b, min_jerk_plan(START, GOAL, 1.0, CYCLE));
     let e = outcome(&b, id, 10.0);
     let r = sim.stop();
     assert!(matches!(e, Event::Succeeded { .. }), "{e:?}");
@@ -230,13 +225,7 @@ fn drop_to_mon_mid_motion_aborts_cleanly() {
     let mut cfg = SimConfig::default();
     cfg.faults.drop_to_mon_after_cmd_cycles = Some(150);
     let sim = sim_for(&b, cfg);
-    let id = Uuid::new_v4();
-    b.control
-        .send(ToLoop::Execute {
-            id,
-            plan: min_jerk_plan(START, GOAL, 1.0, CYCLE),
-        })
-        .unwrap();
+    let id = execute(&b, min_jerk_plan(START, GOAL, 1.0, CYCLE));
     match outcome(&b, id, 10.0) {
         Event::Aborted {
             reason, progress, ..
@@ -273,13 +262,7 @@ fn loss_reorder_duplicates_and_garbage_never_give_an_unsafe_command() {
         cfg.faults.duplicate = 0.05;
         cfg.faults.garbage = 0.1;
         let sim = sim_for(&b, cfg);
-        let id = Uuid::new_v4();
-        b.control
-            .send(ToLoop::Execute {
-                id,
-                plan: min_jerk_plan(START, GOAL, 1.0, CYCLE),
-            })
-            .unwrap();
+        let id = execute(&b, min_jerk_plan(START, GOAL, 1.0, CYCLE));
         let e = outcome(&b, id, 20.0);
         let r = sim.stop();
         let stats = b.stop();
@@ -330,13 +313,7 @@ fn measurements_stopping_abort_a_spinning_loop_too() {
 fn measurements_stop_mid_motion(realtime: RealtimeConfig) {
     let _real_time = serial();
     let (b, sim) = pair_with(realtime);
-    let id = Uuid::new_v4();
-    b.control
-        .send(ToLoop::Execute {
-            id,
-            plan: min_jerk_plan(START, GOAL, 2.0, CYCLE),
-        })
-        .unwrap();
+    let id = execute(&b, min_jerk_plan(START, GOAL, 2.0, CYCLE));
     let h = sim.handle();
     while h.state() != FriState::Cmd || h.cycle() < 200 {
         std::thread::sleep(Duration::from_millis(10));
@@ -356,13 +333,7 @@ fn a_plan_away_from_the_measured_pose_is_replanned_or_refused() {
     let sim = sim_for(&b, SimConfig::default());
     let mut elsewhere = START;
     elsewhere[0] += 0.1;
-    let id = Uuid::new_v4();
-    b.control
-        .send(ToLoop::Execute {
-            id,
-            plan: min_jerk_plan(elsewhere, GOAL, 0.5, CYCLE),
-        })
-        .unwrap();
+    let id = execute(&b, min_jerk_plan(elsewhere, GOAL, 0.5, CYCLE));
     let rx = b.events.as_ref().unwrap();
     let measured = loop {
         match rx.recv_timeout(Duration::from_secs(5)).expect("an event") {
@@ -395,13 +366,7 @@ fn a_plan_away_from_the_measured_pose_is_replanned_or_refused() {
     })
     .unwrap();
     let sim = sim_for(&b, SimConfig::default());
-    let id = Uuid::new_v4();
-    b.control
-        .send(ToLoop::Execute {
-            id,
-            plan: min_jerk_plan(elsewhere, GOAL, 0.5, CYCLE),
-        })
-        .unwrap();
+    let id = execute(&b, min_jerk_plan(elsewhere, GOAL, 0.5, CYCLE));
     match outcome(&b, id, 10.0) {
         Event::Aborted { reason, .. } => assert_eq!(reason, AbortReason::StartMismatch),
         other => panic!("{other:?}"),
@@ -543,13 +508,7 @@ fn assert_unanswered(s: &UdpSocket) {
 
 /// Starts a 1 s reach and waits until the bridge streams it; returns its id.
 fn streaming(b: &BridgeLoop) -> Uuid {
-    let id = Uuid::new_v4();
-    b.control
-        .send(ToLoop::Execute {
-            id,
-            plan: min_jerk_plan(START, GOAL, 1.0, CYCLE),
-        })
-        .unwrap();
+    let id = execute(b, min_jerk_plan(START, GOAL, 1.0, CYCLE));
     wait_event(
         b,
         10.0,
@@ -727,13 +686,7 @@ fn the_simulator_restarted_mid_session_is_followed_within_a_second() {
             s.link == LinkState::Command && s.peer == Some(second.local_addr())
         });
         eprintln!("same port {same_port}: command mode {took:?} after friStart");
-        let back = Uuid::new_v4();
-        b.control
-            .send(ToLoop::Execute {
-                id: back,
-                plan: min_jerk_plan(r.joints, START, 0.5, CYCLE),
-            })
-            .unwrap();
+        let back = execute(&b, min_jerk_plan(r.joints, START, 0.5, CYCLE));
         let e = outcome(&b, back, 10.0);
         assert!(matches!(e, Event::Succeeded { .. }), "{e:?}");
         let r2 = second.stop();
