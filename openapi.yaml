@@ -1254,9 +1254,10 @@ components:
             items: { type: number }
         names:
           type: array
+          description: The joints' column names, 1 to 64 printable characters each (default j1..j7).
           minItems: 7
           maxItems: 7
-          items: { type: string }
+          items: { type: string, minLength: 1, maxLength: 64, pattern: "^[^\\u0000-\\u001F\\u007F-\\u009F]*[^\\s\\u0000-\\u001F\\u007F-\\u009F][^\\u0000-\\u001F\\u007F-\\u009F]*$" }
     Upload:
       type: object
       additionalProperties: false
@@ -1531,7 +1532,7 @@ components:
       required: [outcome]
       properties:
         outcome: { type: string, enum: [succeeded, failed, aborted] }
-        notes: { type: [string, "null"], maxLength: 2000 }
+        notes: { type: [string, "null"], maxLength: 2000, pattern: "^[^\\u0000-\\u0008\\u000B\\u000C\\u000E-\\u001F\\u007F-\\u009F]*$", description: "Free text: line breaks and tabs, no other control character (such as NUL)." }
     Execution:
       type: object
       required: [id, task, primitive_id, created_at, outcome, notes]
@@ -1621,8 +1622,8 @@ components:
         progress: { type: number, description: "Setpoints sent over setpoints planned, 0..1." }
         tracking_error: { type: [number, "null"], description: "Now: rad (joint mode, largest joint) or m (Cartesian mode, flange position)." }
         tracking_error_max: { type: [number, "null"], description: Largest so far, same unit. }
-        missed_cycles: { type: integer, description: Measurements that never reached the bridge during the execution. }
-        krc_missed_answers: { type: integer, description: Answers the KRC reports missing (its missCounter) during the execution. }
+        missed_cycles: { type: integer, format: int64, minimum: 0, maximum: 9223372036854775807, description: Measurements that never reached the bridge during the execution. }
+        krc_missed_answers: { type: integer, format: int64, minimum: 0, maximum: 9223372036854775807, description: Answers the KRC reports missing (its missCounter) during the execution. }
         reason: { type: [string, "null"], description: "Why it ended early: command_mode_lost, power_off, quality_below_threshold, measurements_missing, implausible_measurement, controller_restarted, safety_limit, start_mismatch, not_settled, cancelled, superseded, plan_failed." }
         detail: { type: [string, "null"] }
         demonstration_id: { type: [string, "null"] }
@@ -1664,10 +1665,10 @@ components:
         progress: { type: [number, "null"], minimum: 0 }
         tracking_error: { type: [number, "null"], minimum: 0 }
         tracking_error_max: { type: [number, "null"], minimum: 0 }
-        missed_cycles: { type: [integer, "null"], minimum: 0 }
-        krc_missed_answers: { type: [integer, "null"], minimum: 0 }
-        reason: { type: [string, "null"] }
-        detail: { type: [string, "null"] }
+        missed_cycles: { type: [integer, "null"], format: int64, minimum: 0, maximum: 9223372036854775807 }
+        krc_missed_answers: { type: [integer, "null"], format: int64, minimum: 0, maximum: 9223372036854775807 }
+        reason: { type: [string, "null"], maxLength: 200, pattern: "^[^\\u0000-\\u001F\\u007F-\\u009F]*$", description: "One line, no control character." }
+        detail: { type: [string, "null"], maxLength: 2000, pattern: "^[^\\u0000-\\u0008\\u000B\\u000C\\u000E-\\u001F\\u007F-\\u009F]*$", description: "Free text: line breaks and tabs, no other control character." }
         trace: { $ref: "#/components/schemas/ExecutionTrace" }
     ExecutionTrace:
       type: object
@@ -1684,6 +1685,6 @@ components:
       required: [state]
       properties:
         state: { type: string, enum: [recording, uploaded, failed] }
-        reason: { type: [string, "null"] }
-        detail: { type: [string, "null"] }
+        reason: { type: [string, "null"], maxLength: 200, pattern: "^[^\\u0000-\\u001F\\u007F-\\u009F]*$", description: "One line, no control character." }
+        detail: { type: [string, "null"], maxLength: 2000, pattern: "^[^\\u0000-\\u0008\\u000B\\u000C\\u000E-\\u001F\\u007F-\\u009F]*$", description: "Free text: line breaks and tabs, no other control character." }
         trial: { $ref: "#/components/schemas/Trial" }

@@ -109,7 +109,7 @@ pub enum TemplateError {
     #[error("an activity needs between 1 and {MAX_SUBTASKS} subtasks, not {0}")]
     SubtaskCount(usize),
     #[error(
-        "subtask {0}: names of subtasks, objects and places are 1 to {MAX_NAME_CHARS} characters"
+        "subtask {0}: names of subtasks, objects and places are 1 to {MAX_NAME_CHARS} printable characters"
     )]
     Name(usize),
     #[error("subtasks {0} and {1} have the same name; each subtask needs its own")]
@@ -122,7 +122,11 @@ impl ActivityTemplate {
         if self.subtasks.is_empty() || self.subtasks.len() > MAX_SUBTASKS {
             return Err(TemplateError::SubtaskCount(self.subtasks.len()));
         }
-        let ok = |s: &str| !s.trim().is_empty() && s.chars().count() <= MAX_NAME_CHARS;
+        let ok = |s: &str| {
+            !s.trim().is_empty()
+                && s.chars().count() <= MAX_NAME_CHARS
+                && !s.chars().any(char::is_control)
+        };
         for (i, s) in self.subtasks.iter().enumerate() {
             let anchor = match &s.goal {
                 GoalAnchor::Fixed { place } => place,

@@ -205,6 +205,10 @@ impl From<StorageError> for ApiError {
         match e {
             StorageError::NotFound(what) => ApiError::not_found(what),
             StorageError::Conflict(m) => ApiError::Conflict(m),
+            StorageError::Invalid(m) => ApiError::invalid(
+                crate::service::fields::INVALID_FIELD,
+                format!("A value of the request cannot be stored: {m}."),
+            ),
             StorageError::Unavailable(m) => ApiError::Unavailable(m),
             StorageError::Internal(m) => ApiError::Internal(m),
         }

@@ -3,6 +3,7 @@
 
 pub mod activities;
 pub mod config;
+pub mod fields;
 pub mod healthcheck;
 pub mod learn_jobs;
 pub mod learning;

@@ -15,12 +15,25 @@
 //! `failed` (a queued execution can also end directly). Recording states: `requested` ->
 //! `recording` -> `uploaded` | `failed`.
 
+use super::fields;
+use crate::http::error::ApiResult;
 use serde::Deserialize;
 
 pub const EXECUTION_TERMINAL: &[&str] = &["succeeded", "aborted", "cancelled", "failed"];
 pub const RECORDING_TERMINAL: &[&str] = &["uploaded", "failed"];
 /// Every terminal state of either kind: what the work list leaves out.
 pub const ALL_TERMINAL: &[&str] = &["succeeded", "aborted", "cancelled", "failed", "uploaded"];
+
+/// Longest `reason` of a bridge's report, characters (one line).
+pub const MAX_REASON: usize = 200;
+/// Longest `detail` of a bridge's report, characters.
+pub const MAX_DETAIL: usize = 2000;
+
+/// Why a job ended as the bridge tells it: `reason` one line, `detail` free text.
+fn check_why(reason: Option<&str>, detail: Option<&str>) -> ApiResult<()> {
+    fields::optional(reason, fields::line, "reason", MAX_REASON)?;
+    fields::optional(detail, fields::text, "detail", MAX_DETAIL)
+}
 
 /// Longest recording a clinician may ask for, s.
 pub const MAX_RECORDING_S: f64 = 600.0;
@@ -88,6 +101,15 @@ pub struct ExecutionReport {
     /// What was commanded and measured, usually with the final report.
     #[serde(default)]
     pub trace: Option<ExecutionTrace>,
+}
+
+impl ExecutionReport {
+    /// Refuse counts and text that a backend could not store as given ([`fields`]).
+    pub fn check_fields(&self) -> ApiResult<()> {
+        fields::count(self.missed_cycles, "missed_cycles")?;
+        fields::count(self.krc_missed_answers, "krc_missed_answers")?;
+        check_why(self.reason.as_deref(), self.detail.as_deref())
+    }
 }
 
 /// The joints an execution commanded and the robot measured at the same instants (rad), for
@@ -193,6 +215,13 @@ pub struct RecordingReport {
     /// One trial as in an upload: `t`, `joints`, optionally `pose`.
     #[serde(default)]
     pub trial: Option<serde_json::Value>,
+}
+
+impl RecordingReport {
+    /// Refuse text that a backend could not store as given ([`fields`]).
+    pub fn check_fields(&self) -> ApiResult<()> {
+        check_why(self.reason.as_deref(), self.detail.as_deref())
+    }
 }
 
 /// May an execution in state `from` be reported as `to` by the bridge?

@@ -2,6 +2,7 @@
 //! or written. Each check names the trial, sample and joint at fault, so the clinician can fix
 //! the recording rather than guess.
 
+use super::fields::{self, INVALID_FIELD};
 use super::learning::LearnSettings;
 use crate::http::error::{code, ApiError};
 use crate::storage::RawTrial;
@@ -15,6 +16,8 @@ pub const MAX_TRIALS: usize = 50;
 pub const MIN_RATE_HZ: f64 = 20.0;
 pub const MAX_RATE_HZ: f64 = 2000.0;
 pub const JOINTS: usize = 7;
+/// Longest joint (column) name, characters.
+pub const MAX_NAME_CHARS: usize = 64;
 
 use crate::kinematics::limits::{JointLimits, LWR4_POSITION_LIMITS_DEG as LIMITS_DEG};
 
@@ -330,6 +333,19 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
         ));
     }
     for (i, t) in u.trials.iter().enumerate() {
+        for name in &t.joint_names {
+            if name.trim().is_empty() {
+                return Err(ApiError::invalid(
+                    INVALID_FIELD,
+                    format!("Trial {i}: a joint column has no name; name the 7 joints (e.g. j1..j7)."),
+                ));
+            }
+            fields::line(
+                name,
+                &format!("Trial {i}: the column name {name:?}"),
+                MAX_NAME_CHARS,
+            )?;
+        }
         if t.times.len() != t.joints.len() {
             return Err(ApiError::invalid(
                 code::RAGGED_ARRAY,

@@ -280,6 +280,11 @@ pub enum StorageError {
     NotFound(&'static str),
     #[error("{0}")]
     Conflict(String),
+    /// A value the database refuses to store (PostgreSQL's data exceptions, SQLSTATE class
+    /// 22: a NUL in text, a number out of range). The service checks its fields first
+    /// (`service::fields`), so this only catches what a check missed, as a 422 not a 500.
+    #[error("{0}")]
+    Invalid(String),
     /// Shutting down, or the database cannot be reached.
     #[error("storage unavailable: {0}")]
     Unavailable(String),
@@ -306,6 +311,9 @@ impl From<sqlx::Error> for StorageError {
             }
             sqlx::Error::Database(ref d) if d.code().is_some_and(|c| retryable_sqlstate(&c)) => {
                 StorageError::Unavailable(e.to_string())
+            }
+            sqlx::Error::Database(ref d) if d.code().is_some_and(|c| c.starts_with("22")) => {
+                StorageError::Invalid(d.message().to_string())
             }
             other => StorageError::Internal(other.to_string()),
         }

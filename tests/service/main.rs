@@ -9,6 +9,7 @@ mod activities;
 mod bad_input;
 mod concurrency;
 mod contract;
+mod fields;
 mod lifecycle;
 mod plots;
 mod postgres_db;

@@ -25,6 +25,9 @@ mod concurrency;
 #[path = "../service/contract.rs"]
 mod contract;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/fields.rs"]
+mod fields;
+#[cfg(dmp_postgres_tests)]
 mod isolation;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/lifecycle.rs"]

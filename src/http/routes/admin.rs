@@ -3,6 +3,7 @@
 use crate::http::auth::{new_clinic_key, Caller};
 use crate::http::error::{ApiError, ApiResult};
 use crate::http::extract::{id, ApiJson, ApiQuery};
+use crate::service::fields::label;
 use crate::service::AppState;
 use crate::storage::{AuditEntry, Clinic, KeyRecord, Role};
 use axum::extract::{Path, State};
@@ -14,18 +15,6 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct NewClinic {
     name: String,
-}
-
-/// A human-readable name: non-blank, at most `max` characters.
-pub fn label(value: &str, field: &str, max: usize) -> ApiResult<String> {
-    let v = value.trim();
-    if v.is_empty() || v.chars().count() > max || v.chars().any(char::is_control) {
-        return Err(ApiError::invalid(
-            "invalid_field",
-            format!("{field} must be 1 to {max} printable characters."),
-        ));
-    }
-    Ok(v.to_string())
 }
 
 pub async fn create_clinic(

@@ -1,9 +1,10 @@
 //! Clinicians: patients, their export and erasure, and the clinic's audit log.
 
-use super::admin::{audit_page, label, Audit, AuditQuery};
+use super::admin::{audit_page, Audit, AuditQuery};
 use crate::http::auth::Caller;
 use crate::http::error::ApiResult;
 use crate::http::extract::{id, ApiQuery};
+use crate::service::fields::label;
 use crate::service::AppState;
 use crate::storage::{Patient, TaskListing};
 use axum::body::Body;

@@ -401,6 +401,7 @@ pub async fn report_execution(
     let clinic = caller.clinic()?;
     let robot = robot_name(&robot)?;
     let jid = id(&execution_id, "execution")?;
+    r.check_fields()?;
     for (name, v) in [
         ("progress", r.progress),
         ("tracking_error", r.tracking_error),
@@ -478,6 +479,7 @@ pub async fn report_recording(
     let clinic = caller.clinic()?;
     let robot = robot_name(&robot)?;
     let jid = id(&recording_id, "recording")?;
+    r.check_fields()?;
     let job = state
         .storage
         .get_robot_job(clinic, jid)

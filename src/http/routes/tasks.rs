@@ -8,7 +8,7 @@ use crate::http::extract::{self, id, task_name, ApiJson, ApiQuery, Body};
 use crate::http::formats::{self, Format};
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
-use crate::service::{activities, metrics, upload, AppState};
+use crate::service::{activities, fields, metrics, upload, AppState};
 use crate::storage::{now, Demonstration, Execution, Outcome, Space, StoredModel, TaskListing};
 use axum::extract::{Path, State};
 use axum::http::{header, HeaderMap, StatusCode};
@@ -654,6 +654,9 @@ pub struct NewExecution {
     notes: Option<String>,
 }
 
+/// Longest notes of an execution, characters.
+pub const MAX_NOTES: usize = 2000;
+
 pub async fn record_execution(
     State(state): State<AppState>,
     caller: Caller,
@@ -662,16 +665,7 @@ pub async fn record_execution(
 ) -> ApiResult<(StatusCode, Json<Execution>)> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
-    if body
-        .notes
-        .as_ref()
-        .is_some_and(|n| n.chars().count() > 2000)
-    {
-        return Err(ApiError::invalid(
-            "invalid_field",
-            "notes must be at most 2000 characters.",
-        ));
-    }
+    fields::optional(body.notes.as_deref(), fields::text, "notes", MAX_NOTES)?;
     let e = state
         .write({
             let state = state.clone();
