@@ -28,8 +28,9 @@ pub struct DatabaseArgs {
     /// files under --data-dir. Its user must be `dmp_app` or a member of it (see the README).
     #[arg(long, env = "DMP_DATABASE_URL", hide_env_values = true)]
     pub database_url: Option<String>,
-    /// The role owning the PostgreSQL tables, to apply the migrations with; without it they
-    /// are applied through --database-url, whose user then owns the tables.
+    /// The role owning the PostgreSQL tables, to apply the migrations with on start; without
+    /// it nothing is migrated (`dmp-planner schema` does it). Never the --database-url user:
+    /// a login that owns the tables, or is a superuser, is refused.
     #[arg(
         long,
         env = "DMP_DATABASE_OWNER_URL",
@@ -37,8 +38,8 @@ pub struct DatabaseArgs {
         requires = "database_url"
     )]
     pub database_owner_url: Option<String>,
-    /// Do not apply the PostgreSQL migrations on start (`dmp-planner schema` did): for
-    /// replicas whose login may not change the schema.
+    /// Do not apply the PostgreSQL migrations on start (`dmp-planner schema` did); the same
+    /// as giving no --database-owner-url, said explicitly.
     #[arg(
         long,
         env = "DMP_DATABASE_NO_MIGRATE",
@@ -83,9 +84,10 @@ impl DatabaseArgs {
             return Ok(None);
         };
         let migrations = match &self.database_owner_url {
-            _ if self.no_migrate => Migrations::Skip,
-            Some(u) => Migrations::Owner(Box::new(postgres_options(u, "--database-owner-url")?)),
-            None => Migrations::Connect,
+            Some(u) if !self.no_migrate => {
+                Migrations::Owner(Box::new(postgres_options(u, "--database-owner-url")?))
+            }
+            _ => Migrations::Skip,
         };
         Ok(Some(PostgresConfig {
             connect: postgres_options(url, "--database-url")?,

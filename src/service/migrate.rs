@@ -19,7 +19,8 @@ pub struct MigrateArgs {
     /// The PostgreSQL database to copy into; its user must be `dmp_app` or a member of it.
     #[arg(long, env = "DMP_DATABASE_URL", hide_env_values = true)]
     pub to: String,
-    /// The role owning the tables, to apply the migrations with (default: --to's user).
+    /// The role owning the tables, to apply the migrations with (without it the schema must
+    /// be current: `dmp-planner schema`).
     #[arg(long, env = "DMP_DATABASE_OWNER_URL", hide_env_values = true)]
     pub owner_url: Option<String>,
     /// Copy only this clinic (repeat for several; default: every clinic).
@@ -38,7 +39,7 @@ pub async fn migrate(args: MigrateArgs) -> anyhow::Result<Report> {
         connect: postgres_options(&args.to, "--to")?,
         migrations: match &args.owner_url {
             Some(u) => Migrations::Owner(Box::new(postgres_options(u, "--owner-url")?)),
-            None => Migrations::Connect,
+            None => Migrations::Skip,
         },
         max_connections: 2,
         export_dir: std::env::temp_dir(),

@@ -41,6 +41,8 @@ mod robot_link;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
 mod support;
+#[cfg(dmp_postgres_tests)]
+mod startup;
 
 #[cfg(not(dmp_postgres_tests))]
 #[test]

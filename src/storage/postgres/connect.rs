@@ -66,10 +66,84 @@ pub async fn pool(config: &PostgresConfig) -> Result<PgPool> {
     Ok(pool)
 }
 
-/// Refuse to serve unless the policies really bind the serving role: it must not be a
-/// superuser, must not bypass row-level security, must own no table (owners can turn
-/// policies off), and every clinic table must have security enabled and forced.
+/// Why the login role (the user of `--database-url`) must not serve, if it must not. The
+/// policies bind `dmp_app`, but a pooled connection is the login's session: a `RESET ROLE` on
+/// it (a bug, or an injected statement) would run as the login. So the login itself, and
+/// every role it can become, must be no superuser, bypass no row-level security and own
+/// neither the schema nor a table of it (an owner can turn the policies off, a schema's
+/// owner drop the tables); and it must be able to become [`APP_ROLE`]. Read over `conn`
+/// (`session_user` is the login before and after `SET ROLE`).
+async fn login_problem(conn: &mut PgConnection) -> Result<Option<String>> {
+    let row = sqlx::query(
+        "SELECT session_user::text, \
+           (SELECT string_agg(r.rolname::text, ', ' ORDER BY r.rolname) FROM pg_roles r \
+              WHERE r.rolsuper AND pg_has_role(session_user, r.oid, 'MEMBER')), \
+           (SELECT string_agg(r.rolname::text, ', ' ORDER BY r.rolname) FROM pg_roles r \
+              WHERE r.rolbypassrls AND pg_has_role(session_user, r.oid, 'MEMBER')), \
+           (SELECT string_agg(o.owner, ', ' ORDER BY o.owner) FROM ( \
+              SELECT t.tableowner::text AS owner FROM pg_tables t WHERE t.schemaname = current_schema() \
+              UNION SELECT n.nspowner::regrole::text FROM pg_namespace n WHERE n.nspname = current_schema()) o \
+              WHERE pg_has_role(session_user, o.owner, 'MEMBER')), \
+           EXISTS (SELECT 1 FROM pg_roles r WHERE r.rolname = $1 AND pg_has_role(session_user, r.oid, 'MEMBER'))",
+    )
+    .bind(APP_ROLE)
+    .fetch_one(conn)
+    .await?;
+    let (login, superusers, bypass, owners, member): (
+        String,
+        Option<String>,
+        Option<String>,
+        Option<String>,
+        bool,
+    ) = (row.get(0), row.get(1), row.get(2), row.get(3), row.get(4));
+    let fix = format!(
+        "apply the migrations as the tables' owner (--database-owner-url, or `dmp-planner schema` and --no-migrate) and serve with a login that is only a member of {APP_ROLE} (README, \"Central hosting\")"
+    );
+    let problem = if let Some(roles) = superusers {
+        Some(format!(
+            "the database login {login} is or can become a superuser ({roles}), which row-level security does not bind; {fix}"
+        ))
+    } else if let Some(roles) = bypass {
+        Some(format!(
+            "the database login {login} is or can become a role that bypasses row-level security ({roles}); {fix}"
+        ))
+    } else if let Some(owners) = owners {
+        Some(format!(
+            "the database login {login} owns the schema or its tables, or can become their owner ({owners}), and an owner can turn row-level security off or drop the tables; {fix}"
+        ))
+    } else if !member {
+        Some(format!(
+            "the database login {login} is not a member of {APP_ROLE}: GRANT {APP_ROLE} TO {login} (as the owner or an administrator)"
+        ))
+    } else {
+        None
+    };
+    Ok(problem)
+}
+
+/// Refuse a login role that must not serve ([`login_problem`]), over one connection of its
+/// own: before the migrations (so a superuser's URL changes nothing) and before a pool
+/// whose every connection would fail to switch role.
+pub async fn check_login(options: &PgConnectOptions) -> Result<()> {
+    let mut conn = PgConnection::connect_with(options).await?;
+    let problem = login_problem(&mut conn).await;
+    let _ = conn.close().await;
+    match problem? {
+        Some(p) => Err(StorageError::Internal(format!("refusing to serve: {p}"))),
+        None => Ok(()),
+    }
+}
+
+/// Refuse to serve unless the policies really bind the serving role: the login must pass
+/// [`login_problem`] (checked again now that the migrations ran), the queries must run as
+/// [`APP_ROLE`], which must not be a superuser, bypass row-level security or own a table,
+/// and every clinic table must have security enabled and forced.
 pub async fn verify_isolation(pool: &PgPool) -> Result<()> {
+    let mut conn = pool.acquire().await?;
+    if let Some(p) = login_problem(&mut conn).await? {
+        return Err(StorageError::Internal(format!("refusing to serve: {p}")));
+    }
+    drop(conn);
     let row = sqlx::query(
         "SELECT current_user::text, r.rolsuper, r.rolbypassrls, \
            (SELECT count(*) FROM pg_tables t WHERE t.schemaname = current_schema() AND t.tableowner = current_user) \

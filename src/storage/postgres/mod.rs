@@ -65,11 +65,10 @@ pub struct PostgresConfig {
     pub export_dir: PathBuf,
 }
 
-/// Who applies the schema migrations when the storage opens.
+/// Who applies the schema migrations when the storage opens. Never the serving login: a
+/// login that owns the tables is refused ([`connect::check_login`]).
 #[derive(Debug, Clone)]
 pub enum Migrations {
-    /// The user of `connect`, which then owns the tables (one role for everything).
-    Connect,
     /// The owning role (`--database-owner-url`); `connect` only serves.
     Owner(Box<PgConnectOptions>),
     /// Nobody: `dmp-planner schema` applied them (replicas whose login may not).
@@ -95,8 +94,8 @@ fn scope(clinic: Uuid, patient: Uuid) -> Scope {
 impl PostgresStorage {
     /// Migrate the schema, connect the pool and check that isolation holds.
     pub async fn open(config: PostgresConfig) -> Result<PostgresStorage> {
+        connect::check_login(&config.connect).await?;
         match &config.migrations {
-            Migrations::Connect => connect::migrate(&config.connect).await?,
             Migrations::Owner(owner) => connect::migrate(owner).await?,
             Migrations::Skip => {}
         }
