@@ -337,7 +337,9 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
             if name.trim().is_empty() {
                 return Err(ApiError::invalid(
                     INVALID_FIELD,
-                    format!("Trial {i}: a joint column has no name; name the 7 joints (e.g. j1..j7)."),
+                    format!(
+                        "Trial {i}: a joint column has no name; name the 7 joints (e.g. j1..j7)."
+                    ),
                 ));
             }
             fields::line(

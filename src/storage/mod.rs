@@ -8,6 +8,7 @@
 //! `learning` module converts between the core and [`LearnedModel`]).
 
 pub mod blob;
+pub mod cache;
 pub mod migrate;
 pub mod postgres;
 pub mod read_audit;

@@ -38,7 +38,12 @@ async fn execution_notes_keep_line_breaks_and_refuse_control_characters() {
     let app = spawn_app().await;
     let s = learned(&app, "Fields notes").await;
     let path = format!("/v1/patients/{}/tasks/drinking/executions", s.patient);
-    for bad in ["nul \u{0} inside", "escape \u{1b}[31m", "next line \u{85}", "bell \u{7}"] {
+    for bad in [
+        "nul \u{0} inside",
+        "escape \u{1b}[31m",
+        "next line \u{85}",
+        "bell \u{7}",
+    ] {
         let res = app
             .post(&path, &s.bridge)
             .json(&json!({ "outcome": "succeeded", "notes": bad }))
@@ -57,7 +62,11 @@ async fn execution_notes_keep_line_breaks_and_refuse_control_characters() {
     json_of(res, 201).await;
     let listed = json_of(app.get(&path, &s.clinician).send().await.unwrap(), 200).await;
     let executions = listed["executions"].as_array().unwrap();
-    assert_eq!(executions.len(), 1, "a refused execution was written: {listed}");
+    assert_eq!(
+        executions.len(),
+        1,
+        "a refused execution was written: {listed}"
+    );
     assert_eq!(executions[0]["notes"], good);
 }
 
@@ -99,7 +108,10 @@ async fn a_bridge_report_with_bad_text_or_counts_is_refused_and_the_job_kept() {
     }
     let get = || app.get(&format!("{jobs}/executions/{id}"), &s.clinician);
     let now = json_of(get().send().await.unwrap(), 200).await;
-    assert_eq!(now["state"], "queued", "a refused report changed the job: {now}");
+    assert_eq!(
+        now["state"], "queued",
+        "a refused report changed the job: {now}"
+    );
 
     // The largest counts the schema states, and a multi-line detail, are kept as sent.
     let most = i64::MAX as u64;
@@ -107,8 +119,10 @@ async fn a_bridge_report_with_bad_text_or_counts_is_refused_and_the_job_kept() {
         .client
         .put(app.url(&report))
         .bearer_auth(&s.bridge)
-        .json(&json!({ "state": "running", "missed_cycles": most, "krc_missed_answers": most,
-                       "detail": "first line\nsecond line" }))
+        .json(
+            &json!({ "state": "running", "missed_cycles": most, "krc_missed_answers": most,
+                       "detail": "first line\nsecond line" }),
+        )
         .send()
         .await
         .unwrap();

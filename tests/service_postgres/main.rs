@@ -39,10 +39,10 @@ mod postgres_db;
 #[path = "../service/robot_link.rs"]
 mod robot_link;
 #[cfg(dmp_postgres_tests)]
+mod startup;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
 mod support;
-#[cfg(dmp_postgres_tests)]
-mod startup;
 
 #[cfg(not(dmp_postgres_tests))]
 #[test]

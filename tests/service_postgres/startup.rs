@@ -53,8 +53,10 @@ async fn a_superuser_or_owner_login_is_refused_with_its_own_message() {
     let role = format!("dmp_test_both_{}", &db.name[9..21]);
     let mut root = PgConnection::connect_with(&db.superuser()).await.unwrap();
     root.execute(
-        format!("CREATE ROLE {role} LOGIN PASSWORD 'both-password' IN ROLE dmp_app, dmp_test_owner")
-            .as_str(),
+        format!(
+            "CREATE ROLE {role} LOGIN PASSWORD 'both-password' IN ROLE dmp_app, dmp_test_owner"
+        )
+        .as_str(),
     )
     .await
     .unwrap();
@@ -69,7 +71,9 @@ async fn a_superuser_or_owner_login_is_refused_with_its_own_message() {
     assert!(e.contains(&role) && e.contains("owner"), "{e}");
 
     // The service's own login (a member of dmp_app only) serves.
-    let storage = PostgresStorage::open(config).await.expect("the service login serves");
+    let storage = PostgresStorage::open(config)
+        .await
+        .expect("the service login serves");
     storage.ready().await.unwrap();
     storage.close().await;
 }

@@ -13,15 +13,18 @@
 //!   is needed).
 //! - Writes to one patient are serialised by a lock in the database (not an in-process
 //!   mutex), so they queue correctly whichever replica they reach; erasure waits for them.
-//! - Verified keys are not cached: a key revoked through one replica stops working on all of
-//!   them at once. Models are cached by primitive id, which never changes meaning; which
-//!   primitive is current is read on every plan.
+//! - Each replica caches verified keys and the current model of each task, so a plan reads
+//!   nothing from the database; a revocation, a stored model or an erasure reaches every
+//!   replica's caches through LISTEN/NOTIFY, and the write returns once every live replica has
+//!   dropped what it changed ([`changes`]). A replica whose listener does not answer stops
+//!   using its caches. A read that misses is one transaction with the clinic set.
 //! - The per-patient export is built from the rows into a new SQLite file with the SQLite
 //!   patient schema, so an export is the same kind of file from either backend.
 //! - `database_bytes` is the size of the patient's rows as PostgreSQL stores them.
 
 pub mod activities;
 mod audit;
+pub mod changes;
 pub mod connect;
 mod keys;
 pub mod patient;
@@ -30,6 +33,7 @@ mod robot_jobs;
 mod robot_links;
 pub mod tx;
 
+use crate::storage::cache::{unrevoked, Cache, KeyCache};
 use crate::storage::read_audit::ReadAudit;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::robot_jobs::{JobPatch, RobotJob};
@@ -41,10 +45,10 @@ use crate::storage::{
 };
 use async_trait::async_trait;
 use audit::Log;
+use changes::{Change, Changes, Invalidate};
 use patient::Scope;
 use sqlx::postgres::PgConnectOptions;
 use sqlx::{PgPool, Row};
-use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -75,14 +79,56 @@ pub enum Migrations {
     Skip,
 }
 
-/// Models kept in memory per replica; beyond this the cache starts over.
-const MODEL_CACHE_ENTRIES: usize = 4096;
+/// Entries of each cache per replica; beyond this a cache starts over.
+const CACHE_ENTRIES: usize = 4096;
+
+/// A task of a patient of a clinic: what a current model is cached by.
+type TaskKey = (Uuid, Uuid, String);
+
+type ModelSet = Arc<Vec<Arc<StoredModel>>>;
+
+/// What a replica keeps in memory; [`changes`] drops what changes.
+struct Caches {
+    keys: KeyCache,
+    /// The current model of a task ([`Storage::current_model`]).
+    models: Cache<TaskKey, Arc<StoredModel>>,
+    /// The newest model of every demonstration of a task ([`Storage::task_models`]).
+    model_sets: Cache<TaskKey, ModelSet>,
+}
+
+impl Invalidate for Caches {
+    fn apply(&self, change: &Change) {
+        match change {
+            Change::Key { clinic, id } => self.keys.remove(&(*clinic, id.clone())),
+            Change::Model {
+                clinic,
+                patient,
+                task,
+            } => {
+                let key = (*clinic, *patient, task.clone());
+                self.models.remove(&key);
+                self.model_sets.remove(&key);
+            }
+            Change::Patient { clinic, patient } => {
+                let of = |k: &TaskKey| k.0 == *clinic && k.1 == *patient;
+                self.models.remove_where(of);
+                self.model_sets.remove_where(of);
+            }
+        }
+    }
+
+    fn clear(&self) {
+        self.keys.clear();
+        self.models.clear();
+        self.model_sets.clear();
+    }
+}
 
 pub struct PostgresStorage {
     pool: PgPool,
     reads: ReadAudit,
-    /// Stored models by primitive id, with the patient they belong to (dropped on erasure).
-    models: std::sync::Mutex<HashMap<Uuid, (Scope, Arc<StoredModel>)>>,
+    caches: Arc<Caches>,
+    changes: Arc<Changes>,
     export_dir: PathBuf,
     closed: AtomicBool,
 }
@@ -101,13 +147,19 @@ impl PostgresStorage {
         }
         let pool = connect::pool(&config).await?;
         tokio::fs::create_dir_all(&config.export_dir).await?;
+        let caches = Arc::new(Caches {
+            keys: KeyCache::new(CACHE_ENTRIES),
+            models: Cache::new(CACHE_ENTRIES),
+            model_sets: Cache::new(CACHE_ENTRIES),
+        });
         Ok(PostgresStorage {
             reads: ReadAudit::start(
                 Arc::new(audit::ReadWriter { pool: pool.clone() }),
                 crate::storage::read_audit::LINGER,
             ),
             pool,
-            models: std::sync::Mutex::new(HashMap::new()),
+            changes: Changes::start(&config.connect, caches.clone()),
+            caches,
             export_dir: config.export_dir,
             closed: AtomicBool::new(false),
         })
@@ -123,6 +175,22 @@ impl PostgresStorage {
     async fn begin(&self, clinic: Uuid, mode: Mode) -> Result<tx::Tx> {
         self.check_open()?;
         tx::begin(&self.pool, clinic, mode).await
+    }
+
+    /// A write of `clinic` that changes what replicas cache: registered with [`changes`]
+    /// first, so that [`Self::changed`] can wait for every replica to drop it.
+    async fn begin_change(&self, clinic: Uuid) -> Result<(tx::Tx, changes::Pending)> {
+        self.check_open()?;
+        let pending = self.changes.expect();
+        let tx = tx::begin_change(&self.pool, clinic, pending.token()).await?;
+        Ok((tx, pending))
+    }
+
+    /// After the commit of a [`Self::begin_change`] write: drop the change from this
+    /// replica's caches at once, then wait for the others'.
+    async fn changed(&self, pending: changes::Pending, change: Change) {
+        self.caches.apply(&change);
+        pending.wait().await;
     }
 
     async fn clinic_known(conn: &mut sqlx::PgConnection, clinic: Uuid) -> Result<()> {
@@ -145,14 +213,6 @@ impl PostgresStorage {
         Ok(tx.commit().await?)
     }
 
-    fn cache_model(&self, s: Scope, m: Arc<StoredModel>) {
-        let mut cache = self.models.lock().expect("lock");
-        if cache.len() >= MODEL_CACHE_ENTRIES {
-            cache.clear();
-        }
-        cache.insert(m.primitive_id, (s, m));
-    }
-
     /// Store a model (and, for an upload, its demonstration) with its audit row, under the
     /// patient's write lock.
     #[allow(clippy::too_many_arguments)] // private; each argument is one fact of the write
@@ -166,7 +226,7 @@ impl PostgresStorage {
         model: &LearnedModel,
         action: &str,
     ) -> Result<StoredModel> {
-        let mut tx = self.begin(s.clinic, Mode::Write).await?;
+        let (mut tx, pending) = self.begin_change(s.clinic).await?;
         patient::lock(&mut tx, s).await?;
         match new_demo {
             Some(d) => patient::insert_demonstration(&mut tx, s, d).await?,
@@ -191,15 +251,19 @@ impl PostgresStorage {
         )
         .await?;
         tx.commit().await?;
-        let stored = StoredModel {
+        let change = Change::Model {
+            clinic: s.clinic,
+            patient: s.patient,
+            task: task.to_string(),
+        };
+        self.changed(pending, change).await;
+        Ok(StoredModel {
             primitive_id,
             demonstration_id: demonstration,
             task: task.to_string(),
             created_at,
             model: model.clone(),
-        };
-        self.cache_model(s, Arc::new(stored.clone()));
-        Ok(stored)
+        })
     }
 
     // --- whole records, for `dmp-planner migrate` and its checks --------------------------
@@ -282,8 +346,15 @@ impl Storage for PostgresStorage {
 
     async fn find_admin_key(&self, key_id: &str) -> Result<Option<StoredKey>> {
         self.check_open()?;
-        let mut conn = self.pool.acquire().await?;
-        keys::find_admin(&mut conn, key_id).await
+        let load = async {
+            let mut conn = self.pool.acquire().await?;
+            keys::find_admin(&mut conn, key_id).await
+        };
+        let key = (None, key_id.to_string());
+        self.caches
+            .keys
+            .get_or_load(key, self.changes.fresh(), unrevoked, load)
+            .await
     }
 
     async fn create_clinic(&self, actor: &Actor, name: &str) -> Result<Clinic> {
@@ -394,7 +465,7 @@ impl Storage for PostgresStorage {
     }
 
     async fn revoke_key(&self, actor: &Actor, clinic: Uuid, key_id: &str) -> Result<()> {
-        let mut tx = self.begin(clinic, Mode::Write).await?;
+        let (mut tx, pending) = self.begin_change(clinic).await?;
         Self::clinic_known(&mut tx, clinic).await?;
         let done = sqlx::query(
             "UPDATE keys SET revoked_at = $1 WHERE clinic_id = $2 AND id = $3 AND revoked_at IS NULL",
@@ -417,12 +488,24 @@ impl Storage for PostgresStorage {
         )
         .await?;
         tx.commit().await?;
+        let change = Change::Key {
+            clinic: Some(clinic),
+            id: key_id.to_string(),
+        };
+        self.changed(pending, change).await;
         Ok(())
     }
 
     async fn find_clinic_key(&self, clinic: Uuid, key_id: &str) -> Result<Option<StoredKey>> {
-        let mut tx = self.begin(clinic, Mode::Read).await?;
-        keys::find_clinic(&mut tx, clinic, key_id).await
+        let load = async {
+            let mut tx = self.begin(clinic, Mode::Read).await?;
+            keys::find_clinic(&mut tx, clinic, key_id).await
+        };
+        let key = (Some(clinic), key_id.to_string());
+        self.caches
+            .keys
+            .get_or_load(key, self.changes.fresh(), unrevoked, load)
+            .await
     }
 
     async fn list_audit(&self, clinic: Uuid, after: i64, limit: u32) -> Result<Vec<AuditEntry>> {
@@ -512,7 +595,7 @@ impl Storage for PostgresStorage {
     }
 
     async fn delete_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<()> {
-        let mut tx = self.begin(clinic, Mode::Write).await?;
+        let (mut tx, pending) = self.begin_change(clinic).await?;
         // Waits for the writes to this patient in flight.
         patient::lock_only(&mut tx, scope(clinic, patient)).await?;
         let done = sqlx::query("DELETE FROM patients WHERE clinic_id = $1 AND id = $2")
@@ -533,11 +616,8 @@ impl Storage for PostgresStorage {
         )
         .await?;
         tx.commit().await?;
-        let s = scope(clinic, patient);
-        self.models
-            .lock()
-            .expect("lock")
-            .retain(|_, (owner, _)| *owner != s);
+        self.changed(pending, Change::Patient { clinic, patient })
+            .await;
         Ok(())
     }
 
@@ -633,33 +713,37 @@ impl Storage for PostgresStorage {
         patient: Uuid,
         task: &str,
     ) -> Result<Arc<StoredModel>> {
-        let s = scope(clinic, patient);
-        let mut tx = self.begin(clinic, Mode::Read).await?;
-        let id = patient::current_primitive_id(&mut tx, s, task).await?;
-        if let Some((owner, m)) = self.models.lock().expect("lock").get(&id) {
-            if *owner == s {
-                return Ok(m.clone());
-            }
-        }
-        let m = Arc::new(patient::primitive_by_id(&mut tx, s, id).await?.stored);
-        self.cache_model(s, m.clone());
-        Ok(m)
+        let load = async {
+            let s = scope(clinic, patient);
+            let mut tx = self.begin(clinic, Mode::Read).await?;
+            let id = patient::current_primitive_id(&mut tx, s, task).await?;
+            let m = patient::primitive_by_id(&mut tx, s, id).await?.stored;
+            Ok(Some(Arc::new(m)))
+        };
+        let key = (clinic, patient, task.to_string());
+        self.caches
+            .models
+            .get_or_load(key, self.changes.fresh(), |_| true, load)
+            .await?
+            .ok_or(StorageError::NotFound("task"))
     }
 
-    async fn task_models(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Arc<Vec<Arc<StoredModel>>>> {
-        // Read on every call, as which primitives are current may change on any replica.
-        let s = scope(clinic, patient);
-        let mut tx = self.begin(clinic, Mode::Read).await?;
-        if !patient::exists(&mut tx, s).await? {
-            return Err(StorageError::NotFound("patient"));
-        }
-        let models = patient::task_models(&mut tx, s, task).await?;
-        Ok(Arc::new(models.into_iter().map(Arc::new).collect()))
+    async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
+        let load = async {
+            let s = scope(clinic, patient);
+            let mut tx = self.begin(clinic, Mode::Read).await?;
+            if !patient::exists(&mut tx, s).await? {
+                return Err(StorageError::NotFound("patient"));
+            }
+            let models = patient::task_models(&mut tx, s, task).await?;
+            Ok(Some(Arc::new(models.into_iter().map(Arc::new).collect())))
+        };
+        let key = (clinic, patient, task.to_string());
+        self.caches
+            .model_sets
+            .get_or_load(key, self.changes.fresh(), |_| true, load)
+            .await?
+            .ok_or(StorageError::NotFound("task"))
     }
 
     async fn put_activity(
@@ -872,6 +956,7 @@ impl Storage for PostgresStorage {
 
     async fn close(&self) {
         self.closed.store(true, Ordering::Release);
+        self.changes.close().await;
         self.reads.close().await;
         self.pool.close().await;
     }

@@ -37,3 +37,17 @@ pub async fn begin(pool: &PgPool, clinic: Uuid, mode: Mode) -> Result<Tx> {
 pub async fn begin_deployment(pool: &PgPool) -> Result<Tx> {
     Ok(pool.begin().await?)
 }
+
+/// Begin a write of `clinic` that a trigger may notify to the replicas ([`super::changes`]):
+/// `token` (hex digits, safe to inline) goes into the notification as `app.change`.
+pub async fn begin_change(pool: &PgPool, clinic: Uuid, token: &str) -> Result<Tx> {
+    assert!(
+        token.bytes().all(|b| b.is_ascii_hexdigit()),
+        "a change token is hex"
+    );
+    let sql = format!(
+        "BEGIN; SELECT set_config('app.clinic', '{}', true), set_config('app.change', '{token}', true)",
+        clinic.hyphenated()
+    );
+    Ok(pool.begin_with(sql).await?)
+}

@@ -25,6 +25,7 @@ pub mod records;
 mod robot_jobs;
 mod robot_links;
 
+use crate::storage::cache::{unrevoked, KeyCache};
 use crate::storage::{
     now, ActivityRecord, Actor, AuditEntry, Clinic, Demonstration, Execution, KeyRecord,
     LearnedModel, Outcome, Patient, Result, Role, Storage, StorageError, StoredKey, StoredModel,
@@ -92,13 +93,15 @@ pub struct SqliteStorage {
     deployment: Db,
     catalogs: Arc<Catalogs>,
     reads: ReadAudit,
-    /// Verified keys by (clinic, key id); dropped on revocation. Only found keys are kept,
-    /// so made-up tokens cannot grow it.
-    keys: std::sync::RwLock<HashMap<(Option<Uuid>, String), StoredKey>>,
+    /// Verified keys, dropped on revocation (one process: nothing else revokes them).
+    keys: KeyCache,
     patients: Mutex<HashMap<(Uuid, Uuid), Arc<PatientHandle>>>,
     max_open_patients: usize,
     closed: AtomicBool,
 }
+
+/// Verified keys kept in memory; beyond this the cache starts over.
+const KEY_CACHE_ENTRIES: usize = 4096;
 
 fn unique_violation(e: &sqlx::Error) -> bool {
     matches!(e, sqlx::Error::Database(d) if d.is_unique_violation())
@@ -127,7 +130,7 @@ impl SqliteStorage {
             deployment,
             reads: ReadAudit::start(catalogs.clone(), crate::storage::read_audit::LINGER),
             catalogs,
-            keys: std::sync::RwLock::new(HashMap::new()),
+            keys: KeyCache::new(KEY_CACHE_ENTRIES),
             patients: Mutex::new(HashMap::new()),
             max_open_patients: config.max_open_patients.max(1),
             closed: AtomicBool::new(false),
@@ -206,26 +209,6 @@ impl SqliteStorage {
                 tokio::spawn(async move { h.db.close().await });
             }
         }
-    }
-
-    fn cached_key(&self, clinic: Option<Uuid>, key_id: &str) -> Option<StoredKey> {
-        self.keys
-            .read()
-            .expect("lock")
-            .get(&(clinic, key_id.to_string()))
-            .cloned()
-    }
-
-    fn cache_key(&self, clinic: Option<Uuid>, found: Option<StoredKey>) -> Option<StoredKey> {
-        if let Some(k) = &found {
-            if k.record.revoked_at.is_none() {
-                self.keys
-                    .write()
-                    .expect("lock")
-                    .insert((clinic, k.record.id.clone()), k.clone());
-            }
-        }
-        found
     }
 
     async fn append_clinic_audit(
@@ -358,11 +341,10 @@ impl Storage for SqliteStorage {
 
     async fn find_admin_key(&self, key_id: &str) -> Result<Option<StoredKey>> {
         self.check_open()?;
-        if let Some(k) = self.cached_key(None, key_id) {
-            return Ok(Some(k));
-        }
-        let found = keys::find_admin(&self.deployment.pool, key_id).await?;
-        Ok(self.cache_key(None, found))
+        let load = keys::find_admin(&self.deployment.pool, key_id);
+        self.keys
+            .get_or_load((None, key_id.to_string()), true, unrevoked, load)
+            .await
     }
 
     async fn create_clinic(&self, actor: &Actor, name: &str) -> Result<Clinic> {
@@ -484,25 +466,21 @@ impl Storage for SqliteStorage {
         }
         audit::append(&mut tx.tx, actor, "revoke", &format!("keys/{key_id}"), None).await?;
         tx.commit().await?;
-        self.keys
-            .write()
-            .expect("lock")
-            .remove(&(Some(clinic), key_id.to_string()));
+        self.keys.remove(&(Some(clinic), key_id.to_string()));
         Ok(())
     }
 
     async fn find_clinic_key(&self, clinic: Uuid, key_id: &str) -> Result<Option<StoredKey>> {
-        if let Some(k) = self.cached_key(Some(clinic), key_id) {
-            return Ok(Some(k));
-        }
-        match self.catalog(clinic).await {
-            Ok(catalog) => {
-                let found = keys::find_clinic(&catalog.pool, key_id).await?;
-                Ok(self.cache_key(Some(clinic), found))
+        let load = async {
+            match self.catalog(clinic).await {
+                Ok(catalog) => keys::find_clinic(&catalog.pool, key_id).await,
+                Err(StorageError::NotFound(_)) => Ok(None),
+                Err(e) => Err(e),
             }
-            Err(StorageError::NotFound(_)) => Ok(None),
-            Err(e) => Err(e),
-        }
+        };
+        self.keys
+            .get_or_load((Some(clinic), key_id.to_string()), true, unrevoked, load)
+            .await
     }
 
     async fn list_audit(&self, clinic: Uuid, after: i64, limit: u32) -> Result<Vec<AuditEntry>> {
