@@ -39,6 +39,8 @@ mod postgres_db;
 #[path = "../service/robot_link.rs"]
 mod robot_link;
 #[cfg(dmp_postgres_tests)]
+mod replicas;
+#[cfg(dmp_postgres_tests)]
 mod startup;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
