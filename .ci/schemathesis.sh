@@ -4,9 +4,15 @@
 # learned task, and runs schemathesis with the operator key and with the clinician key.
 # Checks: not_a_server_error, response_schema_conformance.
 #
+# With DMP_TEST_POSTGRES_URL (a PostgreSQL superuser's URL, as for the tests) the same run
+# follows on PostgreSQL: a scratch database owned by an ordinary role that applies the schema
+# (`dmp-planner schema`), served by a login that is only a member of dmp_app (needs psql).
+#
 #   .ci/schemathesis.sh                 # builds and uses the debug binary
 #   DMP_BIN=target/release/dmp-planner .ci/schemathesis.sh
 #   ST_MAX_EXAMPLES=50 .ci/schemathesis.sh
+#   ST_BACKENDS=postgres .ci/schemathesis.sh   # one backend (default: sqlite, and postgres
+#                                              # when DMP_TEST_POSTGRES_URL is set)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,18 +30,52 @@ if [ -z "$bin" ]; then
 fi
 
 work=$(mktemp -d)
-port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
-base="http://127.0.0.1:$port"
-admin="st-admin-$(python3 -c 'import secrets; print(secrets.token_hex(24))')"
-
-"$bin" serve --bind "127.0.0.1:$port" --data-dir "$work/data" --admin-key "$admin" >"$work/server.log" 2>&1 &
-server=$!
+server=
+pgdb=
 cleanup() {
-  kill "$server" 2>/dev/null || true
-  wait "$server" 2>/dev/null || true
+  if [ -n "$server" ]; then
+    kill "$server" 2>/dev/null || true
+    wait "$server" 2>/dev/null || true
+  fi
+  if [ -n "$pgdb" ]; then
+    psql "$DMP_TEST_POSTGRES_URL" -qc "DROP DATABASE IF EXISTS $pgdb WITH (FORCE)" >/dev/null || true
+  fi
   rm -rf "$work"
 }
 trap cleanup EXIT
+
+# A scratch PostgreSQL database with the schema applied by its owner; sets pgurl to the
+# service login's URL.
+postgres_database() {
+  command -v psql >/dev/null || { echo "schemathesis on PostgreSQL needs psql" >&2; exit 1; }
+  local root=$DMP_TEST_POSTGRES_URL hostport
+  hostport=$(python3 -c 'import sys, urllib.parse as u; p = u.urlsplit(sys.argv[1]); print(f"{p.hostname}:{p.port or 5432}")' "$root")
+  pgdb="dmp_st_$(python3 -c 'import secrets; print(secrets.token_hex(8))')"
+  psql "$root" -v ON_ERROR_STOP=1 -q >/dev/null <<SQL
+SELECT pg_advisory_lock(727001);
+DO \$\$ BEGIN
+  IF NOT EXISTS (SELECT FROM pg_roles WHERE rolname = 'dmp_app') THEN CREATE ROLE dmp_app NOLOGIN; END IF;
+  IF NOT EXISTS (SELECT FROM pg_roles WHERE rolname = 'dmp_st_owner') THEN CREATE ROLE dmp_st_owner LOGIN PASSWORD 'dmp-st-owner'; END IF;
+  IF NOT EXISTS (SELECT FROM pg_roles WHERE rolname = 'dmp_st_service') THEN CREATE ROLE dmp_st_service LOGIN PASSWORD 'dmp-st-service' IN ROLE dmp_app; END IF;
+END \$\$;
+SELECT pg_advisory_unlock(727001);
+SQL
+  psql "$root" -v ON_ERROR_STOP=1 -qc "CREATE DATABASE $pgdb OWNER dmp_st_owner" >/dev/null
+  "$bin" schema --database-owner-url "postgres://dmp_st_owner:dmp-st-owner@$hostport/$pgdb"
+  pgurl="postgres://dmp_st_service:dmp-st-service@$hostport/$pgdb"
+}
+
+# The whole run against one backend: `fuzz <name> [serve options]`; a failed check sets
+# status (the set-up failing stops the script).
+fuzz() {
+local backend=$1; shift
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
+base="http://127.0.0.1:$port"
+admin="st-admin-$(python3 -c 'import secrets; print(secrets.token_hex(24))')"
+rm -rf "$work/data"
+
+"$bin" serve --bind "127.0.0.1:$port" --data-dir "$work/data" --admin-key "$admin" "$@" >"$work/server.log" 2>&1 &
+server=$!
 
 for _ in $(seq 1 100); do
   curl -fsS "$base/readyz" >/dev/null 2>&1 && break
@@ -87,15 +127,29 @@ run() {
     "$@")
 }
 
-status=0
-echo "== schemathesis: operator key"
-run "$admin" --include-tag operators || status=1
-echo "== schemathesis: clinician key"
-run "$clinician" --exclude-tag operators --exclude-operation-id erasePatient || status=1
-echo "== schemathesis: clinician key, erasure last"
-run "$clinician" --include-operation-id erasePatient || status=1
-if [ $status -ne 0 ]; then
-  echo "--- server log (tail)"
+local failed=0
+echo "== schemathesis ($backend): operator key"
+run "$admin" --include-tag operators || failed=1
+echo "== schemathesis ($backend): clinician key"
+run "$clinician" --exclude-tag operators --exclude-operation-id erasePatient || failed=1
+echo "== schemathesis ($backend): clinician key, erasure last"
+run "$clinician" --include-operation-id erasePatient || failed=1
+if [ $failed -ne 0 ]; then
+  status=1
+  echo "--- server log ($backend, tail)"
   tail -n 50 "$work/server.log"
 fi
+kill "$server" 2>/dev/null || true
+wait "$server" 2>/dev/null || true
+server=
+}
+
+status=0
+for backend in $(echo "${ST_BACKENDS:-sqlite${DMP_TEST_POSTGRES_URL:+,postgres}}" | tr ',' ' '); do
+  case $backend in
+    sqlite) fuzz sqlite ;;
+    postgres) postgres_database; fuzz postgres --database-url "$pgurl" --no-migrate ;;
+    *) echo "ST_BACKENDS: unknown backend $backend (sqlite, postgres)" >&2; exit 2 ;;
+  esac
+done
 exit $status

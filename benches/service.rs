@@ -20,6 +20,10 @@
 //! `sqlite` alone. `.ci/postgres.sh start DIR PORT durable` starts a server with its default
 //! durability (fsync on), which is what the README's figures use.
 
+#[path = "service/clinic_size.rs"]
+mod clinic_size;
+#[path = "service/db_cpu.rs"]
+mod db_cpu;
 #[path = "../tests/service/postgres_db.rs"]
 mod postgres_db;
 #[path = "service/raw_http.rs"]
@@ -107,8 +111,12 @@ async fn post_json(client: &reqwest::Client, url: String, key: &str, body: &Valu
     res.json().await.unwrap()
 }
 
-/// Make a clinic with its two keys; returns (clinician, bridge).
-async fn clinic_with_keys(client: &reqwest::Client, base: &str, name: &str) -> (String, String) {
+/// Make a clinic with its two keys; returns (clinic id, clinician, bridge).
+async fn clinic_with_keys(
+    client: &reqwest::Client,
+    base: &str,
+    name: &str,
+) -> (String, String, String) {
     let clinic = post_json(
         client,
         format!("{base}/v1/clinics"),
@@ -129,7 +137,7 @@ async fn clinic_with_keys(client: &reqwest::Client, base: &str, name: &str) -> (
         keys.push(k["key"].as_str().unwrap().to_string());
     }
     let bridge = keys.pop().unwrap();
-    (keys.pop().unwrap(), bridge)
+    (clinic, keys.pop().unwrap(), bridge)
 }
 
 async fn new_patient(client: &reqwest::Client, base: &str, clinician: &str) -> String {
@@ -152,12 +160,14 @@ async fn probe_plan(client: &reqwest::Client, url: &str, bridge: &str) -> (Strin
     (rows, res.bytes().await.unwrap().len())
 }
 
-/// One load level: the latencies of its requests (sorted), its wall time and the CPU time the
-/// process (server and clients) spent in it, both in seconds.
+/// One load level: the latencies of its requests (sorted), its wall time, the CPU time the
+/// process (server and clients) spent in it and, on PostgreSQL, the database server's
+/// ([`db_cpu`]), all in seconds.
 pub struct Run {
     pub lat: Vec<Duration>,
     pub wall: f64,
     pub cpu: f64,
+    pub db_cpu: f64,
 }
 
 /// CPU time (user and system) of this process so far, seconds. Less sensitive than the wall
@@ -178,15 +188,21 @@ pub async fn run_clients(
     client: impl Fn(usize, Instant) -> tokio::task::JoinHandle<Vec<Duration>>,
 ) -> Run {
     let until = Instant::now() + Duration::from_secs_f64(secs);
-    let (started, cpu) = (Instant::now(), process_cpu());
+    let (started, cpu, db) = (Instant::now(), process_cpu(), db_cpu::seconds());
     let tasks: Vec<_> = (0..clients).map(|i| client(i, until)).collect();
     let mut lat = Vec::new();
     for t in tasks {
         lat.extend(t.await.expect("client task"));
     }
-    let (wall, cpu) = (started.elapsed().as_secs_f64(), process_cpu() - cpu);
+    let wall = started.elapsed().as_secs_f64();
+    let (cpu, db_cpu) = (process_cpu() - cpu, db_cpu::seconds() - db);
     lat.sort();
-    Run { lat, wall, cpu }
+    Run {
+        lat,
+        wall,
+        cpu,
+        db_cpu,
+    }
 }
 
 /// The plan request through the service's router, one after another for `secs` on one task:
@@ -246,22 +262,28 @@ where
     .await
 }
 
-/// Requests, throughput and latency of one load.
+/// Requests, throughput, latency and CPU per request (the process's, the database's) of one
+/// load.
 #[derive(Debug, Clone, Copy, Default)]
 struct Load {
     requests: usize,
     per_second: f64,
     p50_ms: f64,
     p99_ms: f64,
+    cpu_us: f64,
+    db_cpu_us: f64,
 }
 
 impl Load {
     fn of(run: &Run) -> Load {
+        let n = run.lat.len().max(1) as f64;
         Load {
             requests: run.lat.len(),
             per_second: run.lat.len() as f64 / run.wall,
             p50_ms: ms(percentile(&run.lat, 0.5)),
             p99_ms: ms(percentile(&run.lat, 0.99)),
+            cpu_us: run.cpu / n * 1e6,
+            db_cpu_us: run.db_cpu / n * 1e6,
         }
     }
 }
@@ -270,7 +292,10 @@ impl Load {
 struct Summary {
     backend: &'static str,
     plans: Load,
+    /// The router alone, one plan at a time: wall and CPU (process and database) us per plan.
+    router: Load,
     uploads: Load,
+    sizes: Vec<clinic_size::SizeRow>,
     database_bytes: u64,
     disk_bytes: Option<i64>,
 }
@@ -286,7 +311,7 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
     // (clinician, bridge, patient) per target.
     let mut targets = Vec::new();
     for c in 0..CLINICS {
-        let (clinician, bridge) = clinic_with_keys(client, base, &format!("load {c}")).await;
+        let (_, clinician, bridge) = clinic_with_keys(client, base, &format!("load {c}")).await;
         for _ in 0..PATIENTS {
             let patient = new_patient(client, base, &clinician).await;
             post_json(
@@ -311,7 +336,7 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         "{CLINICS} clinics x {PATIENTS} patients, {CLIENTS} clients (client i -> patient i mod {}), plans of {rows} samples ({bytes} bytes):",
         CLINICS * PATIENTS
     );
-    println!("load     requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us");
+    println!("load     requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us  db cpu/req us");
     let plans = closed_loop(CLIENTS, secs, {
         let (client, base, targets) = (client.clone(), base.to_string(), targets.clone());
         move |i| {
@@ -342,17 +367,19 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
     (Load::of(&plans), Load::of(&uploads))
 }
 
-/// Requests, throughput, p50, p99 and max latency, and CPU per request, as table cells.
+/// Requests, throughput, p50, p99 and max latency, and CPU per request (the process's, the
+/// database server's), as table cells.
 fn load_cells(run: &Run) -> String {
     let load = Load::of(run);
     format!(
-        "{:>8}  {:>12.1}  {:>6.2}  {:>6.2}  {:>6.2}  {:>10.1}",
+        "{:>8}  {:>12.1}  {:>6.2}  {:>6.2}  {:>6.2}  {:>10.1}  {:>13.1}",
         load.requests,
         load.per_second,
         load.p50_ms,
         load.p99_ms,
         ms(*run.lat.last().unwrap_or(&Duration::ZERO)),
-        run.cpu / load.requests.max(1) as f64 * 1e6
+        load.cpu_us,
+        load.db_cpu_us
     )
 }
 
@@ -374,7 +401,7 @@ async fn sizes(
     db: Option<&TestDatabase>,
 ) -> (u64, Option<i64>) {
     const PATIENTS: usize = 20;
-    let (clinician, _) = clinic_with_keys(client, base, "sizes").await;
+    let (_, clinician, _) = clinic_with_keys(client, base, "sizes").await;
     let upload =
         json!({ "trials": (0..5).map(|i| trial(500.0, 0.02 * i as f64)).collect::<Vec<_>>() });
     let relations = "SELECT SUM(pg_total_relation_size(c.oid))::bigint FROM pg_class c \
@@ -495,29 +522,91 @@ fn main() {
             summaries.push(bench(postgres, secs, uploads).await);
             println!();
         }
-        println!("10 clinics, 64 clients ({secs} s per load):");
-        println!(
-            "backend     plans/s  plan p50 ms  plan p99 ms  uploads/s  upload p50 ms  upload p99 ms  bytes per patient-task"
-        );
-        for s in &summaries {
-            let disk = s
-                .disk_bytes
-                .map(|d| format!(" ({d} on disk)"))
-                .unwrap_or_default();
-            println!(
-                "{:<10}  {:>7.0}  {:>11.2}  {:>11.2}  {:>9.1}  {:>13.1}  {:>13.1}  {}{disk}",
-                s.backend,
-                s.plans.per_second,
-                s.plans.p50_ms,
-                s.plans.p99_ms,
-                s.uploads.per_second,
-                s.uploads.p50_ms,
-                s.uploads.p99_ms,
-                s.database_bytes
-            );
-            assert!(s.plans.requests > 0 && s.uploads.requests > 0);
-        }
+        compare(&summaries, secs);
     });
+}
+
+/// The backends side by side (the last against the first: PostgreSQL against SQLite by
+/// default), from this one run.
+fn compare(summaries: &[Summary], secs: f64) {
+    let Some(first) = summaries.first() else {
+        return;
+    };
+    let row = |name: &str, value: &dyn Fn(&Summary) -> f64, digits: usize| {
+        let mut line = format!("{name:<38}");
+        for s in summaries {
+            line.push_str(&format!("  {:>12.digits$}", value(s)));
+        }
+        if summaries.len() > 1 {
+            let last = summaries.last().map(value).unwrap_or(0.0);
+            line.push_str(&format!("  {:>9.2}", last / value(first)));
+        }
+        println!("{line}");
+    };
+    println!("both backends, this run ({secs} s per load):");
+    let mut head = format!("{:<38}", "");
+    for s in summaries {
+        head.push_str(&format!("  {:>12}", s.backend));
+    }
+    if summaries.len() > 1 {
+        head.push_str(&format!("  {:>9}", "ratio"));
+    }
+    println!("{head}");
+    println!("10 clinics x 2 patients, 64 clients, plans:");
+    row("  plans/s", &|s| s.plans.per_second, 0);
+    row("  p50 ms", &|s| s.plans.p50_ms, 2);
+    row("  p99 ms", &|s| s.plans.p99_ms, 2);
+    row(
+        "  CPU per plan, service + clients, us",
+        &|s| s.plans.cpu_us,
+        1,
+    );
+    row(
+        "  CPU per plan, database server, us",
+        &|s| s.plans.db_cpu_us,
+        1,
+    );
+    row(
+        "  CPU per plan, all, us",
+        &|s| s.plans.cpu_us + s.plans.db_cpu_us,
+        1,
+    );
+    println!("the router alone, one plan at a time:");
+    row("  us per plan", &|s| 1e3 / s.router.per_second * 1e3, 1);
+    row(
+        "  CPU per plan, all, us",
+        &|s| s.router.cpu_us + s.router.db_cpu_us,
+        1,
+    );
+    println!("10 clinics, 64 clients, uploads:");
+    row("  uploads/s", &|s| s.uploads.per_second, 1);
+    row("  p50 ms", &|s| s.uploads.p50_ms, 1);
+    row("  p99 ms", &|s| s.uploads.p99_ms, 1);
+    println!("plan p50 ms, 1 client, by primitives stored in the clinic:");
+    for (i, r) in first.sizes.iter().enumerate() {
+        let of = |s: &Summary| s.sizes.get(i).map_or(f64::NAN, |r| r.p50_ms);
+        row(&format!("  {}", r.primitives), &of, 3);
+    }
+    for s in summaries {
+        if let (Some(small), Some(big)) = (s.sizes.first(), s.sizes.last()) {
+            println!(
+                "{}: p50 with {} primitives is {:+.1} % of that with {}",
+                s.backend,
+                big.primitives,
+                100.0 * (big.p50_ms / small.p50_ms - 1.0),
+                small.primitives
+            );
+        }
+    }
+    println!("bytes per patient-task:");
+    for s in summaries {
+        let disk = s
+            .disk_bytes
+            .map(|d| format!(" ({d} on disk)"))
+            .unwrap_or_default();
+        println!("  {}: {}{disk}", s.backend, s.database_bytes);
+        assert!(s.plans.requests > 0 && s.uploads.requests > 0);
+    }
 }
 
 /// The whole benchmark on one backend.
@@ -528,6 +617,18 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     } else {
         None
     };
+    // On PostgreSQL, count the database server's CPU too.
+    if let Some(db) = &db {
+        let mut root = sqlx::PgConnection::connect_with(&db.superuser())
+            .await
+            .unwrap();
+        let backend: i32 = sqlx::query_scalar("SELECT pg_backend_pid()")
+            .fetch_one(&mut root)
+            .await
+            .unwrap();
+        db_cpu::watch(Some(backend));
+        let _ = root.close().await;
+    }
     let storage = match &db {
         None => open_sqlite(dir.path(), 256, Some(ADMIN.into())).await,
         Some(db) => {
@@ -550,7 +651,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     let base = format!("http://{}", listener.local_addr().unwrap());
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
     let router = dmp_planner::http::router(state.clone());
-    let server = tokio::spawn(dmp_planner::run(listener, state, async {
+    let server = tokio::spawn(dmp_planner::run(listener, state.clone(), async {
         let _ = stopped.await;
     }));
     let client = reqwest::Client::builder()
@@ -631,7 +732,9 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     let plan_url = Arc::new(format!("{base}/v1/patients/{patient}/{PLAN}"));
     let (rows, bytes) = probe_plan(&client, &plan_url, &bridge).await;
     println!("plan: {rows} samples x 22 columns, {bytes} bytes as f32");
-    println!("client   clients  requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us");
+    println!(
+        "client   clients  requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us  db cpu/req us"
+    );
     for clients in [1usize, 16, 64] {
         let run = closed_loop(clients, secs, {
             let (client, url, key) = (client.clone(), plan_url.clone(), bridge.clone());
@@ -663,13 +766,15 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     }
     let alone = in_process(&router, &path, &auth, secs).await;
     println!(
-        "in process, one request at a time (the router without sockets or other clients): {} plans, {:.1} us each, {:.1} us CPU each",
+        "in process, one request at a time (the router without sockets or other clients): {} plans, {:.1} us each, {:.1} us CPU each ({:.1} us of the database's)",
         alone.lat.len(),
         1e6 * alone.wall / alone.lat.len() as f64,
-        1e6 * alone.cpu / alone.lat.len() as f64
+        1e6 * (alone.cpu + alone.db_cpu) / alone.lat.len() as f64,
+        1e6 * alone.db_cpu / alone.lat.len() as f64
     );
     let (plans, upload_load) = clinics_load(&client, &base, secs).await;
     let (database_bytes, disk_bytes) = sizes(&client, &base, db.as_ref()).await;
+    let by_size = clinic_size::run(&state, &client, &base, secs).await;
 
     // Where the time goes: the server's own histograms (the recorder is the process's, so
     // what an earlier backend's run recorded is subtracted).
@@ -683,10 +788,13 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
     );
     let _ = stop.send(());
     server.await.unwrap().unwrap();
+    db_cpu::watch(None);
     Summary {
         backend: if postgres { "PostgreSQL" } else { "SQLite" },
         plans,
+        router: Load::of(&alone),
         uploads: upload_load,
+        sizes: by_size,
         database_bytes,
         disk_bytes,
     }
