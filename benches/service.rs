@@ -8,8 +8,11 @@
 //! time and CPU per plan, without sockets or clients.
 //!
 //! Then the multi-clinic load: 10 clinics with 2 patients each, 64 clients spread over them,
-//! planning (p50/p99, throughput), then uploading (uploads/s, p50/p99); and the storage a
-//! patient's task takes (bytes per patient per task, 20 patients with one 5-trial upload).
+//! planning (p50/p99, throughput), then uploading (uploads/s, p50/p99); the storage a
+//! patient's task takes (bytes per patient per task, 20 patients with one 5-trial upload); and
+//! plan latency in clinics of 10 to 10,000 stored primitives ([`clinic_size`]). Every load
+//! gives the CPU per request of this process and, on PostgreSQL, of the database server
+//! ([`db_cpu`]), which shares the cores.
 //!
 //! `cargo bench --bench service`; `DMP_BENCH_SECS` sets the seconds per load level (default
 //! 5), `DMP_BENCH_UPLOADS` the number of timed uploads (default 10), `DMP_BENCH_LOG=json` or
@@ -18,7 +21,8 @@
 //! end: `sqlite,postgres` by default when `DMP_TEST_POSTGRES_URL` names a PostgreSQL server
 //! (a superuser's URL, as for the tests: the run gets a scratch database of its own), else
 //! `sqlite` alone. `.ci/postgres.sh start DIR PORT durable` starts a server with its default
-//! durability (fsync on), which is what the README's figures use.
+//! durability (fsync on), which is what the README's figures use. The last table puts the
+//! backends side by side, with the ratio of the last to the first.
 
 #[path = "service/clinic_size.rs"]
 mod clinic_size;
@@ -291,7 +295,10 @@ impl Load {
 /// What one backend gave, for the comparison at the end.
 struct Summary {
     backend: &'static str,
+    /// The 10-clinic plan load in the backend's own turn.
     plans: Load,
+    /// The same load, the backends alternated ([`alternate`]).
+    alternated: Load,
     /// The router alone, one plan at a time: wall and CPU (process and database) us per plan.
     router: Load,
     uploads: Load,
@@ -300,11 +307,31 @@ struct Summary {
     disk_bytes: Option<i64>,
 }
 
+/// (clinician, bridge, patient) of each patient of the 10-clinic load.
+type Targets = Arc<Vec<(String, String, String)>>;
+
+/// The 10-clinic plan load: 64 clients, client i planning for patient i mod 20.
+async fn clinics_plans(client: &reqwest::Client, base: &str, targets: &Targets, secs: f64) -> Run {
+    closed_loop(CLINIC_CLIENTS, secs, {
+        let (client, base, targets) = (client.clone(), base.to_string(), targets.clone());
+        move |i| {
+            let (_, bridge, patient) = &targets[i % targets.len()];
+            client
+                .get(format!("{base}/v1/patients/{patient}/{PLAN}"))
+                .bearer_auth(bridge)
+                .header("accept", "application/octet-stream")
+        }
+    })
+    .await
+}
+
+const CLINIC_CLIENTS: usize = 64;
+
 /// 10 clinics x 2 patients, 64 clients spread over them: plans, then uploads.
-async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load, Load) {
+async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load, Load, Targets) {
     const CLINICS: usize = 10;
     const PATIENTS: usize = 2;
-    const CLIENTS: usize = 64;
+    const CLIENTS: usize = CLINIC_CLIENTS;
     let upload = Arc::new(
         json!({ "trials": (0..5).map(|i| trial(100.0, 0.02 * i as f64)).collect::<Vec<_>>() }),
     );
@@ -337,17 +364,7 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
         CLINICS * PATIENTS
     );
     println!("load     requests  throughput/s  p50 ms  p99 ms  max ms  cpu/req us  db cpu/req us");
-    let plans = closed_loop(CLIENTS, secs, {
-        let (client, base, targets) = (client.clone(), base.to_string(), targets.clone());
-        move |i| {
-            let (_, bridge, patient) = &targets[i % targets.len()];
-            client
-                .get(format!("{base}/v1/patients/{patient}/{PLAN}"))
-                .bearer_auth(bridge)
-                .header("accept", "application/octet-stream")
-        }
-    })
-    .await;
+    let plans = clinics_plans(client, base, &targets, secs).await;
     report("plan", &plans);
     let uploads = closed_loop(CLIENTS, secs, {
         let (client, base, targets) = (client.clone(), base.to_string(), targets.clone());
@@ -364,7 +381,7 @@ async fn clinics_load(client: &reqwest::Client, base: &str, secs: f64) -> (Load,
     .await;
     report("upload", &uploads);
     println!("(upload: 5 trials x 401 samples, 4 s at 100 Hz, default options)");
-    (Load::of(&plans), Load::of(&uploads))
+    (Load::of(&plans), Load::of(&uploads), targets)
 }
 
 /// Requests, throughput, p50, p99 and max latency, and CPU per request (the process's, the
@@ -513,14 +530,30 @@ fn main() {
             }
         });
         let mut summaries = Vec::new();
+        let mut live = Vec::new();
         for b in backends.split(',').map(str::trim) {
             let postgres = match b {
                 "sqlite" => false,
                 "postgres" => true,
                 other => panic!("DMP_BENCH_BACKENDS: unknown backend {other:?} (sqlite, postgres)"),
             };
-            summaries.push(bench(postgres, secs, uploads).await);
+            let (summary, server) = bench(postgres, secs, uploads).await;
+            summaries.push(summary);
+            live.push(server);
             println!();
+        }
+        for (s, load) in summaries.iter_mut().zip(alternate(&live, secs).await) {
+            s.alternated = load;
+        }
+        // Last, as filling the clinics leaves the databases busy with what they wrote.
+        for (s, server) in summaries.iter_mut().zip(&live) {
+            println!("backend: {}, plans by clinic size", server.backend);
+            db_cpu::watch(server.postmaster);
+            s.sizes = clinic_size::run(&server.state, &server.client, &server.base, secs).await;
+            db_cpu::watch(None);
+        }
+        for server in live {
+            server.stop().await;
         }
         compare(&summaries, secs);
     });
@@ -552,25 +585,31 @@ fn compare(summaries: &[Summary], secs: f64) {
         head.push_str(&format!("  {:>9}", "ratio"));
     }
     println!("{head}");
-    println!("10 clinics x 2 patients, 64 clients, plans:");
-    row("  plans/s", &|s| s.plans.per_second, 0);
-    row("  p50 ms", &|s| s.plans.p50_ms, 2);
-    row("  p99 ms", &|s| s.plans.p99_ms, 2);
+    println!(
+        "10 clinics x 2 patients, 64 clients, plans, the backends alternated ({ALTERNATIONS} turns of {:.1} s each):",
+        2.0 * secs / ALTERNATIONS as f64
+    );
+    row("  plans/s", &|s| s.alternated.per_second, 0);
+    row("  p50 ms", &|s| s.alternated.p50_ms, 2);
+    row("  p99 ms", &|s| s.alternated.p99_ms, 2);
     row(
         "  CPU per plan, service + clients, us",
-        &|s| s.plans.cpu_us,
+        &|s| s.alternated.cpu_us,
         1,
     );
     row(
         "  CPU per plan, database server, us",
-        &|s| s.plans.db_cpu_us,
+        &|s| s.alternated.db_cpu_us,
         1,
     );
     row(
         "  CPU per plan, all, us",
-        &|s| s.plans.cpu_us + s.plans.db_cpu_us,
+        &|s| s.alternated.cpu_us + s.alternated.db_cpu_us,
         1,
     );
+    println!("the same load in each backend's own turn ({secs} s):");
+    row("  plans/s", &|s| s.plans.per_second, 0);
+    row("  p99 ms", &|s| s.plans.p99_ms, 2);
     println!("the router alone, one plan at a time:");
     row("  us per plan", &|s| 1e3 / s.router.per_second * 1e3, 1);
     row(
@@ -609,8 +648,75 @@ fn compare(summaries: &[Summary], secs: f64) {
     }
 }
 
-/// The whole benchmark on one backend.
-async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
+/// A backend's server kept running after its benchmark, for [`alternate`].
+struct Live {
+    backend: &'static str,
+    state: AppState,
+    client: reqwest::Client,
+    base: String,
+    targets: Targets,
+    /// The database server's postmaster, to count its CPU ([`db_cpu`]).
+    postmaster: Option<i32>,
+    stop: tokio::sync::oneshot::Sender<()>,
+    server: tokio::task::JoinHandle<std::io::Result<()>>,
+    _dir: tempfile::TempDir,
+    _db: Option<TestDatabase>,
+}
+
+impl Live {
+    async fn stop(self) {
+        let _ = self.stop.send(());
+        self.server.await.unwrap().unwrap();
+    }
+}
+
+/// Turns of the alternated 10-clinic plan load per backend.
+const ALTERNATIONS: usize = 10;
+
+/// The 10-clinic plan load again, the backends taking turns ([`ALTERNATIONS`] of a fifth of
+/// `secs` each: twice a load level in all), so that what else the shared machine does falls
+/// on each alike: the fair comparison of their throughput. The databases are checkpointed
+/// first, so that no backend's turns pay for the writes of the uploads before.
+async fn alternate(live: &[Live], secs: f64) -> Vec<Load> {
+    for l in live {
+        if let Some(db) = &l._db {
+            let mut root = sqlx::PgConnection::connect_with(&db.superuser())
+                .await
+                .unwrap();
+            sqlx::query("CHECKPOINT").execute(&mut root).await.unwrap();
+            let _ = root.close().await;
+        }
+    }
+    let turn = 2.0 * secs / ALTERNATIONS as f64;
+    let mut runs: Vec<Option<Run>> = live.iter().map(|_| None).collect();
+    for _ in 0..ALTERNATIONS {
+        for (l, total) in live.iter().zip(runs.iter_mut()) {
+            db_cpu::watch(l.postmaster);
+            let run = clinics_plans(&l.client, &l.base, &l.targets, turn).await;
+            *total = Some(match total.take() {
+                None => run,
+                Some(mut t) => {
+                    t.lat.extend(run.lat);
+                    t.wall += run.wall;
+                    t.cpu += run.cpu;
+                    t.db_cpu += run.db_cpu;
+                    t
+                }
+            });
+        }
+    }
+    db_cpu::watch(None);
+    runs.into_iter()
+        .map(|r| {
+            let mut r = r.expect("a run per backend");
+            r.lat.sort();
+            Load::of(&r)
+        })
+        .collect()
+}
+
+/// The whole benchmark on one backend; its server stays up for [`alternate`].
+async fn bench(postgres: bool, secs: f64, uploads: usize) -> (Summary, Live) {
     let dir = tempfile::tempdir().unwrap();
     let db = if postgres {
         Some(TestDatabase::create().await)
@@ -618,6 +724,7 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
         None
     };
     // On PostgreSQL, count the database server's CPU too.
+    let mut postmaster = None;
     if let Some(db) = &db {
         let mut root = sqlx::PgConnection::connect_with(&db.superuser())
             .await
@@ -626,9 +733,10 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
             .fetch_one(&mut root)
             .await
             .unwrap();
-        db_cpu::watch(Some(backend));
+        postmaster = db_cpu::postmaster_of(backend);
         let _ = root.close().await;
     }
+    db_cpu::watch(postmaster);
     let storage = match &db {
         None => open_sqlite(dir.path(), 256, Some(ADMIN.into())).await,
         Some(db) => {
@@ -772,9 +880,8 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
         1e6 * (alone.cpu + alone.db_cpu) / alone.lat.len() as f64,
         1e6 * alone.db_cpu / alone.lat.len() as f64
     );
-    let (plans, upload_load) = clinics_load(&client, &base, secs).await;
+    let (plans, upload_load, targets) = clinics_load(&client, &base, secs).await;
     let (database_bytes, disk_bytes) = sizes(&client, &base, db.as_ref()).await;
-    let by_size = clinic_size::run(&state, &client, &base, secs).await;
 
     // Where the time goes: the server's own histograms (the recorder is the process's, so
     // what an earlier backend's run recorded is subtracted).
@@ -786,16 +893,28 @@ async fn bench(postgres: bool, secs: f64, uploads: usize) -> Summary {
         1e3 * ps / pc.max(1.0),
         1e3 * ls / lc.max(1.0)
     );
-    let _ = stop.send(());
-    server.await.unwrap().unwrap();
     db_cpu::watch(None);
-    Summary {
+    let summary = Summary {
         backend: if postgres { "PostgreSQL" } else { "SQLite" },
         plans,
+        alternated: Load::default(),
         router: Load::of(&alone),
         uploads: upload_load,
-        sizes: by_size,
+        sizes: Vec::new(),
         database_bytes,
         disk_bytes,
-    }
+    };
+    let live = Live {
+        backend: if postgres { "PostgreSQL" } else { "SQLite" },
+        state,
+        client,
+        base,
+        targets,
+        postmaster,
+        stop,
+        server,
+        _dir: dir,
+        _db: db,
+    };
+    (summary, live)
 }

@@ -9,10 +9,13 @@ use std::sync::atomic::{AtomicI32, Ordering};
 /// The postmaster's pid while a PostgreSQL run is on; 0 otherwise.
 static POSTMASTER: AtomicI32 = AtomicI32::new(0);
 
-/// Count the server whose backend `backend` is (its parent is the postmaster) from now on;
-/// `None` stops counting.
-pub fn watch(backend: Option<i32>) {
-    let postmaster = backend.and_then(|b| stat(b).map(|(ppid, _)| ppid));
+/// The postmaster of a server backend (its parent).
+pub fn postmaster_of(backend: i32) -> Option<i32> {
+    stat(backend).map(|(ppid, _)| ppid)
+}
+
+/// Count this server's processes from now on; `None` counts none.
+pub fn watch(postmaster: Option<i32>) {
     POSTMASTER.store(postmaster.unwrap_or(0), Ordering::Relaxed);
 }
 

@@ -190,10 +190,28 @@ fn runs(reads: Vec<Read>) -> Vec<ReadRun> {
 #[async_trait]
 pub trait ReadSink: Send + Sync + 'static {
     async fn write(&self, clinic: Uuid, runs: &[ReadRun]) -> Result<()>;
+
+    /// A whole window: every clinic's runs (at most [`BATCH`] each). By default one
+    /// [`ReadSink::write`] per clinic ([`write_each`]); a backend whose clinics share a
+    /// database may write them in one transaction.
+    async fn write_window(&self, batches: &[(Uuid, &[ReadRun])]) {
+        write_each(self, batches).await
+    }
 }
 
-/// Most rows (runs) of one clinic written in one transaction.
-const BATCH: usize = 1024;
+/// One [`ReadSink::write`] per clinic: a failure loses that clinic's reads of the window only,
+/// and says so in the log.
+pub async fn write_each<S: ReadSink + ?Sized>(sink: &S, batches: &[(Uuid, &[ReadRun])]) {
+    for (clinic, runs) in batches {
+        if let Err(e) = sink.write(*clinic, runs).await {
+            let lost: usize = runs.iter().map(ReadRun::read_count).sum();
+            tracing::error!(%clinic, error = %e, lost, "could not write read audit rows");
+        }
+    }
+}
+
+/// Most rows (runs) of one clinic written in one statement.
+pub const BATCH: usize = 1024;
 
 /// Most reads in one run (one row): about 70 bytes of detail each.
 pub const RUN: usize = 1000;
@@ -317,13 +335,12 @@ async fn writer<S: ReadSink>(sink: Arc<S>, mut wake: Wake, linger: Duration) {
         for run in runs {
             by_clinic.entry(run.first.clinic).or_default().push(run);
         }
-        for (clinic, runs) in by_clinic {
-            for runs in runs.chunks(BATCH) {
-                if let Err(e) = sink.write(clinic, runs).await {
-                    let lost: usize = runs.iter().map(ReadRun::read_count).sum();
-                    tracing::error!(%clinic, error = %e, lost, "could not write read audit rows");
-                }
-            }
+        let batches: Vec<(Uuid, &[ReadRun])> = by_clinic
+            .iter()
+            .flat_map(|(clinic, runs)| runs.chunks(BATCH).map(move |c| (*clinic, c)))
+            .collect();
+        if !batches.is_empty() {
+            sink.write_window(&batches).await;
         }
         for done in waiting.drain(..) {
             let _ = done.send(());

@@ -33,6 +33,16 @@ async fn json_of(res: reqwest::Response, status: u16) -> Value {
     body
 }
 
+/// Queue a job on [`ROBOT`] for the setup's task (`executions` or `recordings`); its id.
+async fn queue(app: &TestApp, s: &Setup, kind: &str) -> String {
+    let path = format!("/v1/patients/{}/tasks/drinking/{kind}", s.patient);
+    let req = app
+        .post(&path, &s.clinician)
+        .json(&json!({ "robot": ROBOT }));
+    let job = json_of(req.send().await.unwrap(), 201).await;
+    job["id"].as_str().unwrap().to_string()
+}
+
 #[tokio::test]
 async fn execution_notes_keep_line_breaks_and_refuse_control_characters() {
     let app = spawn_app().await;
@@ -75,16 +85,7 @@ async fn a_bridge_report_with_bad_text_or_counts_is_refused_and_the_job_kept() {
     let app = spawn_app().await;
     let s = learned(&app, "Fields reports").await;
     let jobs = format!("/v1/patients/{}/tasks/drinking", s.patient);
-    let job = json_of(
-        app.post(&format!("{jobs}/executions"), &s.clinician)
-            .json(&json!({ "robot": ROBOT }))
-            .send()
-            .await
-            .unwrap(),
-        201,
-    )
-    .await;
-    let id = job["id"].as_str().unwrap();
+    let id = queue(&app, &s, "executions").await;
     let report = format!("/v1/robots/{ROBOT}/executions/{id}");
     let too_big = i64::MAX as u64 + 1;
     let cases = [
@@ -133,16 +134,7 @@ async fn a_bridge_report_with_bad_text_or_counts_is_refused_and_the_job_kept() {
     assert_eq!(now["detail"], "first line\nsecond line");
 
     // A recording's report likewise.
-    let rec = json_of(
-        app.post(&format!("{jobs}/recordings"), &s.clinician)
-            .json(&json!({ "robot": ROBOT }))
-            .send()
-            .await
-            .unwrap(),
-        201,
-    )
-    .await;
-    let rid = rec["id"].as_str().unwrap();
+    let rid = queue(&app, &s, "recordings").await;
     for body in [
         json!({ "state": "failed", "reason": "too \u{0} short" }),
         json!({ "state": "failed", "detail": "\u{0}" }),

@@ -3,7 +3,7 @@
 //! insert and select, and triggers refuse UPDATE, DELETE and TRUNCATE to everyone.
 
 use super::tx::{self, Mode};
-use crate::storage::read_audit::{ReadRun, ReadSink};
+use crate::storage::read_audit::{write_each, ReadRun, ReadSink};
 use crate::storage::{now, Actor, AuditEntry, Result};
 use async_trait::async_trait;
 use sqlx::postgres::PgRow;
@@ -124,10 +124,9 @@ pub struct ReadWriter {
     pub pool: PgPool,
 }
 
-#[async_trait]
-impl ReadSink for ReadWriter {
-    async fn write(&self, clinic: Uuid, runs: &[ReadRun]) -> Result<()> {
-        let mut tx = tx::begin(&self.pool, clinic, Mode::Write).await?;
+impl ReadWriter {
+    /// The runs of one clinic, in the caller's transaction, with that clinic set.
+    async fn insert(conn: &mut PgConnection, clinic: Uuid, runs: &[ReadRun]) -> Result<()> {
         let column = |f: fn(&ReadRun) -> &str| runs.iter().map(f).collect::<Vec<&str>>();
         let request_ids: Vec<Option<&str>> = runs
             .iter()
@@ -146,9 +145,42 @@ impl ReadSink for ReadWriter {
         .bind(column(|r| &r.first.resource))
         .bind(request_ids)
         .bind(details)
-        .execute(&mut *tx)
+        .execute(conn)
         .await?;
+        Ok(())
+    }
+
+    /// Every clinic of a window in one transaction, the clinic set anew before each clinic's
+    /// rows (the policies check each row against the clinic set when it is inserted).
+    async fn write_together(&self, batches: &[(Uuid, &[ReadRun])]) -> Result<()> {
+        let mut tx = self.pool.begin().await?;
+        for (clinic, runs) in batches {
+            tx::set_clinic(&mut tx, *clinic).await?;
+            Self::insert(&mut tx, *clinic, runs).await?;
+        }
+        Ok(tx.commit().await?)
+    }
+}
+
+#[async_trait]
+impl ReadSink for ReadWriter {
+    async fn write(&self, clinic: Uuid, runs: &[ReadRun]) -> Result<()> {
+        let mut tx = tx::begin(&self.pool, clinic, Mode::Write).await?;
+        Self::insert(&mut tx, clinic, runs).await?;
         tx.commit().await?;
         Ok(())
+    }
+
+    /// One transaction, one commit for the whole window (a commit is a WAL flush: one per
+    /// clinic and window was most of what the database did while plans were served); if it
+    /// fails, each clinic on its own, so that one clinic's failure loses only its reads.
+    async fn write_window(&self, batches: &[(Uuid, &[ReadRun])]) {
+        if batches.len() == 1 {
+            return write_each(self, batches).await;
+        }
+        if let Err(e) = self.write_together(batches).await {
+            tracing::warn!(error = %e, "read audit window not written in one transaction; writing each clinic on its own");
+            write_each(self, batches).await;
+        }
     }
 }

@@ -205,8 +205,9 @@ impl Changes {
             stop: Notify::new(),
             task: Mutex::new(None),
         });
+        // Two: a connection given up on (a stalled network) may take a while to close.
         let pool = PgPoolOptions::new()
-            .max_connections(1)
+            .max_connections(2)
             .min_connections(0)
             .acquire_timeout(Duration::from_secs(2))
             .idle_timeout(None)

@@ -51,3 +51,12 @@ pub async fn begin_change(pool: &PgPool, clinic: Uuid, token: &str) -> Result<Tx
     );
     Ok(pool.begin_with(sql).await?)
 }
+
+/// Set `clinic` for the rest of the transaction (which may have had another set before).
+pub async fn set_clinic(tx: &mut Tx, clinic: Uuid) -> Result<()> {
+    sqlx::query("SELECT set_config('app.clinic', $1, true)")
+        .bind(clinic.hyphenated().to_string())
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}
