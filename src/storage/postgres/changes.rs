@@ -153,6 +153,8 @@ pub struct Changes {
     /// When the last confirmed heartbeat was sent, in nanoseconds since `epoch` (0: never).
     confirmed: AtomicU64,
     state: Mutex<State>,
+    /// Told at each confirmed heartbeat (see [`Changes::ready`]).
+    beat: Notify,
     stop: Notify,
     task: Mutex<Option<tokio::task::JoinHandle<()>>>,
 }
@@ -202,6 +204,7 @@ impl Changes {
             epoch: Instant::now(),
             confirmed: AtomicU64::new(0),
             state: Mutex::new(State::default()),
+            beat: Notify::new(),
             stop: Notify::new(),
             task: Mutex::new(None),
         });
@@ -216,6 +219,22 @@ impl Changes {
         let task = tokio::spawn(listen(changes.clone(), pool, caches));
         *changes.task.lock().expect("lock") = Some(task);
         changes
+    }
+
+    /// Wait (at most `timeout`) until the listener listens and its first heartbeat came
+    /// back: before, the caches are not used, and a write would wait [`ACK_DEADLINE`] for a
+    /// notification of its own that no listener receives. `false` if it did not in time.
+    pub async fn ready(&self, timeout: Duration) -> bool {
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            let beat = self.beat.notified();
+            if self.fresh() {
+                return true;
+            }
+            if tokio::time::timeout_at(deadline, beat).await.is_err() {
+                return self.fresh();
+            }
+        }
     }
 
     /// May the caches be used now?
@@ -387,6 +406,7 @@ async fn listen(changes: Arc<Changes>, pool: sqlx::PgPool, caches: Arc<dyn Inval
                                 acks.extend(handle(&changes, caches.as_ref(), &n));
                             }
                             changes.confirmed.store(sent, Ordering::Release);
+                            changes.beat.notify_waiters();
                             let mut state = changes.state.lock().expect("lock");
                             state.release(Instant::now());
                         }

@@ -79,6 +79,9 @@ pub enum Migrations {
     Skip,
 }
 
+/// How long opening waits for the change listener's first heartbeat.
+const LISTENER_START: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Entries of each cache per replica; beyond this a cache starts over.
 const CACHE_ENTRIES: usize = 4096;
 
@@ -152,13 +155,19 @@ impl PostgresStorage {
             models: Cache::new(CACHE_ENTRIES),
             model_sets: Cache::new(CACHE_ENTRIES),
         });
+        let changes = Changes::start(&config.connect, caches.clone());
+        if !changes.ready(LISTENER_START).await {
+            tracing::warn!(
+                "the change listener is not answering yet: this replica reads the database on every request until it does"
+            );
+        }
         Ok(PostgresStorage {
             reads: ReadAudit::start(
                 Arc::new(audit::ReadWriter { pool: pool.clone() }),
                 crate::storage::read_audit::LINGER,
             ),
             pool,
-            changes: Changes::start(&config.connect, caches.clone()),
+            changes,
             caches,
             export_dir: config.export_dir,
             closed: AtomicBool::new(false),
