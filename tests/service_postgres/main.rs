@@ -36,10 +36,10 @@ mod lifecycle;
 #[path = "../service/postgres_db.rs"]
 mod postgres_db;
 #[cfg(dmp_postgres_tests)]
+mod replicas;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/robot_link.rs"]
 mod robot_link;
-#[cfg(dmp_postgres_tests)]
-mod replicas;
 #[cfg(dmp_postgres_tests)]
 mod startup;
 #[cfg(dmp_postgres_tests)]
