@@ -447,14 +447,14 @@ paths:
         - { name: prefer, in: header, description: "respond-async: answer 202 at once with a learn job to poll for progress (RFC 7240).", schema: { type: string, enum: [respond-async] } }
         - { name: x-time-step, in: header, description: "Raw f32 only: seconds between samples.", schema: { type: string } }
         - { name: x-columns, in: header, description: "Raw f32 only: the 7 column names, comma-separated.", schema: { type: string } }
-        - { name: boundaries, in: query, description: "CSV and raw f32 only: subtask boundaries, seconds from the first sample, comma-separated.", schema: { type: string } }
+        - { name: boundaries, in: query, description: "CSV and raw f32 only: subtask boundaries, seconds from the first sample, comma-separated (one or more numbers; leave it out to segment automatically).", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?)*$" } }
         - { name: layout, in: query, description: "CSV and raw f32 only.", schema: { type: string, enum: [optimized, equal, equal-phase] } }
         - { name: regression, in: query, description: "CSV and raw f32 only.", schema: { type: string, enum: [lwr, ls] } }
         - { name: kernels, in: query, description: "CSV and raw f32 only: a fixed kernel count.", schema: { type: integer, minimum: 2, maximum: 500 } }
         - { name: max_nde, in: query, description: "CSV and raw f32 only.", schema: { type: number, exclusiveMinimum: 0, maximum: 1 } }
         - { name: max_kernels, in: query, description: "CSV and raw f32 only.", schema: { type: integer, minimum: 2, maximum: 500 } }
         - { name: cutoff_hz, in: query, description: "CSV and raw f32 only; 0 disables the filter.", schema: { type: number, minimum: 0 } }
-        - { name: spaces, in: query, description: "CSV and raw f32 only: joint, cartesian or both, comma-separated.", schema: { type: string } }
+        - { name: spaces, in: query, description: "CSV and raw f32 only: joint, cartesian or both, comma-separated, each once.", schema: { type: string, pattern: "^(joint|cartesian)(,(joint|cartesian))?$" } }
         - { name: samples, in: query, description: "CSV and raw f32 only.", schema: { type: integer, minimum: 10, maximum: 10000 } }
       requestBody:
         required: true
@@ -568,11 +568,11 @@ paths:
       operationId: plotPlan
       parameters:
         - { name: space, in: query, schema: { type: string, enum: [joint, cartesian] } }
-        - { name: objects, in: query, description: "Where the activity's objects stand now, name:x,y,z (m), several separated by ';'; the demonstration recorded nearest is used.", schema: { type: string } }
+        - { name: objects, in: query, description: "Where the activity's objects stand now, name:x,y,z (m), several separated by ';'; the demonstration recorded nearest is used.", schema: { type: string, pattern: "^[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(;[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?)*$" } }
         - { name: joint_setpoints, in: query, description: "Cartesian plans only: check every sample by inverse kinematics.", schema: { type: boolean } }
-        - { name: start, in: query, description: "Comma-separated: 7 joints (rad), or x,y,z,qw,qx,qy,qz for cartesian.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?){6}$" } }
-        - { name: start_joints, in: query, description: "Instead of start: the robot's current joints (rad).", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?){6}$" } }
-        - { name: goal, in: query, description: "Comma-separated, like start.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?){6}$" } }
+        - { name: start, in: query, description: "Comma-separated: 7 joints (rad), or x,y,z,qw,qx,qy,qz for cartesian.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
+        - { name: start_joints, in: query, description: "Instead of start: the robot's current joints (rad).", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
+        - { name: goal, in: query, description: "Comma-separated, like start.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
         - { name: duration, in: query, description: "Total seconds.", schema: { type: number, exclusiveMinimum: 0 } }
         - { name: dt, in: query, description: "Time step, seconds.", schema: { type: number, exclusiveMinimum: 0 } }
       responses:
@@ -636,10 +636,10 @@ paths:
       operationId: planGet
       parameters:
         - { name: space, in: query, schema: { type: string, enum: [joint, cartesian] } }
-        - { name: start, in: query, description: "Comma-separated: 7 joints (rad), or x,y,z,qw,qx,qy,qz for cartesian.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?){6}$" } }
-        - { name: start_joints, in: query, description: "Instead of start: the robot's current joints (rad), comma-separated; a cartesian plan starts at their flange pose.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?){6}$" } }
-        - { name: goal, in: query, description: "Comma-separated, like start.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?){6}$" } }
-        - { name: objects, in: query, description: "Where the activity's objects stand now, name:x,y,z (m, base frame), several separated by ';', e.g. glass:0.6,0.1,-0.24. Goals attached to an object move with it; the demonstration recorded nearest is used.", schema: { type: string } }
+        - { name: start, in: query, description: "Comma-separated: 7 joints (rad), or x,y,z,qw,qx,qy,qz for cartesian.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
+        - { name: start_joints, in: query, description: "Instead of start: the robot's current joints (rad), comma-separated; a cartesian plan starts at their flange pose.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
+        - { name: goal, in: query, description: "Comma-separated, like start.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
+        - { name: objects, in: query, description: "Where the activity's objects stand now, name:x,y,z (m, base frame), several separated by ';', e.g. glass:0.6,0.1,-0.24. Goals attached to an object move with it; the demonstration recorded nearest is used.", schema: { type: string, pattern: "^[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(;[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?)*$" } }
         - { name: joint_setpoints, in: query, description: "Cartesian plans only: also give joint setpoints (inverse kinematics of every sample).", schema: { type: boolean } }
         - { name: duration, in: query, description: "Total seconds.", schema: { type: number, exclusiveMinimum: 0 } }
         - { name: dt, in: query, description: "Time step, seconds.", schema: { type: number, exclusiveMinimum: 0 } }

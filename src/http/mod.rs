@@ -5,6 +5,7 @@ pub mod auth;
 pub mod error;
 pub mod extract;
 pub mod formats;
+pub mod params;
 mod routes;
 
 use crate::service::AppState;

@@ -14,4 +14,5 @@ mod lifecycle;
 mod plots;
 mod postgres_db;
 mod robot_link;
+mod strict_input;
 mod support;

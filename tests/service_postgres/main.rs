@@ -40,6 +40,8 @@ mod replicas;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/robot_link.rs"]
 mod robot_link;
+#[path = "../service/strict_input.rs"]
+mod strict_input;
 #[cfg(dmp_postgres_tests)]
 mod startup;
 #[cfg(dmp_postgres_tests)]

@@ -5,6 +5,7 @@ use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
 use crate::http::extract::{self, id, task_name, ApiJson, ApiQuery, Body};
+use crate::http::params::{number_list, object_list, UploadQuery};
 use crate::http::formats::{self, Format};
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
@@ -152,72 +153,6 @@ pub async fn summary(
     Ok(Json(
         summary_get(&state, &caller, clinic, pid, &task).await?,
     ))
-}
-
-/// Query parameters of a CSV or raw f32 upload (a JSON upload carries these in its body).
-#[derive(Deserialize, Default, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct UploadQuery {
-    /// Subtask boundaries, seconds from the first sample, comma-separated.
-    boundaries: Option<String>,
-    layout: Option<String>,
-    regression: Option<String>,
-    kernels: Option<usize>,
-    max_nde: Option<f64>,
-    max_kernels: Option<usize>,
-    cutoff_hz: Option<f64>,
-    /// Comma-separated: joint, cartesian.
-    spaces: Option<String>,
-    samples: Option<usize>,
-}
-
-pub fn number_list(s: &str, what: &str) -> ApiResult<Vec<f64>> {
-    s.split(',')
-        .filter(|p| !p.trim().is_empty())
-        .map(|p| {
-            p.trim().parse::<f64>().map_err(|_| {
-                ApiError::InvalidParameter(format!(
-                    "{what}: {p:?} is not a number; send comma-separated numbers."
-                ))
-            })
-        })
-        .collect()
-}
-
-impl UploadQuery {
-    fn into_parts(self) -> ApiResult<(Option<Vec<f64>>, LearnSettings)> {
-        let mut s = LearnSettings::default();
-        if let Some(v) = self.layout {
-            s.layout = v;
-        }
-        if let Some(v) = self.regression {
-            s.regression = v;
-        }
-        s.kernels = self.kernels.or(s.kernels);
-        s.max_nde = self.max_nde.unwrap_or(s.max_nde);
-        s.max_kernels = self.max_kernels.unwrap_or(s.max_kernels);
-        if let Some(c) = self.cutoff_hz {
-            s.cutoff_hz = (c > 0.0).then_some(c);
-        }
-        if let Some(sp) = self.spaces {
-            s.spaces = sp
-                .split(',')
-                .map(|x| {
-                    Space::parse(x.trim()).ok_or_else(|| {
-                        ApiError::InvalidParameter(format!(
-                            "spaces: {x:?} is unknown; use joint, cartesian or both."
-                        ))
-                    })
-                })
-                .collect::<ApiResult<_>>()?;
-        }
-        s.samples = self.samples;
-        let boundaries = self
-            .boundaries
-            .map(|b| number_list(&b, "boundaries"))
-            .transpose()?;
-        Ok((boundaries, s))
-    }
 }
 
 /// An upload as received: the body and what its headers and query say about it.
@@ -488,21 +423,6 @@ pub struct PlanQuery {
     dt: Option<f64>,
     /// `paper` or `offset`.
     generalisation: Option<GoalScaling>,
-}
-
-/// `glass:0.5,0,-0.24;plate:0.4,0.1,-0.28` as a map.
-fn object_list(s: &str) -> ApiResult<std::collections::BTreeMap<String, Vec<f64>>> {
-    s.split(';')
-        .filter(|p| !p.trim().is_empty())
-        .map(|item| {
-            let (name, xyz) = item.split_once(':').ok_or_else(|| {
-                ApiError::InvalidParameter(format!(
-                    "objects: {item:?} is not name:x,y,z; e.g. objects=glass:0.5,0,-0.24."
-                ))
-            })?;
-            Ok((name.trim().to_string(), number_list(xyz, "objects")?))
-        })
-        .collect()
 }
 
 impl PlanQuery {

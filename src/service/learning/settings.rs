@@ -26,6 +26,9 @@ pub struct LearnSettings {
     pub spaces: Vec<Space>,
     /// Samples per subtask when averaging trials (default: the shortest trial's).
     pub samples: Option<usize>,
+    /// Store the learned primitive even where a dimension misses `max_nde` (otherwise such a
+    /// learn is refused with its figures, `fit_above_threshold`).
+    pub keep_poor_fit: bool,
 }
 
 impl Default for LearnSettings {
@@ -39,6 +42,7 @@ impl Default for LearnSettings {
             cutoff_hz: Some(20.0),
             spaces: vec![Space::Joint, Space::Cartesian],
             samples: None,
+            keep_poor_fit: false,
         }
     }
 }
