@@ -7,7 +7,7 @@ use thiserror::Error;
 
 /// Where a subtask ends.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum GoalAnchor {
     /// A place that does not move with the objects (the mouth, the rest posture).
     Fixed { place: String },
@@ -17,6 +17,7 @@ pub enum GoalAnchor {
 
 /// One subtask of an activity.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SubtaskTemplate {
     pub name: String,
     pub goal: GoalAnchor,

@@ -9,6 +9,7 @@ use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::header::CONTENT_TYPE;
 use axum::http::request::Parts;
 use serde::de::DeserializeOwned;
+use serde::Deserialize;
 use uuid::Uuid;
 
 /// The body's media type, lower-cased, without parameters.
@@ -76,6 +77,22 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     })
 }
 
+/// For `#[serde(default, deserialize_with = "non_null")]` on an `Option` field whose schema in
+/// `openapi.yaml` is not nullable: absent is `None`, a value is `Some`, and `null` is refused
+/// (serde alone reads `null` as absent, so a body the contract forbids would be accepted).
+pub fn non_null<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::Deserialize<'de>,
+{
+    match Option::<T>::deserialize(d)? {
+        Some(v) => Ok(Some(v)),
+        None => Err(serde::de::Error::custom(
+            "null is not allowed here; leave the member out instead",
+        )),
+    }
+}
+
 /// A JSON body with a problem+json rejection.
 pub struct ApiJson<T>(pub T);
 
@@ -99,6 +116,25 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
         serde_urlencoded::from_str(q)
             .map(ApiQuery)
             .map_err(|e| ApiError::InvalidParameter(format!("Query parameters: {e}.")))
+    }
+}
+
+/// Path parameters with a problem+json rejection (axum's `Path` answers `400 text/plain`, for
+/// instance to a segment that is not UTF-8 once percent-decoded, such as `%C0%AE`). Every handler
+/// takes its path through this, so no route can answer a path it cannot read with plain text.
+pub struct ApiPath<T>(pub T);
+
+impl<T: DeserializeOwned + Send, S: Send + Sync> FromRequestParts<S> for ApiPath<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        match axum::extract::Path::<T>::from_request_parts(parts, state).await {
+            Ok(axum::extract::Path(v)) => Ok(ApiPath(v)),
+            Err(e) => Err(ApiError::InvalidParameter(format!(
+                "The path could not be read ({}). Ids are the UUIDs the service gave, names letters, digits, '-' and '_'.",
+                e.body_text()
+            ))),
+        }
     }
 }
 

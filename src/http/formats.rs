@@ -25,7 +25,68 @@ impl<S: Send + Sync> FromRequestParts<S> for Format {
     }
 }
 
-/// The first media type in `Accept` we can produce (no `Accept` means JSON).
+/// One media range of an `Accept` header and its weight.
+struct MediaRange {
+    media: String,
+    q: f32,
+}
+
+fn media_ranges(accept: &str) -> Result<Vec<MediaRange>, ApiError> {
+    let mut out = Vec::new();
+    for item in accept.split(',') {
+        let mut parts = item.split(';');
+        let media = parts.next().unwrap_or("").trim().to_ascii_lowercase();
+        if media.is_empty() {
+            continue;
+        }
+        let mut q = 1.0;
+        for p in parts {
+            let Some((k, v)) = p.split_once('=') else {
+                continue;
+            };
+            if k.trim().eq_ignore_ascii_case("q") {
+                q = v
+                    .trim()
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|q| (0.0..=1.0).contains(q))
+                    .ok_or_else(|| {
+                        ApiError::NotAcceptable(format!(
+                            "The Accept header's weight q={} for {media} is not a number from 0 to 1.",
+                            v.trim()
+                        ))
+                    })?;
+            }
+        }
+        out.push(MediaRange { media, q });
+    }
+    Ok(out)
+}
+
+impl Format {
+    const ALL: [Format; 3] = [Format::Json, Format::Csv, Format::F32];
+
+    /// How specifically `range` names this format (2 exactly, 1 by its type's wildcard, 0 by
+    /// `*/*`), or `None` if it does not.
+    fn matched_by(self, range: &str) -> Option<u8> {
+        let (exact, family) = match self {
+            Format::Json => ("application/json", "application/*"),
+            Format::Csv => ("text/csv", "text/*"),
+            Format::F32 => ("application/octet-stream", "application/*"),
+        };
+        match range {
+            r if r == exact => Some(2),
+            r if r == family => Some(1),
+            "*/*" => Some(0),
+            _ => None,
+        }
+    }
+}
+
+/// The format `Accept` weighs highest (RFC 9110, 12.5.1): each format takes the weight of the
+/// most specific range that matches it, `q=0` means "not this", and among equal weights the
+/// range named first wins, then JSON, CSV, f32 in that order. No `Accept` (or an empty one)
+/// means JSON; nothing acceptable is 406.
 fn negotiate(headers: &HeaderMap) -> Result<Format, ApiError> {
     let Some(accept) = headers.get(header::ACCEPT) else {
         return Ok(Format::Json);
@@ -33,23 +94,31 @@ fn negotiate(headers: &HeaderMap) -> Result<Format, ApiError> {
     let accept = accept
         .to_str()
         .map_err(|_| ApiError::NotAcceptable("The Accept header is not readable text.".into()))?;
-    for item in accept.split(',') {
-        let media = item
-            .split(';')
-            .next()
-            .unwrap_or("")
-            .trim()
-            .to_ascii_lowercase();
-        match media.as_str() {
-            "application/json" | "application/*" | "*/*" | "" => return Ok(Format::Json),
-            "text/csv" | "text/*" => return Ok(Format::Csv),
-            "application/octet-stream" => return Ok(Format::F32),
-            _ => {}
+    let ranges = media_ranges(accept)?;
+    if ranges.is_empty() {
+        return Ok(Format::Json);
+    }
+    let mut best: Option<(Format, f32, usize)> = None;
+    for format in Format::ALL {
+        let mut matched: Option<(u8, f32, usize)> = None;
+        for (at, r) in ranges.iter().enumerate() {
+            if let Some(s) = format.matched_by(&r.media) {
+                if matched.is_none_or(|(m, _, _)| s > m) {
+                    matched = Some((s, r.q, at));
+                }
+            }
+        }
+        if let Some((_, q, at)) = matched {
+            if q > 0.0 && best.is_none_or(|(_, bq, bat)| q > bq || (q == bq && at < bat)) {
+                best = Some((format, q, at));
+            }
         }
     }
-    Err(ApiError::NotAcceptable(
-        "Plans are offered as application/json, text/csv or application/octet-stream (little-endian f32).".into(),
-    ))
+    best.map(|(f, _, _)| f).ok_or_else(|| {
+        ApiError::NotAcceptable(
+            "Plans are offered as application/json, text/csv or application/octet-stream (little-endian f32); the Accept header weighs all of them 0 or names none.".into(),
+        )
+    })
 }
 
 /// The tabular formats' columns, names and values side by side: time, positions,
@@ -199,4 +268,38 @@ pub fn render(plan: &Plan, format: Format) -> Response {
         }
     }
     res
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pick(accept: &str) -> Result<Format, &'static str> {
+        let mut h = HeaderMap::new();
+        h.insert(header::ACCEPT, HeaderValue::from_str(accept).unwrap());
+        negotiate(&h).map_err(|e| e.parts().1)
+    }
+
+    #[test]
+    fn weights_decide_and_zero_refuses() {
+        assert_eq!(pick("text/csv"), Ok(Format::Csv));
+        assert_eq!(pick("application/octet-stream"), Ok(Format::F32));
+        assert_eq!(pick("*/*"), Ok(Format::Json));
+        assert_eq!(pick("text/csv, application/json"), Ok(Format::Csv));
+        assert_eq!(pick("text/csv;q=0.5, application/json"), Ok(Format::Json));
+        assert_eq!(pick("application/json;q=0, */*"), Ok(Format::Csv));
+        assert_eq!(
+            pick("application/*;q=0.2, application/octet-stream"),
+            Ok(Format::F32)
+        );
+        assert_eq!(pick("text/*, application/json;q=0.9"), Ok(Format::Csv));
+        assert_eq!(
+            pick("application/json;q=0, text/csv;q=0, application/octet-stream;q=0"),
+            Err("not_acceptable")
+        );
+        assert_eq!(pick("*/*;q=0"), Err("not_acceptable"));
+        assert_eq!(pick("image/png"), Err("not_acceptable"));
+        assert_eq!(pick("text/csv;q=2"), Err("not_acceptable"));
+        assert_eq!(pick("text/csv;q=high"), Err("not_acceptable"));
+    }
 }

@@ -253,9 +253,18 @@ mod tests {
         for bad in ["cutoff_hz=-1", "cutoff_hz=NaN", "max_nde=NaN"] {
             let q: UploadQuery = serde_urlencoded::from_str(bad).unwrap();
             let (_, s) = q.into_parts().unwrap();
-            assert_eq!(s.validate().unwrap_err().parts().1, "invalid_options", "{bad}");
+            assert_eq!(
+                s.validate().unwrap_err().parts().1,
+                "invalid_options",
+                "{bad}"
+            );
         }
-        for bad in ["boundaries=", "boundaries=,", "boundaries=1,,2", "spaces=joint,"] {
+        for bad in [
+            "boundaries=",
+            "boundaries=,",
+            "boundaries=1,,2",
+            "spaces=joint,",
+        ] {
             let q: UploadQuery = serde_urlencoded::from_str(bad).unwrap();
             refused(q.into_parts());
         }

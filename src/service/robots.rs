@@ -73,7 +73,11 @@ pub struct StartRecording {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_seconds: Option<f64>,
     /// Learning options for the uploaded trial, as for an upload.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "crate::http::extract::non_null",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub options: Option<serde_json::Value>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub boundaries: Option<Vec<f64>>,
@@ -99,7 +103,7 @@ pub struct ExecutionReport {
     #[serde(default)]
     pub detail: Option<String>,
     /// What was commanded and measured, usually with the final report.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
     pub trace: Option<ExecutionTrace>,
 }
 
@@ -213,7 +217,7 @@ pub struct RecordingReport {
     #[serde(default)]
     pub detail: Option<String>,
     /// One trial as in an upload: `t`, `joints`, optionally `pose`.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
     pub trial: Option<serde_json::Value>,
 }
 

@@ -47,9 +47,9 @@ struct UploadJson {
 struct TrialJson {
     t: Vec<f64>,
     joints: Vec<Vec<f64>>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
     pose: Option<Vec<Vec<f64>>>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
     names: Option<Vec<String>>,
 }
 

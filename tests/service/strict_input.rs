@@ -84,3 +84,259 @@ async fn a_list_with_an_empty_item_or_a_trailing_comma_is_refused() {
         "a refused upload was stored"
     );
 }
+
+/// Every route with a path parameter, called by a key its role admits (so that the request
+/// reaches the handler's extractors) with a segment that is not UTF-8 once decoded: a problem.
+#[tokio::test]
+async fn a_path_that_cannot_be_read_is_a_problem_on_every_route() {
+    use dmp_planner::http::auth::Access;
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Paths").await;
+    let mut probed = 0;
+    for route in dmp_planner::http::routes() {
+        if !route.path.contains('{') {
+            continue;
+        }
+        let key = match route.access {
+            Access::Admin => crate::support::ADMIN_KEY,
+            Access::Clinician | Access::Planning => s.clinician.as_str(),
+            Access::Bridge => s.bridge.as_str(),
+            Access::Public => "",
+        };
+        let mut path = String::new();
+        for (k, part) in route.path.split('{').enumerate() {
+            match part.split_once('}') {
+                Some((_, rest)) if k > 0 => {
+                    path.push_str("%C0%AE%C0%AE");
+                    path.push_str(rest);
+                }
+                _ => path.push_str(part),
+            }
+        }
+        let method = reqwest::Method::from_bytes(route.method.as_str().as_bytes()).unwrap();
+        let res = app
+            .client
+            .request(method, app.url(&path))
+            .bearer_auth(key)
+            .header("content-type", "application/json")
+            .body("{}")
+            .send()
+            .await
+            .unwrap();
+        let status = res.status().as_u16();
+        assert!(
+            (400..500).contains(&status),
+            "{} {}: {status}",
+            route.method,
+            route.path
+        );
+        problem(res, status).await;
+        probed += 1;
+    }
+    assert!(probed > 30, "only {probed} routes have path parameters");
+}
+
+/// The same options are refused the same way whether they come in a JSON body or in the query
+/// of a CSV or raw f32 upload (which used to turn `cutoff_hz=-1` or `NaN` into "no filter").
+#[tokio::test]
+async fn learn_options_are_validated_alike_for_every_upload_format() {
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Options").await;
+    let url = format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient);
+    let (t, q) = crate::support::trial(100.0, 0.0);
+    let f32_body: Vec<u8> = q
+        .iter()
+        .flat_map(|row| row.iter().flat_map(|v| (*v as f32).to_le_bytes()))
+        .collect();
+    let dt = t[1] - t[0];
+    // (query, the same as JSON options; None where JSON cannot say it)
+    let cases: Vec<(&str, Option<Value>)> = vec![
+        ("cutoff_hz=-1", Some(json!({"cutoff_hz": -1}))),
+        ("cutoff_hz=NaN", None),
+        ("cutoff_hz=inf", None),
+        ("max_nde=NaN", None),
+        ("max_nde=0", Some(json!({"max_nde": 0}))),
+        ("kernels=1", Some(json!({"kernels": 1}))),
+        ("layout=spiral", Some(json!({"layout": "spiral"}))),
+        ("samples=5", Some(json!({"samples": 5}))),
+    ];
+    for (query, options) in cases {
+        let csv = app
+            .post(&format!("{url}?{query}"), &s.clinician)
+            .header("content-type", "text/csv")
+            .body(trial_csv(100.0))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(problem(csv, 422).await, "invalid_options", "CSV {query}");
+        let raw = app
+            .post(&format!("{url}?{query}"), &s.clinician)
+            .header("content-type", "application/octet-stream")
+            .header("x-time-step", dt.to_string())
+            .body(f32_body.clone())
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(problem(raw, 422).await, "invalid_options", "f32 {query}");
+        if let Some(options) = options {
+            let mut body = upload_json(1);
+            body["options"] = options;
+            let res = app
+                .post(&url, &s.clinician)
+                .json(&body)
+                .send()
+                .await
+                .unwrap();
+            assert_eq!(problem(res, 422).await, "invalid_options", "JSON {query}");
+        }
+    }
+    assert_eq!(tasks_of(&app, &s).await, json!([]));
+    // cutoff_hz=0 is the query's way of saying "no filter" (JSON's null): accepted.
+    let res = app
+        .post(&format!("{url}?cutoff_hz=0"), &s.clinician)
+        .header("content-type", "text/csv")
+        .body(trial_csv(100.0))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let summary: Value = res.json().await.unwrap();
+    assert_eq!(summary["options"]["settings"]["cutoff_hz"], Value::Null);
+}
+
+/// Members the schema does not make nullable refuse `null` (serde alone read it as absent),
+/// and unknown members are refused at every depth.
+#[tokio::test]
+async fn nulls_and_unknown_members_the_schema_forbids_are_refused() {
+    let app = spawn_app().await;
+    let s = learned(&app).await;
+    let admin = crate::support::ADMIN_KEY;
+    let patient = format!("/v1/patients/{}", s.patient);
+    let cases: Vec<(&str, String, &str, Value)> = vec![
+        (
+            "patient label",
+            "/v1/patients".into(),
+            &s.clinician,
+            json!({"label": null}),
+        ),
+        (
+            "key label",
+            format!("/v1/clinics/{}/keys", s.clinic),
+            admin,
+            json!({"role": "clinician", "label": null}),
+        ),
+        (
+            "recording options",
+            format!("{patient}/tasks/drinking/recordings"),
+            &s.clinician,
+            json!({"robot": "lwr-1", "options": null}),
+        ),
+        (
+            "upload options",
+            format!("{patient}/tasks/drinking/demonstrations"),
+            &s.clinician,
+            {
+                let mut u = upload_json(1);
+                u["options"] = Value::Null;
+                u
+            },
+        ),
+        (
+            "trial pose",
+            format!("{patient}/tasks/drinking/demonstrations"),
+            &s.clinician,
+            {
+                let mut u = upload_json(1);
+                u["trials"][0]["pose"] = Value::Null;
+                u
+            },
+        ),
+        (
+            "trial names",
+            format!("{patient}/tasks/drinking/demonstrations"),
+            &s.clinician,
+            {
+                let mut u = upload_json(1);
+                u["trials"][0]["names"] = Value::Null;
+                u
+            },
+        ),
+        (
+            "relearn options",
+            format!("{patient}/tasks/drinking/relearn"),
+            &s.clinician,
+            json!({"options": null}),
+        ),
+    ];
+    for (what, url, key, body) in cases {
+        let res = app.post(&url, key).json(&body).send().await.unwrap();
+        assert_eq!(problem(res, 400).await, "malformed_json", "{what}");
+    }
+    let res = app
+        .client
+        .put(app.url("/v1/activities/wiping"))
+        .bearer_auth(&s.clinician)
+        .json(&json!({"subtasks": [
+            {"name": "reach", "goal": {"kind": "object", "object": "sponge", "colour": "red"}}
+        ]}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        problem(res, 400).await,
+        "malformed_json",
+        "an unknown member in goal"
+    );
+    let res = app
+        .client
+        .put(app.url("/v1/activities/wiping"))
+        .bearer_auth(&s.clinician)
+        .json(&json!({"subtasks": [{"name": "reach", "goal": {"kind": "object", "object": "sponge"}, "speed": 1}]}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        problem(res, 400).await,
+        "malformed_json",
+        "an unknown member in a subtask"
+    );
+    // Nothing was created by any of them.
+    let patients: Value = app
+        .get("/v1/patients", &s.clinician)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(patients["patients"].as_array().unwrap().len(), 1);
+    assert_eq!(tasks_of(&app, &s).await.as_array().unwrap().len(), 1);
+    // Leaving the members out is what null used to mean.
+    let res = app
+        .post("/v1/patients", &s.clinician)
+        .json(&json!({}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201);
+}
+
+/// `q=0` says "not this": a plan request weighing every format 0 is 406, not JSON.
+#[tokio::test]
+async fn accept_weights_of_zero_are_refusals() {
+    let app = spawn_app().await;
+    let s = learned(&app).await;
+    let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
+    let ask = |accept: &'static str| app.get(&plan, &s.bridge).header("accept", accept).send();
+    let res = ask("application/json;q=0, text/csv;q=0, application/octet-stream;q=0")
+        .await
+        .unwrap();
+    assert_eq!(problem(res, 406).await, "not_acceptable");
+    let res = ask("application/json;q=0, */*;q=0.5").await.unwrap();
+    assert_eq!(res.status(), 200);
+    assert_eq!(res.headers()["content-type"], "text/csv");
+    let res = ask("text/csv;q=0.3, application/octet-stream;q=0.9")
+        .await
+        .unwrap();
+    assert_eq!(res.headers()["content-type"], "application/octet-stream");
+}

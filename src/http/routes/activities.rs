@@ -5,12 +5,12 @@
 use crate::activities::{builtin, template::BUILTIN, ActivityTemplate, SubtaskTemplate};
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{id, task_name, Body};
+use crate::http::extract::{id, task_name, ApiPath, Body};
 use crate::service::activities::{self, Definition};
 use crate::service::learning::generalise::{self, CheckReport, CheckSpec};
 use crate::service::AppState;
 use crate::storage::ActivityRecord;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use axum::Json;
 use serde::Serialize;
@@ -71,7 +71,7 @@ pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Js
 pub async fn show(
     State(state): State<AppState>,
     caller: Caller,
-    Path(name): Path<String>,
+    ApiPath(name): ApiPath<String>,
 ) -> ApiResult<Json<Activity>> {
     let clinic = caller.clinic()?;
     let name = task_name(&name)?;
@@ -87,7 +87,7 @@ pub async fn show(
 pub async fn put(
     State(state): State<AppState>,
     caller: Caller,
-    Path(name): Path<String>,
+    ApiPath(name): ApiPath<String>,
     body: Body,
 ) -> ApiResult<(StatusCode, Json<Activity>)> {
     let clinic = caller.clinic()?;
@@ -120,7 +120,7 @@ pub async fn put(
 pub async fn generalisation(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     body: Body,
 ) -> ApiResult<Json<CheckReport>> {
     let clinic = caller.clinic()?;

@@ -2,11 +2,11 @@
 
 use crate::http::auth::{new_clinic_key, Caller};
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{id, ApiJson, ApiQuery};
+use crate::http::extract::{id, ApiJson, ApiPath, ApiQuery};
 use crate::service::fields::label;
 use crate::service::AppState;
 use crate::storage::{AuditEntry, Clinic, KeyRecord, Role};
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use axum::Json;
 use serde::{Deserialize, Serialize};
@@ -54,7 +54,7 @@ pub enum KeyRole {
 #[serde(deny_unknown_fields)]
 pub struct NewKey {
     role: KeyRole,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
     label: Option<String>,
 }
 
@@ -70,7 +70,7 @@ pub struct CreatedKey {
 pub async fn create_key(
     State(state): State<AppState>,
     caller: Caller,
-    Path(clinic_id): Path<String>,
+    ApiPath(clinic_id): ApiPath<String>,
     ApiJson(body): ApiJson<NewKey>,
 ) -> ApiResult<(StatusCode, Json<CreatedKey>)> {
     let clinic = id(&clinic_id, "clinic")?;
@@ -112,7 +112,7 @@ pub struct Keys {
 
 pub async fn list_keys(
     State(state): State<AppState>,
-    Path(clinic_id): Path<String>,
+    ApiPath(clinic_id): ApiPath<String>,
 ) -> ApiResult<Json<Keys>> {
     let clinic = id(&clinic_id, "clinic")?;
     Ok(Json(Keys {
@@ -123,7 +123,7 @@ pub async fn list_keys(
 pub async fn revoke_key(
     State(state): State<AppState>,
     caller: Caller,
-    Path((clinic_id, key_id)): Path<(String, String)>,
+    ApiPath((clinic_id, key_id)): ApiPath<(String, String)>,
 ) -> ApiResult<StatusCode> {
     let clinic = id(&clinic_id, "clinic")?;
     state
@@ -176,7 +176,7 @@ pub async fn audit_page(
 
 pub async fn clinic_audit(
     State(state): State<AppState>,
-    Path(clinic_id): Path<String>,
+    ApiPath(clinic_id): ApiPath<String>,
     ApiQuery(q): ApiQuery<AuditQuery>,
 ) -> ApiResult<Json<Audit>> {
     let clinic = id(&clinic_id, "clinic")?;

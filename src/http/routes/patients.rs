@@ -3,12 +3,12 @@
 use super::admin::{audit_page, Audit, AuditQuery};
 use crate::http::auth::Caller;
 use crate::http::error::ApiResult;
-use crate::http::extract::{id, ApiQuery};
+use crate::http::extract::{id, ApiPath, ApiQuery};
 use crate::service::fields::label;
 use crate::service::AppState;
 use crate::storage::{Patient, TaskListing};
 use axum::body::Body;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct NewPatient {
     /// The clinic's own pseudonym for the patient (no names: this is not a patient record).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
     label: Option<String>,
 }
 
@@ -77,7 +77,7 @@ pub struct PatientDetail {
 pub async fn show(
     State(state): State<AppState>,
     caller: Caller,
-    Path(patient_id): Path<String>,
+    ApiPath(patient_id): ApiPath<String>,
 ) -> ApiResult<Json<PatientDetail>> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -99,7 +99,7 @@ pub async fn show(
 pub async fn erase(
     State(state): State<AppState>,
     caller: Caller,
-    Path(patient_id): Path<String>,
+    ApiPath(patient_id): ApiPath<String>,
 ) -> ApiResult<StatusCode> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -121,7 +121,7 @@ pub async fn erase(
 pub async fn export(
     State(state): State<AppState>,
     caller: Caller,
-    Path(patient_id): Path<String>,
+    ApiPath(patient_id): ApiPath<String>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;

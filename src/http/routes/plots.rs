@@ -6,14 +6,14 @@ use super::robots::job_of;
 use super::tasks::{choose_model, ids, PlanQuery};
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
-use crate::http::extract::{self, ApiQuery};
+use crate::http::extract::{self, ApiPath, ApiQuery};
 use crate::plots::Figure;
 use crate::service::learning::{self, Compiled};
 use crate::service::robots::{self, ExecutionTrace};
 use crate::service::AppState;
 use crate::storage::robot_jobs::JobKind;
 use crate::storage::{Demonstration, Space, StoredModel};
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
@@ -102,7 +102,7 @@ pub struct SpaceQuery {
 pub async fn reproduction(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
@@ -122,7 +122,7 @@ pub async fn reproduction(
 pub async fn error(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
@@ -150,7 +150,7 @@ pub struct KernelQuery {
 pub async fn kernels(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiQuery(q): ApiQuery<KernelQuery>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
@@ -176,7 +176,7 @@ pub async fn kernels(
 pub async fn plan(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiQuery(q): ApiQuery<PlanQuery>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
@@ -214,7 +214,7 @@ pub struct FanQuery {
 pub async fn fan(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiQuery(q): ApiQuery<FanQuery>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
@@ -245,7 +245,7 @@ pub async fn fan(
 pub async fn tracking(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task, execution_id)): Path<(String, String, String)>,
+    ApiPath((patient_id, task, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;

@@ -5,7 +5,7 @@
 use super::tasks;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
-use crate::http::extract::{id, task_name, ApiJson};
+use crate::http::extract::{id, task_name, ApiJson, ApiPath};
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
     execution_transition, recording_transition, valid_robot_name, ExecutionReport, RecordingReport,
@@ -15,7 +15,7 @@ use crate::service::robots::{
 use crate::service::{metrics, upload, AppState};
 use crate::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
 use crate::storage::{now, Demonstration, Outcome};
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -131,7 +131,7 @@ async fn queue_job(
 pub async fn post_execution(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiJson(body): ApiJson<serde_json::Value>,
 ) -> ApiResult<Response> {
     if body.get("robot").is_none() {
@@ -141,7 +141,7 @@ pub async fn post_execution(
         return Ok(tasks::record_execution(
             State(state),
             caller,
-            Path((patient_id, task)),
+            ApiPath((patient_id, task)),
             ApiJson(report),
         )
         .await?
@@ -178,7 +178,7 @@ pub async fn post_execution(
 pub async fn get_execution(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task, execution_id)): Path<(String, String, String)>,
+    ApiPath((patient_id, task, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -209,7 +209,7 @@ pub async fn get_execution(
 pub async fn cancel_execution(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task, execution_id)): Path<(String, String, String)>,
+    ApiPath((patient_id, task, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -258,7 +258,7 @@ pub async fn cancel_execution(
 pub async fn post_recording(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiJson(start): ApiJson<StartRecording>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
@@ -289,7 +289,7 @@ pub async fn post_recording(
 pub async fn get_recording(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task, recording_id)): Path<(String, String, String)>,
+    ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -312,7 +312,7 @@ pub async fn get_recording(
 pub async fn stop_recording(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task, recording_id)): Path<(String, String, String)>,
+    ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -367,7 +367,7 @@ pub struct Work {
 pub async fn work(
     State(state): State<AppState>,
     caller: Caller,
-    Path(robot): Path<String>,
+    ApiPath(robot): ApiPath<String>,
 ) -> ApiResult<Json<Work>> {
     let clinic = caller.clinic()?;
     let robot = robot_name(&robot)?;
@@ -395,7 +395,7 @@ fn outcome_of(state: &str) -> Option<Outcome> {
 pub async fn report_execution(
     State(state): State<AppState>,
     caller: Caller,
-    Path((robot, execution_id)): Path<(String, String)>,
+    ApiPath((robot, execution_id)): ApiPath<(String, String)>,
     ApiJson(r): ApiJson<ExecutionReport>,
 ) -> ApiResult<Json<RobotJob>> {
     let clinic = caller.clinic()?;
@@ -473,7 +473,7 @@ pub async fn report_execution(
 pub async fn report_recording(
     State(state): State<AppState>,
     caller: Caller,
-    Path((robot, recording_id)): Path<(String, String)>,
+    ApiPath((robot, recording_id)): ApiPath<(String, String)>,
     ApiJson(r): ApiJson<RecordingReport>,
 ) -> ApiResult<Json<RobotJob>> {
     let clinic = caller.clinic()?;

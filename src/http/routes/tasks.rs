@@ -4,14 +4,14 @@
 use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{self, id, task_name, ApiJson, ApiQuery, Body};
-use crate::http::params::{number_list, object_list, UploadQuery};
+use crate::http::extract::{self, id, task_name, ApiJson, ApiPath, ApiQuery, Body};
 use crate::http::formats::{self, Format};
+use crate::http::params::{number_list, object_list, UploadQuery};
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
 use crate::service::{activities, fields, metrics, upload, AppState};
 use crate::storage::{now, Demonstration, Execution, Outcome, Space, StoredModel, TaskListing};
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -32,7 +32,7 @@ pub struct Tasks {
 pub async fn list(
     State(state): State<AppState>,
     caller: Caller,
-    Path(patient_id): Path<String>,
+    ApiPath(patient_id): ApiPath<String>,
 ) -> ApiResult<Json<Tasks>> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -146,7 +146,7 @@ pub async fn summary_get(
 pub async fn summary(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
 ) -> ApiResult<Json<TaskSummary>> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
@@ -277,7 +277,7 @@ async fn learn_and_store(
 pub async fn upload(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiQuery(query): ApiQuery<UploadQuery>,
     headers: HeaderMap,
     body: Body,
@@ -331,7 +331,7 @@ pub async fn upload(
 pub async fn learn_job(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task, job_id)): Path<(String, String, String)>,
+    ApiPath((patient_id, task, job_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<crate::service::learn_jobs::JobView>> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
@@ -353,7 +353,7 @@ pub struct RelearnBody {
 pub async fn relearn(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     body: Body,
 ) -> ApiResult<(StatusCode, Json<TaskSummary>)> {
     let clinic = caller.clinic()?;
@@ -548,7 +548,7 @@ async fn plan(
 pub async fn plan_get(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiQuery(q): ApiQuery<PlanQuery>,
     format: Format,
 ) -> ApiResult<Response> {
@@ -559,7 +559,7 @@ pub async fn plan_get(
 pub async fn plan_post(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     format: Format,
     ApiJson(spec): ApiJson<PlanSpec>,
 ) -> ApiResult<Response> {
@@ -580,7 +580,7 @@ pub const MAX_NOTES: usize = 2000;
 pub async fn record_execution(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
     ApiJson(body): ApiJson<NewExecution>,
 ) -> ApiResult<(StatusCode, Json<Execution>)> {
     let clinic = caller.clinic()?;
@@ -615,7 +615,7 @@ pub struct Executions {
 pub async fn list_executions(
     State(state): State<AppState>,
     caller: Caller,
-    Path((patient_id, task)): Path<(String, String)>,
+    ApiPath((patient_id, task)): ApiPath<(String, String)>,
 ) -> ApiResult<Json<Executions>> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
