@@ -745,15 +745,23 @@ paths:
       - $ref: "#/components/parameters/ExecutionId"
     get:
       tags: [robots]
-      summary: An execution on a robot, as the bridge last reported it
-      description: "Role: clinician or bridge. State, progress, tracking error, missed cycles, abort reason."
+      summary: An execution, as the bridge last reported it or as it was recorded
+      description: |
+        Role: clinician or bridge. Every id of `GET .../executions` can be fetched: an
+        execution on a robot as the bridge last reported it (state, progress, tracking error,
+        missed cycles, abort reason); one recorded by its outcome only (`POST .../executions`
+        without `robot`) as it was recorded. Its tracking figure is 422 figure_unavailable,
+        and a cancel 409.
       operationId: getExecution
       responses:
         "200":
           description: The execution.
           content:
             application/json:
-              schema: { $ref: "#/components/schemas/RobotExecution" }
+              schema:
+                oneOf:
+                  - $ref: "#/components/schemas/RobotExecution"
+                  - $ref: "#/components/schemas/Execution"
         default: { $ref: "#/components/responses/Problem" }
   /v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/tracking.svg:
     parameters:
@@ -1154,13 +1162,13 @@ components:
             clinic_id: { type: string, format: uuid }
     AuditEntry:
       type: object
-      required: [seq, at, actor, role, action, resource, request_id, detail]
+      required: [seq, at, actor, role, action, resource, request_id, detail, hash]
       properties:
         seq: { type: integer }
         at: { type: string }
         actor: { type: string, description: Key id of the caller. }
         role: { type: string }
-        action: { type: string, description: "create, read, plan, export, erase, relearn, revoke" }
+        action: { type: string, description: "create, read, plan, plan_refused (a plan or generalisation check that read the model and was refused), export, erase, relearn, revoke" }
         resource: { type: string }
         request_id: { type: [string, "null"] }
         detail:
@@ -1171,6 +1179,15 @@ components:
             are one entry: its `at` and `request_id` are the first read's, and its detail is
             JSON text `{"reads": n, "at": [...], "request_id": [...]}` with every read's time
             and request id in order. A single read has no detail.
+        hash:
+          type: [string, "null"]
+          description: >-
+            The row's link in its log's hash chain, hex: SHA-256 of the previous row's hash (32
+            zero bytes for the first row) and this row's fields (at, actor, role, action,
+            resource, request_id, detail; each 0 for null, or 1, its UTF-8 length as 8 bytes
+            big-endian and its bytes). A client can check the chain, and keep the last hash
+            to compare with a later listing. null only for a row written without one behind
+            the service's back (`dmp-planner audit verify` reports it).
     AuditPage:
       type: object
       required: [entries]
@@ -1298,11 +1315,12 @@ components:
         bytes: { type: integer, description: 4 bytes per parameter. }
     SubtaskSummary:
       type: object
-      required: [index, t_start, t_end, bytes, dimensions]
+      required: [index, t_start, t_end, samples, bytes, dimensions]
       properties:
         index: { type: integer }
         t_start: { type: number }
         t_end: { type: number }
+        samples: { type: [integer, "null"], description: "Samples the subtask was learned on: the trials averaged onto this many (at most the role's learn_samples over all subtasks)." }
         bytes: { type: integer }
         dimensions:
           type: array

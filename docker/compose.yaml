@@ -29,6 +29,10 @@ services:
       # every interface: the robot's bridge reaches the service over the clinic's network
       - '0.0.0.0:8080:8080'
     restart: unless-stopped
+    # SIGTERM, then SIGKILL after this: the service's own shutdown deadline
+    # (DMP_SHUTDOWN_TIMEOUT_S, 20 s by default) is shorter, so it abandons the learns still
+    # running and closes its databases itself.
+    stop_grace_period: 30s
     <<: *image
     profiles: [ clinic ]
     read_only: true
@@ -42,6 +46,8 @@ services:
       DMP_DATABASE_URL: postgres://dmp_service:${DMP_SERVICE_PASSWORD:?set DMP_SERVICE_PASSWORD in docker/.env}@postgres:5432/dmp
     command: [ "serve", "--no-migrate" ]
     restart: unless-stopped
+    # as for clinic: longer than the service's shutdown deadline
+    stop_grace_period: 30s
     <<: *image
     deploy:
       replicas: ${DMP_REPLICAS:-3}

@@ -40,6 +40,8 @@ enum TopCommand {
     Migrate(MigrateArgs),
     /// Apply the PostgreSQL schema migrations as the owning role, then exit.
     Schema(SchemaArgs),
+    /// The audit logs: `audit verify` checks their hash chains.
+    Audit(dmp_planner::service::audit::AuditArgs),
     /// Exit 0 if the local service is ready (for container health checks).
     Healthcheck(HealthcheckArgs),
     /// Simulate a KUKA KRC speaking FRI 1.x over UDP (for trying the bridge).
@@ -103,6 +105,18 @@ fn main() {
             if let Err(e) = runtime.block_on(apply_schema(args)) {
                 eprintln!("error: {e:#}");
                 std::process::exit(1);
+            }
+            return;
+        }
+        Some(TopCommand::Audit(args)) => {
+            let runtime = tokio::runtime::Runtime::new().expect("tokio runtime");
+            match runtime.block_on(dmp_planner::service::audit::run(args)) {
+                Ok(true) => {}
+                Ok(false) => std::process::exit(1),
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    std::process::exit(2);
+                }
             }
             return;
         }

@@ -74,6 +74,7 @@ pub fn learn_cartesian(
         nde_max: orientation.nde.get(NdeKind::Max),
         nde_rms: orientation.nde.get(NdeKind::Rms),
         normaliser: orientation.nde.normaliser,
+        scale: orientation.nde.scale,
         msi: orientation.msi,
         critical_points: 0,
         fits: orientation.fits,

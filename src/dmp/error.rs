@@ -29,4 +29,7 @@ pub enum DmpError {
     /// The linear system of the regression could not be solved.
     #[error("the regression is singular: {0}")]
     Singular(String),
+    /// The caller asked a long computation to stop (through its progress callback).
+    #[error("stopped before it finished")]
+    Stopped,
 }

@@ -108,6 +108,10 @@ pub struct DimensionReport {
     /// RMS NDE, fraction.
     pub nde_rms: f64,
     pub normaliser: Normaliser,
+    /// The normaliser's value in the data's units (rad, m): `nde_max * scale` is the largest
+    /// error itself.
+    #[serde(default)]
+    pub scale: f64,
     /// Motion style index (eq. 16), data units per second squared.
     pub msi: f64,
     /// Critical points found in the demonstration.
@@ -190,15 +194,16 @@ pub fn fit_weights(demo: &Trajectory, opts: &LearnOptions) -> Result<Primitive, 
 
 /// Learns every dimension of `demo`.
 pub fn learn(demo: &Trajectory, opts: &LearnOptions) -> Result<Learned, DmpError> {
-    learn_each(demo, opts, &mut |_| {})
+    learn_each(demo, opts, &mut |_| std::ops::ControlFlow::Continue(()))
 }
 
 /// [`learn`], calling `learned(i)` after dimension `i` is done: a kernel-count search over
-/// many dimensions takes long enough that a caller wants to say how far it got.
+/// many dimensions takes long enough that a caller wants to say how far it got, and to be able
+/// to stop it between dimensions (`Break` ends the learn with [`DmpError::Stopped`]).
 pub fn learn_each(
     demo: &Trajectory,
     opts: &LearnOptions,
-    learned: &mut dyn FnMut(usize),
+    learned: &mut dyn FnMut(usize) -> std::ops::ControlFlow<()>,
 ) -> Result<Learned, DmpError> {
     validate(demo, opts)?;
     let s = demo.normalised_times();
@@ -232,13 +237,16 @@ pub fn learn_each(
             nde_max: eval.nde.max,
             nde_rms: eval.nde.rms,
             normaliser: eval.nde.normaliser,
+            scale: eval.nde.scale,
             msi: eval.msi,
             critical_points: fit.critical_points().len(),
             fits,
             met_threshold: met,
         });
         dims.push(dim);
-        learned(dims.len() - 1);
+        if learned(dims.len() - 1).is_break() {
+            return Err(DmpError::Stopped);
+        }
     }
     Ok(Learned {
         primitive: Primitive {

@@ -3,7 +3,7 @@
 //! `detail` says what to fix, in words a clinician can act on.
 
 use crate::activities::{BindError, GridError, TemplateError};
-use crate::service::learning::{Refusal, RefusalFields};
+use crate::service::learning::{PoorFit, Refusal, RefusalFields};
 use crate::storage::StorageError;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -34,6 +34,8 @@ pub mod code {
     pub const NOT_AN_ACTIVITY: &str = "not_an_activity";
     pub const FIGURE_UNAVAILABLE: &str = "figure_unavailable";
     pub const INVALID_TRACE: &str = "invalid_trace";
+    pub const FIT_ABOVE_THRESHOLD: &str = "fit_above_threshold";
+    pub const OVER_COST_LIMIT: &str = "over_cost_limit";
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +56,10 @@ pub enum ApiError {
     /// exceeded and by how much as extension members).
     #[error("{0}")]
     Refused(Box<Refusal>),
+    /// A learn that reproduces its demonstration worse than its own threshold (422, with the
+    /// threshold and every such dimension as extension members).
+    #[error("{0}")]
+    PoorFit(Box<PoorFit>),
     #[error("{0}")]
     Unauthorized(String),
     #[error("{0}")]
@@ -88,6 +94,8 @@ struct Problem<'a> {
     detail: String,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     refusal: Option<RefusalFields>,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    poor_fit: Option<&'a PoorFit>,
 }
 
 impl ApiError {
@@ -127,6 +135,11 @@ impl ApiError {
             ),
             Invalid { code, .. } => (StatusCode::UNPROCESSABLE_ENTITY, code, "Unusable data"),
             Refused(r) => (StatusCode::UNPROCESSABLE_ENTITY, r.code(), "Plan refused"),
+            PoorFit(_) => (
+                StatusCode::UNPROCESSABLE_ENTITY,
+                code::FIT_ABOVE_THRESHOLD,
+                "Learned too poorly",
+            ),
             Unauthorized(_) => (StatusCode::UNAUTHORIZED, "unauthorized", "Unauthorized"),
             Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden", "Forbidden"),
             NotFound { what, .. } => (
@@ -273,6 +286,10 @@ impl IntoResponse for ApiError {
             detail: self.detail(),
             refusal: match &self {
                 ApiError::Refused(r) => Some(r.fields()),
+                _ => None,
+            },
+            poor_fit: match &self {
+                ApiError::PoorFit(p) => Some(p),
                 _ => None,
             },
         };

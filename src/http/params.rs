@@ -163,7 +163,7 @@ impl UploadQuery {
             max_nde: self.max_nde.unwrap_or(d.max_nde),
             max_kernels: self.max_kernels.unwrap_or(d.max_kernels),
             cutoff_hz: match self.cutoff_hz {
-                Some(c) if c == 0.0 => None,
+                Some(0.0) => None,
                 Some(c) => Some(c),
                 None => d.cutoff_hz,
             },

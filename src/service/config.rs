@@ -9,7 +9,7 @@
 //! with a new one. With neither, and no admin key stored yet, one is generated, printed once
 //! on standard error, and stored hashed: it cannot be shown again.
 
-use super::{AppState, ServiceConfig};
+use super::{AppState, CostLimits, ServiceConfig};
 use crate::http::auth::{admin_key_from, new_admin_key};
 use crate::storage::postgres::{Migrations, PostgresConfig, PostgresStorage};
 use crate::storage::sqlite::{SqliteConfig, SqliteStorage};
@@ -112,9 +112,19 @@ pub struct ServeArgs {
     /// Largest request body in bytes.
     #[arg(long, env = "DMP_BODY_LIMIT", default_value_t = 16 * 1024 * 1024)]
     pub body_limit: usize,
-    /// Largest plan, in samples.
-    #[arg(long, env = "DMP_MAX_PLAN_SAMPLES", default_value_t = 200_000)]
-    pub max_plan_samples: usize,
+    /// Largest plan a clinician may ask for, in samples (the same as
+    /// `--cost-limit clinician.plan_samples=N`).
+    #[arg(long, env = "DMP_MAX_PLAN_SAMPLES")]
+    pub max_plan_samples: Option<usize>,
+    /// A cost limit of one role, `role.limit=N`: role clinician or bridge, limit plan_samples,
+    /// ik_plan_samples or learn_samples (defaults in the README, "Cost limits"). Repeatable.
+    #[arg(long = "cost-limit", env = "DMP_COST_LIMITS", value_delimiter = ',')]
+    pub cost_limits: Vec<String>,
+    /// Seconds a shutdown (SIGTERM, Ctrl-C) waits for requests in flight; learns still
+    /// running then are abandoned, storing nothing. Keep it under the container's stop grace
+    /// period (30 s in docker/compose.yaml).
+    #[arg(long, env = "DMP_SHUTDOWN_TIMEOUT_S", default_value_t = super::SHUTDOWN_TIMEOUT.as_secs_f64())]
+    pub shutdown_timeout_s: f64,
     /// Learning jobs at once (default: the number of cores).
     #[arg(long, env = "DMP_LEARN_CONCURRENCY")]
     pub learn_concurrency: Option<usize>,
@@ -133,16 +143,29 @@ pub struct ServeArgs {
 }
 
 impl ServeArgs {
-    pub fn service_config(&self) -> ServiceConfig {
-        ServiceConfig {
+    pub fn service_config(&self) -> anyhow::Result<ServiceConfig> {
+        let mut limits = CostLimits::default();
+        if let Some(n) = self.max_plan_samples {
+            limits
+                .set(&format!("clinician.plan_samples={n}"))
+                .map_err(anyhow::Error::msg)?;
+        }
+        for setting in &self.cost_limits {
+            limits.set(setting).map_err(anyhow::Error::msg)?;
+        }
+        if !(self.shutdown_timeout_s.is_finite() && self.shutdown_timeout_s >= 0.0) {
+            anyhow::bail!("--shutdown-timeout-s must be a number of seconds, at least 0");
+        }
+        Ok(ServiceConfig {
             body_limit: self.body_limit,
-            max_plan_samples: self.max_plan_samples,
+            limits,
             learn_concurrency: self.learn_concurrency.unwrap_or_else(|| {
                 std::thread::available_parallelism()
                     .map(|n| n.get())
                     .unwrap_or(2)
             }),
-        }
+            shutdown_timeout: std::time::Duration::from_secs_f64(self.shutdown_timeout_s),
+        })
     }
 }
 
@@ -262,7 +285,7 @@ pub async fn shutdown_signal() {
 pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     init_logging(args.log_json);
     let storage = open_storage(&args).await?;
-    let state = AppState::new(storage, args.service_config());
+    let state = AppState::new(storage, args.service_config()?);
     let listener = tokio::net::TcpListener::bind(args.bind)
         .await
         .with_context(|| format!("binding {}", args.bind))?;

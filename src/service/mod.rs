@@ -1,12 +1,15 @@
 //! The service: shared state, and [`run`], which serves the HTTP API on a listener until a
-//! shutdown signal, then finishes the writes in flight and closes storage.
+//! shutdown signal, then finishes the requests and writes in flight (learns that have not
+//! finished by the shutdown deadline are abandoned, storing nothing) and closes storage.
 
 pub mod activities;
+pub mod audit;
 pub mod config;
 pub mod fields;
 pub mod healthcheck;
 pub mod learn_jobs;
 pub mod learning;
+pub mod limits;
 pub mod metrics;
 pub mod migrate;
 pub mod robot_link;
@@ -14,10 +17,14 @@ pub mod robots;
 pub mod upload;
 
 use crate::http::error::ApiError;
-use crate::storage::Storage;
-use std::future::Future;
+use crate::storage::{LearnedModel, Role, Storage};
+use learning::{ActivityContext, LearnControl};
+pub use limits::{CostLimits, RoleLimits};
+use std::future::{Future, IntoFuture};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 use tokio::sync::Semaphore;
+use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
 /// Limits and settings the handlers need.
@@ -25,18 +32,26 @@ use tokio_util::task::TaskTracker;
 pub struct ServiceConfig {
     /// Largest request body in bytes.
     pub body_limit: usize,
-    /// Largest plan in samples (duration / dt).
-    pub max_plan_samples: usize,
+    /// What one request of each role may ask to compute.
+    pub limits: CostLimits,
     /// Learning jobs (and, separately, rollouts) run at once: one per core.
     pub learn_concurrency: usize,
+    /// How long a shutdown waits for requests in flight before it abandons the learns still
+    /// running (they store nothing) and stops. Under the container's stop grace period
+    /// (`docker/compose.yaml`, 30 s), so that the service closes its databases itself.
+    pub shutdown_timeout: Duration,
 }
+
+/// The default shutdown deadline.
+pub const SHUTDOWN_TIMEOUT: Duration = Duration::from_secs(20);
 
 impl Default for ServiceConfig {
     fn default() -> Self {
         ServiceConfig {
             body_limit: 16 * 1024 * 1024,
-            max_plan_samples: 200_000,
+            limits: CostLimits::default(),
             learn_concurrency: 2,
+            shutdown_timeout: SHUTDOWN_TIMEOUT,
         }
     }
 }
@@ -63,6 +78,9 @@ pub struct Shared {
     pub models: learning::ModelCache,
     /// Uploads learned in the background (`Prefer: respond-async`), with their progress.
     pub learn_jobs: learn_jobs::LearnJobs,
+    /// Cancelled when a shutdown's deadline passes: learns stop at their next unit of work,
+    /// and work still waiting for a slot does not start.
+    pub abandon: CancellationToken,
 }
 
 impl std::ops::Deref for AppState {
@@ -83,6 +101,7 @@ impl AppState {
             writes: TaskTracker::new(),
             models: learning::ModelCache::default(),
             learn_jobs: learn_jobs::LearnJobs::default(),
+            abandon: CancellationToken::new(),
         }))
     }
 
@@ -104,7 +123,7 @@ impl AppState {
         T: Send + 'static,
         F: FnOnce() -> Result<T, ApiError> + Send + 'static,
     {
-        on_blocking_pool(&self.learn_slots, f).await
+        on_blocking_pool(&self.learn_slots, &self.abandon, f).await
     }
 
     /// Run a rollout on the blocking pool, at most one per core at once.
@@ -113,28 +132,71 @@ impl AppState {
         T: Send + 'static,
         F: FnOnce() -> Result<T, ApiError> + Send + 'static,
     {
-        on_blocking_pool(&self.plan_slots, f).await
+        on_blocking_pool(&self.plan_slots, &self.abandon, f).await
+    }
+
+    /// Learn an upload's trials (on the learning pool) within the limits of `role`, calling
+    /// `progress(done, total)` as it goes; abandoned if the shutdown deadline passes first.
+    pub async fn learn(
+        &self,
+        role: Role,
+        upload: upload::Upload,
+        activity: Option<ActivityContext>,
+        progress: impl Fn(usize, usize) + Send + Sync + 'static,
+    ) -> Result<(upload::Upload, LearnedModel), ApiError> {
+        let started = Instant::now();
+        let abandon = self.abandon.clone();
+        let max_samples = self.config.limits.of(role).learn_samples;
+        let learned = self
+            .compute(move || {
+                let model = learning::learn_reporting(
+                    &upload.trials,
+                    upload.boundaries.as_deref(),
+                    &upload.options,
+                    activity.as_ref(),
+                    &LearnControl {
+                        progress: &progress,
+                        stop: &|| abandon.is_cancelled(),
+                        max_samples: Some(max_samples),
+                    },
+                )?;
+                Ok((upload, model))
+            })
+            .await?;
+        metrics::record_learn(started.elapsed().as_secs_f64());
+        Ok(learned)
     }
 }
 
-async fn on_blocking_pool<T, F>(slots: &Semaphore, f: F) -> Result<T, ApiError>
+fn shutting_down() -> ApiError {
+    ApiError::Unavailable(
+        "The service is shutting down; nothing was done. Try again once it is back.".into(),
+    )
+}
+
+async fn on_blocking_pool<T, F>(
+    slots: &Semaphore,
+    abandon: &CancellationToken,
+    f: F,
+) -> Result<T, ApiError>
 where
     T: Send + 'static,
     F: FnOnce() -> Result<T, ApiError> + Send + 'static,
 {
-    {
-        let _slot = slots
-            .acquire()
-            .await
-            .map_err(|_| ApiError::Unavailable("shutting down".into()))?;
-        tokio::task::spawn_blocking(f)
-            .await
-            .map_err(|e| ApiError::Internal(format!("compute task failed: {e}")))?
-    }
+    let _slot = tokio::select! {
+        slot = slots.acquire() => slot.map_err(|_| shutting_down())?,
+        () = abandon.cancelled() => return Err(shutting_down()),
+    };
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|e| ApiError::Internal(format!("compute task failed: {e}")))?
 }
 
-/// Serve until `shutdown` resolves; then stop accepting, let requests in flight finish,
-/// wait for every write task, and close storage.
+/// Serve until `shutdown` resolves; then stop accepting and let requests in flight finish, for
+/// at most the configured shutdown timeout: past it, learns still running are abandoned
+/// (each at its next unit of work, storing nothing; its client gets 503) and the requests left
+/// are dropped. Then wait for every write task (a write is one short transaction: it is never
+/// cut) and close storage.
 pub async fn run(
     listener: tokio::net::TcpListener,
     state: AppState,
@@ -149,10 +211,48 @@ pub async fn run(
             tracing::warn!(error = %e, "cannot set TCP_NODELAY on a connection");
         }
     });
-    let result = axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown)
-        .await;
+    let stopping = CancellationToken::new();
+    let signalled = stopping.clone();
+    let signalled_at = Arc::new(std::sync::OnceLock::new());
+    let at = signalled_at.clone();
+    let server = axum::serve(listener, app).with_graceful_shutdown(async move {
+        shutdown.await;
+        let _ = at.set(tokio::time::Instant::now());
+        signalled.cancel();
+    });
+    let timeout = state.config.shutdown_timeout;
+    let abandon = || {
+        tracing::warn!(
+            timeout_s = timeout.as_secs_f64(),
+            "shutdown deadline passed: abandoning the learns still running (they store nothing) and the requests left"
+        );
+        state.abandon.cancel();
+    };
+    let result = tokio::select! {
+        r = server.into_future() => r,
+        () = async {
+            stopping.cancelled().await;
+            tokio::time::sleep(timeout).await;
+        } => {
+            abandon();
+            Ok(())
+        }
+    };
+    // Requests are done (or dropped); background learns and writes get what is left of the
+    // deadline, then learns are abandoned and the writes in flight finish.
     state.writes.close();
+    let deadline = signalled_at
+        .get()
+        .copied()
+        .unwrap_or_else(tokio::time::Instant::now)
+        + timeout;
+    if tokio::time::timeout_at(deadline, state.writes.wait())
+        .await
+        .is_err()
+    {
+        abandon();
+    }
+    state.abandon.cancel();
     state.writes.wait().await;
     state.storage.close().await;
     tracing::info!("stopped");

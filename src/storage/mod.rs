@@ -7,6 +7,7 @@
 //! here are plain data: they know nothing of HTTP and nothing of the DMP core (the service's
 //! `learning` module converts between the core and [`LearnedModel`]).
 
+pub mod audit_chain;
 pub mod blob;
 pub mod cache;
 pub mod migrate;
@@ -101,6 +102,9 @@ pub struct AuditEntry {
     pub resource: String,
     pub request_id: Option<String>,
     pub detail: Option<String>,
+    /// The row's link in the log's hash chain, hex ([`audit_chain`]); `None` for a row written
+    /// without one behind the service's back.
+    pub hash: Option<String>,
 }
 
 /// One recorded trial as uploaded (after validation), kept for relearning.

@@ -6,13 +6,17 @@ const BACKEND: support::Backend = support::Backend::Sqlite;
 
 mod access;
 mod activities;
+mod audit_log;
 mod bad_input;
 mod concurrency;
 mod contract;
 mod fields;
+mod fetchable;
 mod lifecycle;
+mod limits;
 mod plots;
 mod postgres_db;
 mod robot_link;
+mod shutdown;
 mod strict_input;
 mod support;

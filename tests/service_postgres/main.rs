@@ -16,6 +16,9 @@ mod access;
 #[path = "../service/activities.rs"]
 mod activities;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/audit_log.rs"]
+mod audit_log;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/bad_input.rs"]
 mod bad_input;
 #[cfg(dmp_postgres_tests)]
@@ -28,10 +31,16 @@ mod contract;
 #[path = "../service/fields.rs"]
 mod fields;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/fetchable.rs"]
+mod fetchable;
+#[cfg(dmp_postgres_tests)]
 mod isolation;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/lifecycle.rs"]
 mod lifecycle;
+#[cfg(dmp_postgres_tests)]
+#[path = "../service/limits.rs"]
+mod limits;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/postgres_db.rs"]
 mod postgres_db;
@@ -40,6 +49,10 @@ mod replicas;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/robot_link.rs"]
 mod robot_link;
+#[cfg(dmp_postgres_tests)]
+#[path = "../service/shutdown.rs"]
+mod shutdown;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/strict_input.rs"]
 mod strict_input;
 #[cfg(dmp_postgres_tests)]

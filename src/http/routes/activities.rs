@@ -133,18 +133,23 @@ pub async fn generalisation(
     };
     let stored = state.storage.current_model(clinic, pid, &task).await?;
     let model = state.models.get(&stored)?;
-    let max_samples = state.config.max_plan_samples;
+    // Every plan of the check is solved sample by sample.
+    let max_samples = state.config.limits.of(caller.role).plan(true);
     let report = state
         .plan_compute(move || generalise::check(&model, &spec, max_samples))
-        .await?;
+        .await;
     state
         .storage
         .audit_read(
             &caller.actor(),
             clinic,
-            "plan",
+            if report.is_ok() {
+                "plan"
+            } else {
+                "plan_refused"
+            },
             &format!("patients/{pid}/tasks/{task}/generalisation"),
         )
         .await?;
-    Ok(Json(report))
+    Ok(Json(report?))
 }

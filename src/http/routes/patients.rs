@@ -58,9 +58,13 @@ pub struct Patients {
 }
 
 pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Json<Patients>> {
-    Ok(Json(Patients {
-        patients: state.storage.list_patients(caller.clinic()?).await?,
-    }))
+    let clinic = caller.clinic()?;
+    let patients = state.storage.list_patients(clinic).await?;
+    state
+        .storage
+        .audit_read(&caller.actor(), clinic, "read", "patients")
+        .await?;
+    Ok(Json(Patients { patients }))
 }
 
 #[derive(Serialize)]

@@ -2,7 +2,7 @@
 //! and an execution's tracking. Scoped like the data they show: a clinician's own clinic only,
 //! and every figure of patient data is an audited read.
 
-use super::robots::job_of;
+use super::robots::{job_of, recorded_execution};
 use super::tasks::{choose_model, ids, PlanQuery};
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
@@ -192,7 +192,11 @@ pub async fn plan(
             &format!("patients/{pid}/tasks/{task}/plots/plan"),
         )
         .await?;
-    let max = state.config.max_plan_samples;
+    let max = state
+        .config
+        .limits
+        .of(caller.role)
+        .plan(spec.joint_setpoints);
     draw(&state, move || {
         Ok(learning::plan_figure(&task, &compiled, &spec, max)?.figure()?)
     })
@@ -235,7 +239,7 @@ pub async fn fan(
             &format!("patients/{pid}/tasks/{task}/plots/fan"),
         )
         .await?;
-    let max = state.config.max_plan_samples;
+    let max = state.config.limits.of(caller.role).plan(true);
     draw(&state, move || {
         Ok(learning::fan_figure(&stored, &compiled, &grid, max)?.figure()?)
     })
@@ -249,7 +253,7 @@ pub async fn tracking(
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
-    let job = job_of(
+    let job = match job_of(
         &state,
         clinic,
         pid,
@@ -257,7 +261,17 @@ pub async fn tracking(
         &execution_id,
         JobKind::Execution,
     )
-    .await?;
+    .await
+    {
+        Err(ApiError::NotFound { .. }) => {
+            recorded_execution(&state, clinic, pid, &task, &execution_id).await?;
+            return Err(ApiError::invalid(
+                code::FIGURE_UNAVAILABLE,
+                "This execution was recorded by its outcome only, without a robot: there is no trace of what was commanded and measured to draw.",
+            ));
+        }
+        other => other?,
+    };
     state
         .storage
         .audit_read(

@@ -12,15 +12,14 @@ use crate::service::robots::{
     StartExecution, StartRecording, ALL_TERMINAL, EXECUTION_TERMINAL, MAX_RECORDING_S,
     RECORDING_TERMINAL,
 };
-use crate::service::{metrics, upload, AppState};
+use crate::service::{upload, AppState};
 use crate::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
-use crate::storage::{now, Demonstration, Outcome};
+use crate::storage::{now, Demonstration, Execution, Outcome};
 use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Serialize;
-use std::time::Instant;
 use uuid::Uuid;
 
 pub(super) fn robot_name(s: &str) -> ApiResult<String> {
@@ -166,7 +165,7 @@ pub async fn post_execution(
         duration: start.duration,
         ..Default::default()
     };
-    let max = state.config.max_plan_samples;
+    let max = state.config.limits.of(caller.role).plan(false);
     state
         .plan_compute(move || learning::plan(&model, &spec, max).map(|_| ()))
         .await?;
@@ -175,15 +174,36 @@ pub async fn post_execution(
     queue_job(&state, &caller, clinic, job).await
 }
 
+/// An execution as the list of the task's executions shows it, when it is not a job on a
+/// robot (one recorded by its outcome only, `POST .../executions` without `robot`).
+pub(super) async fn recorded_execution(
+    state: &AppState,
+    clinic: Uuid,
+    pid: Uuid,
+    task: &str,
+    execution_id: &str,
+) -> ApiResult<Execution> {
+    let eid = id(execution_id, "execution")?;
+    state
+        .storage
+        .list_executions(clinic, pid, task)
+        .await?
+        .into_iter()
+        .find(|e| e.id == eid)
+        .ok_or_else(|| ApiError::not_found("execution"))
+}
+
+/// An execution: the robot job with its progress and figures, or, for one recorded by its
+/// outcome only, the recorded execution (every id the list shows can be fetched).
 pub async fn get_execution(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath((patient_id, task, execution_id)): ApiPath<(String, String, String)>,
-) -> ApiResult<Json<RobotJob>> {
+) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
     let task = task_name(&task)?;
-    let job = job_of(
+    let (eid, body) = match job_of(
         &state,
         clinic,
         pid,
@@ -191,17 +211,25 @@ pub async fn get_execution(
         &execution_id,
         JobKind::Execution,
     )
-    .await?;
+    .await
+    {
+        Ok(job) => (job.id, Json(job).into_response()),
+        Err(ApiError::NotFound { .. }) => {
+            let e = recorded_execution(&state, clinic, pid, &task, &execution_id).await?;
+            (e.id, Json(e).into_response())
+        }
+        Err(e) => return Err(e),
+    };
     state
         .storage
         .audit_read(
             &caller.actor(),
             clinic,
             "read",
-            &format!("patients/{pid}/tasks/{task}/executions/{}", job.id),
+            &format!("patients/{pid}/tasks/{task}/executions/{eid}"),
         )
         .await?;
-    Ok(Json(job))
+    Ok(body)
 }
 
 /// Cancel: a queued execution ends at once; a running one is flagged and the bridge, on
@@ -214,7 +242,7 @@ pub async fn cancel_execution(
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
     let task = task_name(&task)?;
-    let job = job_of(
+    let job = match job_of(
         &state,
         clinic,
         pid,
@@ -222,7 +250,16 @@ pub async fn cancel_execution(
         &execution_id,
         JobKind::Execution,
     )
-    .await?;
+    .await
+    {
+        Err(ApiError::NotFound { .. }) => {
+            recorded_execution(&state, clinic, pid, &task, &execution_id).await?;
+            return Err(ApiError::Conflict(
+                "This execution was recorded after it had ended (by its outcome); there is nothing to cancel.".into(),
+            ));
+        }
+        other => other?,
+    };
     let queued = job.state == "queued";
     let patch = JobPatch {
         stop_requested: Some(true),
@@ -294,17 +331,25 @@ pub async fn get_recording(
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
     let task = task_name(&task)?;
-    Ok(Json(
-        job_of(
-            &state,
+    let job = job_of(
+        &state,
+        clinic,
+        pid,
+        &task,
+        &recording_id,
+        JobKind::Recording,
+    )
+    .await?;
+    state
+        .storage
+        .audit_read(
+            &caller.actor(),
             clinic,
-            pid,
-            &task,
-            &recording_id,
-            JobKind::Recording,
+            "read",
+            &format!("patients/{pid}/tasks/{task}/recordings/{}", job.id),
         )
-        .await?,
-    ))
+        .await?;
+    Ok(Json(job))
 }
 
 /// Stop: a recording not yet begun fails at once; a running one is flagged and the bridge
@@ -551,20 +596,8 @@ async fn learn_recording(
         body["boundaries"] = b.clone();
     }
     let bytes = serde_json::to_vec(&body).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let started = Instant::now();
-    let (upload, model) = state
-        .compute(move || {
-            let upload = upload::from_json(&bytes)?;
-            let model = learning::learn(
-                &upload.trials,
-                upload.boundaries.as_deref(),
-                &upload.options,
-                None,
-            )?;
-            Ok((upload, model))
-        })
-        .await?;
-    metrics::record_learn(started.elapsed().as_secs_f64());
+    let upload = state.compute(move || upload::from_json(&bytes)).await?;
+    let (upload, model) = state.learn(caller.role, upload, None, |_, _| {}).await?;
     let demo = Demonstration {
         id: Uuid::new_v4(),
         task: job.task.clone(),

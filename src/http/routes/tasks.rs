@@ -10,7 +10,9 @@ use crate::http::params::{number_list, object_list, UploadQuery};
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
 use crate::service::{activities, fields, metrics, upload, AppState};
-use crate::storage::{now, Demonstration, Execution, Outcome, Space, StoredModel, TaskListing};
+use crate::storage::{
+    now, Demonstration, Execution, Outcome, Role, Space, StoredModel, TaskListing,
+};
 use axum::extract::State;
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -36,9 +38,17 @@ pub async fn list(
 ) -> ApiResult<Json<Tasks>> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
-    Ok(Json(Tasks {
-        tasks: state.storage.list_tasks(clinic, pid).await?,
-    }))
+    let tasks = state.storage.list_tasks(clinic, pid).await?;
+    state
+        .storage
+        .audit_read(
+            &caller.actor(),
+            clinic,
+            "read",
+            &format!("patients/{pid}/tasks"),
+        )
+        .await?;
+    Ok(Json(Tasks { tasks }))
 }
 
 #[derive(Serialize)]
@@ -59,6 +69,8 @@ pub struct SubtaskSummary {
     index: usize,
     t_start: f64,
     t_end: f64,
+    /// Samples the subtask was learned on (the trials averaged onto this many).
+    samples: Option<u64>,
     bytes: u64,
     dimensions: Vec<DimensionSummary>,
 }
@@ -104,6 +116,10 @@ fn build_summary(patient: Uuid, m: &StoredModel, database_bytes: u64) -> TaskSum
                 index,
                 t_start: s.t_start,
                 t_end: s.t_end,
+                samples: s.spaces.first().and_then(|sp| match sp.space {
+                    Space::Joint => sp.meta["samples"].as_u64(),
+                    Space::Cartesian => sp.meta["position"]["samples"].as_u64(),
+                }),
                 bytes: dimensions.iter().map(|d| d.bytes).sum(),
                 dimensions,
             }
@@ -231,23 +247,10 @@ async fn learn_and_store(
     input: UploadInput,
     progress: impl Fn(usize, usize) + Send + Sync + 'static,
 ) -> ApiResult<TaskSummary> {
-    let started = Instant::now();
     let upload = state.compute(move || input.parse()).await?;
     // Object positions make the upload a demonstration of an activity (only JSON has them).
     let activity = activities::context(state, clinic, task, upload.objects.as_ref()).await?;
-    let (upload, model) = state
-        .compute(move || {
-            let model = learning::learn_reporting(
-                &upload.trials,
-                upload.boundaries.as_deref(),
-                &upload.options,
-                activity.as_ref(),
-                &progress,
-            )?;
-            Ok((upload, model))
-        })
-        .await?;
-    metrics::record_learn(started.elapsed().as_secs_f64());
+    let (upload, model) = state.learn(caller.role, upload, activity, progress).await?;
     let demo = Demonstration {
         id: Uuid::new_v4(),
         task: task.to_string(),
@@ -336,7 +339,18 @@ pub async fn learn_job(
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
     let jid = id(&job_id, "learn job")?;
-    Ok(Json(state.learn_jobs.get(clinic, pid, &task, jid)?.view()))
+    // A finished job holds the whole summary: reading it is a read like the summary's.
+    let view = state.learn_jobs.get(clinic, pid, &task, jid)?.view();
+    state
+        .storage
+        .audit_read(
+            &caller.actor(),
+            clinic,
+            "read",
+            &format!("patients/{pid}/tasks/{task}/learn-jobs/{jid}"),
+        )
+        .await?;
+    Ok(Json(view))
 }
 
 #[derive(Deserialize, Default)]
@@ -368,9 +382,8 @@ pub async fn relearn(
         .latest_demonstration(clinic, pid, &task)
         .await?;
     let activity = activities::context(&state, clinic, &task, demo.objects.as_ref()).await?;
-    let started = Instant::now();
     let demo_id = demo.id;
-    let model = state
+    let upload = state
         .compute(move || {
             let upload = upload::Upload {
                 trials: demo.trials,
@@ -379,15 +392,12 @@ pub async fn relearn(
                 options: body.options,
             };
             upload::validate(&upload)?;
-            learning::learn(
-                &upload.trials,
-                upload.boundaries.as_deref(),
-                &upload.options,
-                activity.as_ref(),
-            )
+            Ok(upload)
         })
         .await?;
-    metrics::record_learn(started.elapsed().as_secs_f64());
+    let (_, model) = state
+        .learn(caller.role, upload, activity, |_, _| {})
+        .await?;
     let stored = state
         .write({
             let state = state.clone();
@@ -518,8 +528,37 @@ async fn plan(
     let (pid, task) = ids(&patient_id, &task)?;
     let (model, selection) =
         choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
-    let request = learning::plan::request::check(&model, &spec, state.config.max_plan_samples)?;
-    // Light plans are rolled out here; the rest (IK, long rollouts) on the blocking pool.
+    let planned = roll_out(&state, caller.role, model, &spec).await;
+    // The model was read whether or not the plan is refused: both are audited.
+    state
+        .storage
+        .audit_read(
+            &caller.actor(),
+            clinic,
+            if planned.is_ok() {
+                "plan"
+            } else {
+                "plan_refused"
+            },
+            &format!("patients/{pid}/tasks/{task}"),
+        )
+        .await?;
+    let mut planned = planned?;
+    planned.selection = Some(selection);
+    Ok(formats::render(&planned, format))
+}
+
+/// The plan `spec` asks of `model`: light plans are rolled out on the request's task, the
+/// rest (IK, long rollouts) on the blocking pool.
+async fn roll_out(
+    state: &AppState,
+    role: Role,
+    model: Arc<learning::Compiled>,
+    spec: &PlanSpec,
+) -> ApiResult<learning::Plan> {
+    // The role's cost limit: fewer samples when every one is solved by inverse kinematics.
+    let max_samples = state.config.limits.of(role).plan(spec.joint_setpoints);
+    let request = learning::plan::request::check(&model, spec, max_samples)?;
     let request_is_light = request.is_light(&model);
     let compute = move || {
         let started = Instant::now();
@@ -527,22 +566,11 @@ async fn plan(
         metrics::record_plan(started.elapsed().as_secs_f64());
         plan
     };
-    let mut planned = if request_is_light {
-        compute()?
+    if request_is_light {
+        compute()
     } else {
-        state.plan_compute(compute).await?
-    };
-    planned.selection = Some(selection);
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "plan",
-            &format!("patients/{pid}/tasks/{task}"),
-        )
-        .await?;
-    Ok(formats::render(&planned, format))
+        state.plan_compute(compute).await
+    }
 }
 
 pub async fn plan_get(

@@ -68,13 +68,22 @@ fn normalised(times: &[f64]) -> Vec<f64> {
     times.iter().map(|t| (t - t0) / d).collect()
 }
 
-fn settings_of(model: &StoredModel) -> Result<(LearnSettings, Option<Vec<f64>>), ApiError> {
+/// What a stored model was learned with: the settings, the boundaries and the cost limit on
+/// its samples (absent from models learned before there was one).
+struct LearnedWith {
+    settings: LearnSettings,
+    boundaries: Option<Vec<f64>>,
+    max_samples: Option<usize>,
+}
+
+fn settings_of(model: &StoredModel) -> Result<LearnedWith, ApiError> {
     let corrupt = |e: serde_json::Error| ApiError::Internal(format!("stored options: {e}"));
-    let settings =
-        serde_json::from_value(model.model.options["settings"].clone()).map_err(corrupt)?;
-    let boundaries =
-        serde_json::from_value(model.model.options["boundaries"].clone()).map_err(corrupt)?;
-    Ok((settings, boundaries))
+    let o = &model.model.options;
+    Ok(LearnedWith {
+        settings: serde_json::from_value(o["settings"].clone()).map_err(corrupt)?,
+        boundaries: serde_json::from_value(o["boundaries"].clone()).map_err(corrupt)?,
+        max_samples: serde_json::from_value(o["max_samples"].clone()).map_err(corrupt)?,
+    })
 }
 
 fn core_options(model: &StoredModel) -> Result<LearnOptions, ApiError> {
@@ -134,9 +143,13 @@ fn reproduced(
             "The task's newest demonstration is being learned; try again in a moment.".into(),
         ));
     }
-    let (settings, boundaries) = settings_of(model)?;
-    let demos: Vec<SubtaskDemo> =
-        subtask_demos(&demonstration.trials, boundaries.as_deref(), &settings)?;
+    let with = settings_of(model)?;
+    let demos: Vec<SubtaskDemo> = subtask_demos(
+        &demonstration.trials,
+        with.boundaries.as_deref(),
+        &with.settings,
+        with.max_samples,
+    )?;
     if demos.len() != compiled.subtasks.len() {
         return Err(ApiError::Internal(
             "the demonstration no longer segments into the stored subtasks".into(),
@@ -316,7 +329,7 @@ pub fn error_figure(
             c
         })
         .collect();
-    let (settings, _) = settings_of(model)?;
+    let settings = settings_of(model)?.settings;
     Ok(ErrorOverTime {
         title: format!("{}: reproduction error", model.task),
         subtitle: Some(format!(

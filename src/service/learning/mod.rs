@@ -16,7 +16,10 @@ pub use codec::{compile, Compiled, CompiledSubtask, ModelCache};
 pub use figures::{
     error_figure, fan_figure, kernel_figure, plan_figure, reproduction_figure, FanGrid,
 };
-pub use learn::{learn, learn_reporting, subtask_demos, work_units, ActivityContext, SubtaskDemo};
+pub use learn::{
+    learn, learn_reporting, subtask_demos, work_units, ActivityContext, LearnControl,
+    PoorDimension, PoorFit, SubtaskDemo,
+};
 pub use plan::{
     plan, plan_at_feasible_pace, plan_checked, Plan, PlanSpec, PlannedActivity, Selection,
     DEFAULT_DT,

@@ -1,8 +1,11 @@
 //! The two audit logs: the operators' (`operator_audit`, no clinic) and each clinic's
 //! (`audit`, under row-level security). Both are append-only: the service's role may only
-//! insert and select, and triggers refuse UPDATE, DELETE and TRUNCATE to everyone.
+//! insert and select, and triggers refuse UPDATE, DELETE and TRUNCATE to everyone. An insert
+//! trigger chains every row to the one before it in its log (`hash`, see
+//! [`crate::storage::audit_chain`]).
 
 use super::tx::{self, Mode};
+use crate::storage::audit_chain;
 use crate::storage::read_audit::{write_each, ReadRun, ReadSink};
 use crate::storage::{now, Actor, AuditEntry, Result};
 use async_trait::async_trait;
@@ -85,6 +88,7 @@ fn entry(r: &PgRow) -> AuditEntry {
         resource: r.get(5),
         request_id: r.get(6),
         detail: r.get(7),
+        hash: r.get::<Option<Vec<u8>>, _>(8).map(hex::encode),
     }
 }
 
@@ -94,7 +98,7 @@ pub async fn list(
     after: i64,
     limit: u32,
 ) -> Result<Vec<AuditEntry>> {
-    const COLUMNS: &str = "seq, at, actor, role, action, resource, request_id, detail";
+    const COLUMNS: &str = "seq, at, actor, role, action, resource, request_id, detail, hash";
     let rows = match log {
         Log::Operators => {
             sqlx::query(&format!(
@@ -117,6 +121,37 @@ pub async fn list(
         }
     };
     Ok(rows.iter().map(entry).collect())
+}
+
+/// Verify a log's chain ([`audit_chain::verify`]; seq numbers are shared by every clinic's
+/// log, so gaps are not breaks). Run in a transaction of that clinic for a clinic's log.
+pub async fn verify(
+    conn: &mut PgConnection,
+    log: Log,
+) -> Result<std::result::Result<audit_chain::Intact, audit_chain::Break>> {
+    let mut rows = Vec::new();
+    loop {
+        let after = rows.last().map_or(0, |r: &audit_chain::StoredRow| r.seq);
+        let page = list(conn, log, after, 10_000).await?;
+        let done = page.len() < 10_000;
+        for e in page {
+            rows.push(audit_chain::StoredRow {
+                seq: e.seq,
+                at: e.at,
+                actor: e.actor,
+                role: e.role,
+                action: e.action,
+                resource: e.resource,
+                request_id: e.request_id,
+                detail: e.detail,
+                hash: e.hash.map(|h| hex::decode(h).unwrap_or_default()),
+            });
+        }
+        if done {
+            break;
+        }
+    }
+    Ok(audit_chain::verify(rows, false))
 }
 
 /// Writes batches of read-audit rows, one transaction per clinic and batch.
@@ -183,4 +218,28 @@ impl ReadSink for ReadWriter {
             write_each(self, batches).await;
         }
     }
+}
+
+/// Verify every log of the database: the operators' and each clinic's (each in a read-only
+/// transaction of that clinic, so the row-level security admits its rows).
+pub async fn verify_all(pool: &PgPool) -> Result<Vec<audit_chain::LogVerdict>> {
+    let mut out = Vec::new();
+    let mut tx = tx::begin_deployment(pool).await?;
+    out.push(audit_chain::LogVerdict {
+        log: "operators".into(),
+        verdict: Ok(verify(&mut tx, Log::Operators).await?),
+    });
+    let clinics: Vec<Uuid> = sqlx::query_scalar("SELECT id FROM clinics ORDER BY id")
+        .fetch_all(&mut *tx)
+        .await?;
+    tx.commit().await?;
+    for clinic in clinics {
+        let mut tx = tx::begin(pool, clinic, Mode::Read).await?;
+        out.push(audit_chain::LogVerdict {
+            log: format!("clinic {clinic}"),
+            verdict: Ok(verify(&mut tx, Log::Clinic(clinic)).await?),
+        });
+        tx.commit().await?;
+    }
+    Ok(out)
 }

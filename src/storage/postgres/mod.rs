@@ -23,7 +23,7 @@
 //! - `database_bytes` is the size of the patient's rows as PostgreSQL stores them.
 
 pub mod activities;
-mod audit;
+pub mod audit;
 pub mod changes;
 pub mod connect;
 mod keys;

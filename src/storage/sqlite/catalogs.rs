@@ -52,6 +52,7 @@ impl Catalogs {
         let dir = self.clinic_dir(clinic);
         tokio::fs::create_dir_all(dir.join("patients")).await?;
         let db = Arc::new(Db::open(&dir.join("catalog.db"), true, &CATALOG, 8).await?);
+        super::audit::seal(&db.pool).await?;
         map.insert(clinic, db.clone());
         Ok(db)
     }

@@ -15,7 +15,7 @@
 //! attached databases atomically, so this ordering is the guarantee on offer.)
 
 mod activities;
-mod audit;
+pub mod audit;
 mod catalogs;
 mod db;
 mod keys;
@@ -114,6 +114,7 @@ impl SqliteStorage {
         tokio::fs::create_dir_all(root.join("clinics")).await?;
         tokio::fs::create_dir_all(root.join("tmp")).await?;
         let deployment = Db::open(&root.join("deployment.db"), true, &DEPLOYMENT, 4).await?;
+        audit::seal(&deployment.pool).await?;
         let ids: Vec<String> = sqlx::query_scalar("SELECT id FROM clinics")
             .fetch_all(&deployment.pool)
             .await?;

@@ -18,7 +18,7 @@ use uuid::Uuid;
 /// Audit rows read per query while copying a log.
 const AUDIT_PAGE: u32 = 10_000;
 
-async fn open_read_only(path: &Path) -> Result<SqlitePool> {
+pub(crate) async fn open_read_only(path: &Path) -> Result<SqlitePool> {
     if !path.exists() {
         return Err(StorageError::NotFound("database file"));
     }
