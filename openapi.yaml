@@ -12,7 +12,17 @@ info:
     patients, demonstrations and plans; a `bridge` key only plans and reports executions.
     Send keys as `Authorization: Bearer <key>`. Another clinic's patient is a 404.
 
-    Every error is `application/problem+json` with a stable `code`.
+    Every error is `application/problem+json` with a stable `code`. Every audit row carries
+    its link in its log's hash chain (`hash`; `dmp-planner audit verify` checks them all).
+
+    Cost limits: what one request of a role may ask to compute (defaults; operators change
+    them with `--cost-limit role.limit=N`). `plan_samples`, a plan's samples (`duration / dt`):
+    clinician 200,000, bridge 60,000. `ik_plan_samples`, a plan whose every sample is solved
+    by inverse kinematics (`joint_setpoints`, the generalisation check's plans, the fan
+    figure): clinician 20,000, bridge 6,000. Beyond either, 422 `plan_too_large`.
+    `learn_samples`, the samples a learn fits over all subtasks: 20,000 for both; trials with
+    more are averaged onto that many (each subtask its share, `samples` in the summary), and an
+    explicit `samples` asking more is 422 `over_cost_limit`.
 servers:
   - url: http://127.0.0.1:8080
 security:
@@ -456,6 +466,7 @@ paths:
         - { name: cutoff_hz, in: query, description: "CSV and raw f32 only; 0 disables the filter.", schema: { type: number, minimum: 0 } }
         - { name: spaces, in: query, description: "CSV and raw f32 only: joint, cartesian or both, comma-separated, each once.", schema: { type: string, pattern: "^(joint|cartesian)(,(joint|cartesian))?$" } }
         - { name: samples, in: query, description: "CSV and raw f32 only.", schema: { type: integer, minimum: 10, maximum: 10000 } }
+        - { name: keep_poor_fit, in: query, description: "CSV and raw f32 only: store a learn that misses max_nde (otherwise 422 fit_above_threshold).", schema: { type: boolean } }
       requestBody:
         required: true
         content:
@@ -1058,7 +1069,7 @@ components:
         unknown_patient, unknown_task, unknown_clinic, unknown_key, unknown_demonstration,
         unknown_execution, unknown_recording, unknown_robot, unknown_activity, invalid_objects,
         invalid_activity, invalid_grid, not_an_activity, object_unreachable, path_unreachable,
-        unknown_learn_job, figure_unavailable, invalid_trace,
+        unknown_learn_job, figure_unavailable, invalid_trace, fit_above_threshold, over_cost_limit,
         no_route, method_not_allowed, not_acceptable, conflict, body_too_large,
         unsupported_media_type, unavailable, internal.
       content:
@@ -1118,6 +1129,21 @@ components:
         excess_unit: { type: string, enum: [m, deg, deg/s] }
         time_s: { type: [number, "null"], description: "Refusals: seconds from the plan's start." }
         feasible_duration_s: { type: [number, "null"], description: "Refusals: a total duration within every limit, if one exists." }
+        max_nde: { type: number, description: "fit_above_threshold: the learn's threshold (fraction, NDE max)." }
+        dimensions:
+          type: array
+          description: "fit_above_threshold: every dimension that misses the threshold by more than a negligible error (0.1 deg, 0.1 mm)."
+          items:
+            type: object
+            required: [subtask, space, name, kernels, nde_max, error_max, error_unit]
+            properties:
+              subtask: { type: integer }
+              space: { type: string, enum: [joint, cartesian] }
+              name: { type: string }
+              kernels: { type: integer }
+              nde_max: { type: number }
+              error_max: { type: number, description: "The largest error itself, in error_unit." }
+              error_unit: { type: string, enum: [deg, mm] }
     Status:
       type: object
       required: [status]
@@ -1243,7 +1269,8 @@ components:
           minItems: 1
           items: { type: string, enum: [joint, cartesian] }
           default: [joint, cartesian]
-        samples: { type: [integer, "null"], minimum: 10, maximum: 10000, description: "Samples per averaged subtask; at most as many as the longest trial has." }
+        samples: { type: [integer, "null"], minimum: 10, maximum: 10000, description: "Samples per averaged subtask; at most as many as the longest trial has, and over all subtasks at most the role's learn_samples (422 over_cost_limit). Absent: the longest trial's, scaled down to learn_samples." }
+        keep_poor_fit: { type: boolean, default: false, description: "Store the primitive even where a dimension misses max_nde by more than a negligible error; otherwise such a learn is refused, 422 fit_above_threshold, with every such dimension's figures." }
     Trial:
       type: object
       additionalProperties: false

@@ -17,6 +17,9 @@ pub struct Dimension {
     pub t: Vec<f64>,
     pub reference: Vec<f64>,
     pub other: Vec<f64>,
+    /// The smallest span of values the panel shows, in `unit` ([`Panel::min_y_span`]); the
+    /// error band is not drawn where the two curves are closer than a thousandth of it.
+    pub min_span: f64,
 }
 
 /// What to draw and how to name it.
@@ -60,20 +63,24 @@ impl Comparison {
             }
             let mut bands = Vec::new();
             if self.band_label.is_some() {
+                // Gaps under this are rounding noise, not an error to shade.
+                let noise = 1e-3 * d.min_span;
+                let (lo, hi) = d
+                    .reference
+                    .iter()
+                    .zip(&d.other)
+                    .map(|(a, b)| {
+                        if (a - b).abs() <= noise {
+                            (*a, *a)
+                        } else {
+                            (a.min(*b), a.max(*b))
+                        }
+                    })
+                    .unzip();
                 bands.push(Band {
                     x: d.t.clone(),
-                    lo: d
-                        .reference
-                        .iter()
-                        .zip(&d.other)
-                        .map(|(a, b)| a.min(*b))
-                        .collect(),
-                    hi: d
-                        .reference
-                        .iter()
-                        .zip(&d.other)
-                        .map(|(a, b)| a.max(*b))
-                        .collect(),
+                    lo,
+                    hi,
                     colour: BAND,
                     opacity: BAND_OPACITY,
                 });
@@ -106,6 +113,7 @@ impl Comparison {
                         stroke: Stroke::dashed(Colour::GREY, 1),
                     })
                     .collect(),
+                min_y_span: d.min_span,
                 ..Panel::default()
             });
         }

@@ -23,6 +23,8 @@ pub struct View {
     pub goals: Path,
     /// Keep one unit the same length on both axes (paths in space), not for time plots.
     pub equal_aspect: bool,
+    /// The smallest span of values the y axis shows ([`super::figure::Panel::min_y_span`]).
+    pub min_y_span: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -119,6 +121,7 @@ impl Fan {
                     }],
                     x_range: ranges.map(|r| r.0),
                     y_range: ranges.map(|r| r.1),
+                    min_y_span: v.min_y_span,
                     ..Panel::default()
                 }
             })

@@ -136,6 +136,10 @@ pub struct Panel {
     /// Fixed ranges; `None` fits the data.
     pub x_range: Option<(f64, f64)>,
     pub y_range: Option<(f64, f64)>,
+    /// The smallest span of values a fitted y axis shows (0: none). Data that barely vary (a
+    /// joint held still) are drawn as the flat line they are, not magnified until their
+    /// rounding noise fills the panel and neighbouring ticks print the same label.
+    pub min_y_span: f64,
 }
 
 /// What a legend entry shows beside its label.
@@ -212,7 +216,15 @@ fn extent(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         })
 }
 
-fn padded((lo, hi): (f64, f64), fraction: f64) -> (f64, f64) {
+/// `(lo, hi)` widened about its middle to at least `min_span`, then padded by `fraction` of
+/// its span on both sides.
+fn padded((lo, hi): (f64, f64), fraction: f64, min_span: f64) -> (f64, f64) {
+    let (lo, hi) = if hi - lo < min_span {
+        let mid = 0.5 * (lo + hi);
+        (mid - 0.5 * min_span, mid + 0.5 * min_span)
+    } else {
+        (lo, hi)
+    };
     let span = hi - lo;
     if span <= f64::EPSILON * hi.abs().max(1.0) {
         let d = if hi == 0.0 { 1.0 } else { hi.abs() * 0.1 };
@@ -244,11 +256,11 @@ impl Panel {
         let empty = || PlotError::Empty(format!("panel {:?} has no data", self.title));
         let (x0, x1) = match self.x_range {
             Some(r) => r,
-            None => padded(self.x_extent().ok_or_else(empty)?, 0.0),
+            None => padded(self.x_extent().ok_or_else(empty)?, 0.0, 0.0),
         };
         let (y0, y1) = match self.y_range {
             Some(r) => r,
-            None => padded(self.y_extent().ok_or_else(empty)?, 0.06),
+            None => padded(self.y_extent().ok_or_else(empty)?, 0.06, self.min_y_span),
         };
         let mut chart = ChartBuilder::on(area)
             .caption(&self.title, (FONT, TEXT_SIZE + 1.0))
@@ -487,6 +499,41 @@ mod tests {
             panel_height: 200,
         };
         assert!(matches!(f.render(), Err(PlotError::Empty(_))));
+    }
+
+    /// The numbers printed as tick labels of a one-panel figure.
+    fn tick_labels(svg: &str) -> Vec<String> {
+        let doc = roxmltree::Document::parse(svg).unwrap();
+        doc.descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .filter_map(|n| n.text().map(|t| t.trim().to_string()))
+            .filter(|t| t.parse::<f64>().is_ok())
+            .collect()
+    }
+
+    #[test]
+    fn a_flat_line_is_drawn_flat_with_distinct_ticks() {
+        let mut p = panel();
+        // A joint held at -91.67325 deg, with the rounding noise of a learned reproduction.
+        p.lines[0].y = vec![-91.67325, -91.67325 + 1e-13, -91.67325 - 1e-13];
+        p.min_y_span = 1.0;
+        let svg = Figure {
+            title: "t".into(),
+            subtitle: None,
+            legend: vec![],
+            panels: vec![p],
+            columns: 1,
+            panel_height: 200,
+        }
+        .render()
+        .unwrap();
+        let labels = tick_labels(&svg);
+        let y: Vec<&String> = labels.iter().filter(|l| l.starts_with('-')).collect();
+        assert!(y.len() >= 2, "{labels:?}");
+        let mut distinct = y.clone();
+        distinct.dedup();
+        assert_eq!(distinct.len(), y.len(), "repeated tick labels: {y:?}");
+        assert!(y.iter().all(|l| l.len() <= "-92.0".len()), "{y:?}");
     }
 
     #[test]

@@ -187,6 +187,7 @@ pub fn tracking_figure(
                 t: trace.t.clone(),
                 reference: column(&trace.commanded, j),
                 other: column(&trace.measured, j),
+                min_span: 1.0,
             }
         })
         .collect();

@@ -14,6 +14,7 @@ mod fields;
 mod fetchable;
 mod lifecycle;
 mod limits;
+mod plan_grid;
 mod plots;
 mod postgres_db;
 mod robot_link;

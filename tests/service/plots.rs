@@ -164,6 +164,53 @@ async fn reproduction_has_a_demonstration_a_learned_curve_and_a_band_per_joint()
     assert!(c.has_text("x (mm)") && c.has_text("qw (1)"));
 }
 
+/// Joints 3 to 7 of the recording do not move (j4 holds -1.6 rad, -91.67325 deg): their axes
+/// show a degree around the value, not the reproduction's rounding noise, so no tick label
+/// needs more than two decimals (auto-scaled to 1e-13 rad they printed -91.67325 twice), and
+/// no error is shaded where there is none.
+#[tokio::test]
+async fn a_joint_that_does_not_move_is_drawn_flat() {
+    let l = learned_snake().await;
+    for figure in [
+        "plots/reproduction.svg",
+        "plots/plan.svg?goal=0.3,0.6,0,-1.6,0,0.7,0",
+    ] {
+        let f = svg(&l.app, &format!("{}/{figure}", l.base), &l.key).await;
+        let ticks: Vec<String> = f
+            .texts()
+            .into_iter()
+            .filter(|t| t.parse::<f64>().is_ok())
+            .collect();
+        assert!(!ticks.is_empty(), "{figure}");
+        for t in &ticks {
+            let decimals = t.split_once('.').map_or(0, |(_, d)| d.len());
+            assert!(decimals <= 2, "{figure}: tick label {t} in {ticks:?}");
+        }
+    }
+    let f = svg(
+        &l.app,
+        &format!("{}/plots/reproduction.svg", l.base),
+        &l.key,
+    )
+    .await;
+    // The bands of the still joints are drawn with no area: every point of the polygon's
+    // upper edge is also a point of its lower edge.
+    let flat = f
+        .doc()
+        .descendants()
+        .filter(|n| n.has_tag_name("polygon") && n.attribute("fill") == Some("#E69F00"))
+        .filter(|n| {
+            let pts: Vec<&str> = n.attribute("points").unwrap().split_whitespace().collect();
+            let (upper, lower) = pts.split_at(pts.len() / 2);
+            upper.iter().rev().eq(lower.iter())
+        })
+        .count();
+    assert!(
+        flat >= 5,
+        "{flat} flat bands for the 5 joints that do not move"
+    );
+}
+
 #[tokio::test]
 async fn error_over_normalised_time_has_one_curve_per_joint() {
     let l = learned_snake().await;

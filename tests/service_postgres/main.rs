@@ -42,6 +42,9 @@ mod lifecycle;
 #[path = "../service/limits.rs"]
 mod limits;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/plan_grid.rs"]
+mod plan_grid;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/postgres_db.rs"]
 mod postgres_db;
 #[cfg(dmp_postgres_tests)]

@@ -206,6 +206,15 @@ fn unit(space: Space, column: usize) -> (&'static str, f64) {
     }
 }
 
+/// The smallest span an axis in `unit` shows: 1 deg, 1 mm, 0.01 of a quaternion component.
+/// Smaller movements are drawn flat.
+pub(crate) fn min_span(unit: &str) -> f64 {
+    match unit {
+        "1" => 0.01,
+        _ => 1.0,
+    }
+}
+
 fn scaled(v: &[f64], k: f64) -> Vec<f64> {
     v.iter().map(|x| x * k).collect()
 }
@@ -260,6 +269,7 @@ pub fn reproduction_figure(
                 t: Vec::new(),
                 reference: Vec::new(),
                 other: Vec::new(),
+                min_span: min_span(u),
             };
             for (j, s) in subs.iter().enumerate() {
                 // Chained subtasks share their boundary sample: keep it once.
@@ -494,6 +504,7 @@ fn joint_views(recorded: &Plan, planned: &[Plan], space: Space) -> Vec<View> {
                         .collect(),
                 },
                 equal_aspect: false,
+                min_y_span: min_span(u),
             }
         })
         .collect()
@@ -738,6 +749,7 @@ pub fn fan_figure(
                 .collect(),
         },
         equal_aspect: true,
+        min_y_span: min_span("mm"),
     };
     Ok(Fan {
         title: format!("{}: plans for a grid of positions", model.task),

@@ -1,10 +1,16 @@
 //! Rolling a model's subtasks out one after the other: each starts where the previous one
 //! ended, with its velocity (a plan from a given start begins at rest), and lasts its recorded
 //! share of the total duration.
+//!
+//! **Decision: every sample is on the grid the plan states.** Sample `k` is at `k * dt`
+//! exactly, so each subtask's end is moved to the nearest multiple of `dt` (at least one step
+//! per subtask) and the plan lasts the requested duration rounded to a whole number of steps.
+//! (Rolling each subtask out over its exact share would make its step the largest that divides
+//! that share, 0.009924 s instead of the 0.01 s the header states.)
 
 use super::request::{pose_of, pose_row};
 use super::Plan;
-use crate::dmp::{DmpError, GoalScaling, RolloutSpec, TimeGrid};
+use crate::dmp::{DmpError, GoalScaling, RolloutSpec};
 use crate::http::error::{code, ApiError};
 use crate::service::learning::codec::Compiled;
 use crate::service::learning::CARTESIAN_COLUMNS;
@@ -65,15 +71,10 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
             Vec::new(),
         ),
     };
+    let steps = grid_steps(&recorded, scale, chain.dt);
     // The samples the subtasks will give (chained ones share their first with the previous
     // one's last), so the plan's columns are allocated once.
-    let samples: usize = recorded
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            TimeGrid::new(r * scale, chain.dt).map_or(0, |g| g.steps + 1 - usize::from(i > 0))
-        })
-        .sum();
+    let samples: usize = steps.iter().sum::<usize>() + 1;
     let columns = |n: usize| (0..n).map(|_| Vec::with_capacity(samples)).collect();
     let mut plan = Plan {
         space: chain.space,
@@ -93,9 +94,8 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
     };
     let mut start: Option<Vec<f64>> = chain.start.map(<[f64]>::to_vec);
     let mut start_velocity: Option<Vec<f64>> = start.as_ref().map(|_| vec![0.0; dims]);
-    let mut offset = 0.0;
     for (i, sub) in model.subtasks.iter().enumerate() {
-        let d = recorded[i] * scale;
+        let d = steps[i] as f64 * chain.dt;
         let piece = match chain.space {
             Space::Joint => {
                 let p = sub.joint.as_ref().expect("checked by the request");
@@ -156,8 +156,9 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
         let skip = usize::from(i > 0);
         plan.subtask_starts
             .push(plan.times.len().saturating_sub(skip));
+        let first = plan.times.len();
         plan.times
-            .extend(piece.times.iter().skip(skip).map(|t| t + offset));
+            .extend((first..first + piece.times.len() - skip).map(|k| k as f64 * chain.dt));
         for (dst, src) in [
             (&mut plan.position, &piece.position),
             (&mut plan.velocity, &piece.velocity),
@@ -167,8 +168,40 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
                 dst.extend_from_slice(&src[skip..]);
             }
         }
-        offset += piece.times[piece.times.len() - 1];
         start = Some(piece.position.iter().map(|c| c[c.len() - 1]).collect());
     }
     Ok(plan)
+}
+
+/// Steps of each subtask on the grid of `dt`: subtask `i`'s end at the multiple of `dt`
+/// nearest to the end of its recorded share (`recorded[i] * scale` after the previous ones),
+/// and at least one step each.
+fn grid_steps(recorded: &[f64], scale: f64, dt: f64) -> Vec<usize> {
+    let mut out = Vec::with_capacity(recorded.len());
+    let (mut end, mut at) = (0.0, 0usize);
+    for r in recorded {
+        end += r * scale;
+        let next = ((end / dt).round() as usize).max(at + 1);
+        out.push(next - at);
+        at = next;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::grid_steps;
+
+    #[test]
+    fn subtasks_end_on_the_grid_and_keep_their_shares() {
+        // 1.3 + 2.0 + 1.7 s at 0.01 s: exact multiples stay.
+        assert_eq!(grid_steps(&[1.3, 2.0, 1.7], 1.0, 0.01), vec![130, 200, 170]);
+        // Shares that fall between samples move to the nearest one; the total is the rounded
+        // duration, not the sum of rounded shares.
+        let s = grid_steps(&[1.234, 1.234, 1.234], 1.0, 0.01);
+        assert_eq!(s.iter().sum::<usize>(), 370);
+        assert!(s.iter().all(|&n| n == 123 || n == 124), "{s:?}");
+        // Shorter than a step each: one step each.
+        assert_eq!(grid_steps(&[0.001, 0.001], 1.0, 0.01), vec![1, 1]);
+    }
 }
