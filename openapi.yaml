@@ -458,7 +458,7 @@ paths:
         - { name: x-time-step, in: header, description: "Raw f32 only: seconds between samples.", schema: { type: string } }
         - { name: x-columns, in: header, description: "Raw f32 only: the 7 column names, comma-separated.", schema: { type: string } }
         - { name: boundaries, in: query, description: "CSV and raw f32 only: subtask boundaries, seconds from the first sample, comma-separated (one or more numbers; leave it out to segment automatically).", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?)*$" } }
-        - { name: layout, in: query, description: "CSV and raw f32 only.", schema: { type: string, enum: [optimized, equal, equal-phase] } }
+        - { name: layout, in: query, description: "CSV and raw f32 only (default equal).", schema: { type: string, enum: [equal, optimized, equal-phase] } }
         - { name: regression, in: query, description: "CSV and raw f32 only.", schema: { type: string, enum: [lwr, ls] } }
         - { name: kernels, in: query, description: "CSV and raw f32 only: a fixed kernel count.", schema: { type: integer, minimum: 2, maximum: 500 } }
         - { name: max_nde, in: query, description: "CSV and raw f32 only.", schema: { type: number, exclusiveMinimum: 0, maximum: 1 } }
@@ -1258,7 +1258,7 @@ components:
       type: object
       additionalProperties: false
       properties:
-        layout: { type: string, enum: [optimized, equal, equal-phase], default: optimized }
+        layout: { type: string, enum: [equal, optimized, equal-phase], default: equal, description: "equal (in normalised time; the measured best), optimized (the paper's, at the critical points) or equal-phase (the paper's baseline)." }
         regression: { type: string, enum: [lwr, ls], default: ls }
         kernels: { type: [integer, "null"], minimum: 2, maximum: 500, description: "A fixed count; absent searches per dimension." }
         max_nde: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.05 }

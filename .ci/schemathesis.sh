@@ -2,7 +2,9 @@
 # Property-based contract test: schemathesis (PyPI) against the served /openapi.yaml.
 # Starts the service on a temporary data directory, creates a clinic, keys, a patient with a
 # learned task, and runs schemathesis with the operator key and with the clinician key.
-# Checks: not_a_server_error, response_schema_conformance.
+# Checks: not_a_server_error, response_schema_conformance, and negative_data_rejection: of the
+# requests generated to violate the schema (the default mode generates both kinds), each must
+# be refused with a 4xx.
 #
 # With DMP_TEST_POSTGRES_URL (a PostgreSQL superuser's URL, as for the tests) the same run
 # follows on PostgreSQL: a scratch database owned by an ordinary role that applies the schema
@@ -118,7 +120,7 @@ run() {
   (cd "$work" && "$venv/bin/schemathesis" --config-file "$work/schemathesis.toml" run "$base/openapi.yaml" \
     --url "$base" \
     -H "Authorization: Bearer $key" \
-    --checks not_a_server_error,response_schema_conformance \
+    --checks not_a_server_error,response_schema_conformance,negative_data_rejection \
     --max-examples "${ST_MAX_EXAMPLES:-25}" \
     --workers 1 \
     --no-color \

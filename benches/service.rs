@@ -3,7 +3,7 @@
 //!
 //! Reports plan latency p50/p99 and throughput at 1, 16 and 64 concurrent clients (the
 //! bridge's format, little-endian f32), and learn latency of a 5-trial upload (default
-//! options: optimized layout, kernel-count search, joint and Cartesian space). Then the same
+//! options: equal layout, kernel-count search, joint and Cartesian space). Then the same
 //! plan request through the router in the benchmark's task, one at a time: the server's own
 //! time and CPU per plan, without sockets or clients.
 //!

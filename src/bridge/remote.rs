@@ -261,8 +261,15 @@ impl Remote {
     fn use_measurement(&mut self, m: &Measurement) {
         let mirrored = m.mirrored_joints();
         if m.state == FriState::Cmd && m.power != 0 {
-            if self.recording.as_ref().is_some_and(|r| r.started) {
-                self.fail_recording("left monitor mode");
+            // A recording needs monitor mode: one that began ends there, and one requested
+            // while the KRC is already in command mode (a second session of a robot left in
+            // CMD) fails at once instead of waiting for a MON that may never come.
+            if let Some(r) = &self.recording {
+                self.fail_recording(if r.started {
+                    "left monitor mode"
+                } else {
+                    "the KRC is in command mode; a recording needs monitor mode (friStop)"
+                });
             }
             if !self.in_cmd && !self.may_enter(m, &mirrored) {
                 // Not yet: mirror, as outside command mode, until two measurements in a row
@@ -730,6 +737,25 @@ mod tests {
         assert_eq!(c.krl.int[15], 10);
         let c = feed(&mut r, &msr(11, FriState::Mon, [0.1005; 7]));
         assert_eq!((c.seq.send, c.seq.refl), (0, 11), "own counter wraps");
+    }
+
+    #[test]
+    fn a_recording_asked_for_in_command_mode_fails_at_once() {
+        let mut r = remote();
+        let id = Uuid::new_v4();
+        r.apply(ToLoop::StartRecording {
+            id,
+            buffer: Vec::with_capacity(10),
+        });
+        r.on_measurement(&msr(1, FriState::Cmd, [0.1; 7]));
+        let events: Vec<_> = r.drain_events().collect();
+        assert!(
+            matches!(
+                events.as_slice(),
+                [Event::RecordingFailed { id: failed, reason }] if *failed == id && reason.contains("command mode")
+            ),
+            "{events:?}"
+        );
     }
 
     #[test]

@@ -15,7 +15,7 @@ use crate::dmp::GoalScaling;
 use crate::http::error::ApiError;
 use crate::service::activities::positions;
 use crate::service::learning::generalise::{check, CheckReport, CheckSpec};
-use crate::service::learning::{compile, learn, ActivityContext};
+use crate::service::learning::{compile, learn, ActivityContext, LearnSettings};
 use crate::storage::Space;
 
 /// Arguments of `generate`.
@@ -68,6 +68,47 @@ pub struct CheckArgs {
     /// Also write the whole report as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Learn with this kernel layout instead of the upload's (equal, optimized, equal-phase).
+    #[arg(long)]
+    pub layout: Option<String>,
+    /// Learn with this regression instead of the upload's (ls, lwr).
+    #[arg(long)]
+    pub regression: Option<String>,
+}
+
+/// What was learned for the check: the figures `check` prints before the grid.
+#[derive(Debug, Clone)]
+pub struct Learned {
+    pub layout: String,
+    pub regression: String,
+    pub subtasks: usize,
+    pub dimensions: usize,
+    pub kernels: usize,
+    pub parameter_bytes: u64,
+    /// Median and largest NDE max over the dimensions, fractions.
+    pub nde_median: f64,
+    pub nde_worst: f64,
+    pub seconds: f64,
+}
+
+impl Learned {
+    fn of(model: &crate::storage::LearnedModel, settings: &LearnSettings, seconds: f64) -> Learned {
+        let dims: Vec<&crate::storage::DimensionModel> =
+            model.subtasks.iter().flat_map(|s| &s.dimensions).collect();
+        let mut nde: Vec<f64> = dims.iter().map(|d| d.nde_max).collect();
+        nde.sort_by(f64::total_cmp);
+        Learned {
+            layout: settings.layout.clone(),
+            regression: settings.regression.clone(),
+            subtasks: model.subtasks.len(),
+            dimensions: dims.len(),
+            kernels: dims.iter().map(|d| d.kernels).sum(),
+            parameter_bytes: model.parameter_bytes(),
+            nde_median: nde.get(nde.len() / 2).copied().unwrap_or(f64::NAN),
+            nde_worst: nde.last().copied().unwrap_or(f64::NAN),
+            seconds,
+        }
+    }
 }
 
 /// A demonstration as the service's JSON upload: trials of `t` and `joints`, and the objects'
@@ -131,7 +172,7 @@ pub fn generate(args: &GenerateArgs) -> Result<(), CliError> {
 }
 
 /// Learns the demonstration and checks it over the grid.
-pub fn check_file(args: &CheckArgs) -> Result<CheckReport, CliError> {
+pub fn check_file(args: &CheckArgs) -> Result<(Learned, CheckReport), CliError> {
     let template = builtin(&args.activity).ok_or_else(|| {
         CliError::Input(format!(
             "--activity {}: one of drinking, eating, pouring",
@@ -159,7 +200,14 @@ pub fn check_file(args: &CheckArgs) -> Result<CheckReport, CliError> {
     };
     let bytes = std::fs::read(&args.demonstration)
         .map_err(|e| CliError::Input(format!("{}: {e}", args.demonstration.display())))?;
-    let upload = crate::service::upload::from_json(&bytes).map_err(input)?;
+    let mut upload = crate::service::upload::from_json(&bytes).map_err(input)?;
+    if let Some(l) = &args.layout {
+        upload.options.layout = l.clone();
+    }
+    if let Some(r) = &args.regression {
+        upload.options.regression = r.clone();
+    }
+    upload.options.validate().map_err(input)?;
     let objects = upload.objects.as_ref().ok_or_else(|| {
         CliError::Input("the demonstration has no \"objects\": where each object stood".into())
     })?;
@@ -167,6 +215,7 @@ pub fn check_file(args: &CheckArgs) -> Result<CheckReport, CliError> {
         template,
         objects: positions(objects).map_err(input)?,
     };
+    let started = std::time::Instant::now();
     let model = learn(
         &upload.trials,
         upload.boundaries.as_deref(),
@@ -174,6 +223,7 @@ pub fn check_file(args: &CheckArgs) -> Result<CheckReport, CliError> {
         Some(&context),
     )
     .map_err(input)?;
+    let learned = Learned::of(&model, &upload.options, started.elapsed().as_secs_f64());
     let compiled = compile(&model).map_err(|e| CliError::Failed(e.to_string()))?;
     let spec = CheckSpec {
         grid: Grid {
@@ -185,7 +235,7 @@ pub fn check_file(args: &CheckArgs) -> Result<CheckReport, CliError> {
         stretch_when_too_fast: !args.no_stretch,
         ..Default::default()
     };
-    check(&compiled, &spec, 1_000_000).map_err(input)
+    Ok((learned, check(&compiled, &spec, 1_000_000).map_err(input)?))
 }
 
 fn cell(v: Option<f64>, scale: f64, digits: usize) -> String {
@@ -193,7 +243,19 @@ fn cell(v: Option<f64>, scale: f64, digits: usize) -> String {
 }
 
 pub fn run_check(args: &CheckArgs) -> Result<(), CliError> {
-    let r = check_file(args)?;
+    let (l, r) = check_file(args)?;
+    println!(
+        "learned with {} layout, {} regression: {} subtasks, {} dimensions, {} kernels ({} parameter bytes), NDE max median {:.3} %, worst {:.3} %, in {:.0} ms",
+        l.layout,
+        l.regression,
+        l.subtasks,
+        l.dimensions,
+        l.kernels,
+        l.parameter_bytes,
+        100.0 * l.nde_median,
+        100.0 * l.nde_worst,
+        1e3 * l.seconds
+    );
     println!(
         "{} ({} space, {} generalisation), objects moved: {}; criteria: hand within {} mm and {} deg of every subtask's target, no limit crossed, hand speed profile correlation >= {}",
         r.activity,

@@ -238,13 +238,22 @@ async fn bootstrap_admin_key(
 }
 
 /// The service's logs: `DMP_LOG` (default `info`: a line per request), as JSON or text, on
-/// standard output.
+/// standard output; in colour only when that is a terminal (redirected to a file or a pipe,
+/// the lines carry no escape codes).
 pub fn init_logging(json: bool) {
-    init_logging_to(json, std::io::stdout);
+    use std::io::IsTerminal;
+    init_logging_with(json, std::io::stdout, std::io::stdout().is_terminal());
 }
 
-/// [`init_logging`] to another writer (the tests read the lines back).
+/// [`init_logging`] to another writer, without colour (the tests read the lines back).
 pub fn init_logging_to<W>(json: bool, writer: W)
+where
+    W: for<'w> tracing_subscriber::fmt::MakeWriter<'w> + Send + Sync + 'static,
+{
+    init_logging_with(json, writer, false);
+}
+
+fn init_logging_with<W>(json: bool, writer: W, colour: bool)
 where
     W: for<'w> tracing_subscriber::fmt::MakeWriter<'w> + Send + Sync + 'static,
 {
@@ -252,6 +261,7 @@ where
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(colour)
         .with_writer(writer);
     let _ = if json {
         // The request's span once (method, route, request id), not again as a list of the

@@ -246,11 +246,11 @@ async fn kernels_show_both_layouts_with_the_stored_count_and_the_critical_points
     // Every kernel in both panels, one legend key.
     assert_eq!(f.polylines(BLUE, "1"), 2 * j2 + 1);
     assert!(
-        f.has_text(&format!("equal: {j2} kernels")),
+        f.has_text(&format!("equal (in use): {j2} kernels")),
         "{:?}",
         f.texts()
     );
-    assert!(f.has_text(&format!("optimized (in use): {j2} kernels")));
+    assert!(f.has_text(&format!("optimized: {j2} kernels")));
     // The Snake's second coordinate turns several times: its critical points are marked in
     // both panels and in the legend.
     let critical = f
@@ -508,15 +508,30 @@ async fn a_background_learn_reports_progress_then_the_summary() {
         .unwrap();
     assert_eq!(summary["primitive_id"], job["summary"]["primitive_id"]);
 
-    // Another clinic cannot read the job; a failed learn reports the upload's problem.
+    // Another clinic cannot read the job.
     let other = app.clinic_setup("Clinic B").await;
     let res = app.get(&location, &other.clinician).send().await.unwrap();
     assert_eq!(problem(res, 404).await, "unknown_learn_job");
+    // A body that cannot be read is refused at once, as without the preference.
     let res = app
         .post(&format!("{base}/demonstrations"), &s.clinician)
         .header("content-type", "text/csv")
         .header("prefer", "respond-async")
         .body("t,j1,j2,j3,j4,j5,j6,j7\n0,0,0,0,0,0,0,x\n")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(problem(res, 400).await, "malformed_csv");
+    // A learn that fails (a recording in which nothing moves) reports its problem in the job.
+    let still: String = std::iter::once("t,j1,j2,j3,j4,j5,j6,j7".to_string())
+        .chain((0..50).map(|k| format!("{},0,0.3,0,-1.2,0,0.6,0", k as f64 / 100.0)))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let res = app
+        .post(&format!("{base}/demonstrations"), &s.clinician)
+        .header("content-type", "text/csv")
+        .header("prefer", "respond-async")
+        .body(still)
         .send()
         .await
         .unwrap();
@@ -537,8 +552,8 @@ async fn a_background_learn_reports_progress_then_the_summary() {
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
     assert_eq!(job["state"], "failed");
-    assert_eq!(job["error"]["status"], 400);
-    assert_eq!(job["error"]["code"], "malformed_csv");
+    assert_eq!(job["error"]["status"], 422);
+    assert_eq!(job["error"]["code"], "learning_failed");
 }
 
 #[tokio::test]

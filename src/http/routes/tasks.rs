@@ -237,19 +237,15 @@ fn prefers_async(headers: &HeaderMap) -> bool {
         .any(|p| p.trim().eq_ignore_ascii_case("respond-async"))
 }
 
-/// Parse, learn (reporting progress) and store an upload; the summary of what was learned.
+/// Learn (reporting progress) and store a parsed upload; the summary of what was learned.
 async fn learn_and_store(
     state: &AppState,
     caller: &Caller,
-    clinic: Uuid,
-    pid: Uuid,
-    task: &str,
-    input: UploadInput,
+    (clinic, pid, task): (Uuid, Uuid, &str),
+    upload: upload::Upload,
+    activity: Option<learning::ActivityContext>,
     progress: impl Fn(usize, usize) + Send + Sync + 'static,
 ) -> ApiResult<TaskSummary> {
-    let upload = state.compute(move || input.parse()).await?;
-    // Object positions make the upload a demonstration of an activity (only JSON has them).
-    let activity = activities::context(state, clinic, task, upload.objects.as_ref()).await?;
     let (upload, model) = state.learn(caller.role, upload, activity, progress).await?;
     let demo = Demonstration {
         id: Uuid::new_v4(),
@@ -277,6 +273,10 @@ async fn learn_and_store(
 
 /// Upload a demonstration (JSON, CSV or raw f32), learn it, store trials and model: 201 with
 /// the summary; or, with `Prefer: respond-async`, 202 with a learn job to poll for progress.
+///
+/// **Decision: an asynchronous upload is read and validated before the 202**, like a
+/// synchronous one: a body that cannot be read or used is refused at once with its problem,
+/// and the job only ever reports what learning found.
 pub async fn upload(
     State(state): State<AppState>,
     caller: Caller,
@@ -290,6 +290,9 @@ pub async fn upload(
     let input = UploadInput::new(query, &headers, body)?;
     // Unknown patient before any work (and no work for another clinic's ids).
     state.storage.get_patient(clinic, pid).await?;
+    let upload = state.compute(move || input.parse()).await?;
+    // Object positions make the upload a demonstration of an activity (only JSON has them).
+    let activity = activities::context(&state, clinic, &task, upload.objects.as_ref()).await?;
     let location = format!("/v1/patients/{pid}/tasks/{task}");
     if prefers_async(&headers) {
         let job = state.learn_jobs.start(clinic, pid, &task)?;
@@ -298,14 +301,18 @@ pub async fn upload(
         let state2 = state.clone();
         state.writes.spawn(async move {
             let reporter = job.clone();
-            let result =
-                learn_and_store(&state2, &caller, clinic, pid, &task, input, move |d, t| {
-                    reporter.report(d, t)
-                })
-                .await
-                .and_then(|s| {
-                    serde_json::to_value(s).map_err(|e| ApiError::Internal(format!("summary: {e}")))
-                });
+            let result = learn_and_store(
+                &state2,
+                &caller,
+                (clinic, pid, &task),
+                upload,
+                activity,
+                move |d, t| reporter.report(d, t),
+            )
+            .await
+            .and_then(|s| {
+                serde_json::to_value(s).map_err(|e| ApiError::Internal(format!("summary: {e}")))
+            });
             job.finish(result);
         });
         return Ok((
@@ -321,7 +328,15 @@ pub async fn upload(
         )
             .into_response());
     }
-    let summary = learn_and_store(&state, &caller, clinic, pid, &task, input, |_, _| {}).await?;
+    let summary = learn_and_store(
+        &state,
+        &caller,
+        (clinic, pid, &task),
+        upload,
+        activity,
+        |_, _| {},
+    )
+    .await?;
     Ok((
         StatusCode::CREATED,
         [(header::LOCATION, location)],

@@ -10,7 +10,8 @@ use serde_json::json;
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct LearnSettings {
-    /// Kernel layout: `optimized` (the paper's, eq. 5-9), `equal` (equal in time), `equal-phase`.
+    /// Kernel layout: `equal` (equal in normalised time, the measured best and the default),
+    /// `optimized` (the paper's, eq. 5-9) or `equal-phase` (the paper's baseline).
     pub layout: String,
     /// Regression: `ls` (global least squares, the core's measured best) or `lwr` (the paper's).
     pub regression: String,
@@ -34,7 +35,10 @@ pub struct LearnSettings {
 impl Default for LearnSettings {
     fn default() -> Self {
         LearnSettings {
-            layout: "optimized".into(),
+            // The measured best (README, "Measured on the LASA shapes" and "The default
+            // layout"): as accurate as the optimized layout on both data sources, never
+            // more kernels, and two to four times cheaper to learn.
+            layout: "equal".into(),
             regression: "ls".into(),
             kernels: None,
             max_nde: 0.05,
