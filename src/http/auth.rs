@@ -204,6 +204,19 @@ pub async fn authenticate(state: &AppState, token: &str) -> Result<Caller, ApiEr
     })
 }
 
+/// The refusal of a key whose role the route does not admit.
+fn forbidden(access: Access, role: Role) -> ApiError {
+    let key = match role {
+        Role::Admin => "an admin (operator)",
+        Role::Clinician => "a clinician",
+        Role::Bridge => "a bridge",
+    };
+    ApiError::Forbidden(format!(
+        "This route needs {}; your key is {key} key.",
+        access.describe()
+    ))
+}
+
 /// Route layer: authenticate, check the route's [`Access`], store the [`Caller`].
 pub async fn authorize(
     State((state, access)): State<(AppState, Access)>,
@@ -214,11 +227,7 @@ pub async fn authorize(
         let token = bearer(req.headers())?;
         let mut caller = authenticate(&state, token).await?;
         if !access.admits(caller.role) {
-            return Err(ApiError::Forbidden(format!(
-                "This route needs {}; your key is a {} key.",
-                access.describe(),
-                caller.role.as_str()
-            )));
+            return Err(forbidden(access, caller.role));
         }
         caller.request_id = req
             .headers()
@@ -250,6 +259,14 @@ mod tests {
         assert!(admin_key_from("short".into()).is_err());
         assert!(admin_key_from(format!("dmpk_{}", "x".repeat(40))).is_err());
         assert!(admin_key_from("y".repeat(40)).is_ok());
+    }
+
+    #[test]
+    fn a_refusal_names_the_role_in_words() {
+        let m = forbidden(Access::Clinician, Role::Admin).to_string();
+        assert!(m.ends_with("your key is an admin (operator) key."), "{m}");
+        let m = forbidden(Access::Admin, Role::Bridge).to_string();
+        assert!(m.ends_with("your key is a bridge key."), "{m}");
     }
 
     #[test]

@@ -486,19 +486,23 @@ mod tests {
         assert_eq!(doc.root_element().attribute("width"), Some("800"));
     }
 
-    #[test]
-    fn an_empty_panel_is_an_error_not_a_blank_figure() {
-        let mut p = panel();
-        p.lines.clear();
-        let f = Figure {
+    /// A figure of `p` alone.
+    fn alone(p: Panel) -> Figure {
+        Figure {
             title: "t".into(),
             subtitle: None,
             legend: vec![],
             panels: vec![p],
             columns: 1,
             panel_height: 200,
-        };
-        assert!(matches!(f.render(), Err(PlotError::Empty(_))));
+        }
+    }
+
+    #[test]
+    fn an_empty_panel_is_an_error_not_a_blank_figure() {
+        let mut p = panel();
+        p.lines.clear();
+        assert!(matches!(alone(p).render(), Err(PlotError::Empty(_))));
     }
 
     /// The numbers printed as tick labels of a one-panel figure.
@@ -517,16 +521,7 @@ mod tests {
         // A joint held at -91.67325 deg, with the rounding noise of a learned reproduction.
         p.lines[0].y = vec![-91.67325, -91.67325 + 1e-13, -91.67325 - 1e-13];
         p.min_y_span = 1.0;
-        let svg = Figure {
-            title: "t".into(),
-            subtitle: None,
-            legend: vec![],
-            panels: vec![p],
-            columns: 1,
-            panel_height: 200,
-        }
-        .render()
-        .unwrap();
+        let svg = alone(p).render().unwrap();
         let labels = tick_labels(&svg);
         let y: Vec<&String> = labels.iter().filter(|l| l.starts_with('-')).collect();
         assert!(y.len() >= 2, "{labels:?}");

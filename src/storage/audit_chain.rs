@@ -18,6 +18,7 @@
 //! one byte 1, its UTF-8 length as 8 bytes big-endian, and its bytes; in the order `at`,
 //! `actor`, `role`, `action`, `resource`, `request_id`, `detail`.
 
+use super::AuditEntry;
 use sha2::{Digest, Sha256};
 
 /// What the first row of a log is chained to.
@@ -70,21 +71,8 @@ pub fn next(prev: Option<&[u8]>, f: &Fields<'_>) -> [u8; 32] {
     link(prev.unwrap_or(&GENESIS), f)
 }
 
-/// One stored row as [`verify`] reads it.
-#[derive(Debug, Clone)]
-pub struct StoredRow {
-    pub seq: i64,
-    pub at: String,
-    pub actor: String,
-    pub role: String,
-    pub action: String,
-    pub resource: String,
-    pub request_id: Option<String>,
-    pub detail: Option<String>,
-    pub hash: Option<Vec<u8>>,
-}
-
-impl StoredRow {
+impl AuditEntry {
+    /// The fields the chain hashes.
     pub fn fields(&self) -> Fields<'_> {
         Fields {
             at: &self.at,
@@ -139,7 +127,7 @@ pub struct Intact {
 /// `contiguous`, `seq` must also run 1, 2, 3... (SQLite's log; PostgreSQL numbers the rows of
 /// every clinic from one sequence, so its gaps mean nothing).
 pub fn verify(
-    rows: impl IntoIterator<Item = StoredRow>,
+    rows: impl IntoIterator<Item = AuditEntry>,
     contiguous: bool,
 ) -> Result<Intact, Break> {
     let mut prev: Option<(i64, [u8; 32])> = None;
@@ -164,7 +152,7 @@ pub fn verify(
             return Err(Break::Unsealed { seq: row.seq });
         };
         let expected = link(prev.as_ref().map_or(&GENESIS, |(_, h)| h), &row.fields());
-        if stored != expected {
+        if stored != hex::encode(expected) {
             return Err(Break::Mismatch {
                 seq: row.seq,
                 after: prev.map_or("the start of the log".into(), |(s, _)| format!("seq {s}")),
@@ -214,10 +202,10 @@ impl std::fmt::Display for LogVerdict {
 mod tests {
     use super::*;
 
-    fn log(n: i64) -> Vec<StoredRow> {
-        let mut rows: Vec<StoredRow> = Vec::new();
+    fn log(n: i64) -> Vec<AuditEntry> {
+        let mut rows: Vec<AuditEntry> = Vec::new();
         for seq in 1..=n {
-            let mut r = StoredRow {
+            let mut r = AuditEntry {
                 seq,
                 at: format!("2026-01-01T00:00:{seq:02}Z"),
                 actor: "k1".into(),
@@ -228,7 +216,11 @@ mod tests {
                 detail: None,
                 hash: None,
             };
-            r.hash = Some(next(rows.last().and_then(|p| p.hash.as_deref()), &r.fields()).to_vec());
+            let prev = rows
+                .last()
+                .and_then(|p| p.hash.as_deref())
+                .map(|h| hex::decode(h).unwrap());
+            r.hash = Some(hex::encode(next(prev.as_deref(), &r.fields())));
             rows.push(r);
         }
         rows
@@ -239,7 +231,7 @@ mod tests {
         let rows = log(5);
         let intact = verify(rows.clone(), true).unwrap();
         assert_eq!(intact.rows, 5);
-        assert_eq!(intact.head.to_vec(), rows[4].hash.clone().unwrap());
+        assert_eq!(hex::encode(intact.head), rows[4].hash.clone().unwrap());
         assert_eq!(verify(Vec::new(), true).unwrap().head, GENESIS);
     }
 
@@ -261,8 +253,8 @@ mod tests {
         // Re-inserted with new content and a hash recomputed to link: the next row breaks.
         let mut reinserted = log(5);
         reinserted[1].detail = Some("nothing happened".into());
-        reinserted[1].hash =
-            Some(next(reinserted[0].hash.as_deref(), &reinserted[1].fields()).to_vec());
+        let before = hex::decode(reinserted[0].hash.as_deref().unwrap()).unwrap();
+        reinserted[1].hash = Some(hex::encode(next(Some(&before), &reinserted[1].fields())));
         let b = verify(reinserted, true).unwrap_err();
         assert_eq!(b.seq(), 3);
         assert!(b.to_string().contains("seq 2"), "{b}");

@@ -7,21 +7,13 @@
 use crate::support::{spawn_app, upload_json, TestApp};
 use dmp_planner::storage::audit_chain::{self, Fields};
 use serde_json::Value;
-use sqlx::Row;
 use sqlx::{Connection, Executor};
 use std::path::Path;
 
 /// A clinic with a patient, a learned task, reads and a refused plan: a log of some rows.
 async fn busy_clinic(app: &TestApp) -> crate::support::Setup {
-    let s = app.clinic_setup("Audited").await;
+    let s = app.learned_setup("Audited").await;
     let p = format!("/v1/patients/{}", s.patient);
-    let res = app
-        .post(&format!("{p}/tasks/drinking/demonstrations"), &s.clinician)
-        .json(&upload_json(2))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
     for url in [
         format!("{p}/tasks"),
         format!("{p}/tasks/drinking"),
@@ -41,15 +33,10 @@ async fn busy_clinic(app: &TestApp) -> crate::support::Setup {
 }
 
 async fn entries(app: &TestApp, key: &str) -> Vec<Value> {
-    let v: Value = app
-        .get("/v1/audit?limit=1000", key)
-        .send()
-        .await
+    app.json("/v1/audit?limit=1000", key).await["entries"]
+        .as_array()
         .unwrap()
-        .json()
-        .await
-        .unwrap();
-    v["entries"].as_array().unwrap().clone()
+        .clone()
 }
 
 fn fields(e: &Value) -> Fields<'_> {
@@ -162,6 +149,7 @@ async fn rows_changed_behind_the_services_back_are_named_on_sqlite() {
     }
     let app = spawn_app().await;
     let s = busy_clinic(&app).await;
+    let listed = entries(&app, &s.clinician).await;
     let data = app.stop().await;
     let root = data.dir.path();
     let (code, report) = verify(&["--data-dir", root.to_str().unwrap()]);
@@ -225,43 +213,28 @@ async fn rows_changed_behind_the_services_back_are_named_on_sqlite() {
 
     // Re-inserted with other content and a hash recomputed to link to the row before it: that
     // row passes, and the next one, chained to the original, names it.
-    let mut conn = sqlite(&root.join(&catalog_log)).await;
-    let rows: Vec<audit_chain::StoredRow> = sqlx::query(
-        "SELECT seq, at, actor, role, action, resource, request_id, detail, hash FROM audit \
-         WHERE seq IN (2, 3) ORDER BY seq",
-    )
-    .fetch_all(&mut conn)
-    .await
-    .unwrap()
-    .iter()
-    .map(|r| audit_chain::StoredRow {
-        seq: r.get(0),
-        at: r.get(1),
-        actor: r.get(2),
-        role: r.get(3),
-        action: r.get(4),
-        resource: r.get(5),
-        request_id: r.get(6),
-        detail: r.get(7),
-        hash: r.get(8),
-    })
-    .collect();
-    conn.close().await.unwrap();
-    let mut row = rows[1].clone();
-    row.resource = "patients/nobody".into();
-    let forged = audit_chain::next(rows[0].hash.as_deref(), &row.fields());
-    let text = |v: &Option<String>| v.as_ref().map_or("NULL".into(), |r| format!("'{r}'"));
+    let (before, mut row) = (&listed[1], listed[2].clone());
+    assert_eq!(
+        (before["seq"].as_i64(), row["seq"].as_i64()),
+        (Some(2), Some(3))
+    );
+    row["resource"] = "patients/nobody".into();
+    let forged = audit_chain::next(
+        Some(&hex::decode(before["hash"].as_str().unwrap()).unwrap()),
+        &fields(&row),
+    );
+    let text = |v: &Value| v.as_str().map_or("NULL".into(), |t| format!("'{t}'"));
     let reinserted = tamper(format!(
         "DELETE FROM audit WHERE seq = 3; \
          INSERT INTO audit (seq, at, actor, role, action, resource, request_id, detail, hash) \
-         VALUES (3, '{}', '{}', '{}', '{}', '{}', {}, {}, x'{}')",
-        row.at,
-        row.actor,
-        row.role,
-        row.action,
-        row.resource,
-        text(&row.request_id),
-        text(&row.detail),
+         VALUES (3, {}, {}, {}, {}, {}, {}, {}, x'{}')",
+        text(&row["at"]),
+        text(&row["actor"]),
+        text(&row["role"]),
+        text(&row["action"]),
+        text(&row["resource"]),
+        text(&row["request_id"]),
+        text(&row["detail"]),
         hex::encode(forged)
     ))
     .await;

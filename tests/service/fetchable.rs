@@ -2,21 +2,14 @@
 //! with the robot's, and its address answers with it (its tracking figure and cancel say why
 //! they cannot apply), not 404.
 
-use crate::support::{problem, spawn_app, upload_json};
+use crate::support::{problem, spawn_app};
 use serde_json::{json, Value};
 
 #[tokio::test]
 async fn an_execution_recorded_by_its_outcome_can_be_fetched() {
     let app = spawn_app().await;
-    let s = app.clinic_setup("Listed").await;
+    let s = app.learned_setup("Listed").await;
     let task = format!("/v1/patients/{}/tasks/drinking", s.patient);
-    let res = app
-        .post(&format!("{task}/demonstrations"), &s.clinician)
-        .json(&upload_json(1))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
     let res = app
         .post(&format!("{task}/executions"), &s.bridge)
         .json(&json!({"outcome": "succeeded", "notes": "all well"}))
@@ -25,14 +18,7 @@ async fn an_execution_recorded_by_its_outcome_can_be_fetched() {
         .unwrap();
     assert_eq!(res.status(), 201);
     let created: Value = res.json().await.unwrap();
-    let listed: Value = app
-        .get(&format!("{task}/executions"), &s.bridge)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let listed = app.json(&format!("{task}/executions"), &s.bridge).await;
     let ids: Vec<&str> = listed["executions"]
         .as_array()
         .unwrap()

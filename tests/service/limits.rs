@@ -2,29 +2,14 @@
 //! by inverse kinematics) and on the samples a learn fits; and a learn that misses its own
 //! error threshold is refused with its figures unless the upload asks to keep it.
 
-use crate::support::{problem, spawn_app, spawn_app_with, trial, upload_json, Setup, TestApp};
+use crate::support::{problem, spawn_app, spawn_app_with, trial, upload_json};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
-
-async fn learned(app: &TestApp, name: &str) -> Setup {
-    let s = app.clinic_setup(name).await;
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(&upload_json(2))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    s
-}
 
 #[tokio::test]
 async fn default_limits_refuse_the_plans_that_cost_seconds() {
     let app = spawn_app().await;
-    let s = learned(&app, "Costly").await;
+    let s = app.learned_setup("Costly").await;
     let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
     let start = "0,0.3,0,-1.2,0,0.6,0";
     // 200,000 samples solved one by one by inverse kinematics: refused to either role.
@@ -65,7 +50,7 @@ async fn limits_are_per_role_and_configurable() {
         config.limits.set(setting).unwrap();
     }
     let app = spawn_app_with(config).await;
-    let s = learned(&app, "Configured").await;
+    let s = app.learned_setup("Configured").await;
     let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
     let ask = |url: String, key: &str| app.get(&url, key).send();
     // 600 samples: over the bridge's 500, under the clinician's 1000.
@@ -158,14 +143,9 @@ async fn a_learn_that_misses_its_threshold_is_refused_with_its_figures() {
             assert!(d["name"].is_string() && d["kernels"].is_u64(), "{d}");
         }
     }
-    let tasks: Value = app
-        .get(&format!("/v1/patients/{}/tasks", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let tasks = app
+        .json(&format!("/v1/patients/{}/tasks", s.patient), &s.clinician)
+        .await;
     assert_eq!(tasks["tasks"], json!([]), "a refused learn was stored");
     // Asked to keep it, the same upload is stored, with the figures that say how poor it is.
     let mut keep = short_upload(10);

@@ -1,21 +1,14 @@
 //! A plan's samples are on the grid its `x-time-step` states: sample `k` at `k * dt`, in
 //! every space and format, whatever the duration.
 
-use crate::support::{spawn_app, upload_json};
+use crate::support::spawn_app;
 use serde_json::Value;
 
 #[tokio::test]
 async fn every_sample_is_on_the_stated_grid() {
     let app = spawn_app().await;
-    let s = app.clinic_setup("Grid").await;
+    let s = app.learned_setup("Grid").await;
     let task = format!("/v1/patients/{}/tasks/drinking", s.patient);
-    let res = app
-        .post(&format!("{task}/demonstrations"), &s.clinician)
-        .json(&upload_json(2))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
     for query in [
         "dt=0.01",
         "dt=0.01&duration=4.567",

@@ -1,7 +1,7 @@
 //! A shutdown is bounded: learns still running when its deadline passes are abandoned, and
 //! nothing of them is stored.
 
-use crate::support::{spawn_app_with, spawn_in, TestApp};
+use crate::support::{spawn_app_with, spawn_in};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
@@ -31,16 +31,6 @@ fn slow_upload() -> Value {
     })
 }
 
-async fn job(app: &TestApp, key: &str, location: &str) -> Value {
-    app.get(location, key)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap()
-}
-
 #[tokio::test]
 async fn learns_running_at_the_deadline_are_abandoned_and_store_nothing() {
     let timeout = Duration::from_millis(300);
@@ -63,7 +53,7 @@ async fn learns_running_at_the_deadline_are_abandoned_and_store_nothing() {
     // Wait until the learn is under way, and far from done.
     let started = Instant::now();
     loop {
-        let j = job(&app, &s.clinician, &location).await;
+        let j = app.json(&location, &s.clinician).await;
         assert_eq!(j["state"], "running", "{j}");
         let (done, total) = (j["done"].as_u64().unwrap(), j["total"].as_u64().unwrap());
         if total > 0 && done >= 1 {
@@ -89,14 +79,7 @@ async fn learns_running_at_the_deadline_are_abandoned_and_store_nothing() {
     );
 
     let app = spawn_in(data, config).await;
-    let listed: Value = app
-        .get(&tasks, &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let listed = app.json(&tasks, &s.clinician).await;
     assert_eq!(listed["tasks"], json!([]), "an abandoned learn was stored");
     let res = app
         .get(&format!("{tasks}/drinking"), &s.clinician)

@@ -6,36 +6,16 @@
 use crate::support::{problem, spawn_app, trial_csv, upload_json, Setup, TestApp};
 use serde_json::{json, Value};
 
-async fn learned(app: &TestApp) -> Setup {
-    let s = app.clinic_setup("Strict").await;
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(&upload_json(2))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    s
-}
-
 async fn tasks_of(app: &TestApp, s: &Setup) -> Value {
-    app.get(&format!("/v1/patients/{}/tasks", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json::<Value>()
-        .await
-        .unwrap()["tasks"]
+    app.json(&format!("/v1/patients/{}/tasks", s.patient), &s.clinician)
+        .await["tasks"]
         .clone()
 }
 
 #[tokio::test]
 async fn a_list_with_an_empty_item_or_a_trailing_comma_is_refused() {
     let app = spawn_app().await;
-    let s = learned(&app).await;
+    let s = app.learned_setup("Strict").await;
     let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
     // Eight items, one empty: joints 3-7 were planned shifted by one.
     for query in [
@@ -209,7 +189,7 @@ async fn learn_options_are_validated_alike_for_every_upload_format() {
 #[tokio::test]
 async fn nulls_and_unknown_members_the_schema_forbids_are_refused() {
     let app = spawn_app().await;
-    let s = learned(&app).await;
+    let s = app.learned_setup("Strict").await;
     let admin = crate::support::ADMIN_KEY;
     let patient = format!("/v1/patients/{}", s.patient);
     let cases: Vec<(&str, String, &str, Value)> = vec![
@@ -325,7 +305,7 @@ async fn nulls_and_unknown_members_the_schema_forbids_are_refused() {
 #[tokio::test]
 async fn accept_weights_of_zero_are_refusals() {
     let app = spawn_app().await;
-    let s = learned(&app).await;
+    let s = app.learned_setup("Strict").await;
     let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
     let ask = |accept: &'static str| app.get(&plan, &s.bridge).header("accept", accept).send();
     let res = ask("application/json;q=0, text/csv;q=0, application/octet-stream;q=0")

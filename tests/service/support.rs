@@ -163,6 +163,29 @@ impl TestApp {
             .to_string()
     }
 
+    /// The JSON body of a GET of `path` with `key`, which must succeed.
+    pub async fn json(&self, path: &str, key: &str) -> Value {
+        let res = self.get(path, key).send().await.unwrap();
+        assert!(res.status().is_success(), "{path}: {}", res.status());
+        res.json().await.unwrap()
+    }
+
+    /// [`Self::clinic_setup`] with the patient's `drinking` learned from two trials.
+    pub async fn learned_setup(&self, name: &str) -> Setup {
+        let s = self.clinic_setup(name).await;
+        let res = self
+            .post(
+                &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
+                &s.clinician,
+            )
+            .json(&upload_json(2))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+        s
+    }
+
     /// A clinic with a clinician key, a bridge key and one patient.
     pub async fn clinic_setup(&self, name: &str) -> Setup {
         let clinic = self.create_clinic(name).await;

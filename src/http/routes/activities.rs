@@ -2,6 +2,7 @@
 //! ending at a fixed place or at a named object), and the generalisation check of a patient's
 //! learned activity over a grid of object positions.
 
+use super::audited;
 use crate::activities::{builtin, template::BUILTIN, ActivityTemplate, SubtaskTemplate};
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
@@ -138,18 +139,17 @@ pub async fn generalisation(
     let report = state
         .plan_compute(move || generalise::check(&model, &spec, max_samples))
         .await;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            if report.is_ok() {
-                "plan"
-            } else {
-                "plan_refused"
-            },
-            &format!("patients/{pid}/tasks/{task}/generalisation"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        if report.is_ok() {
+            "plan"
+        } else {
+            "plan_refused"
+        },
+        &format!("patients/{pid}/tasks/{task}/generalisation"),
+    )
+    .await?;
     Ok(Json(report?))
 }

@@ -1,6 +1,7 @@
 //! Clinicians: patients, their export and erasure, and the clinic's audit log.
 
 use super::admin::{audit_page, Audit, AuditQuery};
+use super::audited;
 use crate::http::auth::Caller;
 use crate::http::error::ApiResult;
 use crate::http::extract::{id, ApiPath, ApiQuery};
@@ -60,10 +61,7 @@ pub struct Patients {
 pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Json<Patients>> {
     let clinic = caller.clinic()?;
     let patients = state.storage.list_patients(clinic).await?;
-    state
-        .storage
-        .audit_read(&caller.actor(), clinic, "read", "patients")
-        .await?;
+    audited(&state, &caller, clinic, "read", "patients").await?;
     Ok(Json(Patients { patients }))
 }
 
@@ -88,10 +86,7 @@ pub async fn show(
     let patient = state.storage.get_patient(clinic, pid).await?;
     let tasks = state.storage.list_tasks(clinic, pid).await?;
     let database_bytes = state.storage.patient_file_bytes(clinic, pid).await?;
-    state
-        .storage
-        .audit_read(&caller.actor(), clinic, "read", &format!("patients/{pid}"))
-        .await?;
+    audited(&state, &caller, clinic, "read", &format!("patients/{pid}")).await?;
     Ok(Json(PatientDetail {
         parameter_bytes: tasks.iter().map(|t| t.parameter_bytes).sum(),
         patient,

@@ -2,6 +2,7 @@
 //! and an execution's tracking. Scoped like the data they show: a clinician's own clinic only,
 //! and every figure of patient data is an audited read.
 
+use super::audited;
 use super::robots::{job_of, recorded_execution};
 use super::tasks::{choose_model, ids, PlanQuery};
 use crate::http::auth::Caller;
@@ -62,15 +63,14 @@ async fn learned(
         .storage
         .latest_demonstration(clinic, pid, task)
         .await?;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks/{task}/plots/{what}"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks/{task}/plots/{what}"),
+    )
+    .await?;
     Ok(Learned {
         stored,
         compiled,
@@ -183,15 +183,14 @@ pub async fn plan(
     let (pid, task) = ids(&patient_id, &task)?;
     let spec = q.into_spec()?;
     let (compiled, _) = choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "plan",
-            &format!("patients/{pid}/tasks/{task}/plots/plan"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "plan",
+        &format!("patients/{pid}/tasks/{task}/plots/plan"),
+    )
+    .await?;
     let max = state
         .config
         .limits
@@ -230,15 +229,14 @@ pub async fn fan(
     };
     let stored = state.storage.current_model(clinic, pid, &task).await?;
     let compiled = state.models.get(&stored)?;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "plan",
-            &format!("patients/{pid}/tasks/{task}/plots/fan"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "plan",
+        &format!("patients/{pid}/tasks/{task}/plots/fan"),
+    )
+    .await?;
     let max = state.config.limits.of(caller.role).plan(true);
     draw(&state, move || {
         Ok(learning::fan_figure(&stored, &compiled, &grid, max)?.figure()?)
@@ -272,15 +270,14 @@ pub async fn tracking(
         }
         other => other?,
     };
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks/{task}/executions/{}/tracking", job.id),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks/{task}/executions/{}/tracking", job.id),
+    )
+    .await?;
     let trace: ExecutionTrace = match job.trace.as_deref() {
         None => {
             return Err(ApiError::invalid(

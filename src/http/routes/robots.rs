@@ -2,6 +2,7 @@
 //! the patient's task; the bridge polls `/v1/robots/{robot}/work` and reports back (why it
 //! polls: [`crate::service::robots`]).
 
+use super::audited;
 use super::tasks;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
@@ -220,15 +221,14 @@ pub async fn get_execution(
         }
         Err(e) => return Err(e),
     };
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks/{task}/executions/{eid}"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks/{task}/executions/{eid}"),
+    )
+    .await?;
     Ok(body)
 }
 
@@ -340,15 +340,14 @@ pub async fn get_recording(
         JobKind::Recording,
     )
     .await?;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks/{task}/recordings/{}", job.id),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks/{task}/recordings/{}", job.id),
+    )
+    .await?;
     Ok(Json(job))
 }
 

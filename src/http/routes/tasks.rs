@@ -1,6 +1,7 @@
 //! A patient's tasks: uploading demonstrations (learned on arrival), the learned summary,
 //! relearning, plans, and the executions the bridge reports.
 
+use super::audited;
 use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
@@ -39,15 +40,14 @@ pub async fn list(
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
     let tasks = state.storage.list_tasks(clinic, pid).await?;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks"),
+    )
+    .await?;
     Ok(Json(Tasks { tasks }))
 }
 
@@ -147,15 +147,14 @@ pub async fn summary_get(
 ) -> ApiResult<TaskSummary> {
     let m = state.storage.current_model(clinic, pid, task).await?;
     let bytes = state.storage.patient_file_bytes(clinic, pid).await?;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks/{task}"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks/{task}"),
+    )
+    .await?;
     Ok(build_summary(pid, &m, bytes))
 }
 
@@ -356,15 +355,14 @@ pub async fn learn_job(
     let jid = id(&job_id, "learn job")?;
     // A finished job holds the whole summary: reading it is a read like the summary's.
     let view = state.learn_jobs.get(clinic, pid, &task, jid)?.view();
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks/{task}/learn-jobs/{jid}"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks/{task}/learn-jobs/{jid}"),
+    )
+    .await?;
     Ok(Json(view))
 }
 
@@ -545,19 +543,18 @@ async fn plan(
         choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
     let planned = roll_out(&state, caller.role, model, &spec).await;
     // The model was read whether or not the plan is refused: both are audited.
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            if planned.is_ok() {
-                "plan"
-            } else {
-                "plan_refused"
-            },
-            &format!("patients/{pid}/tasks/{task}"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        if planned.is_ok() {
+            "plan"
+        } else {
+            "plan_refused"
+        },
+        &format!("patients/{pid}/tasks/{task}"),
+    )
+    .await?;
     let mut planned = planned?;
     planned.selection = Some(selection);
     Ok(formats::render(&planned, format))
@@ -663,14 +660,13 @@ pub async fn list_executions(
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
     let executions = state.storage.list_executions(clinic, pid, &task).await?;
-    state
-        .storage
-        .audit_read(
-            &caller.actor(),
-            clinic,
-            "read",
-            &format!("patients/{pid}/tasks/{task}/executions"),
-        )
-        .await?;
+    audited(
+        &state,
+        &caller,
+        clinic,
+        "read",
+        &format!("patients/{pid}/tasks/{task}/executions"),
+    )
+    .await?;
     Ok(Json(Executions { executions }))
 }

@@ -123,35 +123,28 @@ pub async fn list(
     Ok(rows.iter().map(entry).collect())
 }
 
+/// Every row of a log, oldest first, read in pages.
+pub async fn whole(conn: &mut PgConnection, log: Log) -> Result<Vec<AuditEntry>> {
+    const PAGE: u32 = 10_000;
+    let mut all: Vec<AuditEntry> = Vec::new();
+    loop {
+        let after = all.last().map_or(0, |e| e.seq);
+        let page = list(conn, log, after, PAGE).await?;
+        let done = page.len() < PAGE as usize;
+        all.extend(page);
+        if done {
+            return Ok(all);
+        }
+    }
+}
+
 /// Verify a log's chain ([`audit_chain::verify`]; seq numbers are shared by every clinic's
 /// log, so gaps are not breaks). Run in a transaction of that clinic for a clinic's log.
 pub async fn verify(
     conn: &mut PgConnection,
     log: Log,
 ) -> Result<std::result::Result<audit_chain::Intact, audit_chain::Break>> {
-    let mut rows = Vec::new();
-    loop {
-        let after = rows.last().map_or(0, |r: &audit_chain::StoredRow| r.seq);
-        let page = list(conn, log, after, 10_000).await?;
-        let done = page.len() < 10_000;
-        for e in page {
-            rows.push(audit_chain::StoredRow {
-                seq: e.seq,
-                at: e.at,
-                actor: e.actor,
-                role: e.role,
-                action: e.action,
-                resource: e.resource,
-                request_id: e.request_id,
-                detail: e.detail,
-                hash: e.hash.map(|h| hex::decode(h).unwrap_or_default()),
-            });
-        }
-        if done {
-            break;
-        }
-    }
-    Ok(audit_chain::verify(rows, false))
+    Ok(audit_chain::verify(whole(conn, log).await?, false))
 }
 
 /// Writes batches of read-audit rows, one transaction per clinic and batch.

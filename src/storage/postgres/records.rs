@@ -13,22 +13,6 @@ use crate::storage::{Actor, AuditEntry, Clinic, Patient, Result, Role, StorageEr
 use sqlx::{PgConnection, Row};
 use uuid::Uuid;
 
-/// Audit rows read per query while copying a log.
-const AUDIT_PAGE: u32 = 10_000;
-
-async fn whole_audit(conn: &mut PgConnection, log: Log) -> Result<Vec<AuditEntry>> {
-    let mut all: Vec<AuditEntry> = Vec::new();
-    loop {
-        let after = all.last().map_or(0, |e| e.seq);
-        let page = audit::list(conn, log, after, AUDIT_PAGE).await?;
-        let done = page.len() < AUDIT_PAGE as usize;
-        all.extend(page);
-        if done {
-            return Ok(all);
-        }
-    }
-}
-
 /// Append audit rows as they were (their `seq` is the target's own: a new number, same order).
 async fn append_all(conn: &mut PgConnection, log: Log, entries: &[AuditEntry]) -> Result<()> {
     for e in entries {
@@ -54,7 +38,7 @@ async fn append_all(conn: &mut PgConnection, log: Log, entries: &[AuditEntry]) -
 pub async fn read_operators(conn: &mut PgConnection) -> Result<OperatorRecords> {
     Ok(OperatorRecords {
         admin_keys: keys::all_admin(conn).await?,
-        audit: whole_audit(conn, Log::Operators).await?,
+        audit: audit::whole(conn, Log::Operators).await?,
     })
 }
 
@@ -94,7 +78,7 @@ pub async fn read_clinic(conn: &mut PgConnection, clinic: Uuid) -> Result<Clinic
         },
         keys: keys::all_clinic(conn, clinic).await?,
         patients,
-        audit: whole_audit(conn, Log::Clinic(clinic)).await?,
+        audit: audit::whole(conn, Log::Clinic(clinic)).await?,
         robot_jobs: robot_jobs::all(conn, clinic).await?,
         activities: activities::list(conn, clinic).await?,
     })

@@ -5,7 +5,7 @@
 //! UPDATE and DELETE, and an INSERT without a hash or with any number but the next one (so
 //! `INSERT OR REPLACE`, whose delete would not fire the delete trigger, is refused too).
 
-use crate::storage::audit_chain::{self, Fields, StoredRow};
+use crate::storage::audit_chain::{self, Fields};
 use crate::storage::read_audit::ReadRun;
 use crate::storage::{now, Actor, AuditEntry, Result, StorageError};
 use sqlx::{Row, SqliteConnection, SqlitePool};
@@ -108,22 +108,8 @@ pub async fn append_reads(conn: &mut SqliteConnection, runs: &[ReadRun]) -> Resu
     let (mut seq, mut prev) = last(&mut *conn).await?.unwrap_or((0, None));
     let mut rows: Vec<ReadRow> = Vec::with_capacity(runs.len());
     for r in runs {
-        let detail = r.detail();
-        let hash = audit_chain::next(
-            prev.as_deref(),
-            &Fields {
-                at: &r.first.at,
-                actor: &r.first.actor.key_id,
-                role: r.first.actor.role.as_str(),
-                action: &r.first.action,
-                resource: &r.first.resource,
-                request_id: r.first.actor.request_id.as_deref(),
-                detail: detail.as_deref(),
-            },
-        );
         seq += 1;
-        prev = Some(hash.to_vec());
-        rows.push(ReadRow {
+        let mut row = ReadRow {
             seq,
             at: &r.first.at,
             actor: &r.first.actor.key_id,
@@ -131,9 +117,24 @@ pub async fn append_reads(conn: &mut SqliteConnection, runs: &[ReadRun]) -> Resu
             action: &r.first.action,
             resource: &r.first.resource,
             request_id: r.first.actor.request_id.as_deref(),
-            detail,
-            hash: hex::encode(hash),
-        });
+            detail: r.detail(),
+            hash: String::new(),
+        };
+        let hash = audit_chain::next(
+            prev.as_deref(),
+            &Fields {
+                at: row.at,
+                actor: row.actor,
+                role: row.role,
+                action: row.action,
+                resource: row.resource,
+                request_id: row.request_id,
+                detail: row.detail.as_deref(),
+            },
+        );
+        row.hash = hex::encode(hash);
+        prev = Some(hash.to_vec());
+        rows.push(row);
     }
     let json = serde_json::to_string(&rows)
         .map_err(|e| StorageError::Internal(format!("audit rows as JSON: {e}")))?;
@@ -175,44 +176,26 @@ pub async fn list(pool: &SqlitePool, after: i64, limit: u32) -> Result<Vec<Audit
         .collect())
 }
 
-fn stored_row(r: &sqlx::sqlite::SqliteRow) -> StoredRow {
-    StoredRow {
-        seq: r.get(0),
-        at: r.get(1),
-        actor: r.get(2),
-        role: r.get(3),
-        action: r.get(4),
-        resource: r.get(5),
-        request_id: r.get(6),
-        detail: r.get(7),
-        hash: r.get(8),
+/// Every row of a log, oldest first, read in pages.
+pub async fn whole(pool: &SqlitePool) -> Result<Vec<AuditEntry>> {
+    const PAGE: u32 = 10_000;
+    let mut all: Vec<AuditEntry> = Vec::new();
+    loop {
+        let after = all.last().map_or(0, |e| e.seq);
+        let page = list(pool, after, PAGE).await?;
+        let done = page.len() < PAGE as usize;
+        all.extend(page);
+        if done {
+            return Ok(all);
+        }
     }
 }
 
-/// Verify a log's chain ([`audit_chain::verify`]), reading it in pages.
+/// Verify a log's chain ([`audit_chain::verify`]): SQLite numbers a log's rows without gaps.
 pub async fn verify(
     pool: &SqlitePool,
 ) -> Result<std::result::Result<audit_chain::Intact, audit_chain::Break>> {
-    const PAGE: i64 = 10_000;
-    let mut rows = Vec::new();
-    let mut after = 0;
-    loop {
-        let page = sqlx::query(
-            "SELECT seq, at, actor, role, action, resource, request_id, detail, hash FROM audit \
-             WHERE seq > ? ORDER BY seq LIMIT ?",
-        )
-        .bind(after)
-        .bind(PAGE)
-        .fetch_all(pool)
-        .await?;
-        let done = (page.len() as i64) < PAGE;
-        rows.extend(page.iter().map(stored_row));
-        match rows.last() {
-            Some(r) if !done => after = r.seq,
-            _ => break,
-        }
-    }
-    Ok(audit_chain::verify(rows, true))
+    Ok(audit_chain::verify(whole(pool).await?, true))
 }
 
 /// Give the rows a log had before it was chained their hashes, in order (once, when the
@@ -229,14 +212,9 @@ pub async fn seal(pool: &SqlitePool) -> Result<u64> {
     if chained {
         return Ok(0);
     }
-    let rows = sqlx::query(
-        "SELECT seq, at, actor, role, action, resource, request_id, detail, hash FROM audit \
-         ORDER BY seq",
-    )
-    .fetch_all(&mut *tx)
-    .await?;
+    let rows = whole(pool).await?;
     let mut prev: Option<Vec<u8>> = None;
-    for r in rows.iter().map(stored_row) {
+    for r in &rows {
         let hash = audit_chain::next(prev.as_deref(), &r.fields());
         sqlx::query("UPDATE audit SET hash = ? WHERE seq = ? AND hash IS NULL")
             .bind(&hash[..])

@@ -9,14 +9,11 @@
 use super::db::PATIENT;
 use super::{activities, audit, keys, patient, robot_jobs};
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
-use crate::storage::{AuditEntry, Clinic, Patient, Result, StorageError};
+use crate::storage::{Clinic, Patient, Result, StorageError};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use sqlx::Row;
 use std::path::{Path, PathBuf};
 use uuid::Uuid;
-
-/// Audit rows read per query while copying a log.
-const AUDIT_PAGE: u32 = 10_000;
 
 pub(crate) async fn open_read_only(path: &Path) -> Result<SqlitePool> {
     if !path.exists() {
@@ -27,19 +24,6 @@ pub(crate) async fn open_read_only(path: &Path) -> Result<SqlitePool> {
         .max_connections(1)
         .connect_with(options)
         .await?)
-}
-
-async fn whole_audit(pool: &SqlitePool) -> Result<Vec<AuditEntry>> {
-    let mut all: Vec<AuditEntry> = Vec::new();
-    loop {
-        let after = all.last().map_or(0, |e| e.seq);
-        let page = audit::list(pool, after, AUDIT_PAGE).await?;
-        let done = page.len() < AUDIT_PAGE as usize;
-        all.extend(page);
-        if done {
-            return Ok(all);
-        }
-    }
 }
 
 fn parse_uuid(s: &str, what: &str) -> Result<Uuid> {
@@ -89,7 +73,7 @@ impl DataDir {
     pub async fn operators(&self) -> Result<OperatorRecords> {
         Ok(OperatorRecords {
             admin_keys: keys::all_admin(&self.deployment).await?,
-            audit: whole_audit(&self.deployment).await?,
+            audit: audit::whole(&self.deployment).await?,
         })
     }
 
@@ -122,7 +106,7 @@ impl DataDir {
                     created_at: r.get(2),
                 });
             }
-            records.audit = whole_audit(&pool).await?;
+            records.audit = audit::whole(&pool).await?;
             records.robot_jobs = robot_jobs::all(&pool).await?;
             records.activities = activities::all(&pool).await?;
             Ok(())
