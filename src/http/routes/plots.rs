@@ -64,8 +64,8 @@ async fn learned(
         .latest_demonstration(clinic, pid, task)
         .await?;
     audited(
-        &state,
-        &caller,
+        state,
+        caller,
         clinic,
         "read",
         &format!("patients/{pid}/tasks/{task}/plots/{what}"),

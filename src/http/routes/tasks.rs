@@ -148,8 +148,8 @@ pub async fn summary_get(
     let m = state.storage.current_model(clinic, pid, task).await?;
     let bytes = state.storage.patient_file_bytes(clinic, pid).await?;
     audited(
-        &state,
-        &caller,
+        state,
+        caller,
         clinic,
         "read",
         &format!("patients/{pid}/tasks/{task}"),
