@@ -747,7 +747,7 @@ mod tests {
             id,
             buffer: Vec::with_capacity(10),
         });
-        r.on_measurement(&msr(1, FriState::Cmd, [0.1; 7]));
+        r.on_measurement(KRC, &msr(1, FriState::Cmd, [0.1; 7]));
         let events: Vec<_> = r.drain_events().collect();
         assert!(
             matches!(

@@ -4,19 +4,19 @@
 use super::robots::robot_name;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::ApiJson;
+use crate::http::extract::{ApiJson, ApiPath};
 use crate::service::robot_link::{view, LinkReport, LinkView};
 use crate::service::AppState;
 use crate::storage::now;
 use crate::storage::robot_links::StoredLink;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::Json;
 
 /// The bridge replaces its robot's link report.
 pub async fn put_link(
     State(state): State<AppState>,
     caller: Caller,
-    Path(robot): Path<String>,
+    ApiPath(robot): ApiPath<String>,
     ApiJson(report): ApiJson<LinkReport>,
 ) -> ApiResult<Json<LinkView>> {
     let clinic = caller.clinic()?;
@@ -50,7 +50,7 @@ pub async fn put_link(
 pub async fn get_link(
     State(state): State<AppState>,
     caller: Caller,
-    Path(robot): Path<String>,
+    ApiPath(robot): ApiPath<String>,
 ) -> ApiResult<Json<LinkView>> {
     let clinic = caller.clinic()?;
     let robot = robot_name(&robot)?;
