@@ -12,7 +12,7 @@
 //! sees that a later log no longer contains it.
 //!
 //! The encoding is the same on both backends (the SQLite backend computes it here, the
-//! PostgreSQL one in its insert trigger, `migrations/postgres/0006_audit_chain.sql`, checked by
+//! PostgreSQL one in its insert trigger, `migrations/postgres/0007_audit_chain.sql`, checked by
 //! [`verify`] in the tests), and it does not include `seq`, so a log copied into PostgreSQL
 //! (which numbers the rows anew) keeps its hashes: each text field is one byte 0 for NULL, or
 //! one byte 1, its UTF-8 length as 8 bytes big-endian, and its bytes; in the order `at`,

@@ -28,11 +28,11 @@ mod concurrency;
 #[path = "../service/contract.rs"]
 mod contract;
 #[cfg(dmp_postgres_tests)]
-#[path = "../service/fields.rs"]
-mod fields;
-#[cfg(dmp_postgres_tests)]
 #[path = "../service/fetchable.rs"]
 mod fetchable;
+#[cfg(dmp_postgres_tests)]
+#[path = "../service/fields.rs"]
+mod fields;
 #[cfg(dmp_postgres_tests)]
 mod isolation;
 #[cfg(dmp_postgres_tests)]
@@ -56,10 +56,10 @@ mod robot_link;
 #[path = "../service/shutdown.rs"]
 mod shutdown;
 #[cfg(dmp_postgres_tests)]
+mod startup;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/strict_input.rs"]
 mod strict_input;
-#[cfg(dmp_postgres_tests)]
-mod startup;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
 mod support;
