@@ -2,7 +2,9 @@
 
 mod support;
 
-use dmp_planner::dmp::preprocess::{low_pass, mean_of_trials, segment, SegmentOptions};
+use dmp_planner::dmp::preprocess::{
+    align_trials, low_pass, mean_of_trials, segment, SegmentOptions,
+};
 use dmp_planner::dmp::Trajectory;
 use support::min_jerk;
 
@@ -115,4 +117,34 @@ fn a_brief_dip_does_not_split_a_movement_and_a_rest_does() {
         ..SegmentOptions::default()
     };
     assert_eq!(segment(&through, &strict).len(), 2);
+}
+
+#[test]
+fn trials_lined_up_at_their_movement_average_without_blurring_it() {
+    // The same 1 s reach after a rest of 0.2 s in one trial and 0.8 s in the other.
+    let rested = |rest: f64| sampled(move |t| min_jerk((t - rest).max(0.0)), 500.0, rest + 1.2);
+    let (a, b) = (rested(0.2), rested(0.8));
+    let landmarks = vec![vec![0.2, 1.2], vec![0.8, 1.8]];
+    let aligned = align_trials(&[a.clone(), b.clone()], &landmarks, Some(700)).unwrap();
+    let mean = &aligned.mean;
+    assert!((mean.duration() - 1.7).abs() < 1e-12);
+    // The movement runs from the mean landmark 0.5 s to 1.5 s, a reach like each trial's.
+    for (t, y) in mean.times.iter().zip(&mean.columns[0]) {
+        assert!((y - min_jerk(t - 0.5)).abs() < 2e-3, "at {t}: {y}");
+    }
+    // Each trial on the common axis keeps its own ends.
+    for (trial, own) in aligned.trials.iter().zip([&a, &b]) {
+        assert_eq!(trial.times, mean.times);
+        assert_eq!(trial.columns[0][0], own.columns[0][0]);
+        assert_eq!(trial.columns[0][699], *own.columns[0].last().unwrap());
+    }
+    // Time normalisation alone puts the two reaches at different phases: a blurred mean.
+    let plain = mean_of_trials(&[a, b], Some(700)).unwrap();
+    let worst = plain
+        .times
+        .iter()
+        .zip(&plain.columns[0])
+        .map(|(t, y)| (y - min_jerk(t - 0.5)).abs())
+        .fold(0.0, f64::max);
+    assert!(worst > 0.05, "{worst}");
 }

@@ -20,7 +20,8 @@
 //! | metrics: NDE, MSI, memory, T_ind | [`metrics`] | eq. 13-16 |
 //! | unit-quaternion orientation DMP | [`quaternion`] | Ude et al. 2014 |
 //! | Cartesian pose primitive | [`cartesian`] | |
-//! | filtering, segmentation, trial mean | [`preprocess`] | III.B |
+//! | filtering, segmentation, trial mean and alignment | [`preprocess`] | III.B |
+//! | a trial cut into a known number of subtasks, alignment landmarks | [`segmentation`] | III.B |
 
 pub mod amplitude;
 pub mod basis;
@@ -40,6 +41,7 @@ pub mod primitive;
 pub mod quaternion;
 pub mod regression;
 pub mod search;
+pub mod segmentation;
 pub mod superposition;
 pub mod trajectory;
 pub mod transformation;

@@ -140,6 +140,34 @@ pub fn mean_of_trials(
     trials: &[Trajectory],
     samples: Option<usize>,
 ) -> Result<Trajectory, DmpError> {
+    let none = vec![Vec::new(); trials.len()];
+    Ok(align_trials(trials, &none, samples)?.mean)
+}
+
+/// Trials of one movement lined up on a common time axis, and their mean.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Aligned {
+    /// The point-by-point mean of `trials`.
+    pub mean: Trajectory,
+    /// Every trial resampled onto the mean's times: its first and last samples are the trial's
+    /// own, and its landmarks fall on the mean landmarks.
+    pub trials: Vec<Trajectory>,
+}
+
+/// Lines trials up at their landmarks and averages them. `landmarks[i]` are times of trial `i`
+/// (s from its first sample, increasing, inside the trial) that mark the same event in every
+/// trial, such as where its movement begins and ends (see
+/// [`super::segmentation::movement_landmarks`]). The mean lasts the mean duration, each
+/// landmark falls at the mean of its times, and between landmarks every trial is stretched
+/// linearly (piecewise-linear time warping): a trial that rested longer before moving no
+/// longer shifts its movement against the others, which plain time normalisation (no
+/// landmarks) would blur. Trials with a different number of landmarks are aligned without any.
+/// `samples` (the mean's sample count) defaults to the largest trial's.
+pub fn align_trials(
+    trials: &[Trajectory],
+    landmarks: &[Vec<f64>],
+    samples: Option<usize>,
+) -> Result<Aligned, DmpError> {
     let first = trials
         .first()
         .ok_or_else(|| DmpError::Inconsistent("no trials to average".into()))?;
@@ -160,32 +188,89 @@ pub fn mean_of_trials(
             needed: MIN_SAMPLES,
         });
     }
-    let duration = trials.iter().map(|t| t.duration()).sum::<f64>() / trials.len() as f64;
-    let mut columns = vec![vec![0.0; m]; first.dims()];
-    for trial in trials {
-        let s = trial.normalised_times();
-        for (dim, column) in columns.iter_mut().enumerate() {
-            let y = trial.column(dim);
-            let mut j = 0;
-            for (k, slot) in column.iter_mut().enumerate() {
-                let u = k as f64 / (m - 1) as f64;
-                while j + 2 < s.len() && s[j + 1] < u {
-                    j += 1;
+    // Knots of each trial: 0, its landmarks (clamped into the trial, non-decreasing), its end.
+    let count = landmarks.first().map_or(0, Vec::len);
+    let same = landmarks.len() == trials.len() && landmarks.iter().all(|l| l.len() == count);
+    let knots: Vec<Vec<f64>> = trials
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let d = t.duration();
+            let mut k = vec![0.0];
+            if same {
+                let mut prev = 0.0;
+                for &x in &landmarks[i] {
+                    prev = x.clamp(prev, d);
+                    k.push(prev);
                 }
-                let span = s[j + 1] - s[j];
-                let frac = ((u - s[j]) / span).clamp(0.0, 1.0);
-                *slot += y[j] + frac * (y[j + 1] - y[j]);
             }
-        }
-    }
-    let count = trials.len() as f64;
-    for column in &mut columns {
-        for v in column.iter_mut() {
-            *v /= count;
-        }
-    }
-    let times = (0..m)
+            k.push(d);
+            k
+        })
+        .collect();
+    let n = trials.len() as f64;
+    let mean_knots: Vec<f64> = (0..knots[0].len())
+        .map(|j| knots.iter().map(|k| k[j]).sum::<f64>() / n)
+        .collect();
+    let duration = mean_knots[mean_knots.len() - 1];
+    let times: Vec<f64> = (0..m)
         .map(|k| duration * k as f64 / (m - 1) as f64)
         .collect();
-    Trajectory::new(first.names.clone(), times, columns)
+    let aligned: Vec<Trajectory> = trials
+        .iter()
+        .zip(&knots)
+        .map(|(trial, knots)| {
+            let t0 = trial.times[0];
+            // Where in the trial each of the mean's samples comes from: sample and fraction.
+            let at: Vec<(usize, f64)> = times
+                .iter()
+                .map(|&tau| {
+                    let j = mean_knots[1..]
+                        .partition_point(|&x| x <= tau)
+                        .min(mean_knots.len() - 2);
+                    let span = mean_knots[j + 1] - mean_knots[j];
+                    let f = if span > 0.0 {
+                        ((tau - mean_knots[j]) / span).clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    source_sample(&trial.times, t0 + knots[j] + f * (knots[j + 1] - knots[j]))
+                })
+                .collect();
+            let columns = trial
+                .columns
+                .iter()
+                .map(|y| {
+                    at.iter()
+                        .map(|&(k, f)| y[k] + f * (y[k + 1] - y[k]))
+                        .collect()
+                })
+                .collect();
+            Trajectory {
+                names: trial.names.clone(),
+                times: times.clone(),
+                columns,
+            }
+        })
+        .collect();
+    let columns = (0..first.dims())
+        .map(|dim| {
+            (0..m)
+                .map(|k| aligned.iter().map(|t| t.columns[dim][k]).sum::<f64>() / n)
+                .collect()
+        })
+        .collect();
+    Ok(Aligned {
+        mean: Trajectory::new(first.names.clone(), times, columns)?,
+        trials: aligned,
+    })
+}
+
+/// The sample `k` and fraction `f` such that time `t` lies `f` of the way from sample `k` to
+/// `k + 1` (clamped to the trial).
+fn source_sample(times: &[f64], t: f64) -> (usize, f64) {
+    let n = times.len();
+    let k = times.partition_point(|&x| x <= t).clamp(1, n - 1);
+    let (a, b) = (times[k - 1], times[k]);
+    (k - 1, ((t - a) / (b - a)).clamp(0.0, 1.0))
 }
