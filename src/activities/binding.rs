@@ -31,14 +31,16 @@ use crate::kinematics::{forward, Pose, JOINTS};
 pub struct BoundSubtask {
     pub name: String,
     pub goal: GoalAnchor,
-    /// Flange pose at the end of the mean demonstration (forward kinematics of its joints).
+    /// Flange pose where the trials ended the subtask: the mean of each trial's end pose
+    /// (forward kinematics of its joints).
     pub goal_pose: Pose,
-    /// Joints at the end of the mean demonstration, rad: the posture that IK of a moved goal
-    /// starts from and is pulled toward.
+    /// Joints where the trials ended the subtask (their mean), rad: the posture that IK of a
+    /// moved goal starts from and is pulled toward.
     pub goal_joints: [f64; JOINTS],
     /// Hand minus object centre at the end, base frame, m (goals attached to an object).
     pub offset: Option<Vector3<f64>>,
-    /// The hand's speed profile over the subtask (see [`super::shape::speed_profile`]).
+    /// The hand's speed profile over the subtask, the mean of the trials' (see
+    /// [`super::shape::speed_profile`]).
     pub speed_profile: Vec<f64>,
 }
 
@@ -66,10 +68,77 @@ pub struct Target {
     pub moved: bool,
 }
 
-/// The mean demonstration of one subtask: its time stamps (s) and joints (rad).
+/// One subtask as the trials demonstrated it, lined up on one time axis (the service lines
+/// them up where their movements begin and end, see `crate::dmp::preprocess::align_trials`).
 pub struct SubtaskRecording<'a> {
+    /// Seconds, shared by every trial.
     pub times: &'a [f64],
-    pub joints: &'a [[f64; JOINTS]],
+    /// Each trial's joints (rad) at `times`; at least one trial, each with at least one sample.
+    pub trials: Vec<Vec<[f64; JOINTS]>>,
+}
+
+impl SubtaskRecording<'_> {
+    /// Where each trial ended the subtask.
+    fn ends(&self) -> Vec<[f64; JOINTS]> {
+        self.trials
+            .iter()
+            .map(|q| *q.last().expect("a subtask has samples"))
+            .collect()
+    }
+}
+
+/// The mean of several joint vectors.
+fn mean_joints(rows: &[[f64; JOINTS]]) -> [f64; JOINTS] {
+    let n = rows.len() as f64;
+    std::array::from_fn(|j| rows.iter().map(|q| q[j]).sum::<f64>() / n)
+}
+
+/// The mean of several poses close to each other: the mean position, and the normalised sum
+/// of the orientations' quaternions, each turned into the first one's hemisphere (exact
+/// enough for the millimetres and degrees trials of one subtask differ by).
+fn mean_pose(poses: &[Isometry3<f64>]) -> Isometry3<f64> {
+    let n = poses.len() as f64;
+    let position = poses
+        .iter()
+        .map(|p| p.translation.vector)
+        .sum::<Vector3<f64>>()
+        / n;
+    let first = poses[0].rotation.into_inner();
+    let sum = poses
+        .iter()
+        .map(|p| {
+            let q = p.rotation.into_inner();
+            if q.dot(&first) < 0.0 {
+                -q
+            } else {
+                q
+            }
+        })
+        .fold(nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0), |a, q| a + q);
+    Isometry3::from_parts(
+        Translation3::from(position),
+        UnitQuaternion::from_quaternion(sum),
+    )
+}
+
+/// The mean of the trials' hand speed profiles, scaled to a peak of 1 again.
+fn mean_profile(rec: &SubtaskRecording<'_>) -> Vec<f64> {
+    let profiles: Vec<Vec<f64>> = rec
+        .trials
+        .iter()
+        .map(|q| {
+            let hand: Vec<Vector3<f64>> = q.iter().map(|q| forward(q).translation.vector).collect();
+            speed_profile(rec.times, &hand)
+        })
+        .collect();
+    let mut mean: Vec<f64> = (0..profiles[0].len())
+        .map(|k| profiles.iter().map(|p| p[k]).sum::<f64>() / profiles.len() as f64)
+        .collect();
+    let peak = mean.iter().cloned().fold(0.0, f64::max);
+    if peak > 0.0 {
+        mean.iter_mut().for_each(|v| *v /= peak);
+    }
+    mean
 }
 
 /// Why a demonstration cannot be bound to an activity, or a plan's objects not used.
@@ -93,8 +162,11 @@ pub enum BindError {
 }
 
 impl ActivityBinding {
-    /// Binds the mean demonstration of each subtask (`recordings`, in order) to `activity`,
-    /// recorded with the objects at `objects`.
+    /// Binds the demonstration of each subtask (`recordings`, in order) to `activity`,
+    /// recorded with the objects at `objects`. Every target is the mean of where each trial
+    /// really ended the subtask: the joints, the flange pose (forward kinematics of each
+    /// trial's end), the hand-object offset of that pose; the speed profile is the mean of
+    /// the trials' profiles.
     pub fn bind(
         activity: &ActivityTemplate,
         objects: &BTreeMap<String, Vector3<f64>>,
@@ -120,8 +192,10 @@ impl ActivityBinding {
             .zip(recordings)
             .enumerate()
             .map(|(index, (s, rec))| {
-                let goal_joints = *rec.joints.last().expect("a subtask has samples");
-                let goal_pose = forward(&goal_joints);
+                let ends = rec.ends();
+                let goal_joints = mean_joints(&ends);
+                let poses: Vec<Isometry3<f64>> = ends.iter().map(forward).collect();
+                let goal_pose = mean_pose(&poses);
                 let offset = match &s.goal {
                     GoalAnchor::Object { object } => {
                         let p = objects
@@ -135,18 +209,13 @@ impl ActivityBinding {
                     }
                     GoalAnchor::Fixed { .. } => None,
                 };
-                let hand: Vec<Vector3<f64>> = rec
-                    .joints
-                    .iter()
-                    .map(|q| forward(q).translation.vector)
-                    .collect();
                 Ok(BoundSubtask {
                     name: s.name.clone(),
                     goal: s.goal.clone(),
                     goal_pose: goal_pose.into(),
                     goal_joints,
                     offset,
-                    speed_profile: speed_profile(rec.times, &hand),
+                    speed_profile: mean_profile(rec),
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -321,7 +390,7 @@ mod tests {
             .iter()
             .map(|(t, q)| SubtaskRecording {
                 times: t,
-                joints: q,
+                trials: vec![q.clone()],
             })
             .collect();
         let objects = BTreeMap::from([("glass".to_string(), glass)]);
@@ -380,11 +449,66 @@ mod tests {
     }
 
     #[test]
+    fn targets_are_the_mean_of_where_each_trial_ended() {
+        // Two trials ending a subtask 4 cm apart, the second slower: the target is the mean of
+        // their two end poses (not the hand at their mean joints), the offset is taken from
+        // it, and the speed profile is the mean of theirs.
+        let ends = [
+            [0.1, -1.3, -0.5, 1.3, -0.8, 0.9, 0.4],
+            [-0.3, -1.2, -0.7, 1.2, -1.0, 1.0, 0.6],
+        ];
+        let (times, fast) = recording(ends[0]);
+        let (_, slow_full) = recording(ends[1]);
+        // The slow trial covers only the first 60 % of its path in the first 60 % of the time,
+        // then the rest: another profile on the same times.
+        let slow: Vec<[f64; JOINTS]> = (0..times.len())
+            .map(|k| slow_full[(k * k) / (times.len() - 1)])
+            .collect();
+        let rec = [SubtaskRecording {
+            times: &times,
+            trials: vec![fast.clone(), slow.clone()],
+        }];
+        let mut one = builtin("drinking").unwrap();
+        one.subtasks.truncate(1);
+        let glass = Vector3::new(0.5, 0.0, -0.24);
+        let objects = BTreeMap::from([("glass".to_string(), glass)]);
+        let b = ActivityBinding::bind(&one, &objects, &rec).unwrap();
+        let s = &b.subtasks[0];
+        let (p0, p1) = (forward(&ends[0]), forward(&ends[1]));
+        let mean = (p0.translation.vector + p1.translation.vector) / 2.0;
+        let at = s.goal_pose.to_isometry();
+        assert!((at.translation.vector - mean).norm() < 1e-12);
+        let at_mean_joints: [f64; JOINTS] =
+            std::array::from_fn(|j| 0.5 * (ends[0][j] + ends[1][j]));
+        assert!((forward(&at_mean_joints).translation.vector - mean).norm() > 1e-4);
+        assert!(at.rotation.angle_to(&p0.rotation.slerp(&p1.rotation, 0.5)) < 1e-9);
+        assert!((s.offset.unwrap() - (mean - glass)).norm() < 1e-12);
+        for (a, b) in s.goal_joints.iter().zip(&at_mean_joints) {
+            assert!((a - b).abs() < 1e-15);
+        }
+        let hand = |q: &[[f64; JOINTS]]| -> Vec<Vector3<f64>> {
+            q.iter().map(|q| forward(q).translation.vector).collect()
+        };
+        let (a, c) = (
+            speed_profile(&times, &hand(&fast)),
+            speed_profile(&times, &hand(&slow)),
+        );
+        let peak = a
+            .iter()
+            .zip(&c)
+            .map(|(x, y)| 0.5 * (x + y))
+            .fold(0.0, f64::max);
+        for k in 0..a.len() {
+            assert!((s.speed_profile[k] - 0.5 * (a[k] + c[k]) / peak).abs() < 1e-12);
+        }
+    }
+
+    #[test]
     fn binding_checks_counts_objects_and_positions() {
         let (t, q) = recording([0.0; JOINTS]);
         let one = [SubtaskRecording {
             times: &t,
-            joints: &q,
+            trials: vec![q.clone()],
         }];
         let drinking = builtin("drinking").unwrap();
         let glass = BTreeMap::from([("glass".to_string(), Vector3::new(0.5, 0.0, -0.24))]);
@@ -399,7 +523,7 @@ mod tests {
         let four: Vec<_> = (0..4)
             .map(|_| SubtaskRecording {
                 times: &t,
-                joints: &q,
+                trials: vec![q.clone()],
             })
             .collect();
         let e = ActivityBinding::bind(&drinking, &BTreeMap::new(), &four).unwrap_err();

@@ -13,13 +13,16 @@
 //! wide at the height of a glass, so no 0.4 m x 0.4 m grid of object positions (the paper's
 //! 5 x 5 grid, 0.1 m apart) fits in it; 0.30 m lower, the objects sit well below the shoulder and
 //! the annulus is wide enough for every grid position of all three activities, if only just at
-//! the far corners (measured with the generalisation check: no object is refused as out of
-//! reach for the demonstrations the tests upload). The objects are recorded 0.56 m
-//! across the table, so the grid spans 0.36-0.76 m across: measured with the generalisation
-//! check, the row nearest the robot is where paths fail (moving the hand between a near object
-//! and the mouth or the rest posture brings the wrist within the elbow's margin of the
-//! shoulder), and 0.56 m is the farthest spot at which the far corners still have a grasp
-//! inside the joint limits' margins (0.50, 0.53 and 0.58 m were tried). The fixed places
+//! the far corners. Each object is recorded at its own spot across the table
+//! ([`RECORDING_SPOTS`]: the glass 0.54 m from the base, the bottle 0.53 m, the plate 0.51 m),
+//! the middle of the range of spots at which its 5 x 5 grid fits the arm, measured with the
+//! generalisation check on four seeds of the generator: nearer, moving the hand between an
+//! object on the row nearest the robot and the mouth or the rest posture brings the wrist
+//! within the elbow's margin of the shoulder (deeper than a path may be bent); farther, the
+//! hand at the far corners, where the trials really ended their grasps, is beyond the
+//! stretched arm or its wrist's range. (These spots were measured once the learned targets were
+//! where the trials really ended each subtask; the earlier single spot at 0.56 m fitted only
+//! because targets then stopped 1 to 3.6 cm short of the grasp.)
 //! (mouth, cutlery, glass to fill) keep the hand at least 0.44 m from the shoulder.
 
 use std::collections::BTreeMap;
@@ -33,9 +36,21 @@ use crate::kinematics::{forward, JOINTS};
 /// Height of the table top in the base frame, m (the base stands this far above it).
 pub const TABLE_Z_M: f64 = -0.30;
 
-/// Where each activity's object is recorded: the middle of the reachable part of the table.
-/// The activities are recorded one at a time, so their objects share the spot.
-pub const RECORDING_SPOT: [f64; 2] = [0.56, 0.0];
+/// Where each activity's object is recorded (x, y in m, base frame): the middle of the
+/// reachable part of the table for that object and its grasp (see the module).
+pub const RECORDING_SPOTS: [(&str, [f64; 2]); 3] = [
+    ("glass", [0.54, 0.0]),
+    ("plate", [0.51, 0.0]),
+    ("bottle", [0.53, 0.0]),
+];
+
+/// Where `object` is recorded, x and y (m); objects of no built-in activity at the glass's.
+pub fn recording_spot(object: &str) -> [f64; 2] {
+    RECORDING_SPOTS
+        .iter()
+        .find(|(name, _)| *name == object)
+        .map_or(RECORDING_SPOTS[0].1, |(_, spot)| *spot)
+}
 
 /// How the hand holds an object: the flange pose relative to the object's centre, in axes
 /// parallel to the base frame (objects are points: they have a position, not an orientation).
@@ -87,13 +102,13 @@ fn at(p: [f64; 3], q: UnitQuaternion<f64>) -> Isometry3<f64> {
 
 impl Default for Scene {
     fn default() -> Self {
-        let [x, y] = RECORDING_SPOT;
         let table = TABLE_Z_M;
         let mut objects = BTreeMap::new();
         // Centres: a glass 12 cm tall, a plate, a bottle 24 cm tall.
-        objects.insert("glass".to_string(), Vector3::new(x, y, table + 0.06));
-        objects.insert("plate".to_string(), Vector3::new(x, y, table + 0.02));
-        objects.insert("bottle".to_string(), Vector3::new(x, y, table + 0.12));
+        for (name, height) in [("glass", 0.06), ("plate", 0.02), ("bottle", 0.12)] {
+            let [x, y] = recording_spot(name);
+            objects.insert(name.to_string(), Vector3::new(x, y, table + height));
+        }
         let mut grasps = BTreeMap::new();
         // The glass and the bottle are held from the side, the hand pitched 40 deg down (the
         // bottle low, near its base); the spoon reaches into the plate pitched 60 deg down.
@@ -146,7 +161,7 @@ impl Scene {
     pub fn grasp_pose(&self, object: &str) -> Option<Isometry3<f64>> {
         let p = self.objects.get(object)?;
         let g = self.grasps.get(object)?;
-        let [x, y] = RECORDING_SPOT;
+        let [x, y] = recording_spot(object);
         let turn = bearing_turn(&Vector3::new(x, y, p.z), p);
         Some(Isometry3::from_parts(
             Translation3::from(p + turn * g.offset),

@@ -169,7 +169,7 @@ pub fn check_file(args: &CheckArgs) -> Result<CheckReport, CliError> {
     };
     let model = learn(
         &upload.trials,
-        upload.boundaries.as_deref(),
+        upload.boundaries.as_ref(),
         &upload.options,
         Some(&context),
     )

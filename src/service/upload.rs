@@ -5,7 +5,7 @@
 use super::fields::{self, INVALID_FIELD};
 use super::learning::LearnSettings;
 use crate::http::error::{code, ApiError};
-use crate::storage::RawTrial;
+use crate::storage::{Boundaries, RawTrial};
 use serde::Deserialize;
 
 /// Fewer samples than this per trial cannot be learned (the core needs 10 per subtask).
@@ -25,7 +25,7 @@ use crate::kinematics::limits::{JointLimits, LWR4_POSITION_LIMITS_DEG as LIMITS_
 #[derive(Debug)]
 pub struct Upload {
     pub trials: Vec<RawTrial>,
-    pub boundaries: Option<Vec<f64>>,
+    pub boundaries: Option<Boundaries>,
     pub objects: Option<serde_json::Value>,
     pub options: LearnSettings,
 }
@@ -34,8 +34,9 @@ pub struct Upload {
 #[serde(deny_unknown_fields)]
 struct UploadJson {
     trials: Vec<TrialJson>,
+    /// Read as any JSON first, so that a malformed list gets its own problem.
     #[serde(default)]
-    boundaries: Option<Vec<f64>>,
+    boundaries: Option<serde_json::Value>,
     #[serde(default)]
     objects: Option<serde_json::Map<String, serde_json::Value>>,
     #[serde(default)]
@@ -121,7 +122,7 @@ pub fn from_json(bytes: &[u8]) -> Result<Upload, ApiError> {
     }
     let upload = Upload {
         trials,
-        boundaries: body.boundaries,
+        boundaries: body.boundaries.map(boundaries_from_json).transpose()?,
         objects: body.objects.map(serde_json::Value::Object),
         options: body.options,
     };
@@ -135,7 +136,7 @@ const POSE_COLUMNS: [&str; 7] = ["x", "y", "z", "qw", "qx", "qy", "qz"];
 /// (one upload, several trials) and the pose columns `x,y,z,qw,qx,qy,qz`.
 pub fn from_csv(
     bytes: &[u8],
-    boundaries: Option<Vec<f64>>,
+    boundaries: Option<Boundaries>,
     options: LearnSettings,
 ) -> Result<Upload, ApiError> {
     let mut reader = csv::ReaderBuilder::new()
@@ -246,7 +247,7 @@ pub fn from_f32(
     bytes: &[u8],
     time_step: Option<&str>,
     columns: Option<&str>,
-    boundaries: Option<Vec<f64>>,
+    boundaries: Option<Boundaries>,
     options: LearnSettings,
 ) -> Result<Upload, ApiError> {
     let dt: f64 = time_step
@@ -313,6 +314,96 @@ fn not_finite(trial: usize, sample: usize, what: &str) -> ApiError {
         code::NOT_FINITE,
         format!("Trial {trial}, sample {sample}: {what} is NaN or infinite. Remove or repair that sample."),
     )
+}
+
+fn boundaries_problem(detail: String) -> ApiError {
+    ApiError::invalid(code::INVALID_BOUNDARIES, detail)
+}
+
+/// `boundaries` of a JSON upload: a list of seconds (every trial), or one list per trial.
+pub fn boundaries_from_json(v: serde_json::Value) -> Result<Boundaries, ApiError> {
+    serde_json::from_value(v).map_err(|_| {
+        boundaries_problem(
+            "boundaries must be a list of seconds, e.g. [1.8, 3.2, 4.9] for every trial, or one such list per trial, e.g. [[1.8, 3.2, 4.9], [1.9, 3.4, 5.1]].".into(),
+        )
+    })
+}
+
+/// Boundaries that every trial can be cut at: one list per trial (when lists are given per
+/// trial), each strictly increasing inside its trial, every trial with as many, and every
+/// subtask with enough samples to be learned.
+fn validate_boundaries(trials: &[RawTrial], b: &Boundaries) -> Result<(), ApiError> {
+    if let Boundaries::PerTrial(lists) = b {
+        if lists.len() != trials.len() {
+            return Err(boundaries_problem(format!(
+                "boundaries has {} lists but the upload has {} trials; give one list per trial, in the order of the trials, or one list for all of them.",
+                lists.len(),
+                trials.len()
+            )));
+        }
+        if let Some((i, l)) = lists
+            .iter()
+            .enumerate()
+            .find(|(_, l)| l.len() != lists[0].len())
+        {
+            return Err(boundaries_problem(format!(
+                "Trial {i} has {} boundaries but trial 0 has {}; every trial shows the same subtasks, so every list needs as many.",
+                l.len(),
+                lists[0].len()
+            )));
+        }
+    }
+    let whose = |i: usize| match b {
+        Boundaries::Shared(_) => format!("Boundary list (used for trial {i})"),
+        Boundaries::PerTrial(_) => format!("Trial {i}"),
+    };
+    for (i, t) in trials.iter().enumerate() {
+        let list = b.of_trial(i);
+        let duration = t.times[t.times.len() - 1] - t.times[0];
+        let mut prev = 0.0;
+        for (k, &x) in list.iter().enumerate() {
+            if !x.is_finite() || x <= prev {
+                return Err(boundaries_problem(format!(
+                    "{}: boundary {k} ({x} s) must come after {} ({prev} s); boundaries are seconds from the trial's first sample, in increasing order.",
+                    whose(i),
+                    if k == 0 { "the trial's start".to_string() } else { format!("boundary {}", k - 1) }
+                )));
+            }
+            if x >= duration {
+                return Err(boundaries_problem(format!(
+                    "{}: boundary {k} ({x} s) is outside the trial, which lasts {duration:.3} s (seconds from its first sample).",
+                    whose(i)
+                )));
+            }
+            prev = x;
+        }
+        for (s, r) in subtask_ranges_at(&t.times, list).into_iter().enumerate() {
+            if r.len() < MIN_SAMPLES {
+                return Err(boundaries_problem(format!(
+                    "{}: subtask {s} ({:.3} s to {:.3} s) has {} samples; a subtask needs at least {MIN_SAMPLES}. Move its boundaries apart.",
+                    whose(i),
+                    t.times[r.start] - t.times[0],
+                    t.times[r.end - 1] - t.times[0],
+                    r.len()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The sample ranges of a trial's subtasks cut at `boundaries` (seconds from its first
+/// sample): each boundary falls on the first sample at or after it, and adjacent ranges share
+/// that sample, so the subtasks chain.
+pub fn subtask_ranges_at(times: &[f64], boundaries: &[f64]) -> Vec<std::ops::Range<usize>> {
+    let t0 = times[0];
+    let last = times.len() - 1;
+    let mut cuts = vec![0];
+    for &x in boundaries {
+        cuts.push(times.partition_point(|&s| s - t0 < x).min(last));
+    }
+    cuts.push(last);
+    cuts.windows(2).map(|w| w[0]..w[1] + 1).collect()
 }
 
 /// Every check that needs no learning: counts, finiteness, time, rate, limits, boundaries.
@@ -439,23 +530,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
         }
     }
     if let Some(b) = &u.boundaries {
-        let shortest = u
-            .trials
-            .iter()
-            .map(|t| t.times[t.times.len() - 1] - t.times[0])
-            .fold(f64::INFINITY, f64::min);
-        let mut prev = 0.0;
-        for (k, &x) in b.iter().enumerate() {
-            if !x.is_finite() || x <= prev || x >= shortest {
-                return Err(ApiError::invalid(
-                    code::INVALID_BOUNDARIES,
-                    format!(
-                        "Boundary {k} ({x} s) must be after the previous one and inside the shortest trial (0 to {shortest:.3} s, measured from each trial's first sample)."
-                    ),
-                ));
-            }
-            prev = x;
-        }
+        validate_boundaries(&u.trials, b)?;
     }
     u.options.validate()?;
     if let Some(s) = u.options.samples {
@@ -491,13 +566,18 @@ mod tests {
             "trial,t,j1,j2,j3,j4,j5,j6,j7,x,y,z,qw,qx,qy,qz",
             |trial, t| format!("{trial},{t},{t},0,0,0,0,0,0,0.1,0.2,{t},1,0,0,0"),
         );
-        let u = from_csv(text.as_bytes(), Some(vec![0.2]), LearnSettings::default()).unwrap();
+        let u = from_csv(
+            text.as_bytes(),
+            Some(Boundaries::Shared(vec![0.2])),
+            LearnSettings::default(),
+        )
+        .unwrap();
         assert_eq!(u.trials.len(), 2);
         assert_eq!(u.trials[1].times.len(), 50);
         assert_eq!(u.trials[0].joint_names[0], "j1");
         let pose = u.trials[0].pose.as_ref().unwrap();
         assert_eq!(pose[10], [0.1, 0.2, 0.1, 1.0, 0.0, 0.0, 0.0]);
-        assert_eq!(u.boundaries, Some(vec![0.2]));
+        assert_eq!(u.boundaries, Some(Boundaries::Shared(vec![0.2])));
     }
 
     #[test]

@@ -115,14 +115,35 @@ pub struct RawTrial {
     pub pose: Option<Vec<[f64; 7]>>,
 }
 
+/// Where the subtasks of a demonstration's trials meet, seconds from each trial's first
+/// sample: one list for every trial (the first form of the contract, right when the trials
+/// keep the same timing), or one list per trial, in the order of the trials. Stored as the
+/// JSON it is written as, so rows from before per-trial lists read back unchanged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Boundaries {
+    Shared(Vec<f64>),
+    PerTrial(Vec<Vec<f64>>),
+}
+
+impl Boundaries {
+    /// The boundaries of trial `i`.
+    pub fn of_trial(&self, i: usize) -> &[f64] {
+        match self {
+            Boundaries::Shared(b) => b,
+            Boundaries::PerTrial(lists) => lists.get(i).map_or(&[], Vec::as_slice),
+        }
+    }
+}
+
 /// A demonstration: the trials of one task, as they are stored.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Demonstration {
     pub id: Uuid,
     pub task: String,
     pub created_at: String,
-    /// Subtask boundaries in seconds from the first sample, or `None` for automatic.
-    pub boundaries: Option<Vec<f64>>,
+    /// Subtask boundaries, or `None` for automatic segmentation.
+    pub boundaries: Option<Boundaries>,
     pub objects: Option<serde_json::Value>,
     pub trials: Vec<RawTrial>,
 }

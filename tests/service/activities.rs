@@ -149,12 +149,12 @@ async fn every_grid_position_succeeds_for_every_activity_and_the_check_agrees_wi
         assert!(failed.is_empty(), "{activity}: {failed:#?}");
         assert_eq!(report["succeeded"], 24, "{activity}");
         assert_eq!(report["success_rate"], 1.0, "{activity}");
-        // Paths by the robot are bent out of the elbow's inner limit, by at most 5 cm.
+        // Paths by the robot are bent out of the elbow's inner limit, by at most 6 cm.
         let bends: Vec<f64> = results
             .iter()
             .map(|r| r["path_bend_m"].as_f64().unwrap())
             .collect();
-        assert!(bends.iter().all(|b| (0.0..=0.05).contains(b)), "{bends:?}");
+        assert!(bends.iter().all(|b| (0.0..=0.06).contains(b)), "{bends:?}");
         // Each position planned on its own: the same answer; a plan has moved goals and names
         // the recorded set.
         for (d, r) in Grid::default().displacements().into_iter().zip(results) {
@@ -536,4 +536,90 @@ async fn clinics_define_their_own_activities() {
         .await
         .unwrap();
     assert_eq!(problem(res, 404).await, "unknown_task");
+}
+
+/// Boundaries may be one list per trial (JSON, CSV with a `trial` column, relearning), the
+/// single list of before still works, and what each trial was cut at is in the summary.
+#[tokio::test]
+async fn boundaries_per_trial_over_http() {
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Clinic per trial").await;
+    let scene = Scene::default();
+    let cfg = SyntheticConfig::default();
+    let trials = generate_demonstration(&builtin("drinking").unwrap(), &scene, 3, 4, &cfg).unwrap();
+    let lists: Vec<Vec<f64>> = trials.iter().map(|t| t.boundaries.clone()).collect();
+    let mut body = upload_json(&trials);
+    body["boundaries"] = json!(lists);
+    let summary = upload(&app, &s, "drinking", &body).await;
+    assert_eq!(summary["options"]["boundaries"], json!(lists));
+    // Where each trial was cut: per trial, per subtask, [start, end] s from its first sample.
+    let segments = summary["options"]["segments"].as_array().unwrap();
+    assert_eq!(segments.len(), 3);
+    for (seg, (list, t)) in segments.iter().zip(lists.iter().zip(&trials)) {
+        let seg = seg.as_array().unwrap();
+        assert_eq!(seg.len(), 4);
+        for (k, b) in list.iter().enumerate() {
+            let end = seg[k][1].as_f64().unwrap();
+            assert!((end - b).abs() <= 1e-3 + 1e-9, "{end} vs {b}");
+            assert_eq!(seg[k][1], seg[k + 1][0]);
+        }
+        let last = seg[3][1].as_f64().unwrap();
+        assert!((last - t.times[t.times.len() - 1]).abs() < 1e-9);
+    }
+    // Relearned with one list for all (the first form), then with lists per trial again.
+    let relearn = |b: Value| {
+        app.post(
+            &format!("/v1/patients/{}/tasks/drinking/relearn", s.patient),
+            &s.clinician,
+        )
+        .json(&json!({ "boundaries": b }))
+        .send()
+    };
+    let shared: Vec<f64> = (0..3)
+        .map(|k| lists.iter().map(|l| l[k]).sum::<f64>() / 3.0)
+        .collect();
+    let res = relearn(json!(shared)).await.unwrap();
+    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let res = relearn(json!([lists[0], lists[1]])).await.unwrap();
+    assert_eq!(problem(res, 422).await, "invalid_boundaries");
+    let res = relearn(json!(lists)).await.unwrap();
+    assert_eq!(res.status(), 201);
+    // CSV: the trials in a `trial` column, their lists separated by ';'.
+    let mut csv = String::from("trial,t,j1,j2,j3,j4,j5,j6,j7\n");
+    for (i, t) in trials.iter().enumerate().take(2) {
+        for (time, q) in t.times.iter().zip(&t.joints) {
+            csv.push_str(&format!("{i},{time}"));
+            for v in q {
+                csv.push_str(&format!(",{v}"));
+            }
+            csv.push('\n');
+        }
+    }
+    let query: Vec<String> = lists[..2]
+        .iter()
+        .map(|l| {
+            l.iter()
+                .map(|b| b.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect();
+    let res = app
+        .post(
+            &format!(
+                "/v1/patients/{}/tasks/plain/demonstrations?spaces=joint&boundaries={}",
+                s.patient,
+                query.join(";")
+            ),
+            &s.clinician,
+        )
+        .header("content-type", "text/csv")
+        .body(csv)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let plain: Value = res.json().await.unwrap();
+    assert_eq!(plain["options"]["boundaries"], json!(lists[..2]));
+    assert_eq!(plain["subtasks"].as_array().unwrap().len(), 4);
 }

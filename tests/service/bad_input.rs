@@ -201,6 +201,62 @@ async fn every_kind_of_bad_upload_is_a_4xx_problem_and_writes_nothing() {
             "invalid_boundaries",
         ),
     ];
+    // One list per trial (two trials of 3.5 s at 100 Hz, resting from 1.5 to 2.0 s).
+    let per_trial = |b: Value| {
+        let mut v = upload_json(2);
+        v["boundaries"] = b;
+        v
+    };
+    let cases = cases.into_iter().chain([
+        (
+            "fewer lists than trials",
+            per_trial(json!([[1.75]])),
+            422,
+            "invalid_boundaries",
+        ),
+        (
+            "more lists than trials",
+            per_trial(json!([[1.75], [1.75], [1.75]])),
+            422,
+            "invalid_boundaries",
+        ),
+        (
+            "lists of different lengths",
+            per_trial(json!([[1.75], [1.0, 2.0]])),
+            422,
+            "invalid_boundaries",
+        ),
+        (
+            "a trial's list not increasing",
+            per_trial(json!([[1.0, 2.0], [2.0, 1.0]])),
+            422,
+            "invalid_boundaries",
+        ),
+        (
+            "a boundary outside its trial",
+            per_trial(json!([[1.75], [3.6]])),
+            422,
+            "invalid_boundaries",
+        ),
+        (
+            "a subtask too short",
+            per_trial(json!([[1.7, 1.75], [1.75, 1.8]])),
+            422,
+            "invalid_boundaries",
+        ),
+        (
+            "lists and numbers mixed",
+            per_trial(json!([1.75, [1.75]])),
+            422,
+            "invalid_boundaries",
+        ),
+        (
+            "not a list",
+            per_trial(json!({ "trial 0": [1.75] })),
+            422,
+            "invalid_boundaries",
+        ),
+    ]);
     for (what, body, status, code) in cases {
         let res = upload_raw(&app, k, p, "application/json", body.to_string()).await;
         assert_eq!(problem(res, status).await, code, "{what}");
@@ -220,6 +276,35 @@ async fn every_kind_of_bad_upload_is_a_4xx_problem_and_writes_nothing() {
         "invalid_parameter",
         "JSON upload with query options"
     );
+    // CSV: one list per trial separated by ';', in the order the trials appear.
+    let two_trials = {
+        let one = trial_csv(100.0);
+        let mut text = String::from("trial,t,j1,j2,j3,j4,j5,j6,j7\n");
+        for name in ["a", "b"] {
+            for line in one.lines().skip(1) {
+                text.push_str(&format!("{name},{line}\n"));
+            }
+        }
+        text
+    };
+    for (query, status, code) in [
+        ("1.75;1.0,2.0", 422, "invalid_boundaries"),
+        ("1.75;1.75;1.75", 422, "invalid_boundaries"),
+        ("1.75;9", 422, "invalid_boundaries"),
+        ("1.75;x", 400, "invalid_parameter"),
+    ] {
+        let res = app
+            .post(
+                &format!("/v1/patients/{p}/tasks/drinking/demonstrations?boundaries={query}"),
+                k,
+            )
+            .header("content-type", "text/csv")
+            .body(two_trials.clone())
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(problem(res, status).await, code, "CSV boundaries {query}");
+    }
     let res = app
         .post(
             &format!("/v1/patients/{p}/tasks/drinking/demonstrations?colour=red"),

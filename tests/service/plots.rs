@@ -338,12 +338,13 @@ async fn an_activity_is_drawn_per_subtask_and_its_fan_moves_the_object() {
     assert!(k.has_text("drinking: kernels of j4 in subtask 3"));
 
     // A plan for the glass moved by 2 cm (in Cartesian space, every sample checked by inverse
-    // kinematics), from the nearest recorded set, drawn against the recorded movement.
+    // kinematics), from the nearest recorded set, drawn against the recorded movement; slower
+    // than the demonstration's 10 s, so no joint is too fast.
     let g = dmp_planner::activities::Scene::default().objects["glass"];
     let f = svg(
         &app,
         &format!(
-            "{base}/plots/plan.svg?space=cartesian&joint_setpoints=true&duration=8&objects=glass:{},{},{}",
+            "{base}/plots/plan.svg?space=cartesian&joint_setpoints=true&duration=14&objects=glass:{},{},{}",
             g.x,
             g.y + 0.02,
             g.z

@@ -557,7 +557,7 @@ async fn learn_recording(
             let upload = upload::from_json(&bytes)?;
             let model = learning::learn(
                 &upload.trials,
-                upload.boundaries.as_deref(),
+                upload.boundaries.as_ref(),
                 &upload.options,
                 None,
             )?;

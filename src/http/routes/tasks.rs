@@ -9,7 +9,9 @@ use crate::http::formats::{self, Format};
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
 use crate::service::{activities, fields, metrics, upload, AppState};
-use crate::storage::{now, Demonstration, Execution, Outcome, Space, StoredModel, TaskListing};
+use crate::storage::{
+    now, Boundaries, Demonstration, Execution, Outcome, Space, StoredModel, TaskListing,
+};
 use axum::extract::{Path, State};
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -158,7 +160,8 @@ pub async fn summary(
 #[derive(Deserialize, Default, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct UploadQuery {
-    /// Subtask boundaries, seconds from the first sample, comma-separated.
+    /// Subtask boundaries, seconds from each trial's first sample, comma-separated; one list
+    /// per trial separated by `;` (see [`upload::boundaries_from_query`]).
     boundaries: Option<String>,
     layout: Option<String>,
     regression: Option<String>,
@@ -184,8 +187,24 @@ pub fn number_list(s: &str, what: &str) -> ApiResult<Vec<f64>> {
         .collect()
 }
 
+/// `boundaries` of a CSV or raw f32 upload: comma-separated seconds for every trial, or one
+/// such list per trial separated by `;`, in the order the trials first appear in the file
+/// (`1.8,3.2;1.9,3.4`).
+fn boundaries_from_query(s: &str) -> ApiResult<Boundaries> {
+    let what = "boundaries (one list per trial separated by ';')";
+    if s.contains(';') {
+        Ok(Boundaries::PerTrial(
+            s.split(';')
+                .map(|list| number_list(list, what))
+                .collect::<ApiResult<_>>()?,
+        ))
+    } else {
+        Ok(Boundaries::Shared(number_list(s, what)?))
+    }
+}
+
 impl UploadQuery {
-    fn into_parts(self) -> ApiResult<(Option<Vec<f64>>, LearnSettings)> {
+    fn into_parts(self) -> ApiResult<(Option<Boundaries>, LearnSettings)> {
         let mut s = LearnSettings::default();
         if let Some(v) = self.layout {
             s.layout = v;
@@ -214,7 +233,7 @@ impl UploadQuery {
         s.samples = self.samples;
         let boundaries = self
             .boundaries
-            .map(|b| number_list(&b, "boundaries"))
+            .map(|b| boundaries_from_query(&b))
             .transpose()?;
         Ok((boundaries, s))
     }
@@ -304,7 +323,7 @@ async fn learn_and_store(
         .compute(move || {
             let model = learning::learn_reporting(
                 &upload.trials,
-                upload.boundaries.as_deref(),
+                upload.boundaries.as_ref(),
                 &upload.options,
                 activity.as_ref(),
                 &progress,
@@ -409,9 +428,9 @@ pub async fn learn_job(
 pub struct RelearnBody {
     #[serde(default)]
     options: LearnSettings,
-    /// New subtask boundaries; absent keeps the demonstration's.
+    /// New subtask boundaries (one list, or one per trial); absent keeps the demonstration's.
     #[serde(default)]
-    boundaries: Option<Vec<f64>>,
+    boundaries: Option<serde_json::Value>,
 }
 
 /// Learn the newest demonstration of the task again with other settings.
@@ -435,18 +454,22 @@ pub async fn relearn(
     let activity = activities::context(&state, clinic, &task, demo.objects.as_ref()).await?;
     let started = Instant::now();
     let demo_id = demo.id;
+    let boundaries = body
+        .boundaries
+        .map(upload::boundaries_from_json)
+        .transpose()?;
     let model = state
         .compute(move || {
             let upload = upload::Upload {
                 trials: demo.trials,
-                boundaries: body.boundaries.or(demo.boundaries),
+                boundaries: boundaries.or(demo.boundaries),
                 objects: demo.objects,
                 options: body.options,
             };
             upload::validate(&upload)?;
             learning::learn(
                 &upload.trials,
-                upload.boundaries.as_deref(),
+                upload.boundaries.as_ref(),
                 &upload.options,
                 activity.as_ref(),
             )

@@ -19,7 +19,7 @@ use crate::plots::comparison::{Comparison, Dimension};
 use crate::plots::error::{ErrorCurve, ErrorOverTime};
 use crate::plots::fan::{Fan, Path, View};
 use crate::plots::kernels::{Critical, KernelLayouts, Layout};
-use crate::storage::{Demonstration, Space, StoredModel};
+use crate::storage::{Boundaries, Demonstration, Space, StoredModel};
 use nalgebra::Vector3;
 
 /// Why a figure cannot be made from this model.
@@ -68,7 +68,7 @@ fn normalised(times: &[f64]) -> Vec<f64> {
     times.iter().map(|t| (t - t0) / d).collect()
 }
 
-fn settings_of(model: &StoredModel) -> Result<(LearnSettings, Option<Vec<f64>>), ApiError> {
+fn settings_of(model: &StoredModel) -> Result<(LearnSettings, Option<Boundaries>), ApiError> {
     let corrupt = |e: serde_json::Error| ApiError::Internal(format!("stored options: {e}"));
     let settings =
         serde_json::from_value(model.model.options["settings"].clone()).map_err(corrupt)?;
@@ -135,8 +135,16 @@ fn reproduced(
         ));
     }
     let (settings, boundaries) = settings_of(model)?;
-    let demos: Vec<SubtaskDemo> =
-        subtask_demos(&demonstration.trials, boundaries.as_deref(), &settings)?;
+    let demos: Vec<SubtaskDemo> = subtask_demos(
+        &demonstration.trials,
+        boundaries.as_ref(),
+        &settings,
+        model
+            .model
+            .activity
+            .is_some()
+            .then_some(compiled.subtasks.len()),
+    )?;
     if demos.len() != compiled.subtasks.len() {
         return Err(ApiError::Internal(
             "the demonstration no longer segments into the stored subtasks".into(),

@@ -5,14 +5,17 @@
 use super::codec::{split_cartesian, split_joint};
 use super::{LearnSettings, CARTESIAN_COLUMNS};
 use crate::activities::{ActivityBinding, ActivityTemplate, SubtaskRecording};
-use crate::dmp::preprocess::{low_pass, mean_of_trials, segment, SegmentOptions};
+use crate::dmp::preprocess::{align_trials, low_pass, segment, SegmentOptions};
+use crate::dmp::segmentation::{movement_landmarks, segment_into, SegmentationOptions};
 use crate::dmp::{learn_cartesian, CartesianDemo, DmpError, Pose, Trajectory};
 use crate::http::error::{code, ApiError};
 use crate::kinematics::forward::pose_from_joints;
-use crate::storage::{LearnedModel, RawTrial, Space, SubtaskModel};
+use crate::service::upload::subtask_ranges_at;
+use crate::storage::{Boundaries, LearnedModel, RawTrial, Space, SubtaskModel};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde_json::json;
 use std::collections::BTreeMap;
+use std::ops::Range;
 
 /// The activity a demonstration shows and where its objects stood: with it, learning also
 /// binds the demonstration to the activity (see [`ActivityBinding`]).
@@ -102,81 +105,110 @@ fn cartesian_demo(t: &Trajectory) -> CartesianDemo {
     }
 }
 
-/// Sample ranges of the subtasks of one trial: at the given boundaries (adjacent ranges
-/// share their boundary sample, so subtasks chain) or by the speed threshold (paper III.B).
-fn subtask_ranges(t: &Trajectory, boundaries: Option<&[f64]>) -> Vec<std::ops::Range<usize>> {
-    match boundaries {
-        Some(b) => {
-            let mut cuts = vec![0];
-            for &x in b {
-                cuts.push(t.times.partition_point(|&s| s < x).min(t.len() - 1));
-            }
-            cuts.push(t.len() - 1);
-            cuts.windows(2).map(|w| w[0]..w[1] + 1).collect()
-        }
-        None => segment(t, &SegmentOptions::default()),
-    }
-}
-
-/// Average the slices `ranges[i][s]` of every trial into one trajectory per subtask.
-fn subtask_means(
+/// Sample ranges of the subtasks of every trial: at the given boundaries; for an activity,
+/// cut automatically into its `subtasks` by [`segment_into`], every trial on its own; for a
+/// plain task, whose subtask count nobody knows, the movements above 10 % of the peak speed
+/// ([`segment`]), as many in every trial.
+///
+/// **Choice: a plain task keeps the movement-only cut.** Tiled the same way, the two reaches of
+/// the tests' plain demonstration (which ends the instant its last movement does) learn with 3
+/// kernels for NDE < 5 %, and the last one's plan ends 18 mrad from its goal, where the
+/// movement alone ends within 10 mrad: a DMP settles on its goal during a rest after the
+/// movement, and a recording that stops as the hand does leaves none. An activity's targets
+/// need the whole subtask; a plain task's goal is the end of its movement either way.
+fn subtask_ranges(
     trials: &[Trajectory],
-    ranges: &[Vec<std::ops::Range<usize>>],
-    samples: Option<usize>,
-) -> Result<Vec<(f64, f64, Trajectory)>, ApiError> {
-    let count = ranges[0].len();
-    (0..count)
-        .map(|s| {
-            let slices: Vec<Trajectory> = trials
-                .iter()
-                .zip(ranges)
-                .map(|(t, r)| t.slice(r[s].clone()))
-                .collect();
-            let t_start = trials
-                .iter()
-                .zip(ranges)
-                .map(|(t, r)| t.times[r[s].start])
-                .sum::<f64>()
-                / trials.len() as f64;
-            let mean = if slices.len() == 1 && samples.is_none() {
-                let mut only = slices.into_iter().next().expect("one slice");
-                let t0 = only.times[0];
-                only.times.iter_mut().for_each(|x| *x -= t0);
-                only
-            } else {
-                mean_of_trials(&slices, samples).map_err(learning_failed)?
-            };
-            let t_end = t_start + mean.duration();
-            Ok((t_start, t_end, mean))
+    boundaries: Option<&Boundaries>,
+    subtasks: Option<usize>,
+) -> Result<Vec<Vec<Range<usize>>>, ApiError> {
+    if let Some(b) = boundaries {
+        return Ok(trials
+            .iter()
+            .enumerate()
+            .map(|(i, t)| subtask_ranges_at(&t.times, b.of_trial(i)))
+            .collect());
+    }
+    let Some(count) = subtasks else {
+        let ranges: Vec<Vec<Range<usize>>> = trials
+            .iter()
+            .map(|t| segment(t, &SegmentOptions::default()))
+            .collect();
+        if ranges[0].is_empty() {
+            return Err(ApiError::invalid(
+                code::LEARNING_FAILED,
+                "No movement was found in trial 0: the joints do not move above 10 % of their peak speed for long enough. Check the recording, or give the subtask boundaries.",
+            ));
+        }
+        if let Some((i, r)) = ranges
+            .iter()
+            .enumerate()
+            .find(|(_, r)| r.len() != ranges[0].len())
+        {
+            return Err(ApiError::invalid(
+                code::INVALID_BOUNDARIES,
+                format!(
+                    "Automatic segmentation found {} subtasks in trial 0 but {} in trial {i}; the trials must show the same subtasks. Give the boundaries, one list per trial.",
+                    ranges[0].len(),
+                    r.len()
+                ),
+            ));
+        }
+        return Ok(ranges);
+    };
+    let opts = SegmentationOptions::default();
+    trials
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            segment_into(t, count, &opts).map_err(|e| {
+                ApiError::invalid(
+                    code::INVALID_BOUNDARIES,
+                    format!("Trial {i} could not be cut into the activity's {count} subtasks automatically: {e}. Give the boundaries, one list per trial (seconds from each trial's first sample)."),
+                )
+            })
         })
         .collect()
 }
 
-/// The mean joint trajectory of each subtask bound to its activity.
+/// One subtask of every trial, lined up at where each trial's movement begins and ends
+/// ([`movement_landmarks`], [`align_trials`]) and averaged. A single trial is taken as it is
+/// unless a sample count is asked for.
+fn aligned(
+    slices: Vec<Trajectory>,
+    landmarks: &[Vec<f64>],
+    samples: Option<usize>,
+) -> Result<(Trajectory, Vec<Trajectory>), ApiError> {
+    if slices.len() == 1 && samples.is_none() {
+        let only = slices.into_iter().next().expect("one slice");
+        return Ok((only.clone(), vec![only]));
+    }
+    let a = align_trials(&slices, landmarks, samples).map_err(learning_failed)?;
+    Ok((a.mean, a.trials))
+}
+
+/// Every trial's demonstration of each subtask bound to its activity.
 fn bind(context: &ActivityContext, demos: &[SubtaskDemo]) -> Result<serde_json::Value, ApiError> {
-    let rows: Vec<Vec<[f64; 7]>> = demos
-        .iter()
-        .map(|d| {
-            let t = &d.joint;
-            (0..t.len())
-                .map(|k| std::array::from_fn(|j| t.columns[j][k]))
-                .collect()
-        })
-        .collect();
     let recordings: Vec<SubtaskRecording> = demos
         .iter()
-        .zip(&rows)
-        .map(|(d, joints)| SubtaskRecording {
+        .map(|d| SubtaskRecording {
             times: &d.joint.times,
-            joints,
+            trials: d
+                .joint_trials
+                .iter()
+                .map(|t| {
+                    (0..t.len())
+                        .map(|k| std::array::from_fn(|j| t.columns[j][k]))
+                        .collect()
+                })
+                .collect(),
         })
         .collect();
     let binding = ActivityBinding::bind(&context.template, &context.objects, &recordings)?;
     Ok(serde_json::to_value(&binding).expect("a binding serialises"))
 }
 
-/// The demonstration of one subtask as the core learns it: filtered, cut, averaged over the
-/// trials, time from the subtask's first sample.
+/// The demonstration of one subtask as the core learns it: filtered, cut, lined up and
+/// averaged over the trials, time from the subtask's first sample.
 pub struct SubtaskDemo {
     /// Seconds from the first sample of the (mean) demonstration.
     pub t_start: f64,
@@ -184,14 +216,21 @@ pub struct SubtaskDemo {
     pub joint: Trajectory,
     /// The flange pose (x y z qw qx qy qz), when Cartesian space was asked for.
     pub cartesian: Option<Trajectory>,
+    /// Every trial's joints on `joint`'s times (lined up as they were averaged): where each
+    /// trial really ended the subtask, for the activity's targets.
+    pub joint_trials: Vec<Trajectory>,
+    /// Where the subtask lies in each trial, seconds from the trial's first sample.
+    pub spans: Vec<[f64; 2]>,
 }
 
-/// Filter, segment and average the trials of an upload: what [`learn`] fits, and what the
-/// figures compare the learned primitive with.
+/// Filter, segment, line up and average the trials of an upload: what [`learn`] fits, and
+/// what the figures compare the learned primitive with. `subtasks` is the activity's subtask
+/// count (`None` for a plain task), used when no boundaries are given.
 pub fn subtask_demos(
     trials: &[RawTrial],
-    boundaries: Option<&[f64]>,
+    boundaries: Option<&Boundaries>,
     settings: &LearnSettings,
+    subtasks: Option<usize>,
 ) -> Result<Vec<SubtaskDemo>, ApiError> {
     let filter = |t: Trajectory| match settings.cutoff_hz {
         Some(c) => low_pass(&t, c),
@@ -202,53 +241,54 @@ pub fn subtask_demos(
         .map(|t| joint_trajectory(t).map(filter))
         .collect::<Result<_, _>>()
         .map_err(learning_failed)?;
-    let ranges: Vec<Vec<std::ops::Range<usize>>> = joints
-        .iter()
-        .map(|t| subtask_ranges(t, boundaries))
-        .collect();
-    if ranges[0].is_empty() {
-        return Err(ApiError::invalid(
-            code::LEARNING_FAILED,
-            "No movement was found in trial 0: the joints do not move above 10 % of their peak speed for long enough. Check the recording, or give the subtask boundaries.",
-        ));
-    }
-    if let Some((i, r)) = ranges
-        .iter()
-        .enumerate()
-        .find(|(_, r)| r.len() != ranges[0].len())
-    {
-        return Err(ApiError::invalid(
-            code::INVALID_BOUNDARIES,
-            format!(
-                "Automatic segmentation found {} subtasks in trial 0 but {} in trial {i}; the trials must show the same subtasks. Give the boundaries explicitly.",
-                ranges[0].len(),
-                r.len()
-            ),
-        ));
-    }
-    let joint_means = subtask_means(&joints, &ranges, settings.samples)?;
-    let mut cartesian_means = if settings.spaces.contains(&Space::Cartesian) {
-        let cart: Vec<Trajectory> = trials
-            .iter()
-            .map(|t| cartesian_trajectory(t).map(filter))
-            .collect::<Result<_, _>>()
-            .map_err(learning_failed)?;
-        Some(subtask_means(&cart, &ranges, settings.samples)?.into_iter())
+    let ranges = subtask_ranges(&joints, boundaries, subtasks)?;
+    let cart: Option<Vec<Trajectory>> = if settings.spaces.contains(&Space::Cartesian) {
+        Some(
+            trials
+                .iter()
+                .map(|t| cartesian_trajectory(t).map(filter))
+                .collect::<Result<_, _>>()
+                .map_err(learning_failed)?,
+        )
     } else {
         None
     };
-    Ok(joint_means
-        .into_iter()
-        .map(|(t_start, t_end, joint)| SubtaskDemo {
-            t_start,
-            t_end,
-            joint,
-            cartesian: cartesian_means
-                .as_mut()
-                .and_then(|m| m.next())
-                .map(|(_, _, c)| c),
+    let opts = SegmentationOptions::default();
+    let count = ranges[0].len();
+    (0..count)
+        .map(|s| {
+            let slice = |all: &[Trajectory]| -> Vec<Trajectory> {
+                all.iter()
+                    .zip(&ranges)
+                    .map(|(t, r)| t.slice(r[s].clone()))
+                    .collect()
+            };
+            let slices = slice(&joints);
+            let landmarks: Vec<Vec<f64>> = slices
+                .iter()
+                .map(|t| movement_landmarks(t, &opts))
+                .collect();
+            let spans: Vec<[f64; 2]> = joints
+                .iter()
+                .zip(&ranges)
+                .map(|(t, r)| [t.times[r[s].start], t.times[r[s].end - 1]])
+                .collect();
+            let t_start = spans.iter().map(|s| s[0]).sum::<f64>() / spans.len() as f64;
+            let (joint, joint_trials) = aligned(slices, &landmarks, settings.samples)?;
+            let cartesian = match &cart {
+                Some(c) => Some(aligned(slice(c), &landmarks, settings.samples)?.0),
+                None => None,
+            };
+            Ok(SubtaskDemo {
+                t_start,
+                t_end: t_start + joint.duration(),
+                joint,
+                cartesian,
+                joint_trials,
+                spans,
+            })
         })
-        .collect())
+        .collect()
 }
 
 /// Units of work of a learn, for progress: one per joint and per Cartesian space of each
@@ -265,7 +305,7 @@ const JOINT_DIMENSIONS: usize = 7;
 /// with an activity, bind the demonstration to it.
 pub fn learn(
     trials: &[RawTrial],
-    boundaries: Option<&[f64]>,
+    boundaries: Option<&Boundaries>,
     settings: &LearnSettings,
     activity: Option<&ActivityContext>,
 ) -> Result<LearnedModel, ApiError> {
@@ -276,13 +316,14 @@ pub fn learn(
 /// `done = 0` once the trials are preprocessed and the total is known).
 pub fn learn_reporting(
     trials: &[RawTrial],
-    boundaries: Option<&[f64]>,
+    boundaries: Option<&Boundaries>,
     settings: &LearnSettings,
     activity: Option<&ActivityContext>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<LearnedModel, ApiError> {
     let opts = settings.core_options()?;
-    let demos = subtask_demos(trials, boundaries, settings)?;
+    let count = activity.map(|a| a.template.subtasks.len());
+    let demos = subtask_demos(trials, boundaries, settings, count)?;
     let binding = activity.map(|a| bind(a, &demos)).transpose()?;
     let total = work_units(demos.len(), settings);
     let mut done = 0;
@@ -316,10 +357,15 @@ pub fn learn_reporting(
             dimensions,
         });
     }
+    // Where each trial was cut, seconds from its first sample: per trial, per subtask.
+    let segments: Vec<Vec<[f64; 2]>> = (0..trials.len())
+        .map(|i| demos.iter().map(|d| d.spans[i]).collect())
+        .collect();
     Ok(LearnedModel {
         options: json!({
             "settings": settings,
             "boundaries": boundaries,
+            "segments": segments,
             "core": opts,
         }),
         subtasks,

@@ -68,7 +68,7 @@ pub async fn insert_demonstration(
     let boundaries = demo
         .boundaries
         .as_ref()
-        .map(|b| serde_json::to_string(b).expect("f64 list serialises"));
+        .map(|b| serde_json::to_string(b).expect("lists of f64 serialise"));
     let objects = demo.objects.as_ref().map(|o| o.to_string());
     sqlx::query(
         "INSERT INTO demonstrations (clinic_id, patient_id, id, task, created_at, boundaries, objects, trial_count) \

@@ -25,7 +25,7 @@ pub async fn insert_demonstration(conn: &mut SqliteConnection, demo: &Demonstrat
     let boundaries = demo
         .boundaries
         .as_ref()
-        .map(|b| serde_json::to_string(b).expect("f64 list serialises"));
+        .map(|b| serde_json::to_string(b).expect("lists of f64 serialise"));
     let objects = demo.objects.as_ref().map(|o| o.to_string());
     sqlx::query(
         "INSERT INTO demonstrations (id, task, created_at, boundaries, objects, trial_count) \

@@ -26,8 +26,10 @@ use nalgebra::Vector3;
 pub const CLEARANCE_M: f64 = 0.002;
 /// Half width of a bump, s.
 pub const HALF_WIDTH_S: f64 = 0.3;
-/// Largest push, m.
-pub const MAX_PUSH_M: f64 = 0.05;
+/// Largest push, m: the deepest a path of the generated demonstrations' nearest row dips into
+/// the limit once the learned subtasks end where the trials did (5.7 cm, drinking's glass put
+/// back at the near left corner), with a little to spare.
+pub const MAX_PUSH_M: f64 = 0.06;
 /// Rounds of pushing (a push can leave a smaller shortfall next to it).
 const ROUNDS: usize = 4;
 
