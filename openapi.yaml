@@ -430,16 +430,28 @@ paths:
       description: |
         Role: clinician. One or more trials of the task, each a 7-joint trajectory (rad) with
         time stamps (s) at 100-1000 Hz, optionally the flange pose and object positions. The
-        trials are low-pass filtered, segmented into subtasks (given `boundaries` or
-        automatically), averaged, and learned in joint and Cartesian space. Raw trials are kept
+        trials are low-pass filtered, cut into subtasks, lined up where each trial's movement
+        begins and ends, averaged, and learned in joint and Cartesian space. Raw trials are kept
         for relearning.
+
+        Subtasks: `boundaries` are seconds from each trial's first sample, one list for every
+        trial or one list per trial (trials rarely keep the same timing); without them, each
+        trial is cut on its own at its longest rests, into as many subtasks as the activity has
+        (with `objects`) or as trial 0 has movements (a plain task), keeping every slow end.
+        An activity's targets (end joints, flange pose, hand-object offset, speed profile) are
+        then the mean of where each trial really ended each subtask. The summary's
+        `options.segments` says where each trial was cut. Inconsistent boundaries (a list per
+        trial for some trials only, lists of different lengths, out of order, outside their
+        trial, a subtask under 10 samples), or a trial that cannot be cut automatically, are
+        refused with `invalid_boundaries` and nothing is stored.
 
         With `Prefer: respond-async` the answer is 202 with a learn job (`Location` names it):
         poll `GET .../learn-jobs/{job_id}` for progress, then the same summary or problem.
 
         As CSV (`text/csv`): header `t,j1,j2,j3,j4,j5,j6,j7`, optionally a leading `trial`
         column for several trials and the pose columns `x,y,z,qw,qx,qy,qz`; learning options
-        as query parameters. As raw little-endian f32 (`application/octet-stream`): one trial,
+        and `boundaries` as query parameters (one list per trial separated by `;`, in the order
+        the trials first appear). As raw little-endian f32 (`application/octet-stream`): one trial,
         rows of 7 joints, the time step in the header `x-time-step` (s) and optionally the
         column names in `x-columns`; learning options as query parameters.
       operationId: uploadDemonstration
@@ -447,7 +459,7 @@ paths:
         - { name: prefer, in: header, description: "respond-async: answer 202 at once with a learn job to poll for progress (RFC 7240).", schema: { type: string, enum: [respond-async] } }
         - { name: x-time-step, in: header, description: "Raw f32 only: seconds between samples.", schema: { type: string } }
         - { name: x-columns, in: header, description: "Raw f32 only: the 7 column names, comma-separated.", schema: { type: string } }
-        - { name: boundaries, in: query, description: "CSV and raw f32 only: subtask boundaries, seconds from the first sample, comma-separated.", schema: { type: string } }
+        - { name: boundaries, in: query, description: "CSV and raw f32 only: subtask boundaries, seconds from each trial's first sample, comma-separated; one such list per trial separated by ';' (in the order the trials first appear), or one list for every trial.", schema: { type: string, examples: ["1.8,3.2,4.9", "1.8,3.2,4.9;1.9,3.4,5.1"] } }
         - { name: layout, in: query, description: "CSV and raw f32 only.", schema: { type: string, enum: [optimized, equal, equal-phase] } }
         - { name: regression, in: query, description: "CSV and raw f32 only.", schema: { type: string, enum: [lwr, ls] } }
         - { name: kernels, in: query, description: "CSV and raw f32 only: a fixed kernel count.", schema: { type: integer, minimum: 2, maximum: 500 } }
@@ -801,7 +813,12 @@ paths:
       description: |
         Role: clinician. The robot's bridge starts recording msrJntPos and msrCartPos at the
         KRC's rate while the KRC is in monitor mode, until stopped (or `max_seconds`), then
-        uploads the trial, which is learned like an upload with the given options.
+        uploads the trial, which is learned like an upload with the given options. With
+        `objects` (where they stand while recording) it is a demonstration of the task's
+        activity like an uploaded one, and plans for moved objects; objects for a task that is
+        no activity are refused now (`not_an_activity`). Its subtasks are cut at `boundaries`
+        when given (one list: the recording is one trial; as many as the activity needs), else
+        at the marks set while it records (`POST .../marks`), else automatically.
       operationId: startRecording
       requestBody:
         required: true
@@ -848,6 +865,32 @@ paths:
       responses:
         "200":
           description: The recording after the request.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/RobotRecording" }
+        default: { $ref: "#/components/responses/Problem" }
+  /v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}/marks:
+    parameters:
+      - $ref: "#/components/parameters/PatientId"
+      - $ref: "#/components/parameters/Task"
+      - $ref: "#/components/parameters/RecordingId"
+    post:
+      tags: [robots]
+      summary: Mark that a subtask ends now (while recording)
+      description: |
+        Role: clinician. The clinician's app marks the end of a subtask (and the start of the
+        next) as the patient or therapist reaches it; the uploaded trial is cut at the marks.
+        A mark is the time since the bridge reported that the recording began, on the
+        service's clock (within the bridge's 20 ms event interval and one network delay of the
+        recorded time). 409 `conflict` while the robot has not begun recording or after it
+        ended, for a recording started with `boundaries`, for a mark within 0.25 s of the
+        previous one (a double press), and for more marks than the activity has subtasks less
+        one. Marks after the recording's last sample are left out (the recording's `detail`
+        says so). No body.
+      operationId: markRecording
+      responses:
+        "200":
+          description: The recording with its marks.
           content:
             application/json:
               schema: { $ref: "#/components/schemas/RobotRecording" }
@@ -1268,10 +1311,7 @@ components:
           minItems: 1
           maxItems: 50
           items: { $ref: "#/components/schemas/Trial" }
-        boundaries:
-          type: [array, "null"]
-          description: Subtask boundaries in seconds from each trial's first sample; absent segments automatically.
-          items: { type: number }
+        boundaries: { $ref: "#/components/schemas/Boundaries" }
         objects:
           type: [object, "null"]
           description: Object positions at recording time, e.g. {"glass":[0.5,0.1,0.8]}.
@@ -1281,9 +1321,18 @@ components:
       additionalProperties: false
       properties:
         options: { $ref: "#/components/schemas/LearnSettings" }
-        boundaries:
-          type: [array, "null"]
+        boundaries: { $ref: "#/components/schemas/Boundaries" }
+    Boundaries:
+      description: |
+        Where the subtasks meet, seconds from each trial's first sample, increasing and inside
+        the trial: one list for every trial, or one list per trial in the order of the trials
+        (all of the same length). Absent or null: each trial is cut automatically.
+      anyOf:
+        - type: "null"
+        - type: array
           items: { type: number }
+        - type: array
+          items: { type: array, items: { type: number } }
     DimensionSummary:
       type: object
       required: [space, name, kernels, nde_max, nde_rms, msi, normaliser, bytes]
@@ -1638,8 +1687,18 @@ components:
         max_seconds: { type: [number, "null"], exclusiveMinimum: 0, maximum: 600, description: "Default 60." }
         options: { $ref: "#/components/schemas/LearnSettings" }
         boundaries:
-          type: [array, "null"]
-          items: { type: number }
+          description: "Where the recorded trial's subtasks meet, seconds from its first sample: a list, or a list holding that one list."
+          anyOf:
+            - type: "null"
+            - type: array
+              items: { type: number }
+            - type: array
+              minItems: 1
+              maxItems: 1
+              items: { type: array, items: { type: number } }
+        objects:
+          type: [object, "null"]
+          description: Where the objects stand while recording, e.g. {"glass":[0.56,0.0,-0.24]}; makes the recording a demonstration of the task's activity.
     RobotRecording:
       type: object
       required: [id, robot, patient_id, task, request, state, stop_requested, reason, detail, demonstration_id, created_at, updated_at]
@@ -1656,6 +1715,8 @@ components:
         demonstration_id: { type: [string, "null"], format: uuid, description: The demonstration the trial became. }
         created_at: { type: string }
         updated_at: { type: string }
+        began_at: { type: string, description: "When the bridge reported that the recording began (RFC 3339, the service's clock); absent before." }
+        marks: { type: array, items: { type: number }, description: "Marks set while recording, seconds from began_at; absent when there are none." }
     ExecutionReport:
       type: object
       additionalProperties: false

@@ -129,6 +129,11 @@ mod with_postgres {
             created_at: at.clone(),
             updated_at: at,
             trace: Some(r#"{"t":[0.0,0.01],"commanded":[[0,0,0,0,0,0,0],[0,0,0,0,0,0,0]],"measured":[[0,0,0,0,0,0,0],[0,0,0,0,0,0,0]]}"#.into()),
+            began_at: (kind == JobKind::Recording).then(now),
+            marks: match kind {
+                JobKind::Execution => Vec::new(),
+                JobKind::Recording => vec![1.25, 2.5],
+            },
         }
     }
 

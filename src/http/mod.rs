@@ -251,6 +251,12 @@ pub fn routes() -> Vec<Route> {
             post(robots::stop_recording),
         ),
         r(
+            Method::POST,
+            "/v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}/marks",
+            Clinician,
+            post(robots::mark_recording),
+        ),
+        r(
             Method::GET,
             "/v1/robots/{robot}/work",
             Bridge,

@@ -75,8 +75,44 @@ pub struct StartRecording {
     /// Learning options for the uploaded trial, as for an upload.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub options: Option<serde_json::Value>,
+    /// Where the recorded trial's subtasks meet, seconds from its first sample, as for an
+    /// upload (a list, or a list holding the one trial's list). Without them, the marks set
+    /// during the recording are its boundaries, and without marks it is segmented
+    /// automatically.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub boundaries: Option<Vec<f64>>,
+    pub boundaries: Option<serde_json::Value>,
+    /// Where the objects stand while recording, as for an upload: the recording is then a
+    /// demonstration of the task's activity, and plans for moved objects.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objects: Option<serde_json::Map<String, serde_json::Value>>,
+}
+
+/// Marks closer together than this are one press (a double tap), refused, s.
+pub const MIN_MARK_INTERVAL_S: f64 = 0.25;
+
+/// Seconds from `began_at` (RFC 3339) to `at`, or `None` if `began_at` does not parse.
+pub fn seconds_since(began_at: &str, at: time::OffsetDateTime) -> Option<f64> {
+    let began =
+        time::OffsetDateTime::parse(began_at, &time::format_description::well_known::Rfc3339)
+            .ok()?;
+    Some((at - began).as_seconds_f64())
+}
+
+/// The boundaries of a recorded trial lasting `duration` s: those given when the recording
+/// started, else the marks set while it ran (those at or after its end left out, as they
+/// separate nothing), else none (automatic segmentation); and how many marks were left out.
+pub fn recording_boundaries(
+    given: Option<crate::storage::Boundaries>,
+    marks: &[f64],
+    duration: f64,
+) -> (Option<crate::storage::Boundaries>, usize) {
+    if given.is_some() || marks.is_empty() {
+        return (given, 0);
+    }
+    let inside: Vec<f64> = marks.iter().copied().filter(|m| *m < duration).collect();
+    let left_out = marks.len() - inside.len();
+    let boundaries = (!inside.is_empty()).then_some(crate::storage::Boundaries::Shared(inside));
+    (boundaries, left_out)
 }
 
 /// What the bridge reports about an execution.

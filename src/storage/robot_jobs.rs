@@ -21,6 +21,19 @@ impl JobKind {
     }
 }
 
+/// The marks of a job as stored: a JSON list, NULL for none.
+pub fn marks_to_column(marks: &[f64]) -> Option<String> {
+    (!marks.is_empty()).then(|| serde_json::to_string(marks).expect("f64 list serialises"))
+}
+
+/// The marks of a stored job, `None` if the column is malformed.
+pub fn marks_from_column(column: Option<&str>) -> Option<Vec<f64>> {
+    match column {
+        None => Some(Vec::new()),
+        Some(text) => serde_json::from_str(text).ok(),
+    }
+}
+
 /// One job with everything reported about it so far.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobotJob {
@@ -48,6 +61,12 @@ pub struct RobotJob {
     /// figure; not part of the job as listed.
     #[serde(skip)]
     pub trace: Option<String>,
+    /// When the bridge reported that the recording began (RFC 3339, the service's clock).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub began_at: Option<String>,
+    /// Marks set during a recording: where a subtask ends, seconds from `began_at`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub marks: Vec<f64>,
 }
 
 /// A change to a job; `None` leaves a field as it is.
@@ -64,6 +83,9 @@ pub struct JobPatch {
     pub detail: Option<String>,
     pub demonstration_id: Option<Uuid>,
     pub trace: Option<String>,
+    pub began_at: Option<String>,
+    /// The whole list of marks, replacing the one stored.
+    pub marks: Option<Vec<f64>>,
 }
 
 impl JobPatch {
@@ -101,6 +123,12 @@ impl JobPatch {
         }
         if self.trace.is_some() {
             j.trace.clone_from(&self.trace);
+        }
+        if self.began_at.is_some() {
+            j.began_at.clone_from(&self.began_at);
+        }
+        if let Some(m) = &self.marks {
+            j.marks.clone_from(m);
         }
     }
 }

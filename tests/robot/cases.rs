@@ -6,11 +6,14 @@
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
 use crate::support;
+use dmp_planner::activities::{builtin, generate_trial, Scene, SyntheticConfig};
 use dmp_planner::bridge::client::ServiceLink;
 use dmp_planner::bridge::{Bridge, RemoteConfig};
 use dmp_planner::fri::{FriState, SafetyConfig};
 use dmp_planner::kinematics::{forward, inverse, IkConfig, JointLimits};
-use dmp_planner::krc_sim::{human_guided_reach, FaultConfig, KrcSim, SimConfig, SimReport};
+use dmp_planner::krc_sim::{
+    human_guided_reach, FaultConfig, KrcSim, Playback, SimConfig, SimReport,
+};
 use nalgebra::{Isometry3, Translation3};
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
@@ -37,6 +40,11 @@ struct Cell {
 }
 
 async fn cell(faults: FaultConfig) -> Cell {
+    cell_at(faults, HOME).await
+}
+
+/// A cell whose simulated arm starts at `initial` joints.
+async fn cell_at(faults: FaultConfig, initial: [f64; 7]) -> Cell {
     let app = spawn_app().await;
     let s = app.clinic_setup("Robots").await;
     let bridge = Bridge::spawn(
@@ -58,7 +66,7 @@ async fn cell(faults: FaultConfig) -> Cell {
     let sim = KrcSim::spawn(SimConfig {
         remote: bridge.local_addr(),
         cycle_s: CYCLE,
-        initial_joints: HOME,
+        initial_joints: initial,
         initial_seq: 65300,
         faults,
         ..SimConfig::default()
@@ -99,6 +107,25 @@ async fn until(
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
+}
+
+/// Stops the recording at `rec_path` and waits until the bridge has uploaded it (or failed).
+async fn stop_and_wait(app: &TestApp, key: &str, rec_path: &str) -> Value {
+    let res = app
+        .post(&format!("{rec_path}/stop"), key)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    until(app, key, rec_path, 60.0, |v| {
+        v["state"] == "uploaded" || v["state"] == "failed"
+    })
+    .await
+}
+
+/// The JSON at `path`, now.
+async fn get_json(app: &TestApp, key: &str, path: &str) -> Value {
+    until(app, key, path, 1.0, |_| true).await
 }
 
 /// No command executed in CMD crossed a limit or a step bound, no interpolation error, and
@@ -183,26 +210,10 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
     while sim.handle().playing() {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    let res = app
-        .post(&format!("{rec_path}/stop"), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
-    let rec = until(&app, &s.clinician, &rec_path, 30.0, |v| {
-        v["state"] == "uploaded" || v["state"] == "failed"
-    })
-    .await;
+    let rec = stop_and_wait(&app, &s.clinician, &rec_path).await;
     assert_eq!(rec["state"], "uploaded", "{rec}");
     assert!(rec["demonstration_id"].is_string());
-    let summary: Value = app
-        .get(&task, &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let summary = get_json(&app, &s.clinician, &task).await;
     assert_eq!(
         summary["demonstration_id"], rec["demonstration_id"],
         "{summary}"
@@ -289,6 +300,205 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
         .map(|e| e["id"].as_str().unwrap())
         .collect();
     assert!(ids.contains(&exec["id"].as_str().unwrap()), "{list}");
+}
+
+/// The hand at sample `k` of a plan: forward kinematics of its joints (a joint plan) or of
+/// its joint setpoints (a Cartesian plan).
+fn planned_hand(plan: &Value, k: usize) -> nalgebra::Vector3<f64> {
+    let rows = if plan["space"] == "joint" {
+        &plan["position"]
+    } else {
+        &plan["setpoints"]["position"]
+    };
+    // Row-major: one row of 7 joints per sample.
+    let q: [f64; 7] = std::array::from_fn(|j| rows[k][j].as_f64().unwrap());
+    forward(&q).translation.vector
+}
+
+fn xyz(v: &Value) -> nalgebra::Vector3<f64> {
+    nalgebra::Vector3::new(
+        v[0].as_f64().unwrap(),
+        v[1].as_f64().unwrap(),
+        v[2].as_f64().unwrap(),
+    )
+}
+
+/// A kinesthetic demonstration like any other: the therapist guides the arm through drinking
+/// (played back by the simulated KRC in monitor mode, over real UDP), the clinician's app marks
+/// the end of each subtask while it records, the recording carries where the glass stood, and
+/// the learned activity then plans for a moved glass: the hand ends each subtask attached to
+/// the glass where the moved glass is, at the hand-glass offset the trial really showed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recording_with_objects_and_marks_plans_for_a_moved_glass() {
+    let _real_time = serial();
+    let scene = Scene::default();
+    let drinking = builtin("drinking").unwrap();
+    let cfg = SyntheticConfig {
+        noise_rad: 0.0, // the simulated arm adds its own measurement
+        ..SyntheticConfig::default()
+    };
+    let guided = generate_trial(&drinking, &scene, 5, &cfg).unwrap();
+    let Cell {
+        app,
+        s,
+        bridge,
+        sim,
+    } = cell_at(FaultConfig::default(), guided.joints[0]).await;
+    let task = format!("/v1/patients/{}/tasks/drinking", s.patient);
+    let glass = scene.objects["glass"];
+
+    // Objects for a task that is no activity, objects without the activity's own, and
+    // boundaries too few for it are refused before any robot hears of the recording.
+    let at = json!([glass.x, glass.y, glass.z]);
+    for (path, body, code) in [
+        (
+            format!("/v1/patients/{}/tasks/reach/recordings", s.patient),
+            json!({ "robot": ROBOT, "objects": { "glass": at } }),
+            "not_an_activity",
+        ),
+        (
+            format!("{task}/recordings"),
+            json!({ "robot": ROBOT, "objects": { "plate": at } }),
+            "invalid_objects",
+        ),
+        (
+            format!("{task}/recordings"),
+            json!({ "robot": ROBOT, "objects": { "glass": at }, "boundaries": [1.0, 2.0] }),
+            "invalid_boundaries",
+        ),
+    ] {
+        let res = app
+            .post(&path, &s.clinician)
+            .json(&body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(support::problem(res, 422).await, code, "{body}");
+    }
+    let work = get_json(&app, &s.bridge, &format!("/v1/robots/{ROBOT}/work")).await;
+    assert_eq!(
+        work["recordings"],
+        json!([]),
+        "a refused recording was queued"
+    );
+    let res = app
+        .post(&format!("{task}/recordings"), &s.clinician)
+        .json(&json!({ "robot": ROBOT, "max_seconds": 40,
+                       "objects": { "glass": [glass.x, glass.y, glass.z] } }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201);
+    let rec: Value = res.json().await.unwrap();
+    let rec_path = format!("{task}/recordings/{}", rec["id"].as_str().unwrap());
+    let mark = || async {
+        app.post(&format!("{rec_path}/marks"), &s.clinician)
+            .send()
+            .await
+            .unwrap()
+    };
+    let res = mark().await;
+    // Refused before the bridge begins (it may begin at once, so either answer is right).
+    assert!(
+        [200, 409].contains(&res.status().as_u16()),
+        "{}",
+        res.status()
+    );
+    until(&app, &s.clinician, &rec_path, 10.0, |v| {
+        v["state"] == "recording"
+    })
+    .await;
+    // Whatever got through before it began is not a mark.
+    let marks_before = get_json(&app, &s.clinician, &rec_path).await["marks"]
+        .as_array()
+        .map_or(0, Vec::len);
+
+    // The guided movement, marked by the clinician in the middle of each rest.
+    let playback = Playback::new(guided.times.clone(), guided.joints.clone()).unwrap();
+    sim.handle().start_playback(playback);
+    let played = Instant::now();
+    for (k, b) in guided.boundaries.iter().enumerate() {
+        tokio::time::sleep_until((played + Duration::from_secs_f64(*b)).into()).await;
+        let res = mark().await;
+        assert_eq!(res.status(), 200, "mark {k}: {}", res.text().await.unwrap());
+        // A second press at once is the same press.
+        assert_eq!(support::problem(mark().await, 409).await, "conflict");
+    }
+    // Drinking has four subtasks: a fourth mark is refused.
+    assert_eq!(support::problem(mark().await, 409).await, "conflict");
+    while sim.handle().playing() {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let rec = stop_and_wait(&app, &s.clinician, &rec_path).await;
+    assert_eq!(rec["state"], "uploaded", "{rec}");
+    assert_eq!(marks_before, 0, "{rec}");
+    let marks = rec["marks"].as_array().unwrap();
+    assert_eq!(marks.len(), 3, "{rec}");
+    let summary = get_json(&app, &s.clinician, &task).await;
+    assert_eq!(summary["demonstration_id"], rec["demonstration_id"]);
+    assert_eq!(
+        summary["subtasks"].as_array().unwrap().len(),
+        4,
+        "{summary}"
+    );
+    assert_eq!(summary["options"]["boundaries"], rec["marks"], "{summary}");
+
+    // Where the guided trial really ended each subtask attached to the glass, moved with it.
+    let by = nalgebra::Vector3::new(0.05, -0.05, 0.0);
+    let moved = glass + by;
+    let turn = dmp_planner::activities::binding::bearing_turn(&glass, &moved);
+    let end_of = |i: usize| {
+        let k = guided.times.partition_point(|t| *t < guided.boundaries[i]);
+        forward(&guided.joints[k]).translation.vector
+    };
+    let request = json!({ "objects": { "glass": [moved.x, moved.y, moved.z] } });
+    let path = format!("{task}/plan");
+    let res = app
+        .post(&path, &s.bridge)
+        .json(&request)
+        .send()
+        .await
+        .unwrap();
+    let mut plan: Value = res.json().await.unwrap();
+    if plan["code"] == "plan_too_fast" {
+        let mut slower = request.clone();
+        slower["duration"] = plan["feasible_duration_s"].clone();
+        plan = app
+            .post(&path, &s.bridge)
+            .json(&slower)
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+    }
+    assert!(plan["times"].is_array(), "{plan}");
+    let subtasks = plan["activity"]["subtasks"].as_array().unwrap();
+    let starts: Vec<usize> = plan["subtask_starts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect();
+    let samples = plan["times"].as_array().unwrap().len();
+    for i in [0, 2] {
+        assert_eq!(subtasks[i]["moved"], true, "{}", subtasks[i]);
+        let expected = moved + turn * (end_of(i) - glass);
+        let target = xyz(&subtasks[i]["target"]);
+        assert!(
+            (target - expected).norm() < 0.002,
+            "subtask {i}: target {target} vs {expected}"
+        );
+        let last = starts.get(i + 1).map_or(samples - 1, |k| k - 1);
+        let hand = planned_hand(&plan, last);
+        assert!(
+            (hand - expected).norm() < 0.01,
+            "subtask {i}: the hand ends at {hand}, the moved glass's grasp is {expected}"
+        );
+    }
+    sim.stop();
+    bridge.stop();
 }
 
 /// Uploads the support demonstration (reach and return from HOME) and starts it.
@@ -547,4 +757,101 @@ async fn the_bridge_reports_its_link_as_it_is() {
     assert!(v["quality"].is_null() && v["krc"].is_null(), "{v}");
     assert!(v["counters"]["timeouts"].as_u64().unwrap() > 0, "{v}");
     bridge.stop();
+}
+
+/// Marks through the routes alone (this test reports as the bridge does, no robot): refused
+/// where they could not cut the trial, left out past its end, and the trial cut at the rest.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn marks_cut_a_recording_where_they_can_and_are_refused_where_they_cannot() {
+    let _real_time = serial();
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Marks").await;
+    let task = format!("/v1/patients/{}/tasks/reach", s.patient);
+    let start = |body: Value| {
+        app.post(&format!("{task}/recordings"), &s.clinician)
+            .json(&body)
+            .send()
+    };
+    let report = |id: &str, body: Value| {
+        app.client
+            .put(app.url(&format!("/v1/robots/{ROBOT}/recordings/{id}")))
+            .bearer_auth(&s.bridge)
+            .json(&body)
+            .send()
+    };
+    let mark = |id: &str, key: &str| {
+        app.post(&format!("{task}/recordings/{id}/marks"), key)
+            .send()
+    };
+
+    // A recording started with `body`, as the clinician sees it, and as the bridge reports
+    // that it began.
+    let started = |body: Value| async {
+        let rec: Value = start(body).await.unwrap().json().await.unwrap();
+        let id = rec["id"].as_str().unwrap().to_string();
+        (rec, id)
+    };
+    let began = |id: String| async move {
+        let res = report(&id, json!({ "state": "recording" })).await.unwrap();
+        assert_eq!(res.status(), 200);
+    };
+    // Started with its boundaries: no marks.
+    let (rec, id) = started(json!({ "robot": ROBOT, "boundaries": [[0.5]] })).await;
+    assert_eq!(rec["request"]["boundaries"], json!([0.5]), "{rec}");
+    began(id.clone()).await;
+    assert_eq!(
+        support::problem(mark(&id, &s.clinician).await.unwrap(), 409).await,
+        "conflict"
+    );
+    let res = report(&id, json!({ "state": "failed", "reason": "test" }))
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    // Two lists for the one trial of a recording.
+    let res = start(json!({ "robot": ROBOT, "boundaries": [[0.5], [0.6]] }))
+        .await
+        .unwrap();
+    assert_eq!(support::problem(res, 422).await, "invalid_boundaries");
+
+    let (_, id) = started(json!({ "robot": ROBOT })).await;
+    // Not recording yet; and the bridge's key may not mark.
+    assert_eq!(
+        support::problem(mark(&id, &s.clinician).await.unwrap(), 409).await,
+        "conflict"
+    );
+    began(id.clone()).await;
+    assert_eq!(
+        support::problem(mark(&id, &s.bridge).await.unwrap(), 403).await,
+        "forbidden"
+    );
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    let res = mark(&id, &s.clinician).await.unwrap();
+    assert_eq!(res.status(), 200);
+    let rec: Value = res.json().await.unwrap();
+    let first = rec["marks"][0].as_f64().unwrap();
+    assert!((0.4..0.55).contains(&first), "{rec}");
+    assert!(rec["began_at"].is_string());
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    assert_eq!(mark(&id, &s.clinician).await.unwrap().status(), 200);
+    // The trial the bridge uploads lasts 0.7 s: the second mark (at 0.8 s or later) is left out.
+    let (t, q) = support::trial(100.0, 0.0);
+    let trial = json!({ "t": t[..71], "joints": q[..71] });
+    let res = report(&id, json!({ "state": "uploaded", "trial": trial }))
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200, "{}", res.text().await.unwrap());
+    let rec: Value = res.json().await.unwrap();
+    assert_eq!(rec["state"], "uploaded");
+    assert!(rec["detail"].as_str().unwrap().contains("1 mark"), "{rec}");
+    let summary = get_json(&app, &s.clinician, &task).await;
+    assert_eq!(
+        summary["options"]["boundaries"],
+        json!([first]),
+        "{summary}"
+    );
+    assert_eq!(summary["subtasks"].as_array().unwrap().len(), 2);
+    assert_eq!(
+        support::problem(mark(&id, &s.clinician).await.unwrap(), 409).await,
+        "conflict"
+    );
 }

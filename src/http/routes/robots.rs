@@ -8,13 +8,13 @@ use crate::http::error::{code, ApiError, ApiResult};
 use crate::http::extract::{id, task_name, ApiJson};
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
-    execution_transition, recording_transition, valid_robot_name, ExecutionReport, RecordingReport,
-    StartExecution, StartRecording, ALL_TERMINAL, EXECUTION_TERMINAL, MAX_RECORDING_S,
-    RECORDING_TERMINAL,
+    execution_transition, recording_boundaries, recording_transition, seconds_since,
+    valid_robot_name, ExecutionReport, RecordingReport, StartExecution, StartRecording,
+    ALL_TERMINAL, EXECUTION_TERMINAL, MAX_RECORDING_S, MIN_MARK_INTERVAL_S, RECORDING_TERMINAL,
 };
-use crate::service::{metrics, upload, AppState};
+use crate::service::{activities, metrics, upload, AppState};
 use crate::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
-use crate::storage::{now, Demonstration, Outcome};
+use crate::storage::{now, Boundaries, Demonstration, Outcome};
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -61,6 +61,8 @@ fn new_job(
         created_at: at.clone(),
         updated_at: at,
         trace: None,
+        began_at: None,
+        marks: Vec::new(),
     }
 }
 
@@ -124,6 +126,31 @@ async fn queue_job(
         Json(job),
     )
         .into_response())
+}
+
+/// Change job `id` as `patch` says, if `check` (given the job as stored, inside the write)
+/// allows it: a write that finishes whatever happens to the request.
+async fn update_job(
+    state: &AppState,
+    caller: &Caller,
+    clinic: Uuid,
+    id: Uuid,
+    patch: JobPatch,
+    check: impl Fn(&RobotJob) -> Result<(), String> + Send + Sync + 'static,
+    history: Option<(Outcome, Option<String>)>,
+) -> ApiResult<RobotJob> {
+    state
+        .write({
+            let state = state.clone();
+            let actor = caller.actor();
+            async move {
+                Ok(state
+                    .storage
+                    .update_robot_job(&actor, clinic, id, patch, &check, history)
+                    .await?)
+            }
+        })
+        .await
 }
 
 /// `POST .../executions`: with `robot`, start the task's plan on that robot (201, state
@@ -231,35 +258,70 @@ pub async fn cancel_execution(
         ..JobPatch::default()
     };
     let history = queued.then(|| (Outcome::Aborted, Some("cancelled before it started".into())));
-    let updated = state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                let check = move |j: &RobotJob| {
-                    if EXECUTION_TERMINAL.contains(&j.state.as_str()) {
-                        Err(format!("execution already {}", j.state))
-                    } else if queued && j.state != "queued" {
-                        Err("the bridge started it meanwhile; cancel again".into())
-                    } else {
-                        Ok(())
-                    }
-                };
-                Ok(state
-                    .storage
-                    .update_robot_job(&actor, clinic, job.id, patch, &check, history)
-                    .await?)
-            }
-        })
-        .await?;
+    let check = move |j: &RobotJob| {
+        if EXECUTION_TERMINAL.contains(&j.state.as_str()) {
+            Err(format!("execution already {}", j.state))
+        } else if queued && j.state != "queued" {
+            Err("the bridge started it meanwhile; cancel again".into())
+        } else {
+            Ok(())
+        }
+    };
+    let updated = update_job(&state, &caller, clinic, job.id, patch, check, history).await?;
     Ok(Json(updated))
+}
+
+/// The one list of boundaries of a recording (one trial), checked as far as it can be before
+/// the trial exists: a list, or a list holding one list; increasing and positive; as many as
+/// the activity needs.
+fn recording_list(
+    value: Option<&serde_json::Value>,
+    subtasks: Option<usize>,
+) -> ApiResult<Option<Vec<f64>>> {
+    let Some(v) = value else {
+        return Ok(None);
+    };
+    let list = match upload::boundaries_from_json(v.clone())? {
+        Boundaries::Shared(list) => list,
+        Boundaries::PerTrial(mut lists) if lists.len() == 1 => lists.remove(0),
+        Boundaries::PerTrial(lists) => {
+            return Err(ApiError::invalid(
+                code::INVALID_BOUNDARIES,
+                format!(
+                    "boundaries has {} lists, but a recording is one trial: give one list.",
+                    lists.len()
+                ),
+            ))
+        }
+    };
+    let mut prev = 0.0;
+    for (k, &x) in list.iter().enumerate() {
+        if !(x.is_finite() && x > prev) {
+            return Err(ApiError::invalid(
+                code::INVALID_BOUNDARIES,
+                format!("Boundary {k} ({x} s) must come after the previous one (or the recording's start); boundaries are seconds from the first recorded sample, in increasing order."),
+            ));
+        }
+        prev = x;
+    }
+    if let Some(n) = subtasks.filter(|n| list.len() + 1 != *n) {
+        return Err(ApiError::invalid(
+            code::INVALID_BOUNDARIES,
+            format!(
+                "The activity has {n} subtasks, so a recording of it needs {} boundaries, not {}.",
+                n - 1,
+                list.len()
+            ),
+        ));
+    }
+    Ok(Some(list))
 }
 
 pub async fn post_recording(
     State(state): State<AppState>,
     caller: Caller,
     Path((patient_id, task)): Path<(String, String)>,
-    ApiJson(start): ApiJson<StartRecording>,
+    ApiJson(mut start): ApiJson<StartRecording>,
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
     let pid = id(&patient_id, "patient")?;
@@ -280,10 +342,126 @@ pub async fn post_recording(
             .map_err(|e| ApiError::invalid("invalid_options", format!("options: {e}")))?;
         settings.validate()?;
     }
+    // Objects make the recording a demonstration of the task's activity: refuse now what
+    // could not be bound later.
+    let objects = start.objects.clone().map(serde_json::Value::Object);
+    let activity = activities::context(&state, clinic, &task, objects.as_ref()).await?;
+    if let Some(a) = &activity {
+        if let Some(missing) = a
+            .template
+            .objects()
+            .into_iter()
+            .find(|o| !a.objects.contains_key(*o))
+        {
+            return Err(ApiError::invalid(
+                code::INVALID_OBJECTS,
+                format!("{task} moves with the {missing}, but objects gives no position for '{missing}'; give where it stands while recording."),
+            ));
+        }
+    }
+    let subtasks = activity.as_ref().map(|a| a.template.subtasks.len());
+    if let Some(list) = recording_list(start.boundaries.as_ref(), subtasks)? {
+        start.boundaries = Some(serde_json::json!(list));
+    }
     state.storage.get_patient(clinic, pid).await?;
     let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
     let job = new_job(JobKind::Recording, robot, pid, &task, request, "requested");
     queue_job(&state, &caller, clinic, job).await
+}
+
+/// The caller's clinic and the recording a clinician's request names, or the right 4xx.
+async fn recording_named(
+    state: &AppState,
+    caller: &Caller,
+    patient_id: &str,
+    task: &str,
+    recording_id: &str,
+) -> ApiResult<(Uuid, RobotJob)> {
+    let clinic = caller.clinic()?;
+    let pid = id(patient_id, "patient")?;
+    let task = task_name(task)?;
+    let job = job_of(state, clinic, pid, &task, recording_id, JobKind::Recording).await?;
+    Ok((clinic, job))
+}
+
+/// How many subtasks the recording's activity has, if it records one (it was started with
+/// objects).
+async fn recording_subtasks(
+    state: &AppState,
+    clinic: Uuid,
+    job: &RobotJob,
+) -> ApiResult<Option<usize>> {
+    if job.request.get("objects").is_none() {
+        return Ok(None);
+    }
+    Ok(activities::template(state, clinic, &job.task)
+        .await?
+        .map(|t| t.subtasks.len()))
+}
+
+/// `POST .../recordings/{id}/marks`: the clinician marks that a subtask ends now (and the next
+/// begins). The mark is timed on the service's clock from when the bridge reported that the
+/// recording began, which is within the bridge's event interval (20 ms) and one network
+/// delay of its first sample; the uploaded trial is then cut at the marks. Only while
+/// recording, never for a recording started with boundaries, no closer than
+/// [`MIN_MARK_INTERVAL_S`] to the previous mark, and no more than the activity's subtasks
+/// allow.
+pub async fn mark_recording(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path((patient_id, task, recording_id)): Path<(String, String, String)>,
+) -> ApiResult<Json<RobotJob>> {
+    let at = time::OffsetDateTime::now_utc();
+    let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
+    if job.state != "recording" {
+        return Err(ApiError::Conflict(match job.state.as_str() {
+            "requested" => "The robot has not begun to record yet; marks are set while it records (state recording).".into(),
+            s => format!("The recording is {s} already; marks are set while it records."),
+        }));
+    }
+    if job.request.get("boundaries").is_some() {
+        return Err(ApiError::Conflict(
+            "This recording was started with its boundaries; marks cannot be added to them.".into(),
+        ));
+    }
+    let t = job
+        .began_at
+        .as_deref()
+        .and_then(|b| seconds_since(b, at))
+        .ok_or_else(|| ApiError::Internal("a recording in progress without a start time".into()))?
+        .max(0.0);
+    if let Some(last) = job.marks.last().filter(|m| t - **m < MIN_MARK_INTERVAL_S) {
+        return Err(ApiError::Conflict(format!(
+            "The previous mark was {:.2} s ago (at {last:.2} s); marks less than {MIN_MARK_INTERVAL_S} s apart are one press.",
+            t - last
+        )));
+    }
+    if let Some(n) = recording_subtasks(&state, clinic, &job).await? {
+        if job.marks.len() + 1 >= n {
+            return Err(ApiError::Conflict(format!(
+                "{task} has {n} subtasks, and its {} marks are set already.",
+                n - 1
+            )));
+        }
+    }
+    let before = job.marks.clone();
+    let mut marks = job.marks.clone();
+    marks.push(t);
+    let patch = JobPatch {
+        marks: Some(marks),
+        ..JobPatch::default()
+    };
+    let check = move |j: &RobotJob| {
+        if j.state != "recording" {
+            Err(format!("the recording is {} now", j.state))
+        } else if j.marks != before {
+            Err("another mark was set meanwhile; set this one again".into())
+        } else {
+            Ok(())
+        }
+    };
+    let updated = update_job(&state, &caller, clinic, job.id, patch, check, None).await?;
+    Ok(Json(updated))
 }
 
 pub async fn get_recording(
@@ -291,20 +469,8 @@ pub async fn get_recording(
     caller: Caller,
     Path((patient_id, task, recording_id)): Path<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
-    Ok(Json(
-        job_of(
-            &state,
-            clinic,
-            pid,
-            &task,
-            &recording_id,
-            JobKind::Recording,
-        )
-        .await?,
-    ))
+    let (_, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
+    Ok(Json(job))
 }
 
 /// Stop: a recording not yet begun fails at once; a running one is flagged and the bridge
@@ -314,18 +480,7 @@ pub async fn stop_recording(
     caller: Caller,
     Path((patient_id, task, recording_id)): Path<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
-    let job = job_of(
-        &state,
-        clinic,
-        pid,
-        &task,
-        &recording_id,
-        JobKind::Recording,
-    )
-    .await?;
+    let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
     let not_begun = job.state == "requested";
     let patch = JobPatch {
         stop_requested: Some(true),
@@ -333,27 +488,16 @@ pub async fn stop_recording(
         reason: not_begun.then(|| "stopped_before_start".to_string()),
         ..JobPatch::default()
     };
-    let updated = state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                let check = move |j: &RobotJob| {
-                    if RECORDING_TERMINAL.contains(&j.state.as_str()) {
-                        Err(format!("recording already {}", j.state))
-                    } else if not_begun && j.state != "requested" {
-                        Err("the recording began meanwhile; stop again".into())
-                    } else {
-                        Ok(())
-                    }
-                };
-                Ok(state
-                    .storage
-                    .update_robot_job(&actor, clinic, job.id, patch, &check, None)
-                    .await?)
-            }
-        })
-        .await?;
+    let check = move |j: &RobotJob| {
+        if RECORDING_TERMINAL.contains(&j.state.as_str()) {
+            Err(format!("recording already {}", j.state))
+        } else if not_begun && j.state != "requested" {
+            Err("the recording began meanwhile; stop again".into())
+        } else {
+            Ok(())
+        }
+    };
+    let updated = update_job(&state, &caller, clinic, job.id, patch, check, None).await?;
     Ok(Json(updated))
 }
 
@@ -447,24 +591,13 @@ pub async fn report_execution(
         ..JobPatch::default()
     };
     let to = r.state.clone();
-    let updated = state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                let check = move |j: &RobotJob| {
-                    if j.kind != JobKind::Execution || j.robot != robot {
-                        return Err("no such execution for this robot".into());
-                    }
-                    execution_transition(&j.state, &to)
-                };
-                Ok(state
-                    .storage
-                    .update_robot_job(&actor, clinic, jid, patch, &check, history)
-                    .await?)
-            }
-        })
-        .await?;
+    let check = move |j: &RobotJob| {
+        if j.kind != JobKind::Execution || j.robot != robot {
+            return Err("no such execution for this robot".into());
+        }
+        execution_transition(&j.state, &to)
+    };
+    let updated = update_job(&state, &caller, clinic, jid, patch, check, history).await?;
     Ok(Json(updated))
 }
 
@@ -493,6 +626,8 @@ pub async fn report_recording(
         state: Some(r.state.clone()),
         reason: r.reason.clone(),
         detail: r.detail.clone(),
+        // The clock the clinician's marks are timed on.
+        began_at: (r.state == "recording" && job.began_at.is_none()).then(now),
         ..JobPatch::default()
     };
     if r.state == "uploaded" {
@@ -500,7 +635,14 @@ pub async fn report_recording(
             ApiError::invalid("invalid_field", "An uploaded recording carries its trial.")
         })?;
         match learn_recording(&state, &caller, clinic, &job, trial).await {
-            Ok(demo) => patch.demonstration_id = Some(demo),
+            Ok((demo, left_out)) => {
+                patch.demonstration_id = Some(demo);
+                if left_out > 0 {
+                    patch.detail = Some(format!(
+                        "{left_out} mark(s) set after the recording's last sample were left out"
+                    ));
+                }
+            }
             Err(e) => {
                 let failed = JobPatch {
                     state: Some("failed".into()),
@@ -518,50 +660,52 @@ pub async fn report_recording(
         }
     }
     let to = r.state.clone();
-    let updated = state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                let check = move |j: &RobotJob| recording_transition(&j.state, &to);
-                Ok(state
-                    .storage
-                    .update_robot_job(&actor, clinic, jid, patch, &check, None)
-                    .await?)
-            }
-        })
-        .await?;
+    let check = move |j: &RobotJob| recording_transition(&j.state, &to);
+    let updated = update_job(&state, &caller, clinic, jid, patch, check, None).await?;
     Ok(Json(updated))
 }
 
-/// Validates and learns the recorded trial with the recording's options, stores it as a
-/// demonstration of the task; returns its id.
+/// Validates and learns the recorded trial with the recording's options, boundaries (or
+/// marks) and objects, and stores it as a demonstration of the task: with objects, of its
+/// activity. Returns its id and how many marks were left out.
 async fn learn_recording(
     state: &AppState,
     caller: &Caller,
     clinic: Uuid,
     job: &RobotJob,
     trial: serde_json::Value,
-) -> ApiResult<Uuid> {
+) -> ApiResult<(Uuid, usize)> {
     let mut body = serde_json::json!({ "trials": [trial] });
-    if let Some(o) = job.request.get("options") {
-        body["options"] = o.clone();
+    for key in ["options", "objects"] {
+        if let Some(v) = job.request.get(key) {
+            body[key] = v.clone();
+        }
     }
-    if let Some(b) = job.request.get("boundaries") {
-        body["boundaries"] = b.clone();
-    }
+    let given = job
+        .request
+        .get("boundaries")
+        .cloned()
+        .map(upload::boundaries_from_json)
+        .transpose()?;
+    let activity = activities::context(state, clinic, &job.task, body.get("objects")).await?;
     let bytes = serde_json::to_vec(&body).map_err(|e| ApiError::Internal(e.to_string()))?;
+    let marks = job.marks.clone();
     let started = Instant::now();
-    let (upload, model) = state
+    let (upload, model, left_out) = state
         .compute(move || {
-            let upload = upload::from_json(&bytes)?;
+            let mut upload = upload::from_json(&bytes)?;
+            let times = &upload.trials[0].times;
+            let duration = times[times.len() - 1] - times[0];
+            let (boundaries, left_out) = recording_boundaries(given, &marks, duration);
+            upload.boundaries = boundaries;
+            upload::validate(&upload)?;
             let model = learning::learn(
                 &upload.trials,
                 upload.boundaries.as_ref(),
                 &upload.options,
-                None,
+                activity.as_ref(),
             )?;
-            Ok((upload, model))
+            Ok((upload, model, left_out))
         })
         .await?;
     metrics::record_learn(started.elapsed().as_secs_f64());
@@ -588,5 +732,5 @@ async fn learn_recording(
             }
         })
         .await?;
-    Ok(demo_id)
+    Ok((demo_id, left_out))
 }

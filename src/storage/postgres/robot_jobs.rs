@@ -2,7 +2,7 @@
 //! (`migrations/postgres/0002_robot_jobs.sql`). Every function runs inside a clinic
 //! transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
-use crate::storage::robot_jobs::{JobKind, RobotJob};
+use crate::storage::robot_jobs::{marks_from_column, marks_to_column, JobKind, RobotJob};
 use crate::storage::{Result, StorageError};
 use sqlx::postgres::PgRow;
 use sqlx::{PgConnection, Row};
@@ -11,7 +11,7 @@ use uuid::Uuid;
 const COLUMNS: &str =
     "id, kind, robot, patient_id, task, request, state, stop_requested, progress, \
      tracking_error, tracking_error_max, missed_cycles, krc_missed_answers, reason, detail, \
-     demonstration_id, created_at, updated_at, trace";
+     demonstration_id, created_at, updated_at, trace, began_at, marks";
 
 fn corrupt(what: &str) -> StorageError {
     StorageError::Internal(format!("the database holds a malformed robot job ({what})"))
@@ -48,6 +48,8 @@ fn from_row(r: &PgRow) -> Result<RobotJob> {
         created_at: r.get(16),
         updated_at: r.get(17),
         trace: r.get(18),
+        began_at: r.get(19),
+        marks: marks_from_column(r.get(20)).ok_or_else(|| corrupt("marks"))?,
     })
 }
 
@@ -55,7 +57,7 @@ fn from_row(r: &PgRow) -> Result<RobotJob> {
 pub async fn insert(conn: &mut PgConnection, clinic: Uuid, j: &RobotJob) -> Result<()> {
     let inserted = sqlx::query(&format!(
         "INSERT INTO robot_jobs (clinic_id, {COLUMNS}) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19, $20)"
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19, $20, $21, $22)"
     ))
     .bind(clinic)
     .bind(j.id)
@@ -77,6 +79,8 @@ pub async fn insert(conn: &mut PgConnection, clinic: Uuid, j: &RobotJob) -> Resu
     .bind(&j.created_at)
     .bind(&j.updated_at)
     .bind(j.trace.as_deref())
+    .bind(j.began_at.as_deref())
+    .bind(marks_to_column(&j.marks))
     .execute(conn)
     .await;
     match inserted {
@@ -155,8 +159,8 @@ pub async fn update(conn: &mut PgConnection, clinic: Uuid, j: &RobotJob) -> Resu
     sqlx::query(
         "UPDATE robot_jobs SET state = $1, stop_requested = $2, progress = $3, tracking_error = $4, \
          tracking_error_max = $5, missed_cycles = $6, krc_missed_answers = $7, reason = $8, \
-         detail = $9, demonstration_id = $10, updated_at = $11, trace = $12 \
-         WHERE clinic_id = $13 AND id = $14",
+         detail = $9, demonstration_id = $10, updated_at = $11, trace = $12, began_at = $13, \
+         marks = $14 WHERE clinic_id = $15 AND id = $16",
     )
     .bind(&j.state)
     .bind(j.stop_requested)
@@ -170,6 +174,8 @@ pub async fn update(conn: &mut PgConnection, clinic: Uuid, j: &RobotJob) -> Resu
     .bind(j.demonstration_id)
     .bind(&j.updated_at)
     .bind(j.trace.as_deref())
+    .bind(j.began_at.as_deref())
+    .bind(marks_to_column(&j.marks))
     .bind(clinic)
     .bind(j.id)
     .execute(conn)

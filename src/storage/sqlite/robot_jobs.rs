@@ -1,6 +1,6 @@
 //! The `robot_jobs` table of a clinic catalog.
 
-use crate::storage::robot_jobs::{JobKind, RobotJob};
+use crate::storage::robot_jobs::{marks_from_column, marks_to_column, JobKind, RobotJob};
 use crate::storage::{Result, StorageError};
 use sqlx::sqlite::SqliteRow;
 use sqlx::{Row, SqliteConnection, SqlitePool};
@@ -9,7 +9,7 @@ use uuid::Uuid;
 const COLUMNS: &str =
     "id, kind, robot, patient_id, task, request, state, stop_requested, progress, \
      tracking_error, tracking_error_max, missed_cycles, krc_missed_answers, reason, detail, \
-     demonstration_id, created_at, updated_at, trace";
+     demonstration_id, created_at, updated_at, trace, began_at, marks";
 
 fn corrupt(what: &str) -> StorageError {
     StorageError::Internal(format!("corrupt robot job: {what}"))
@@ -47,12 +47,14 @@ fn from_row(r: &SqliteRow) -> Result<RobotJob> {
         created_at: r.get(16),
         updated_at: r.get(17),
         trace: r.get(18),
+        began_at: r.get(19),
+        marks: marks_from_column(r.get(20)).ok_or_else(|| corrupt("marks"))?,
     })
 }
 
 pub async fn insert(conn: &mut SqliteConnection, j: &RobotJob) -> Result<()> {
     sqlx::query(&format!(
-        "INSERT INTO robot_jobs ({COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+        "INSERT INTO robot_jobs ({COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
     ))
     .bind(j.id.to_string())
     .bind(j.kind.as_str())
@@ -73,6 +75,8 @@ pub async fn insert(conn: &mut SqliteConnection, j: &RobotJob) -> Result<()> {
     .bind(&j.created_at)
     .bind(&j.updated_at)
     .bind(j.trace.as_deref())
+    .bind(j.began_at.as_deref())
+    .bind(marks_to_column(&j.marks))
     .execute(conn)
     .await?;
     Ok(())
@@ -129,7 +133,7 @@ pub async fn update(conn: &mut SqliteConnection, j: &RobotJob) -> Result<()> {
     sqlx::query(
         "UPDATE robot_jobs SET state = ?, stop_requested = ?, progress = ?, tracking_error = ?, \
          tracking_error_max = ?, missed_cycles = ?, krc_missed_answers = ?, reason = ?, detail = ?, \
-         demonstration_id = ?, updated_at = ?, trace = ? WHERE id = ?",
+         demonstration_id = ?, updated_at = ?, trace = ?, began_at = ?, marks = ? WHERE id = ?",
     )
     .bind(&j.state)
     .bind(i64::from(j.stop_requested))
@@ -143,6 +147,8 @@ pub async fn update(conn: &mut SqliteConnection, j: &RobotJob) -> Result<()> {
     .bind(j.demonstration_id.map(|d| d.to_string()))
     .bind(&j.updated_at)
     .bind(j.trace.as_deref())
+    .bind(j.began_at.as_deref())
+    .bind(marks_to_column(&j.marks))
     .bind(j.id.to_string())
     .execute(conn)
     .await?;
