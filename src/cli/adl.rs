@@ -218,7 +218,7 @@ pub fn check_file(args: &CheckArgs) -> Result<(Learned, CheckReport), CliError> 
     let started = std::time::Instant::now();
     let model = learn(
         &upload.trials,
-        upload.boundaries.as_deref(),
+        upload.boundaries.as_ref(),
         &upload.options,
         Some(&context),
     )

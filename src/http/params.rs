@@ -16,7 +16,7 @@
 
 use super::error::ApiError;
 use crate::service::learning::LearnSettings;
-use crate::storage::Space;
+use crate::storage::{Boundaries, Space};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
@@ -93,6 +93,25 @@ pub fn number_list(s: &str, what: &str) -> Result<Vec<f64>, ApiError> {
         .collect()
 }
 
+/// `boundaries` of a CSV or raw f32 upload: comma-separated seconds for every trial, or one
+/// such list per trial separated by `;`, in the order the trials first appear in the file
+/// (`1.8,3.2;1.9,3.4`). Each list is read as strictly as any other number list.
+pub fn boundary_lists(s: &str, what: &str) -> Result<Boundaries, ApiError> {
+    if !s.contains(';') {
+        return Ok(Boundaries::Shared(number_list(s, what)?));
+    }
+    let lists = items(s, ';', what, "one list per trial such as 1.8,3.2;1.9,3.4")?;
+    Ok(Boundaries::PerTrial(
+        lists
+            .iter()
+            .enumerate()
+            .map(|(k, list)| {
+                number_list(list, &format!("{what} (list {} of {})", k + 1, lists.len()))
+            })
+            .collect::<Result<_, _>>()?,
+    ))
+}
+
 /// A comma-separated list of spaces, each once: `joint`, `cartesian` or both.
 pub fn space_list(s: &str, what: &str) -> Result<Vec<Space>, ApiError> {
     let mut out = Vec::new();
@@ -136,7 +155,8 @@ pub fn object_list(s: &str) -> Result<BTreeMap<String, Vec<f64>>, ApiError> {
 #[derive(Deserialize, Default, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct UploadQuery {
-    /// Subtask boundaries, seconds from the first sample, comma-separated.
+    /// Subtask boundaries, seconds from each trial's first sample, comma-separated; one list
+    /// per trial separated by `;` (see [`boundary_lists`]).
     boundaries: Option<String>,
     layout: Option<String>,
     regression: Option<String>,
@@ -154,7 +174,7 @@ pub struct UploadQuery {
 impl UploadQuery {
     /// The boundaries and the learn settings the query states (defaults for what it leaves
     /// out), not yet validated: every format's settings are validated in one place.
-    pub fn into_parts(self) -> Result<(Option<Vec<f64>>, LearnSettings), ApiError> {
+    pub fn into_parts(self) -> Result<(Option<Boundaries>, LearnSettings), ApiError> {
         let d = LearnSettings::default();
         let settings = LearnSettings {
             layout: self.layout.unwrap_or(d.layout),
@@ -176,7 +196,7 @@ impl UploadQuery {
         };
         let boundaries = self
             .boundaries
-            .map(|b| number_list(&b, "boundaries"))
+            .map(|b| boundary_lists(&b, "boundaries"))
             .transpose()?;
         Ok((boundaries, settings))
     }
@@ -247,9 +267,14 @@ mod tests {
         let q: UploadQuery =
             serde_urlencoded::from_str("cutoff_hz=0&spaces=joint&boundaries=1.5,2").unwrap();
         let (b, s) = q.into_parts().unwrap();
-        assert_eq!(b, Some(vec![1.5, 2.0]));
+        assert_eq!(b, Some(Boundaries::Shared(vec![1.5, 2.0])));
         assert_eq!(s.cutoff_hz, None);
         assert_eq!(s.spaces, vec![Space::Joint]);
+        let q: UploadQuery = serde_urlencoded::from_str("boundaries=1.5,2;1.6,2.1").unwrap();
+        assert_eq!(
+            q.into_parts().unwrap().0,
+            Some(Boundaries::PerTrial(vec![vec![1.5, 2.0], vec![1.6, 2.1]]))
+        );
         for bad in ["cutoff_hz=-1", "cutoff_hz=NaN", "max_nde=NaN"] {
             let q: UploadQuery = serde_urlencoded::from_str(bad).unwrap();
             let (_, s) = q.into_parts().unwrap();
@@ -263,6 +288,10 @@ mod tests {
             "boundaries=",
             "boundaries=,",
             "boundaries=1,,2",
+            "boundaries=1,2;",
+            "boundaries=;1,2",
+            "boundaries=1,2;;1,3",
+            "boundaries=1,2;1,,3",
             "spaces=joint,",
         ] {
             let q: UploadQuery = serde_urlencoded::from_str(bad).unwrap();

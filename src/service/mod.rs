@@ -151,7 +151,7 @@ impl AppState {
             .compute(move || {
                 let model = learning::learn_reporting(
                     &upload.trials,
-                    upload.boundaries.as_deref(),
+                    upload.boundaries.as_ref(),
                     &upload.options,
                     activity.as_ref(),
                     &LearnControl {

@@ -371,9 +371,9 @@ pub async fn learn_job(
 pub struct RelearnBody {
     #[serde(default)]
     options: LearnSettings,
-    /// New subtask boundaries; absent keeps the demonstration's.
+    /// New subtask boundaries (one list, or one per trial); absent keeps the demonstration's.
     #[serde(default)]
-    boundaries: Option<Vec<f64>>,
+    boundaries: Option<serde_json::Value>,
 }
 
 /// Learn the newest demonstration of the task again with other settings.
@@ -396,11 +396,15 @@ pub async fn relearn(
         .await?;
     let activity = activities::context(&state, clinic, &task, demo.objects.as_ref()).await?;
     let demo_id = demo.id;
+    let boundaries = body
+        .boundaries
+        .map(upload::boundaries_from_json)
+        .transpose()?;
     let upload = state
         .compute(move || {
             let upload = upload::Upload {
                 trials: demo.trials,
-                boundaries: body.boundaries.or(demo.boundaries),
+                boundaries: boundaries.or(demo.boundaries),
                 objects: demo.objects,
                 options: body.options,
             };

@@ -19,7 +19,7 @@ use crate::plots::comparison::{Comparison, Dimension};
 use crate::plots::error::{ErrorCurve, ErrorOverTime};
 use crate::plots::fan::{Fan, Path, View};
 use crate::plots::kernels::{Critical, KernelLayouts, Layout};
-use crate::storage::{Demonstration, Space, StoredModel};
+use crate::storage::{Boundaries, Demonstration, Space, StoredModel};
 use nalgebra::Vector3;
 
 /// Why a figure cannot be made from this model.
@@ -72,7 +72,7 @@ fn normalised(times: &[f64]) -> Vec<f64> {
 /// its samples (absent from models learned before there was one).
 struct LearnedWith {
     settings: LearnSettings,
-    boundaries: Option<Vec<f64>>,
+    boundaries: Option<Boundaries>,
     max_samples: Option<usize>,
 }
 
@@ -146,8 +146,13 @@ fn reproduced(
     let with = settings_of(model)?;
     let demos: Vec<SubtaskDemo> = subtask_demos(
         &demonstration.trials,
-        with.boundaries.as_deref(),
+        with.boundaries.as_ref(),
         &with.settings,
+        model
+            .model
+            .activity
+            .is_some()
+            .then_some(compiled.subtasks.len()),
         with.max_samples,
     )?;
     if demos.len() != compiled.subtasks.len() {
