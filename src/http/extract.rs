@@ -69,7 +69,16 @@ impl Body {
     }
 }
 
+/// Parse a request body. Every body of the contract is a JSON object: serde alone would also
+/// read a struct from an array of its fields in order (`[]` as every default), which the
+/// schema forbids, so anything but an object is refused here, for every route at once.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    if bytes.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+        return Err(ApiError::MalformedJson(
+            "The body must be a JSON object ({...}), as the API's schema for this request states."
+                .into(),
+        ));
+    }
     serde_json::from_slice(bytes).map_err(|e| {
         ApiError::MalformedJson(format!(
             "The JSON body could not be read: {e}. Numbers must be finite (JSON has no NaN or Infinity)."

@@ -247,6 +247,25 @@ async fn nulls_and_unknown_members_the_schema_forbids_are_refused() {
             &s.clinician,
             json!({"options": null}),
         ),
+        // serde reads a struct from an array of its fields; the schema allows only objects
+        (
+            "relearn as an empty array",
+            format!("{patient}/tasks/drinking/relearn"),
+            &s.clinician,
+            json!([]),
+        ),
+        (
+            "patient as an array",
+            "/v1/patients".into(),
+            &s.clinician,
+            json!(["Ann"]),
+        ),
+        (
+            "plan request as an array",
+            format!("{patient}/tasks/drinking/plan"),
+            &s.clinician,
+            json!([]),
+        ),
     ];
     for (what, url, key, body) in cases {
         let res = app.post(&url, key).json(&body).send().await.unwrap();
