@@ -5,6 +5,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::generalisation::{add_rotation_offsets, GoalScaling};
+use super::landing::{settle, settle_orientation};
 use super::learn::{learn, DimensionReport, LearnOptions};
 use super::metrics::NdeKind;
 use super::primitive::{Primitive, RolloutSpec, TimeGrid};
@@ -88,6 +89,39 @@ pub fn learn_cartesian(
         },
         report,
     })
+}
+
+impl CartesianRollout {
+    /// Brings the rollout to rest at both ends, on `goal` at the end (see [`super::landing`]).
+    pub fn settle(&mut self, goal: Pose) {
+        let mut position: Vec<Vec<f64>> = (0..3)
+            .map(|i| self.poses.iter().map(|p| p.position[i]).collect())
+            .collect();
+        let mut velocity: Vec<Vec<f64>> = (0..3)
+            .map(|i| self.velocity.iter().map(|v| v[i]).collect())
+            .collect();
+        let goal_position: Vec<f64> = goal.position.iter().copied().collect();
+        settle(
+            &self.times,
+            &mut position,
+            &mut velocity,
+            &mut [],
+            Some(&goal_position),
+        );
+        let mut orientation: Vec<UnitQuaternion<f64>> =
+            self.poses.iter().map(|p| p.orientation).collect();
+        settle_orientation(
+            &self.times,
+            &mut orientation,
+            &mut self.angular_velocity,
+            Some(goal.orientation),
+        );
+        for (k, (p, v)) in self.poses.iter_mut().zip(&mut self.velocity).enumerate() {
+            p.position = Vector3::new(position[0][k], position[1][k], position[2][k]);
+            p.orientation = orientation[k];
+            *v = Vector3::new(velocity[0][k], velocity[1][k], velocity[2][k]);
+        }
+    }
 }
 
 impl CartesianPrimitive {

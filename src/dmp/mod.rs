@@ -16,6 +16,7 @@
 //! | multi-dimensional primitive, rollout | [`primitive`] | |
 //! | a rollout as a sum of unit responses | [`superposition`] | eq. 1 |
 //! | generalisation to a new start and goal: eq. 2 or shape-kept offsets | [`generalisation`] | eq. 2 |
+//! | a rollout brought to rest at both ends, on its goal | [`landing`] | |
 //! | learning, kernel-count search | [`learn`], [`search`] | III.B |
 //! | metrics: NDE, MSI, memory, T_ind | [`metrics`] | eq. 13-16 |
 //! | unit-quaternion orientation DMP | [`quaternion`] | Ude et al. 2014 |
@@ -32,6 +33,7 @@ pub mod dimension;
 mod error;
 pub mod forcing;
 pub mod generalisation;
+pub mod landing;
 pub mod layout;
 pub mod learn;
 pub mod metrics;
