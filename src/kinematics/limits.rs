@@ -32,6 +32,18 @@ pub const LWR4_VELOCITY_LIMITS_DEG_S: [f64; JOINTS] =
 pub const LWR4_VELOCITY_LIMITS_ALT_DEG_S: [f64; JOINTS] =
     [120.0, 120.0, 160.0, 160.0, 250.0, 220.0, 220.0];
 
+/// Acceleration limits of axes A1..A7 in degrees per second squared used by
+/// [`JointLimits::default`].
+///
+/// The one published table of the LWR 4+'s acceleration limits (the remote-side limit check
+/// of the kuka_fri ROS package) lists 1200, 1200, 1600, 1600, 2500, 4400, 4400 deg/s²
+/// alongside the higher velocity set ([`LWR4_VELOCITY_LIMITS_ALT_DEG_S`]). **Choice:** these
+/// defaults scale that table by the ratio of the conservative velocity limits to that set, so
+/// every joint keeps the table's time to reach full speed (0.1 s for A1-A5, 0.05 s for A6
+/// and A7); a plan within them is within the table too.
+pub const LWR4_ACCELERATION_LIMITS_DEG_S2: [f64; JOINTS] =
+    [1100.0, 1100.0, 1280.0, 1280.0, 2040.0, 3680.0, 3680.0];
+
 /// Joint limits of a 7-axis arm, in SI units.
 ///
 /// `Default` gives the LWR 4+ values ([`LWR4_POSITION_LIMITS_DEG`] and
@@ -45,6 +57,14 @@ pub struct JointLimits {
     pub position_rad: [f64; JOINTS],
     /// Velocity limit magnitude per joint, radians per second.
     pub velocity_rad_s: [f64; JOINTS],
+    /// Acceleration limit magnitude per joint, radians per second squared (configurations
+    /// that leave it out get [`LWR4_ACCELERATION_LIMITS_DEG_S2`]).
+    #[serde(default = "default_acceleration")]
+    pub acceleration_rad_s2: [f64; JOINTS],
+}
+
+fn default_acceleration() -> [f64; JOINTS] {
+    LWR4_ACCELERATION_LIMITS_DEG_S2.map(f64::to_radians)
 }
 
 impl Default for JointLimits {
@@ -90,6 +110,20 @@ pub enum LimitViolation {
         /// `|value| - limit`, radians per second (> 0).
         excess_rad_s: f64,
     },
+    /// A joint acceleration magnitude exceeds its limit.
+    #[error(
+        "joint {joint} acceleration {value_rad_s2:.6} rad/s² exceeds the limit of {limit_rad_s2:.6} rad/s² by {excess_rad_s2:.6} rad/s²"
+    )]
+    Acceleration {
+        /// 1-based joint number.
+        joint: usize,
+        /// The offending acceleration, radians per second squared (signed).
+        value_rad_s2: f64,
+        /// The limit that was checked.
+        limit_rad_s2: f64,
+        /// `|value| - limit` (> 0).
+        excess_rad_s2: f64,
+    },
     /// A joint value is NaN or infinite; comparisons against limits would
     /// silently pass, so such values are rejected explicitly.
     #[error("joint {joint} value is not finite ({value})")]
@@ -107,6 +141,7 @@ impl JointLimits {
         Self {
             position_rad: position_deg.map(f64::to_radians),
             velocity_rad_s: velocity_deg_s.map(f64::to_radians),
+            acceleration_rad_s2: default_acceleration(),
         }
     }
 
@@ -185,6 +220,38 @@ impl JointLimits {
             }
         }
         Ok(())
+    }
+
+    /// Checks that every joint acceleration magnitude is within its limit (the first
+    /// violating joint, in axis order, is reported).
+    pub fn check_acceleration(&self, qdd: &[f64; JOINTS]) -> Result<(), LimitViolation> {
+        for (i, &value) in qdd.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(LimitViolation::NotFinite {
+                    joint: i + 1,
+                    value,
+                });
+            }
+            let limit_rad_s2 = self.acceleration_rad_s2[i];
+            if value.abs() > limit_rad_s2 {
+                return Err(LimitViolation::Acceleration {
+                    joint: i + 1,
+                    value_rad_s2: value,
+                    limit_rad_s2,
+                    excess_rad_s2: value.abs() - limit_rad_s2,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Largest ratio `|qdd_i| / limit_i` over the joints: slowing a trajectory down by a
+    /// factor `k` divides its accelerations by `k²`.
+    pub fn acceleration_ratio(&self, qdd: &[f64; JOINTS]) -> f64 {
+        qdd.iter()
+            .zip(&self.acceleration_rad_s2)
+            .map(|(v, l)| v.abs() / l)
+            .fold(0.0, f64::max)
     }
 
     /// Largest ratio `|qd_i| / limit_i` over the joints.
@@ -305,5 +372,41 @@ mod tests {
         let s = serde_json::to_string(&l).unwrap();
         let back: JointLimits = serde_json::from_str(&s).unwrap();
         assert_eq!(l, back);
+        // A configuration written before acceleration limits existed still reads.
+        let old = r#"{"position_rad":[1,1,1,1,1,1,1],"velocity_rad_s":[2,2,2,2,2,2,2]}"#;
+        let back: JointLimits = serde_json::from_str(old).unwrap();
+        assert_eq!(back.acceleration_rad_s2, l.acceleration_rad_s2);
+    }
+
+    #[test]
+    fn acceleration_check_and_ratio() {
+        let l = JointLimits::default();
+        let mut qdd = [0.0; JOINTS];
+        qdd[5] = 3600f64.to_radians();
+        assert!(l.check_acceleration(&qdd).is_ok());
+        qdd[1] = -1200f64.to_radians();
+        match l.check_acceleration(&qdd).unwrap_err() {
+            LimitViolation::Acceleration {
+                joint,
+                excess_rad_s2,
+                ..
+            } => {
+                assert_eq!(joint, 2);
+                assert!((excess_rad_s2 - 100f64.to_radians()).abs() < 1e-9);
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+        assert!((l.acceleration_ratio(&qdd) - 1200.0 / 1100.0).abs() < 1e-12);
+        // The published table's time to full speed is kept.
+        for j in 0..JOINTS {
+            let t = l.velocity_rad_s[j] / l.acceleration_rad_s2[j];
+            let published = [1200.0, 1200.0, 1600.0, 1600.0, 2500.0, 4400.0, 4400.0][j];
+            let t_published = LWR4_VELOCITY_LIMITS_ALT_DEG_S[j] / published;
+            assert!(
+                (t - t_published).abs() < 0.002,
+                "A{}: {t} vs {t_published}",
+                j + 1
+            );
+        }
     }
 }

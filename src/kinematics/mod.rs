@@ -32,6 +32,6 @@ pub use inverse::{
 };
 pub use jacobian::{jacobian, jacobian_from_frames, manipulability, Jacobian};
 pub use limits::{
-    JointLimits, LimitViolation, LWR4_POSITION_LIMITS_DEG, LWR4_VELOCITY_LIMITS_ALT_DEG_S,
-    LWR4_VELOCITY_LIMITS_DEG_S,
+    JointLimits, LimitViolation, LWR4_ACCELERATION_LIMITS_DEG_S2, LWR4_POSITION_LIMITS_DEG,
+    LWR4_VELOCITY_LIMITS_ALT_DEG_S, LWR4_VELOCITY_LIMITS_DEG_S,
 };
