@@ -197,7 +197,7 @@ impl ActivityBinding {
                 let poses: Vec<Isometry3<f64>> = ends.iter().map(forward).collect();
                 let goal_pose = mean_pose(&poses);
                 let offset = match &s.goal {
-                    GoalAnchor::Object { object } => {
+                    GoalAnchor::Object { object, .. } => {
                         let p = objects
                             .get(object)
                             .ok_or_else(|| BindError::MissingObject {
@@ -263,7 +263,7 @@ impl ActivityBinding {
             .map(|s| {
                 let recorded = s.goal_pose.to_isometry();
                 match (&s.goal, s.offset) {
-                    (GoalAnchor::Object { object }, Some(offset)) => {
+                    (GoalAnchor::Object { object, .. }, Some(offset)) => {
                         let now = objects
                             .get(object)
                             .or_else(|| self.objects.get(object))

@@ -6,17 +6,73 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// Where a subtask ends.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum GoalAnchor {
     /// A place that does not move with the objects (the mouth, the rest posture).
     Fixed { place: String },
-    /// The hand ends at the object, with the hand-object offset of the demonstration.
-    Object { object: String },
+    /// The hand ends at the object, with the hand-object offset of the demonstration, or
+    /// another grasp of the object within `grasp`.
+    Object {
+        object: String,
+        #[serde(default)]
+        grasp: GraspFreedom,
+    },
+}
+
+/// What the task needs of the hand's grasp of an object, and so what the planner may change
+/// when the demonstrated grasp cannot reach the object where it stands now.
+///
+/// Objects stand on the table, so each has a vertical axis through its centre (a glass's, a
+/// bottle's; the plate's, for the spoon that reaches into it). Turning the hand and what it
+/// holds about that axis keeps the object upright; tilting it about a horizontal axis through
+/// the centre leans the object. A glass must stay upright within a few degrees, but it may be
+/// grasped from another side.
+///
+/// **Choice of the defaults** (every built-in activity, and a clinic's own that does not say):
+/// tilted at most [`DEFAULT_TILT_DEG`] (a full glass spills little at 10 deg) and turned at most
+/// [`DEFAULT_TURN_DEG`] either way from the demonstrated grasp as seen from the robot (the hand
+/// stays on the arm's side of the object).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraspFreedom {
+    /// How far the object's axis may lean from upright while the hand holds it, deg.
+    pub tilt_deg: f64,
+    /// How far the hand may turn about the object's vertical axis from the demonstrated grasp,
+    /// either way, deg.
+    pub turn_deg: f64,
+}
+
+/// Default [`GraspFreedom::tilt_deg`].
+pub const DEFAULT_TILT_DEG: f64 = 10.0;
+/// Default [`GraspFreedom::turn_deg`].
+pub const DEFAULT_TURN_DEG: f64 = 60.0;
+/// Largest tilt an activity may allow, deg.
+pub const MAX_TILT_DEG: f64 = 45.0;
+
+impl Default for GraspFreedom {
+    fn default() -> Self {
+        GraspFreedom {
+            tilt_deg: DEFAULT_TILT_DEG,
+            turn_deg: DEFAULT_TURN_DEG,
+        }
+    }
+}
+
+impl GraspFreedom {
+    /// The demonstrated grasp only.
+    pub const EXACT: GraspFreedom = GraspFreedom {
+        tilt_deg: 0.0,
+        turn_deg: 0.0,
+    };
+
+    fn is_valid(&self) -> bool {
+        (0.0..=MAX_TILT_DEG).contains(&self.tilt_deg) && (0.0..=180.0).contains(&self.turn_deg)
+    }
 }
 
 /// One subtask of an activity.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SubtaskTemplate {
     pub name: String,
@@ -24,7 +80,7 @@ pub struct SubtaskTemplate {
 }
 
 /// An activity: its name and its subtasks in order.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ActivityTemplate {
     pub name: String,
     pub subtasks: Vec<SubtaskTemplate>,
@@ -35,7 +91,7 @@ impl ActivityTemplate {
     pub fn objects(&self) -> Vec<&str> {
         let mut out: Vec<&str> = Vec::new();
         for s in &self.subtasks {
-            if let GoalAnchor::Object { object } = &s.goal {
+            if let GoalAnchor::Object { object, .. } = &s.goal {
                 if !out.contains(&object.as_str()) {
                     out.push(object);
                 }
@@ -59,6 +115,7 @@ fn object(name: &str, object: &str) -> SubtaskTemplate {
         name: name.into(),
         goal: GoalAnchor::Object {
             object: object.into(),
+            grasp: GraspFreedom::default(),
         },
     }
 }
@@ -115,6 +172,8 @@ pub enum TemplateError {
     Name(usize),
     #[error("subtasks {0} and {1} have the same name; each subtask needs its own")]
     DuplicateName(usize, usize),
+    #[error("subtask {0}: grasp.tilt_deg must be between 0 and {MAX_TILT_DEG} and grasp.turn_deg between 0 and 180")]
+    Grasp(usize),
 }
 
 impl ActivityTemplate {
@@ -131,7 +190,12 @@ impl ActivityTemplate {
         for (i, s) in self.subtasks.iter().enumerate() {
             let anchor = match &s.goal {
                 GoalAnchor::Fixed { place } => place,
-                GoalAnchor::Object { object } => object,
+                GoalAnchor::Object { object, grasp } => {
+                    if !grasp.is_valid() {
+                        return Err(TemplateError::Grasp(i));
+                    }
+                    object
+                }
             };
             if !ok(&s.name) || !ok(anchor) {
                 return Err(TemplateError::Name(i));
@@ -179,5 +243,27 @@ mod tests {
         let w: ActivityTemplate = serde_json::from_str(json).unwrap();
         w.validate().unwrap();
         assert_eq!(w.objects(), vec!["sponge"]);
+        // A definition that does not say how the object may be grasped gets the defaults; one
+        // that does is checked.
+        assert!(matches!(
+            &w.subtasks[0].goal,
+            GoalAnchor::Object { grasp, .. } if *grasp == GraspFreedom::default()
+        ));
+        let strict = json.replace(
+            r#""object":"sponge""#,
+            r#""object":"sponge","grasp":{"tilt_deg":0,"turn_deg":0}"#,
+        );
+        let s: ActivityTemplate = serde_json::from_str(&strict).unwrap();
+        s.validate().unwrap();
+        assert!(matches!(
+            &s.subtasks[0].goal,
+            GoalAnchor::Object { grasp, .. } if *grasp == GraspFreedom::EXACT
+        ));
+        let lax = json.replace(
+            r#""object":"sponge""#,
+            r#""object":"sponge","grasp":{"tilt_deg":60,"turn_deg":0}"#,
+        );
+        let l: ActivityTemplate = serde_json::from_str(&lax).unwrap();
+        assert_eq!(l.validate(), Err(TemplateError::Grasp(0)));
     }
 }

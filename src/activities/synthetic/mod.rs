@@ -133,7 +133,7 @@ fn goals(activity: &ActivityTemplate, scene: &Scene) -> Result<Vec<Goal>, Synthe
         .iter()
         .map(|s| {
             let pose = match &s.goal {
-                GoalAnchor::Object { object } => scene
+                GoalAnchor::Object { object, .. } => scene
                     .grasp_pose(object)
                     .ok_or_else(|| SyntheticError::UnknownPlace(object.clone()))?,
                 GoalAnchor::Fixed { place } if place == "rest" => scene.rest_pose(),
@@ -455,6 +455,7 @@ mod tests {
         let mut activity = builtin("drinking").unwrap();
         activity.subtasks[0].goal = GoalAnchor::Object {
             object: "teapot".into(),
+            grasp: Default::default(),
         };
         assert!(matches!(
             generate_trial(&activity, &Scene::default(), 1, &cfg()),
