@@ -354,10 +354,11 @@ impl Demonstration {
             .fold(0.0, f64::max)
     }
 
-    /// The hand's speed profile of subtask `i` in each trial, from the trial's own boundaries
-    /// (the middle of the pauses around it), over normalised time: what "the patient's shape"
-    /// of that subtask is, independent of how the service segments and averages.
-    pub fn speed_profiles(&self, i: usize) -> Vec<Vec<f64>> {
+    /// The hand's path of subtask `i` in each trial (times and positions, forward kinematics of
+    /// the measured joints), from the trial's own boundaries (the middle of the pauses around
+    /// it): what the patient's shape of that subtask is measured on, independent of how the
+    /// service segments and averages.
+    pub fn subtask_hands(&self, i: usize) -> Vec<(Vec<f64>, Vec<Vector3<f64>>)> {
         self.trials
             .iter()
             .map(|t| {
@@ -368,11 +369,11 @@ impl Demonstration {
                     t.times.partition_point(|s| *s < a),
                     t.times.partition_point(|s| *s < b).min(t.times.len() - 1),
                 );
-                let hand: Vec<Vector3<f64>> = t.joints[ka..=kb]
+                let hand = t.joints[ka..=kb]
                     .iter()
                     .map(|q| forward(q).translation.vector)
                     .collect();
-                dmp_planner::activities::shape::speed_profile(&t.times[ka..=kb], &hand)
+                (t.times[ka..=kb].to_vec(), hand)
             })
             .collect()
     }
