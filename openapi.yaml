@@ -590,9 +590,10 @@ paths:
       description: "Role: clinician. The query of GET .../plan (objects included: the demonstration recorded nearest plans); one panel per joint (deg) or position coordinate (mm)."
       operationId: plotPlan
       parameters:
-        - { name: space, in: query, schema: { type: string, enum: [joint, cartesian] } }
+        - { name: space, in: query, description: "Default: cartesian for a task learned with objects (an activity; judged and streamed through its joint setpoints), joint otherwise.", schema: { type: string, enum: [joint, cartesian] } }
         - { name: objects, in: query, description: "Where the activity's objects stand now, name:x,y,z (m), several separated by ';'; the demonstration recorded nearest is used.", schema: { type: string, pattern: "^[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(;[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?)*$" } }
-        - { name: joint_setpoints, in: query, description: "Cartesian plans only: check every sample by inverse kinematics.", schema: { type: boolean } }
+        - { name: joint_setpoints, in: query, description: "Cartesian plans only: draw the joint setpoints (inverse kinematics of every sample; computed and checked against every limit either way).", schema: { type: boolean } }
+        - { name: on_too_fast, in: query, description: "What a plan too fast for the robot's velocity or acceleration limits at the asked pace becomes: slow (the default: each subtask that is too fast slowed, its speed profile's shape kept, to the fastest timing within the limits; the plan's time_scale says by how much) or refuse (422 plan_too_fast with a feasible_duration_s).", schema: { type: string, enum: [slow, refuse] } }
         - { name: start, in: query, description: "Comma-separated: 7 joints (rad), or x,y,z,qw,qx,qy,qz for cartesian.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
         - { name: start_joints, in: query, description: "Instead of start: the robot's current joints (rad).", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
         - { name: goal, in: query, description: "Comma-separated, like start.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
@@ -658,15 +659,16 @@ paths:
         `x-time-step` and `x-columns`.
       operationId: planGet
       parameters:
-        - { name: space, in: query, schema: { type: string, enum: [joint, cartesian] } }
+        - { name: space, in: query, description: "Default: cartesian for a task learned with objects (an activity; judged and streamed through its joint setpoints), joint otherwise.", schema: { type: string, enum: [joint, cartesian] } }
         - { name: start, in: query, description: "Comma-separated: 7 joints (rad), or x,y,z,qw,qx,qy,qz for cartesian.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
         - { name: start_joints, in: query, description: "Instead of start: the robot's current joints (rad), comma-separated; a cartesian plan starts at their flange pose.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
         - { name: goal, in: query, description: "Comma-separated, like start.", schema: { type: string, pattern: "^-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?){6}$" } }
         - { name: objects, in: query, description: "Where the activity's objects stand now, name:x,y,z (m, base frame), several separated by ';', e.g. glass:0.6,0.1,-0.24. Goals attached to an object move with it; the demonstration recorded nearest is used.", schema: { type: string, pattern: "^[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?(;[^:;\\s]([^:;]*[^:;\\s])?:-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?,-?[0-9]+(\\.[0-9]+)?([eE][-+]?[0-9]+)?)*$" } }
-        - { name: joint_setpoints, in: query, description: "Cartesian plans only: also give joint setpoints (inverse kinematics of every sample).", schema: { type: boolean } }
+        - { name: joint_setpoints, in: query, description: "Cartesian plans only: give the joint setpoints (inverse kinematics of every sample) in the response; default true. They are computed and checked against every joint limit either way.", schema: { type: boolean } }
+        - { name: on_too_fast, in: query, description: "What a plan too fast for the robot's velocity or acceleration limits at the asked pace becomes: slow (the default: each subtask that is too fast slowed, its speed profile's shape kept, to the fastest timing within the limits; the plan's time_scale says by how much) or refuse (422 plan_too_fast with a feasible_duration_s).", schema: { type: string, enum: [slow, refuse] } }
         - { name: duration, in: query, description: "Total seconds.", schema: { type: number, exclusiveMinimum: 0 } }
         - { name: dt, in: query, description: "Time step, seconds.", schema: { type: number, exclusiveMinimum: 0 } }
-        - { name: generalisation, in: query, description: "How moved goals are reached: similarity (the demonstrated path moved, turned about the vertical, tilted and scaled as a whole so its start and goal land on the new ones, which keeps its speed profile; the default with objects), offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp) or paper (eq. 2, the forcing term scaled by g - y0; the default otherwise).", schema: { type: string, enum: [paper, offset, similarity] } }
+        - { name: generalisation, in: query, description: "How moved goals are reached: similarity (the demonstrated path moved, turned about the vertical, tilted and scaled as a whole so its start and goal land on the new ones, which keeps its speed profile; the default), offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp) or paper (eq. 2, the forcing term scaled by g - y0).", schema: { type: string, enum: [paper, offset, similarity] } }
       responses:
         "200": { $ref: "#/components/responses/Plan" }
         default: { $ref: "#/components/responses/Problem" }
@@ -1169,7 +1171,8 @@ components:
         joint: { type: [integer, "null"], description: "Refusals: the joint (1-7)." }
         object: { type: [string, "null"], description: "Refusals: the unreachable object." }
         excess: { type: number, description: "Refusals: by how much the limit or workspace is exceeded, in excess_unit." }
-        excess_unit: { type: string, enum: [m, deg, deg/s] }
+        excess_unit: { type: string, enum: [m, deg, deg/s, deg/s^2] }
+        constraint: { type: [string, "null"], enum: [turn, tilt, reach, null], description: "object_unreachable: the activity's grasp constraint that stands in the way: turn (the hand would have to turn further about the object's axis than allowed), tilt (the object would have to lean further than allowed), reach (out of reach whatever the grasp); excess says by how much (deg, or m for reach)." }
         time_s: { type: [number, "null"], description: "Refusals: seconds from the plan's start." }
         feasible_duration_s: { type: [number, "null"], description: "Refusals: a total duration within every limit, if one exists." }
         max_nde: { type: number, description: "fit_above_threshold: the learn's threshold (fraction, NDE max)." }
@@ -1187,6 +1190,14 @@ components:
               nde_max: { type: number }
               error_max: { type: number, description: "The largest error itself, in error_unit." }
               error_unit: { type: string, enum: [deg, mm] }
+    GraspChange:
+      type: object
+      description: How a grasp of a moved object differs from the demonstrated one, within what the activity allows.
+      required: [turn_deg, tilt_deg]
+      properties:
+        turn_deg: { type: number, description: "Turned about the object's axis, deg (signed)." }
+        tilt_deg: { type: number, description: "The object leaning from upright, deg." }
+        tilt_toward_deg: { type: number, description: "The direction its top leans toward, deg about the vertical from the base's x axis." }
     Status:
       type: object
       required: [status]
@@ -1444,10 +1455,11 @@ components:
           additionalProperties:
             type: array
             items: { type: number }
-        joint_setpoints: { type: boolean, description: "Cartesian plans only: also give joint setpoints (inverse kinematics of every sample)." }
+        joint_setpoints: { type: [boolean, "null"], description: "Cartesian plans only: give the joint setpoints (inverse kinematics of every sample) in the response; default true. They are computed and checked against every joint limit either way." }
+        on_too_fast: { type: [string, "null"], enum: [slow, refuse, null], description: "What a plan too fast for the robot's velocity or acceleration limits at the asked pace becomes: slow (the default: each subtask that is too fast slowed, its speed profile's shape kept, to the fastest timing within the limits; time_scale says by how much) or refuse (422 plan_too_fast with a feasible_duration_s)." }
         duration: { type: [number, "null"], exclusiveMinimum: 0 }
         dt: { type: [number, "null"], exclusiveMinimum: 0 }
-        generalisation: { type: [string, "null"], enum: [paper, offset, similarity, null], description: "How moved goals are reached: similarity (the demonstrated path moved, turned about the vertical, tilted and scaled as a whole so its start and goal land on the new ones, which keeps its speed profile; the default with objects), offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp) or paper (eq. 2, the forcing term scaled by g - y0; the default otherwise)." }
+        generalisation: { type: [string, "null"], enum: [paper, offset, similarity, null], description: "How moved goals are reached: similarity (the demonstrated path moved, turned about the vertical, tilted and scaled as a whole so its start and goal land on the new ones, which keeps its speed profile; the default), offset (the demonstrated movement plus the start and goal offsets blended by a minimum-jerk ramp) or paper (eq. 2, the forcing term scaled by g - y0)." }
     Plan:
       type: object
       required: [space, dt, samples, names, velocity_names, acceleration_names, subtask_starts, times, position, velocity, acceleration]
@@ -1484,9 +1496,18 @@ components:
           type: array
           items: { type: array, items: { type: number } }
         path_bend_m: { type: number, description: "A cartesian plan: how far its path was bent away from the robot's shoulder (a raised-cosine bump inside one subtask, ends unchanged) to keep the elbow within its range, m; 0 when it was not." }
+        time_scale:
+          type: array
+          description: Per subtask, how much slower than asked it was planned to stay within the joint velocity and acceleration limits (its duration over its share of the asked one; 1 as asked).
+          items: { type: number }
+        duration_s: { type: number, description: "The plan's duration, s (the asked one, longer where a subtask was slowed)." }
+        joint_space_subtasks:
+          type: array
+          description: A cartesian plan's subtasks whose hand path the arm could not follow at any grasp tried, followed in joint space instead (their cartesian columns are the hand's pose along the joint path). Absent when none.
+          items: { type: integer }
         setpoints:
           type: object
-          description: A cartesian plan's joint setpoints, when asked for.
+          description: A cartesian plan's joint setpoints (unless joint_setpoints is false).
           required: [names, position, velocity]
           properties:
             names: { type: array, items: { type: string } }
@@ -1509,6 +1530,7 @@ components:
                   object: { type: [string, "null"] }
                   moved: { type: boolean }
                   target: { type: array, description: "x, y, z (m), qw, qx, qy, qz", items: { type: number } }
+                  grasp: { $ref: "#/components/schemas/GraspChange" }
         selection:
           type: object
           description: The demonstration the plan was made from (the lookup table's answer).
@@ -1539,6 +1561,14 @@ components:
               properties:
                 kind: { const: object }
                 object: { type: string, minLength: 1, maxLength: 100 }
+                grasp:
+                  type: object
+                  description: "What the task needs of the grasp, and so what the planner may change when the demonstrated grasp cannot reach the object: default tilt_deg 10, turn_deg 60."
+                  additionalProperties: false
+                  required: [tilt_deg, turn_deg]
+                  properties:
+                    tilt_deg: { type: number, minimum: 0, maximum: 45, description: "How far the object's axis may lean from upright while held, deg." }
+                    turn_deg: { type: number, minimum: 0, maximum: 180, description: "How far the hand may turn about the object's vertical axis from the demonstrated grasp, either way, deg." }
     ActivityDefinition:
       type: object
       additionalProperties: false
@@ -1571,11 +1601,11 @@ components:
           properties:
             size: { type: integer, description: "Positions per side, odd, 3-11 (default 5).", minimum: 3, maximum: 11 }
             spacing_m: { type: number, description: "Default 0.1.", exclusiveMinimum: 0, maximum: 0.5 }
-        space: { type: [string, "null"], enum: [joint, cartesian, null], description: "Default cartesian (checked through its joint setpoints: inverse kinematics of every sample); joint plans the joint primitives to the inverse kinematics of the moved goals." }
+        space: { type: [string, "null"], enum: [joint, cartesian, null], description: "Default: the plan endpoint's, cartesian (judged through its joint setpoints: inverse kinematics of every sample); joint plans the joint primitives to the inverse kinematics of the moved goals." }
         duration: { type: [number, "null"], exclusiveMinimum: 0 }
         dt: { type: [number, "null"], exclusiveMinimum: 0 }
-        generalisation: { type: [string, "null"], enum: [paper, offset, similarity, null], description: "How the plans reach the moved goals (default similarity; see PlanRequest)." }
-        stretch_when_too_fast: { type: boolean, description: "Default true: a plan refused only as too fast is planned again at the feasible duration the refusal names, and judged there (the position's duration_s says so)." }
+        generalisation: { type: [string, "null"], enum: [paper, offset, similarity, null], description: "How the plans reach the moved goals (default: the plan endpoint's, similarity; see PlanRequest)." }
+        on_too_fast: { type: [string, "null"], enum: [slow, refuse, null], description: "Default: the plan endpoint's, slow (see PlanRequest). Every position is planned with the plan endpoint's request for it, so the check judges exactly what a bridge would get." }
         criteria:
           type: object
           additionalProperties: false
@@ -1595,7 +1625,8 @@ components:
         moved_objects: { type: array, items: { type: string } }
         positions: { type: integer }
         succeeded: { type: integer }
-        succeeded_stretched: { type: integer, description: "Successes planned at a feasible duration longer than asked." }
+        succeeded_slowed: { type: integer, description: "Successes with a subtask slowed to stay within the velocity and acceleration limits." }
+        succeeded_regrasped: { type: integer, description: "Successes with a grasp of a moved object other than the demonstrated one." }
         success_rate: { type: number }
         worst_position_error_m: { type: [number, "null"] }
         worst_orientation_error_deg: { type: [number, "null"] }
@@ -1619,7 +1650,10 @@ components:
               path_bend_m: { type: [number, "null"], description: "A cartesian plan: how far its path was bent away from the shoulder to keep the elbow in range, m." }
               velocity_ratio: { type: [number, "null"] }
               joint_margin_deg: { type: [number, "null"] }
-              duration_s: { type: [number, "null"], description: "The feasible duration the plan was made at, when the asked one was too fast." }
+              duration_s: { type: [number, "null"], description: "The plan's duration, s." }
+              time_scale: { type: array, items: { type: number }, description: "Per subtask, how much slower than asked the plan was made (1 as asked)." }
+              grasps: { type: array, items: { oneOf: [{ $ref: "#/components/schemas/GraspChange" }, { type: "null" }] }, description: "Per subtask, how the grasp of a moved object's goal differs from the demonstrated one (null for goals that did not move)." }
+              joint_space_subtasks: { type: array, items: { type: integer }, description: "Subtasks of a cartesian plan followed in joint space." }
     NewExecution:
       type: object
       additionalProperties: false

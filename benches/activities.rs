@@ -1,15 +1,20 @@
-//! A full drinking plan with inverse kinematics: the glass moved, the patient's learned
-//! drinking (5 generated trials at 1 kHz) planned in joint space (IK of the moved goals, the
-//! limit and velocity checks) and in Cartesian space turned into joint setpoints (IK of every
-//! sample at 100 Hz), both at the slowest pace either space needs to stay within the velocity
-//! limits at that position. `cargo bench --bench activities`; the README quotes the medians.
+//! A full drinking plan for a moved glass with the plan endpoint's default request (only the
+//! objects, what the robot bridge sends): the patient's learned drinking (5 generated trials at
+//! 1 kHz) planned in Cartesian space, the grasp searched where the demonstrated one cannot
+//! reach the glass, joint setpoints by inverse kinematics of every sample at 100 Hz, checked
+//! against every limit and slowed subtask by subtask where it is too fast.
+//! `cargo bench --bench activities`; the README quotes the medians.
+//!
+//! The glass is put at the first position of the generalisation grid whose plan needs both a
+//! grasp other than the demonstrated one and a slowed subtask (else the first that needs the
+//! grasp search, else the first that plans), so that every step is timed.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
-use dmp_planner::service::learning::{
-    compile, learn, plan, plan_at_feasible_pace, ActivityContext, Compiled, PlanSpec,
+use dmp_planner::activities::{
+    builtin, generate_demonstration, GraspChange, Grid, Scene, SyntheticConfig,
 };
-use dmp_planner::storage::{RawTrial, Space};
+use dmp_planner::service::learning::{compile, learn, plan, ActivityContext, Compiled, PlanSpec};
+use dmp_planner::storage::RawTrial;
 use std::collections::BTreeMap;
 
 fn drinking() -> (Compiled, Scene) {
@@ -34,12 +39,9 @@ fn drinking() -> (Compiled, Scene) {
     (compile(&model).unwrap(), scene)
 }
 
-fn spec(space: Space, glass: [f64; 3], duration: Option<f64>) -> PlanSpec {
+fn spec(glass: [f64; 3]) -> PlanSpec {
     PlanSpec {
-        space: Some(space),
         objects: Some(BTreeMap::from([("glass".to_string(), glass.to_vec())])),
-        joint_setpoints: space == Space::Cartesian,
-        duration,
         ..Default::default()
     }
 }
@@ -47,33 +49,41 @@ fn spec(space: Space, glass: [f64; 3], duration: Option<f64>) -> PlanSpec {
 fn full_plan(c: &mut Criterion) {
     let (model, scene) = drinking();
     let g = scene.objects["glass"];
-    // The first grid position that both spaces plan (a refusal would time the refusal), at
-    // the duration the slower of the two needs.
-    let (glass, duration) = Grid::default()
+    let planned: Vec<([f64; 3], bool, bool)> = Grid::default()
         .displacements()
         .into_iter()
         .map(|d| [g.x + d.x, g.y + d.y, g.z + d.z])
-        .find_map(|p| {
-            let mut duration = None::<f64>;
-            for s in [Space::Joint, Space::Cartesian] {
-                let (plan, _) = plan_at_feasible_pace(&model, &spec(s, p, None), 1_000_000).ok()?;
-                let t = plan.times[plan.times.len() - 1];
-                duration = Some(duration.map_or(t, |d| d.max(t)));
-            }
-            Some((p, duration))
+        .filter_map(|p| {
+            let plan = plan(&model, &spec(p), 1_000_000).ok()?;
+            let regrasped = plan
+                .activity
+                .as_ref()?
+                .subtasks
+                .iter()
+                .any(|s| s.grasp.is_some_and(|g| g != GraspChange::NONE));
+            let slowed = plan.time_scale.iter().any(|k| *k > 1.0);
+            Some((p, regrasped, slowed))
         })
-        .expect("a grid position both spaces plan");
-    eprintln!("glass at {glass:?}, plans lasting {duration:?} s");
+        .collect();
+    let (glass, regrasped, slowed) = planned
+        .iter()
+        .find(|(_, r, s)| *r && *s)
+        .or_else(|| planned.iter().find(|(_, r, _)| *r))
+        .or_else(|| planned.first())
+        .copied()
+        .expect("a grid position that plans");
+    let s = spec(glass);
+    let p = plan(&model, &s, 1_000_000).unwrap();
+    eprintln!(
+        "glass at {glass:?}: grasp searched {regrasped}, slowed {slowed} (time scales {:?}), plan of {:.2} s, {} samples",
+        p.time_scale,
+        p.duration(),
+        p.times.len()
+    );
     let mut group = c.benchmark_group("drinking_plan_moved_glass");
-    for (name, space) in [
-        ("joint_ik_goals", Space::Joint),
-        ("cartesian_ik_setpoints", Space::Cartesian),
-    ] {
-        let s = spec(space, glass, duration);
-        group.bench_function(name, |b| {
-            b.iter(|| plan(black_box(&model), black_box(&s), 1_000_000).unwrap())
-        });
-    }
+    group.bench_function("default_request", |b| {
+        b.iter(|| plan(black_box(&model), black_box(&s), 1_000_000).unwrap())
+    });
     group.finish();
 }
 

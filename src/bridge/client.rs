@@ -97,6 +97,16 @@ struct PlanJson {
     position: Vec<Vec<f64>>,
     #[serde(default)]
     velocity: Vec<Vec<f64>>,
+    /// A Cartesian plan's joints: what is streamed.
+    #[serde(default)]
+    setpoints: Option<SetpointsJson>,
+}
+
+#[derive(Debug, Deserialize)]
+struct SetpointsJson {
+    position: Vec<Vec<f64>>,
+    #[serde(default)]
+    velocity: Vec<Vec<f64>>,
 }
 
 struct Current {
@@ -544,8 +554,11 @@ impl Client {
         if !(snapshot.link.live() && cycle > 0.0 && cycle <= 0.1) {
             return Err(ClientError::NoMeasurement);
         }
-        let mut body = json!({ "space": "joint", "start": from, "dt": self.link.plan_dt });
-        for k in ["goal", "goals", "duration"] {
+        // The service's default plan from the measured joints (for an activity: Cartesian, its
+        // joint setpoints streamed; otherwise joint space), slowed where the robot's limits
+        // need it.
+        let mut body = json!({ "start_joints": from, "dt": self.link.plan_dt });
+        for k in ["goal", "goals", "objects", "duration"] {
             if let Some(v) = request.get(k).filter(|v| !v.is_null()) {
                 body[k] = v.clone();
             }
@@ -556,8 +569,12 @@ impl Client {
             .await?;
         let p: PlanJson =
             serde_json::from_value(value).map_err(|e| ClientError::Plan(e.to_string()))?;
-        let velocities = (p.velocity.len() == p.position.len()).then_some(&p.velocity[..]);
-        let plan = resample(&p.times, &p.position, velocities, cycle)
+        let (position, velocity) = match &p.setpoints {
+            Some(s) => (&s.position, &s.velocity),
+            None => (&p.position, &p.velocity),
+        };
+        let velocities = (velocity.len() == position.len()).then_some(&velocity[..]);
+        let plan = resample(&p.times, position, velocities, cycle)
             .map_err(|e| ClientError::Plan(e.to_string()))?;
         validate_plan(&plan, &self.safety)?;
         Ok(plan)

@@ -15,6 +15,7 @@ use crate::dmp::GoalScaling;
 use crate::http::error::ApiError;
 use crate::service::activities::positions;
 use crate::service::learning::generalise::{check, CheckReport, CheckSpec};
+use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::{compile, learn, ActivityContext, LearnSettings};
 use crate::storage::Space;
 
@@ -46,19 +47,20 @@ pub struct CheckArgs {
     /// The built-in activity it shows: drinking, eating or pouring.
     #[arg(long)]
     pub activity: String,
-    /// Plan space: cartesian (checked through its joint setpoints; the measured best), or
-    /// joint.
-    #[arg(long, default_value = "cartesian")]
-    pub space: String,
+    /// Plan space: cartesian (checked through its joint setpoints) or joint; by default the
+    /// plan endpoint's (cartesian for an activity, the measured best).
+    #[arg(long)]
+    pub space: Option<String>,
     /// How the plans reach the moved goals: similarity (the demonstrated path moved, turned and
     /// scaled onto the new start and goal), offset (the demonstrated shape plus the goal's
-    /// offset) or paper (eq. 2, the forcing term scaled by the goal's displacement).
-    #[arg(long, default_value = "similarity")]
-    pub generalisation: String,
-    /// Judge a plan that is too fast at the demonstrated duration as refused, instead of
-    /// planning it again at the feasible duration the refusal names.
+    /// offset) or paper (eq. 2, the forcing term scaled by the goal's displacement); by
+    /// default the plan endpoint's (similarity).
     #[arg(long)]
-    pub no_stretch: bool,
+    pub generalisation: Option<String>,
+    /// Judge a plan that is too fast for the robot at the demonstrated pace as refused,
+    /// instead of slowing it as the plan endpoint does by default.
+    #[arg(long)]
+    pub refuse_too_fast: bool,
     /// Grid positions per side (odd).
     #[arg(long, default_value_t = 5)]
     pub grid: usize,
@@ -179,20 +181,22 @@ pub fn check_file(args: &CheckArgs) -> Result<(Learned, CheckReport), CliError> 
             args.activity
         ))
     })?;
-    let space = match args.space.as_str() {
-        "joint" => Space::Joint,
-        "cartesian" => Space::Cartesian,
-        other => {
+    let space = match args.space.as_deref() {
+        None => None,
+        Some("joint") => Some(Space::Joint),
+        Some("cartesian") => Some(Space::Cartesian),
+        Some(other) => {
             return Err(CliError::Input(format!(
                 "--space {other}: joint or cartesian"
             )))
         }
     };
-    let generalisation = match args.generalisation.as_str() {
-        "offset" => GoalScaling::Offset,
-        "paper" => GoalScaling::Paper,
-        "similarity" => GoalScaling::Similarity,
-        other => {
+    let generalisation = match args.generalisation.as_deref() {
+        None => None,
+        Some("offset") => Some(GoalScaling::Offset),
+        Some("paper") => Some(GoalScaling::Paper),
+        Some("similarity") => Some(GoalScaling::Similarity),
+        Some(other) => {
             return Err(CliError::Input(format!(
                 "--generalisation {other}: similarity, offset or paper"
             )))
@@ -230,9 +234,9 @@ pub fn check_file(args: &CheckArgs) -> Result<(Learned, CheckReport), CliError> 
             size: args.grid,
             spacing_m: args.spacing,
         },
-        space: Some(space),
-        generalisation: Some(generalisation),
-        stretch_when_too_fast: !args.no_stretch,
+        space,
+        generalisation,
+        on_too_fast: args.refuse_too_fast.then_some(OnTooFast::Refuse),
         ..Default::default()
     };
     Ok((learned, check(&compiled, &spec, 1_000_000).map_err(input)?))
@@ -266,10 +270,18 @@ pub fn run_check(args: &CheckArgs) -> Result<(), CliError> {
         r.criteria.orientation_tolerance_deg,
         r.criteria.min_speed_correlation
     );
-    println!("dx (m)  dy (m)  ok   pos (mm)  ori (deg)  corr   v/vmax  T (s)  bend (mm)  refused");
+    println!("dx (m)  dy (m)  ok   pos (mm)  ori (deg)  corr   v/vmax  T (s)  slowed  turn  tilt  bend (mm)  refused");
     for p in &r.results {
+        let slowed = p.time_scale.iter().cloned().fold(f64::NAN, f64::max);
+        let grasp = p
+            .grasps
+            .iter()
+            .flatten()
+            .fold((0.0f64, 0.0f64), |(t, l), g| {
+                (t.max(g.turn_deg.abs()), l.max(g.tilt_deg))
+            });
         println!(
-            "{:>6.2}  {:>6.2}  {:<3}  {:>8}  {:>9}  {:>5}  {:>6}  {:>5}  {:>9}  {}",
+            "{:>6.2}  {:>6.2}  {:<3}  {:>8}  {:>9}  {:>5}  {:>6}  {:>5}  {:>6}  {:>4.0}  {:>4.0}  {:>9}  {}",
             p.displacement_m[0],
             p.displacement_m[1],
             if p.success { "yes" } else { "no" },
@@ -278,16 +290,20 @@ pub fn run_check(args: &CheckArgs) -> Result<(), CliError> {
             cell(p.speed_correlation, 1.0, 3),
             cell(p.velocity_ratio, 1.0, 2),
             cell(p.duration_s, 1.0, 1),
+            cell(slowed.is_finite().then_some(slowed), 1.0, 2),
+            grasp.0,
+            grasp.1,
             cell(p.path_bend_m, 1e3, 1),
             p.refused.as_deref().unwrap_or("")
         );
     }
     println!(
-        "success {}/{} ({:.0} %, {} at a feasible duration); worst: position {} mm, orientation {} deg, correlation {}, velocity {} of the limit",
+        "success {}/{} ({:.0} %, {} slowed, {} grasped otherwise); worst: position {} mm, orientation {} deg, correlation {}, velocity {} of the limit",
         r.succeeded,
         r.positions,
         r.success_rate * 100.0,
-        r.succeeded_stretched,
+        r.succeeded_slowed,
+        r.succeeded_regrasped,
         cell(r.worst_position_error_m, 1e3, 2),
         cell(r.worst_orientation_error_deg, 1.0, 2),
         cell(r.worst_speed_correlation, 1.0, 3),

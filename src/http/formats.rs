@@ -187,6 +187,12 @@ struct PlanJson<'a> {
     selection: Option<&'a Selection>,
     #[serde(skip_serializing_if = "Option::is_none")]
     path_bend_m: Option<f64>,
+    /// Per subtask, how much slower than asked it was planned (1 as asked).
+    time_scale: &'a [f64],
+    /// The plan's duration, s.
+    duration_s: f64,
+    #[serde(skip_serializing_if = "<[usize]>::is_empty")]
+    joint_space_subtasks: &'a [usize],
 }
 
 /// A Cartesian plan's joint setpoints, row-major like the plan.
@@ -229,6 +235,9 @@ pub fn render(plan: &Plan, format: Format) -> Response {
             activity: plan.activity.as_ref(),
             selection: plan.selection.as_ref(),
             path_bend_m: plan.path_bend_m,
+            time_scale: &plan.time_scale,
+            duration_s: plan.duration(),
+            joint_space_subtasks: &plan.joint_space_subtasks,
         })
         .into_response(),
         Format::Csv => (
@@ -252,6 +261,14 @@ pub fn render(plan: &Plan, format: Format) -> Response {
     put("x-columns", table.names.join(","));
     put("x-rows", n.to_string());
     put("x-space", plan.space.as_str().to_string());
+    put(
+        "x-time-scale",
+        plan.time_scale
+            .iter()
+            .map(|s| format!("{s}"))
+            .collect::<Vec<_>>()
+            .join(","),
+    );
     put(
         "x-subtask-starts",
         plan.subtask_starts

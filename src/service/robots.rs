@@ -60,6 +60,10 @@ pub struct StartExecution {
     pub goal: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goals: Option<Vec<Option<Vec<f64>>>>,
+    /// Where the activity's objects stand now (name to x, y, z, m): the bridge's plan request
+    /// names them, so the goals follow them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objects: Option<std::collections::BTreeMap<String, Vec<f64>>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub duration: Option<f64>,
 }

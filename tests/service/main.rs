@@ -12,12 +12,17 @@ mod concurrency;
 mod contract;
 mod fetchable;
 mod fields;
+#[path = "../support/judge.rs"]
+mod judge;
+#[path = "../support/kinesthetic/mod.rs"]
+mod kinesthetic;
 mod lifecycle;
 mod limits;
 mod plan_grid;
 mod plots;
 mod postgres_db;
 mod robot_link;
+mod seams;
 mod shutdown;
 mod strict_input;
 mod support;

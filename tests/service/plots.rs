@@ -1,30 +1,9 @@
 //! The figures over HTTP: valid SVG with the series they promise, scoped like the data, and
 //! the background learn with its progress; the page and its assets.
 
-use crate::support::{problem, spawn_app, TestApp};
+use crate::support::{lasa_as_joints, problem, spawn_app, TestApp};
 use serde_json::Value;
 use std::time::Duration;
-
-/// A LASA shape as a 7-joint recording: its x and y (mm) drive joints 1 and 2 (0.01 rad per
-/// mm, about a rest posture), the other joints hold the rest posture.
-pub fn lasa_as_joints(shape: &str) -> String {
-    let path = format!(
-        "{}/tests/data/lasa/{shape}/demo1.csv",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(path).expect("LASA file");
-    let mut out = String::from("t,j1,j2,j3,j4,j5,j6,j7\n");
-    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
-        out.push_str(&format!(
-            "{},{},{},0,-1.6,0,0.7,0\n",
-            v[0],
-            0.2 + 0.01 * v[1],
-            0.5 + 0.01 * v[2]
-        ));
-    }
-    out
-}
 
 struct Svg {
     text: String,

@@ -354,3 +354,36 @@ pub async fn problem(res: reqwest::Response, status: u16) -> String {
     }
     body["code"].as_str().unwrap().to_string()
 }
+
+/// A LASA shape as a 7-joint recording: its x and y (mm) drive joints 1 and 2 (0.01 rad per
+/// mm, about a rest posture), the other joints hold the rest posture.
+pub fn lasa_as_joints(shape: &str) -> String {
+    let path = format!(
+        "{}/tests/data/lasa/{shape}/demo1.csv",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let text = std::fs::read_to_string(path).expect("LASA file");
+    let mut out = String::from("t,j1,j2,j3,j4,j5,j6,j7\n");
+    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        out.push_str(&format!(
+            "{},{},{},0,-1.6,0,0.7,0\n",
+            v[0],
+            0.2 + 0.01 * v[1],
+            0.5 + 0.01 * v[2]
+        ));
+    }
+    out
+}
+
+/// `POST .../tasks/{task}/plan` with `body`, as the bridge asks.
+pub async fn post_plan(app: &TestApp, s: &Setup, task: &str, body: &Value) -> reqwest::Response {
+    app.post(
+        &format!("/v1/patients/{}/tasks/{task}/plan", s.patient),
+        &s.bridge,
+    )
+    .json(body)
+    .send()
+    .await
+    .unwrap()
+}

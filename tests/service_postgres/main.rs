@@ -36,6 +36,12 @@ mod fields;
 #[cfg(dmp_postgres_tests)]
 mod isolation;
 #[cfg(dmp_postgres_tests)]
+#[path = "../support/judge.rs"]
+mod judge;
+#[cfg(dmp_postgres_tests)]
+#[path = "../support/kinesthetic/mod.rs"]
+mod kinesthetic;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/lifecycle.rs"]
 mod lifecycle;
 #[cfg(dmp_postgres_tests)]
@@ -60,6 +66,9 @@ mod startup;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/strict_input.rs"]
 mod strict_input;
+#[cfg(dmp_postgres_tests)]
+#[path = "../service/seams.rs"]
+mod seams;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
 mod support;

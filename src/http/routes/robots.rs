@@ -180,16 +180,15 @@ pub async fn post_execution(
     let pid = id(&patient_id, "patient")?;
     let task = task_name(&task)?;
     let robot = robot_name(&start.robot)?;
-    // The plan must be possible before a robot is told about it: plan once, from the
-    // requested start or the recorded one.
-    let stored = state.storage.current_model(clinic, pid, &task).await?;
-    let model = state.models.get(&stored)?;
+    // The plan must be possible before a robot is told about it: plan once, as the bridge
+    // will ask for it, from the requested start (the robot's joints) or the recorded one.
+    let (model, _) =
+        tasks::choose_model(&state, clinic, pid, &task, start.objects.as_ref()).await?;
     let spec = PlanSpec {
-        space: None,
-        start: start.start.clone(),
-        start_joints: None,
+        start_joints: start.start.clone(),
         goal: start.goal.clone(),
         goals: start.goals.clone(),
+        objects: start.objects.clone(),
         duration: start.duration,
         ..Default::default()
     };

@@ -8,6 +8,7 @@ use crate::http::error::{ApiError, ApiResult};
 use crate::http::extract::{self, id, task_name, ApiJson, ApiPath, ApiQuery, Body};
 use crate::http::formats::{self, Format};
 use crate::http::params::{number_list, object_list, UploadQuery};
+use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
 use crate::service::{activities, fields, metrics, upload, AppState};
@@ -448,8 +449,10 @@ pub struct PlanQuery {
     joint_setpoints: Option<bool>,
     duration: Option<f64>,
     dt: Option<f64>,
-    /// `paper` or `offset`.
+    /// `similarity`, `offset` or `paper`.
     generalisation: Option<GoalScaling>,
+    /// `slow` or `refuse`.
+    on_too_fast: Option<OnTooFast>,
 }
 
 impl PlanQuery {
@@ -464,10 +467,11 @@ impl PlanQuery {
             goal: self.goal.map(|s| number_list(&s, "goal")).transpose()?,
             goals: None,
             objects: self.objects.map(|s| object_list(&s)).transpose()?,
-            joint_setpoints: self.joint_setpoints.unwrap_or(false),
+            joint_setpoints: self.joint_setpoints,
             duration: self.duration,
             dt: self.dt,
             generalisation: self.generalisation,
+            on_too_fast: self.on_too_fast,
         })
     }
 }

@@ -193,14 +193,21 @@ async function plan() {
   const q = new URLSearchParams();
   const goal = vector("plan-goal"), start = vector("plan-start");
   if ($("plan-objects").value.trim()) q.set("objects", $("plan-objects").value.trim());
-  if (goal) q.set("goal", goal);
-  if (start) q.set("start", start);
+  // The plan endpoint's defaults (an activity in Cartesian space, its joint setpoints given);
+  // a goal typed here is joints, so it asks for a joint plan.
+  if (goal) {
+    q.set("goal", goal);
+    q.set("space", "joint");
+  }
+  if (start) q.set("start_joints", start);
   if ($("plan-duration").value) q.set("duration", $("plan-duration").value);
   const base = `/v1/patients/${state.patient.id}/tasks/${state.task}`;
   const p = await (await api(`${base}/plan?${q}`)).json();
   const n = p.times.length;
-  const end = p.position[n - 1].map((v) => v.toFixed(3)).join(", ");
-  $("plan-result").textContent = `Plan: ${n} samples over ${p.times[n - 1].toFixed(2)} s every ${p.dt} s, ending at ${end}.`;
+  const joints = p.setpoints ? p.setpoints.position : p.position;
+  const end = joints[n - 1].map((v) => v.toFixed(3)).join(", ");
+  const slowed = (p.time_scale || []).some((k) => k > 1) ? `, slowed to stay within the robot's limits (time scale per subtask ${p.time_scale.map((k) => k.toFixed(2)).join(", ")})` : "";
+  $("plan-result").textContent = `Plan: ${n} samples over ${p.times[n - 1].toFixed(2)} s every ${p.dt} s${slowed}, the joints ending at ${end}.`;
   const img = $("plan-img");
   await svgInto(img, "plan", `${base}/plots/plan.svg?${q}`);
   img.alt = "The plan against the recorded movement, one panel per joint.";

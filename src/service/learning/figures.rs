@@ -6,7 +6,7 @@
 use super::codec::{Compiled, CompiledSubtask};
 use super::generalise::grid_objects;
 use super::learn::{subtask_demos, SubtaskDemo};
-use super::plan::{plan, plan_at_feasible_pace, Plan, PlanSpec};
+use super::plan::{plan, Plan, PlanSpec};
 use super::LearnSettings;
 use crate::activities::{ActivityBinding, Grid};
 use crate::dmp::critical_points::critical_points;
@@ -522,7 +522,9 @@ pub fn plan_figure(
     spec: &PlanSpec,
     max_samples: usize,
 ) -> Result<Fan, ApiError> {
-    let space = spec.space.unwrap_or(Space::Joint);
+    let space = spec
+        .space
+        .unwrap_or_else(|| super::plan::request::default_space(compiled));
     let recorded = plan(
         compiled,
         &PlanSpec {
@@ -556,8 +558,8 @@ pub fn plan_figure(
 pub struct FanGrid {
     pub size: usize,
     pub spacing: Option<f64>,
-    /// The space an activity is planned in: Cartesian by default (the paper's figures show the
-    /// hand's path; every sample is then checked reachable by inverse kinematics).
+    /// The space an activity is planned in: the plan endpoint's default (Cartesian for an
+    /// activity learned in it; every sample is then checked by inverse kinematics).
     pub space: Option<Space>,
 }
 
@@ -633,16 +635,14 @@ fn activity_fan(
     let request = |objects| PlanSpec {
         space: Some(space),
         objects,
-        joint_setpoints: space == Space::Cartesian,
         ..PlanSpec::default()
     };
-    // At the pace the robot can follow: the paths are what is drawn.
-    let recorded = hand(&plan_at_feasible_pace(compiled, &request(None), max_samples)?.0);
+    let recorded = hand(&plan(compiled, &request(None), max_samples)?);
     let (mut plans, mut refused) = (Vec::new(), 0);
     for d in grid.displacements() {
         let objects = grid_objects(binding, d);
-        let planned = plan_at_feasible_pace(compiled, &request(Some(objects)), max_samples);
-        match planned_or_refused(planned.map(|(p, _)| p))? {
+        let planned = plan(compiled, &request(Some(objects)), max_samples);
+        match planned_or_refused(planned)? {
             Some(p) => {
                 let targets = p
                     .activity
@@ -732,7 +732,8 @@ pub fn fan_figure(
             compiled,
             b,
             &g,
-            grid.space.unwrap_or(Space::Cartesian),
+            grid.space
+                .unwrap_or_else(|| super::plan::request::default_space(compiled)),
             max_samples,
         )?,
         None => goal_fan(compiled, &g, max_samples)?,

@@ -6,17 +6,22 @@
 //!    the planned joints, or of the Cartesian plan's joint setpoints) is within
 //!    [`Criteria::position_tolerance_m`] and [`Criteria::orientation_tolerance_deg`] of that
 //!    subtask's target, moved with its object;
-//! 2. **the robot can do it**: no joint position or velocity limit is crossed at the requested
-//!    duration, and every goal and (for a Cartesian plan) every sample is reachable; the
-//!    planner refuses otherwise, and the refusal is the reason given;
+//! 2. **the robot can do it**: no joint position, velocity or acceleration limit is crossed
+//!    (a plan too fast at the asked pace is slowed as the plan endpoint slows it, and the
+//!    position reports its time scale), and every goal and (for a Cartesian plan) every sample
+//!    is reachable; the planner refuses otherwise, and the refusal is the reason given;
 //! 3. **it is still the patient's movement**: in every subtask the hand's speed profile
 //!    correlates with the demonstration's by at least [`Criteria::min_speed_correlation`]
 //!    (see [`crate::activities::shape`] for why this measure).
+//!
+//! Each position is planned with the plan endpoint's request for it, `{"objects": ...}` and
+//! whatever the check's body overrides (space, generalisation, duration, time step, what to do
+//! when too fast): the check judges exactly what a bridge asking for that plan would get.
 
 use super::codec::Compiled;
-use super::plan::{plan, plan_at_feasible_pace, PlanSpec};
+use super::plan::{plan, OnTooFast, PlanSpec};
 use crate::activities::shape::{correlation, speed_profile};
-use crate::activities::{ActivityBinding, Grid};
+use crate::activities::{ActivityBinding, GraspChange, Grid};
 use crate::dmp::GoalScaling;
 use crate::http::error::{code, ApiError};
 use crate::kinematics::{forward, JointLimits};
@@ -48,40 +53,25 @@ impl Default for Criteria {
 }
 
 /// What to check.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CheckSpec {
     /// The grid of displacements, applied to every object the activity's goals follow.
     pub grid: Grid,
-    /// Plan space: `cartesian` (default; turned into joint setpoints, which are what is judged)
-    /// or `joint` (the joint primitives to the inverse kinematics of the moved goals). The
-    /// default follows the measured success of the two (README, "Activities").
+    /// Plan space (default: the plan endpoint's, Cartesian for an activity, judged through its
+    /// joint setpoints; `joint` plans the joint primitives to the inverse kinematics of the
+    /// moved goals).
     pub space: Option<Space>,
-    /// Total duration of every plan, s (default: the demonstration's).
+    /// Total duration of every plan at the asked pace, s (default: the demonstration's).
     pub duration: Option<f64>,
     /// Time step of every plan, s (default 0.01).
     pub dt: Option<f64>,
-    /// How the plans reach the moved goals (default `similarity`, see
+    /// How the plans reach the moved goals (default: the plan endpoint's, `similarity`; see
     /// [`PlanSpec::generalisation`]).
     pub generalisation: Option<GoalScaling>,
-    /// When a plan is refused only as too fast, plan it again at the feasible duration the
-    /// refusal names, and judge that (default true; the position says which duration it used).
-    pub stretch_when_too_fast: bool,
+    /// What a plan too fast for the robot becomes (default: the plan endpoint's, `slow`).
+    pub on_too_fast: Option<OnTooFast>,
     pub criteria: Criteria,
-}
-
-impl Default for CheckSpec {
-    fn default() -> Self {
-        Self {
-            grid: Grid::default(),
-            space: None,
-            duration: None,
-            dt: None,
-            generalisation: None,
-            stretch_when_too_fast: true,
-            criteria: Criteria::default(),
-        }
-    }
 }
 
 /// One grid position's outcome.
@@ -112,9 +102,17 @@ pub struct PositionResult {
     pub velocity_ratio: Option<f64>,
     /// Smallest distance of a joint from its position limit, deg.
     pub joint_margin_deg: Option<f64>,
-    /// The duration the plan was made at when the requested one was too fast for the robot's
-    /// velocity limits (see [`CheckSpec::stretch_when_too_fast`]).
+    /// The plan's duration, s.
     pub duration_s: Option<f64>,
+    /// Per subtask, how much slower than asked the plan was made to stay within the
+    /// velocity and acceleration limits (1 as asked).
+    pub time_scale: Vec<f64>,
+    /// Per subtask, how the grasp of a moved object's goal differs from the demonstrated one
+    /// (`None` for goals that did not move).
+    pub grasps: Vec<Option<GraspChange>>,
+    /// Subtasks of a Cartesian plan followed in joint space (the arm could not follow their
+    /// hand path, see [`super::plan::setpoints::solve`]).
+    pub joint_space_subtasks: Vec<usize>,
 }
 
 /// The whole check.
@@ -128,8 +126,10 @@ pub struct CheckReport {
     pub moved_objects: Vec<String>,
     pub positions: usize,
     pub succeeded: usize,
-    /// Successes planned at a longer duration than asked (too fast at the asked one).
-    pub succeeded_stretched: usize,
+    /// Successes with a subtask slowed (too fast for the robot at the asked pace).
+    pub succeeded_slowed: usize,
+    /// Successes with a grasp other than the demonstrated one.
+    pub succeeded_regrasped: usize,
     pub success_rate: f64,
     /// Over the positions that were planned.
     pub worst_position_error_m: Option<f64>,
@@ -190,30 +190,30 @@ pub fn check(
         .iter()
         .map(|s| s.to_string())
         .collect();
-    let space = spec.space.unwrap_or(Space::Cartesian);
-    let generalisation = spec.generalisation.unwrap_or(GoalScaling::Similarity);
     // A bad duration or time step is the request's fault, not every position's refusal.
-    super::plan::request::check(
+    let checked = super::plan::request::check(
         model,
         &PlanSpec {
-            space: Some(space),
+            space: spec.space,
             duration: spec.duration,
             dt: spec.dt,
+            generalisation: spec.generalisation,
             ..Default::default()
         },
         max_samples,
     )?;
+    let (space, generalisation) = (checked.space, checked.generalisation);
     let limits = JointLimits::default();
     let mut results = Vec::new();
     for d in spec.grid.displacements() {
         let objects = grid_objects(binding, d);
         let request = PlanSpec {
-            space: Some(space),
+            space: spec.space,
             objects: Some(objects.clone()),
-            joint_setpoints: space == Space::Cartesian,
             duration: spec.duration,
             dt: spec.dt,
-            generalisation: Some(generalisation),
+            generalisation: spec.generalisation,
+            on_too_fast: spec.on_too_fast,
             ..Default::default()
         };
         let mut result = PositionResult {
@@ -233,19 +233,11 @@ pub fn check(
             velocity_ratio: None,
             joint_margin_deg: None,
             duration_s: None,
+            time_scale: Vec::new(),
+            grasps: Vec::new(),
+            joint_space_subtasks: Vec::new(),
         };
-        // Too fast at the requested duration only: the patient's movement at the pace the robot
-        // can follow is planned at the feasible duration the refusal names (the shape is
-        // compared over normalised time, so the criteria are the same), and the report says so.
-        let first = if spec.stretch_when_too_fast {
-            plan_at_feasible_pace(model, &request, max_samples).map(|(p, stretched)| {
-                result.duration_s = stretched;
-                p
-            })
-        } else {
-            plan(model, &request, max_samples)
-        };
-        let planned = match first {
+        let planned = match plan(model, &request, max_samples) {
             Ok(p) => p,
             Err(e @ (ApiError::Refused(_) | ApiError::Invalid { .. })) => {
                 result.refused = Some(format!("{}: {e}", e.parts().1));
@@ -277,6 +269,10 @@ pub fn check(
             corr = corr.min(r);
         }
         result.path_bend_m = planned.path_bend_m;
+        result.duration_s = Some(planned.duration());
+        result.time_scale = planned.time_scale.clone();
+        result.grasps = activity.subtasks.iter().map(|s| s.grasp).collect();
+        result.joint_space_subtasks = planned.joint_space_subtasks.clone();
         result.position_error_m = Some(pos_err);
         result.orientation_error_deg = Some(ori_err);
         result.speed_correlation = Some(corr);
@@ -307,9 +303,13 @@ pub fn check(
         moved_objects: moved,
         positions: results.len(),
         succeeded,
-        succeeded_stretched: results
+        succeeded_slowed: results
             .iter()
-            .filter(|r| r.success && r.duration_s.is_some())
+            .filter(|r| r.success && r.time_scale.iter().any(|k| *k > 1.0))
+            .count(),
+        succeeded_regrasped: results
+            .iter()
+            .filter(|r| r.success && r.grasps.iter().flatten().any(|g| *g != GraspChange::NONE))
             .count(),
         success_rate: succeeded as f64 / results.len().max(1) as f64,
         worst_position_error_m: worst(|r| r.position_error_m, true),

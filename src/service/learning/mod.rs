@@ -20,10 +20,7 @@ pub use learn::{
     learn, learn_reporting, subtask_demos, work_units, ActivityContext, LearnControl,
     PoorDimension, PoorFit, SubtaskDemo,
 };
-pub use plan::{
-    plan, plan_at_feasible_pace, plan_checked, Plan, PlanSpec, PlannedActivity, Selection,
-    DEFAULT_DT,
-};
+pub use plan::{plan, plan_checked, Plan, PlanSpec, PlannedActivity, Selection, DEFAULT_DT};
 pub use refusal::{Refusal, RefusalFields, SubtaskRef};
 pub use settings::{LearnSettings, MAX_KERNELS};
 

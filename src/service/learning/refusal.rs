@@ -23,14 +23,19 @@ impl std::fmt::Display for SubtaskRef {
 /// A plan the robot cannot or must not execute.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Refusal {
-    /// The hand cannot reach the goal attached to an object where it stands now.
-    #[error("{subtask}: the {object} at ({:.3}, {:.3}, {:.3}) m is outside the arm's workspace: {reason}. Move the {object} back towards where it was demonstrated.", position_m[0], position_m[1], position_m[2])]
+    /// No grasp of the object that the activity allows reaches it where it stands now.
+    #[error("{subtask}: the {object} at ({:.3}, {:.3}, {:.3}) m cannot be grasped as the activity allows: {reason}. Move the {object} back towards where it was demonstrated.", position_m[0], position_m[1], position_m[2])]
     ObjectUnreachable {
         subtask: SubtaskRef,
         object: String,
         position_m: [f64; 3],
-        /// How far outside the workspace the hand's goal is, m.
-        excess_m: f64,
+        /// The constraint that stands in the way: `turn` (the hand would have to turn further
+        /// about the object's axis), `tilt` (the object would have to lean further) or `reach`
+        /// (out of reach whatever the grasp).
+        constraint: &'static str,
+        /// By how much, in `excess_unit` (deg beyond the allowed turn or tilt, m out of reach).
+        excess: f64,
+        excess_unit: &'static str,
         reason: String,
     },
     /// Part of a Cartesian plan cannot be followed by the arm (inverse kinematics fails).
@@ -52,19 +57,28 @@ pub enum Refusal {
         limit_deg: f64,
         excess_deg: f64,
     },
-    /// A joint would move faster than its limit at the requested duration.
-    #[error("{subtask}: at t = {time_s:.2} s joint {joint} would move at {speed_deg_s:.0} deg/s, {excess_deg_s:.0} deg/s over its limit of {limit_deg_s:.0} deg/s with the plan lasting {duration_s:.2} s. {}", feasible(*feasible_duration_s))]
+    /// A joint would move or accelerate faster than its limit at the requested duration (a
+    /// request that asked to be refused rather than slowed, `"on_too_fast": "refuse"`).
+    #[error("{subtask}: at t = {time_s:.2} s joint {joint} would {} at {value:.0} {unit}, {excess:.0} {unit} over its limit of {limit:.0} {unit} with the plan lasting {duration_s:.2} s. {}", if *unit == ACCELERATION_UNIT { "accelerate" } else { "move" }, feasible(*feasible_duration_s))]
     TooFast {
         subtask: SubtaskRef,
         joint: usize,
         time_s: f64,
-        speed_deg_s: f64,
-        limit_deg_s: f64,
-        excess_deg_s: f64,
+        /// The joint's speed (deg/s) or acceleration (deg/s²).
+        value: f64,
+        limit: f64,
+        excess: f64,
+        /// [`VELOCITY_UNIT`] or [`ACCELERATION_UNIT`].
+        unit: &'static str,
         duration_s: f64,
         feasible_duration_s: Option<f64>,
     },
 }
+
+/// Unit of a velocity refusal's figures.
+pub const VELOCITY_UNIT: &str = "deg/s";
+/// Unit of an acceleration refusal's figures.
+pub const ACCELERATION_UNIT: &str = "deg/s^2";
 
 fn feasible(d: Option<f64>) -> String {
     match d {
@@ -83,6 +97,9 @@ pub struct RefusalFields {
     pub joint: Option<usize>,
     /// The object, for an unreachable object.
     pub object: Option<String>,
+    /// For an unreachable object, the activity's constraint that stands in the way: `turn`,
+    /// `tilt` or `reach`.
+    pub constraint: Option<&'static str>,
     /// How much is exceeded, in `excess_unit`.
     pub excess: f64,
     pub excess_unit: &'static str,
@@ -119,6 +136,7 @@ impl Refusal {
             subtask_name: s.name.clone(),
             joint: None,
             object: None,
+            constraint: None,
             excess: 0.0,
             excess_unit: "m",
             time_s: None,
@@ -126,10 +144,16 @@ impl Refusal {
         };
         match self {
             Refusal::ObjectUnreachable {
-                object, excess_m, ..
+                object,
+                constraint,
+                excess,
+                excess_unit,
+                ..
             } => {
                 f.object = Some(object.clone());
-                f.excess = *excess_m;
+                f.constraint = Some(constraint);
+                f.excess = *excess;
+                f.excess_unit = excess_unit;
             }
             Refusal::PathUnreachable {
                 time_s, excess_m, ..
@@ -151,13 +175,14 @@ impl Refusal {
             Refusal::TooFast {
                 joint,
                 time_s,
-                excess_deg_s,
+                excess,
+                unit,
                 feasible_duration_s,
                 ..
             } => {
                 f.joint = Some(*joint);
-                f.excess = *excess_deg_s;
-                f.excess_unit = "deg/s";
+                f.excess = *excess;
+                f.excess_unit = unit;
                 f.time_s = Some(*time_s);
                 f.feasible_duration_s = *feasible_duration_s;
             }

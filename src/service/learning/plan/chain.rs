@@ -1,15 +1,17 @@
 //! Rolling a model's subtasks out one after the other: each starts where the previous one
-//! ended, with its velocity (a plan from a given start begins at rest), and lasts its recorded
-//! share of the total duration.
+//! ended and lasts the duration it is given; each starts and ends at rest, the end exactly on
+//! its goal ([`crate::dmp::landing`]), so the chain is continuous in position and velocity
+//! whatever the subtasks' durations (held poses between them).
 //!
 //! **Decision: every sample is on the grid the plan states.** Sample `k` is at `k * dt`
 //! exactly, so each subtask's end is moved to the nearest multiple of `dt` (at least one step
-//! per subtask) and the plan lasts the requested duration rounded to a whole number of steps.
-//! (Rolling each subtask out over its exact share would make its step the largest that divides
-//! that share, 0.009924 s instead of the 0.01 s the header states.)
+//! per subtask) and the plan lasts the sum of the given durations rounded to a whole number of
+//! steps. (Rolling each subtask out over its exact duration would make its step the largest
+//! that divides it, 0.009924 s instead of the 0.01 s the header states.)
 
 use super::request::{pose_of, pose_row};
 use super::Plan;
+use crate::dmp::landing::settle;
 use crate::dmp::{DmpError, GoalScaling, RolloutSpec};
 use crate::http::error::{code, ApiError};
 use crate::service::learning::codec::Compiled;
@@ -23,8 +25,8 @@ pub struct Chain<'a> {
     pub start: Option<&'a [f64]>,
     /// A goal per subtask in the plan's space; `None` keeps the recorded one.
     pub goals: &'a [Option<Vec<f64>>],
-    /// Total duration, s.
-    pub duration: f64,
+    /// Each subtask's duration, s.
+    pub durations: &'a [f64],
     pub dt: f64,
     /// How goals other than the recorded ones are reached.
     pub generalisation: GoalScaling,
@@ -49,9 +51,6 @@ struct Piece {
 /// request).
 pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
     let dims = 7;
-    let recorded: Vec<f64> = model.subtasks.iter().map(|s| s.t_end - s.t_start).collect();
-    let total: f64 = recorded.iter().sum();
-    let scale = chain.duration / total;
     let (names, velocity_names, acceleration_names) = match chain.space {
         Space::Joint => {
             let names = model.subtasks[0]
@@ -71,7 +70,7 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
             Vec::new(),
         ),
     };
-    let steps = grid_steps(&recorded, scale, chain.dt);
+    let steps = grid_steps(chain.durations, chain.dt);
     // The samples the subtasks will give (chained ones share their first with the previous
     // one's last), so the plan's columns are allocated once.
     let samples: usize = steps.iter().sum::<usize>() + 1;
@@ -91,26 +90,33 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
         activity: None,
         selection: None,
         path_bend_m: None,
+        time_scale: Vec::new(),
+        joint_space_subtasks: Vec::new(),
     };
     let mut start: Option<Vec<f64>> = chain.start.map(<[f64]>::to_vec);
-    let mut start_velocity: Option<Vec<f64>> = start.as_ref().map(|_| vec![0.0; dims]);
     for (i, sub) in model.subtasks.iter().enumerate() {
         let d = steps[i] as f64 * chain.dt;
         let piece = match chain.space {
             Space::Joint => {
                 let p = sub.joint.as_ref().expect("checked by the request");
-                let r = p
+                let mut r = p
                     .rollout(&RolloutSpec {
                         start: start.clone(),
                         goal: chain.goals[i].clone(),
                         duration: Some(d),
                         dt: Some(chain.dt),
-                        start_velocity: start_velocity.clone(),
                         generalisation: chain.generalisation,
                         ..Default::default()
                     })
                     .map_err(plan_failed)?;
-                start_velocity = Some(r.velocity.iter().map(|c| c[c.len() - 1]).collect());
+                let goal = chain.goals[i].clone().unwrap_or_else(|| p.goal());
+                settle(
+                    &r.times,
+                    &mut r.position,
+                    &mut r.velocity,
+                    &mut r.acceleration,
+                    Some(&goal),
+                );
                 Piece {
                     times: r.times,
                     position: r.position,
@@ -125,9 +131,10 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
                     .as_deref()
                     .map(|v| pose_of("goal", v))
                     .transpose()?;
-                let r = p
+                let mut r = p
                     .rollout_with(s, g, Some(d), Some(chain.dt), chain.generalisation)
                     .map_err(plan_failed)?;
+                r.settle(g.unwrap_or_else(|| p.goal()));
                 let mut position = (0..7)
                     .map(|_| Vec::with_capacity(r.poses.len()))
                     .collect::<Vec<_>>();
@@ -174,13 +181,12 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
 }
 
 /// Steps of each subtask on the grid of `dt`: subtask `i`'s end at the multiple of `dt`
-/// nearest to the end of its recorded share (`recorded[i] * scale` after the previous ones),
-/// and at least one step each.
-fn grid_steps(recorded: &[f64], scale: f64, dt: f64) -> Vec<usize> {
-    let mut out = Vec::with_capacity(recorded.len());
+/// nearest to the sum of `durations[..=i]`, and at least one step each.
+fn grid_steps(durations: &[f64], dt: f64) -> Vec<usize> {
+    let mut out = Vec::with_capacity(durations.len());
     let (mut end, mut at) = (0.0, 0usize);
-    for r in recorded {
-        end += r * scale;
+    for d in durations {
+        end += d;
         let next = ((end / dt).round() as usize).max(at + 1);
         out.push(next - at);
         at = next;
@@ -195,13 +201,13 @@ mod tests {
     #[test]
     fn subtasks_end_on_the_grid_and_keep_their_shares() {
         // 1.3 + 2.0 + 1.7 s at 0.01 s: exact multiples stay.
-        assert_eq!(grid_steps(&[1.3, 2.0, 1.7], 1.0, 0.01), vec![130, 200, 170]);
+        assert_eq!(grid_steps(&[1.3, 2.0, 1.7], 0.01), vec![130, 200, 170]);
         // Shares that fall between samples move to the nearest one; the total is the rounded
         // duration, not the sum of rounded shares.
-        let s = grid_steps(&[1.234, 1.234, 1.234], 1.0, 0.01);
+        let s = grid_steps(&[1.234, 1.234, 1.234], 0.01);
         assert_eq!(s.iter().sum::<usize>(), 370);
         assert!(s.iter().all(|&n| n == 123 || n == 124), "{s:?}");
         // Shorter than a step each: one step each.
-        assert_eq!(grid_steps(&[0.001, 0.001], 1.0, 0.01), vec![1, 1]);
+        assert_eq!(grid_steps(&[0.001, 0.001], 0.01), vec![1, 1]);
     }
 }

@@ -1,8 +1,10 @@
 //! Whether a plan's joints stay inside the LWR 4+ limits: positions within the mechanical
-//! range, velocities within the (conservative) velocity limits. A DMP slowed down keeps its
-//! path and scales every velocity by the inverse of the duration, so a plan that is only too
-//! fast has a feasible duration: the requested one times the largest ratio of velocity to its
-//! limit (the plan is then rolled out again at that duration to confirm it).
+//! range, velocities and accelerations within the (conservative) limits. A DMP slowed down by a
+//! factor `k` keeps its path and its speed profile's shape, divides every velocity by `k` and
+//! every acceleration by `k²`, so a plan that is only too fast has a feasible timing: each
+//! subtask slowed by the larger of its velocity ratio and the square root of its acceleration
+//! ratio ([`JointTrack::subtask_ratios`]), or the whole plan by the largest
+//! ([`stretched`]); the plan is then rolled out again to confirm it.
 
 use crate::kinematics::limits::{JointLimits, LimitViolation};
 
@@ -13,6 +15,8 @@ pub struct JointTrack<'a> {
     pub position: &'a [Vec<f64>],
     /// Column-major joint velocities, rad/s.
     pub velocity: &'a [Vec<f64>],
+    /// Column-major joint accelerations, rad/s².
+    pub acceleration: &'a [Vec<f64>],
 }
 
 /// The first limit a track crosses.
@@ -28,8 +32,9 @@ impl JointTrack<'_> {
         std::array::from_fn(|j| cols[j][k])
     }
 
-    /// The first position violation anywhere, else the first velocity violation: a position
-    /// violation cannot be cured by slowing down, so it is the one to report.
+    /// The first position violation anywhere, else the first velocity violation, else the
+    /// first acceleration violation: a position violation cannot be cured by slowing down, so
+    /// it is the one to report.
     ///
     /// Every plan is checked, and nearly every one is within its limits: a pass over each
     /// column finds that (NaN and infinities fail it), and only a track that fails it is
@@ -45,6 +50,11 @@ impl JointTrack<'_> {
         }
         for k in 0..self.times.len() {
             if let Err(limit) = limits.check_velocity(&self.at(self.velocity, k)) {
+                return Err(Violation { sample: k, limit });
+            }
+        }
+        for k in 0..self.times.len() {
+            if let Err(limit) = limits.check_acceleration(&self.at(self.acceleration, k)) {
                 return Err(Violation { sample: k, limit });
             }
         }
@@ -67,6 +77,31 @@ impl JointTrack<'_> {
                 let limit = limits.velocity_rad_s[j];
                 inside(col, -limit, limit)
             })
+            && self.acceleration.iter().enumerate().all(|(j, col)| {
+                let limit = limits.acceleration_rad_s2[j];
+                inside(col, -limit, limit)
+            })
+    }
+
+    /// Per subtask (`starts`: the sample each begins at), the factor by which it must be slowed
+    /// to be within the velocity and acceleration limits: the larger of its largest velocity
+    /// ratio and the square root of its largest acceleration ratio (1 or less when it is
+    /// within them).
+    pub fn subtask_ratios(&self, limits: &JointLimits, starts: &[usize]) -> Vec<f64> {
+        let n = self.times.len();
+        (0..starts.len())
+            .map(|i| {
+                let a = starts[i];
+                let b = starts.get(i + 1).copied().unwrap_or(n - 1);
+                (a..=b.min(n - 1))
+                    .map(|k| {
+                        let v = limits.velocity_ratio(&self.at(self.velocity, k));
+                        let acc = limits.acceleration_ratio(&self.at(self.acceleration, k));
+                        v.max(acc.sqrt())
+                    })
+                    .fold(0.0, f64::max)
+            })
+            .collect()
     }
 
     /// Largest `|velocity| / limit` over every joint and sample.
@@ -74,6 +109,20 @@ impl JointTrack<'_> {
         (0..self.times.len())
             .map(|k| limits.velocity_ratio(&self.at(self.velocity, k)))
             .fold(0.0, f64::max)
+    }
+
+    /// Largest `|acceleration| / limit` over every joint and sample.
+    pub fn acceleration_ratio(&self, limits: &JointLimits) -> f64 {
+        (0..self.times.len())
+            .map(|k| limits.acceleration_ratio(&self.at(self.acceleration, k)))
+            .fold(0.0, f64::max)
+    }
+
+    /// The factor by which the whole plan must be slowed to be within the velocity and
+    /// acceleration limits (see [`JointTrack::subtask_ratios`]).
+    pub fn pace_ratio(&self, limits: &JointLimits) -> f64 {
+        self.velocity_ratio(limits)
+            .max(self.acceleration_ratio(limits).sqrt())
     }
 
     /// Smallest distance of any joint to its position limit over the track, rad.
@@ -103,6 +152,10 @@ mod tests {
         ((0..n).map(|k| k as f64 * 0.01).collect(), q, v)
     }
 
+    fn still(n: usize) -> Vec<Vec<f64>> {
+        vec![vec![0.0; n]; 7]
+    }
+
     #[test]
     fn a_position_violation_is_reported_before_a_velocity_one() {
         let limits = JointLimits::default();
@@ -111,10 +164,12 @@ mod tests {
         v[0][1] = 3.0; // joint 1 over 110 deg/s early
         q[3][4] = 2.2; // joint 4 beyond 120 deg late
         let (t, q, v) = track(q, v);
+        let a = still(5);
         let tr = JointTrack {
             times: &t,
             position: &q,
             velocity: &v,
+            acceleration: &a,
         };
         let e = tr.check(&limits).unwrap_err();
         assert_eq!(e.sample, 4);
@@ -131,11 +186,13 @@ mod tests {
             .collect();
         let v: Vec<Vec<f64>> = (0..7).map(|j| vec![limits.velocity_rad_s[j]; 3]).collect();
         let (t, q, v) = track(q, v);
+        let a = still(3);
         let tr = |q: &[Vec<f64>], v: &[Vec<f64>]| {
             JointTrack {
                 times: &t,
                 position: q,
                 velocity: v,
+                acceleration: &a,
             }
             .check(&limits)
         };
@@ -165,14 +222,33 @@ mod tests {
         let mut v = vec![vec![0.0; 3]; 7];
         v[4][2] = -4.0;
         let (t, q, v) = track(q, v);
+        let mut a = still(3);
+        a[1][0] = 2.0 * limits.acceleration_rad_s2[1];
         let tr = JointTrack {
             times: &t,
             position: &q,
             velocity: &v,
+            acceleration: &a,
         };
         let e = tr.check(&limits).unwrap_err();
         assert!(matches!(e.limit, LimitViolation::Velocity { joint: 5, .. }));
         assert_eq!(stretched(2.0, 1.5), 3.1);
         assert_eq!(stretched(10.0, 1.0), 10.2);
+        // Per subtask: the first (samples 0-1) is too quick to accelerate by 2x (slowed by
+        // sqrt 2), the second (1-2) too fast by 4 / 204 deg/s.
+        let r = tr.subtask_ratios(&limits, &[0, 1]);
+        assert!((r[0] - 2f64.sqrt()).abs() < 1e-12, "{r:?}");
+        assert!(
+            (r[1] - 4.0 / limits.velocity_rad_s[4]).abs() < 1e-12,
+            "{r:?}"
+        );
+        assert!((tr.pace_ratio(&limits) - r[0]).abs() < 1e-12);
+        // Slower, within the velocity limit: the acceleration is what is reported.
+        let v = still(3);
+        let tr = JointTrack { velocity: &v, ..tr };
+        assert!(matches!(
+            tr.check(&limits).unwrap_err().limit,
+            LimitViolation::Acceleration { joint: 2, .. }
+        ));
     }
 }

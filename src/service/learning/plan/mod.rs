@@ -1,17 +1,27 @@
 //! Plans: a stored model rolled out from a start to goals, with a duration and time step, in
-//! joint or Cartesian space; subtasks chained so each starts where the previous one ended.
-//! For an activity, the goals follow the objects where they stand now; a Cartesian plan can
-//! be turned into joint setpoints; every joint plan (and every set of setpoints) is checked
-//! against the arm's limits, and refused with the subtask, the joint and the excess named.
+//! joint or Cartesian space; subtasks chained so each starts where the previous one ended,
+//! each starting and ending at rest on its goal. For an activity, the goals follow the objects
+//! where they stand now, at a grasp the arm can take; a Cartesian plan is always turned into
+//! joint setpoints; every plan's joints are checked against the arm's limits. A plan that is
+//! only too fast for the velocity or acceleration limits at the asked pace is slowed, subtask
+//! by subtask, to the fastest timing within them (its `time_scale` says by how much), or, if
+//! the request says so (`"on_too_fast": "refuse"`), refused; every other violation is refused
+//! with the subtask, the joint and the excess named.
+//!
+//! **Choice of the defaults** (what a request that names only the objects gets, which is what
+//! the robot bridge sends): an activity is planned in Cartesian space with the similarity
+//! generalisation, judged and streamed through its joint setpoints, and slowed where it is too
+//! fast; the generalisation check measured this best (README, "Activities of daily living").
+//! A task without objects is planned in joint space (its goals, when given, are joints).
 //!
 //! | step | file |
 //! |---|---|
 //! | the request checked against the model | [`request`] |
-//! | goals for the objects' positions (IK of moved goals) | [`goals`] |
+//! | goals for the objects' positions (a grasp the arm can take, its IK) | [`goals`] |
 //! | subtasks rolled out one after the other | [`chain`] |
 //! | a Cartesian path bent out of the elbow's inner limit | [`workspace`] |
 //! | Cartesian plan to joint setpoints | [`setpoints`] |
-//! | position and velocity limits, the feasible duration | [`feasibility`] |
+//! | position, velocity and acceleration limits, the feasible timing | [`feasibility`] |
 
 mod chain;
 pub mod feasibility;
@@ -21,7 +31,8 @@ pub mod setpoints;
 pub mod workspace;
 
 use super::codec::Compiled;
-use super::refusal::{Refusal, SubtaskRef};
+use super::refusal::{Refusal, SubtaskRef, ACCELERATION_UNIT, VELOCITY_UNIT};
+use crate::activities::{GraspChange, Target};
 use crate::dmp::GoalScaling;
 use crate::http::error::{code, ApiError};
 use crate::kinematics::limits::{JointLimits, LimitViolation};
@@ -29,6 +40,7 @@ use crate::kinematics::IkConfig;
 use crate::storage::Space;
 use chain::Chain;
 use feasibility::{stretched, JointTrack};
+use goals::PlannedGoal;
 use request::{Request, MAX_DURATION_S};
 use serde::{Deserialize, Serialize};
 pub use setpoints::JointSetpoints;
@@ -56,23 +68,46 @@ pub struct PlanSpec {
     /// to an object move with it; the demonstration recorded nearest is used.
     #[serde(default)]
     pub objects: Option<BTreeMap<String, Vec<f64>>>,
-    /// Also give a Cartesian plan as joint setpoints (inverse kinematics of every sample).
+    /// Give a Cartesian plan's joint setpoints (inverse kinematics of every sample) in the
+    /// response: by default yes. They are computed and checked against the limits either way.
     #[serde(default)]
-    pub joint_setpoints: bool,
-    /// Total duration (s); subtasks keep their recorded proportions.
+    pub joint_setpoints: Option<bool>,
+    /// Total duration (s) at the asked pace; subtasks keep their recorded proportions.
     pub duration: Option<f64>,
+    /// What to do when the plan would exceed a velocity or acceleration limit at the asked
+    /// pace: `slow` (the default) or `refuse`.
+    #[serde(default)]
+    pub on_too_fast: Option<OnTooFast>,
     /// Time step (s).
     pub dt: Option<f64>,
-    /// How goals other than the recorded ones are reached: `similarity` (the default for
-    /// plans with objects: the demonstrated path moved, turned and scaled as a whole, its speed
-    /// profile kept), `offset` (the demonstrated movement plus the start and goal offsets) or
-    /// `paper` (eq. 2, the forcing term scaled by `g - y0`; the default otherwise).
+    /// How goals other than the recorded ones are reached: `similarity` (the default: the
+    /// demonstrated path moved, turned and scaled as a whole, its speed profile kept), `offset`
+    /// (the demonstrated movement plus the start and goal offsets) or `paper` (eq. 2, the
+    /// forcing term scaled by `g - y0`).
     #[serde(default)]
     pub generalisation: Option<GoalScaling>,
 }
 
 /// Default plan time step: 100 Hz; the bridge interpolates to the FRI cycle.
 pub const DEFAULT_DT: f64 = 0.01;
+
+/// What a plan too fast for the robot's velocity or acceleration limits becomes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnTooFast {
+    /// Each subtask that is too fast is slowed, its speed profile's shape kept, to the fastest
+    /// timing within the limits.
+    #[default]
+    Slow,
+    /// Refused as `plan_too_fast`, with a total duration that is within every limit.
+    Refuse,
+}
+
+/// Rounds of slowing before a plan that is still too fast is refused (the setpoints of a
+/// slower Cartesian plan can differ a little, so the ratios are confirmed by rolling out again).
+const SLOWING_ROUNDS: usize = 4;
+/// Slowed subtasks are slowed this much more than their ratio says (2 %).
+pub const SLOWING_MARGIN: f64 = 1.02;
 
 /// A planned trajectory: named columns sampled every `dt`.
 #[derive(Debug, Clone, Serialize)]
@@ -99,6 +134,13 @@ pub struct Plan {
     /// A Cartesian plan: how far its path was bent away from the shoulder to keep the elbow in
     /// range, m (0 when it was not; see [`workspace`]).
     pub path_bend_m: Option<f64>,
+    /// Per subtask, how much slower than asked it was planned to stay within the velocity and
+    /// acceleration limits: its duration over its share of the asked one (1 as asked).
+    pub time_scale: Vec<f64>,
+    /// A Cartesian plan's subtasks whose hand path the arm could not follow, followed in joint
+    /// space instead (see [`setpoints::solve`]); their Cartesian columns are the hand's pose
+    /// along the joint path.
+    pub joint_space_subtasks: Vec<usize>,
 }
 
 /// The subtasks of an activity's plan.
@@ -119,6 +161,10 @@ pub struct PlannedSubtask {
     pub moved: bool,
     /// Where the hand should end: x, y, z (m), qw, qx, qy, qz.
     pub target: [f64; 7],
+    /// A goal that moved with its object: how the grasp chosen differs from the demonstrated
+    /// one (turned about the object's axis, tilted), within what the activity allows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grasp: Option<GraspChange>,
 }
 
 /// The demonstration a plan was made from: the lookup table's answer.
@@ -159,15 +205,54 @@ impl Plan {
                 times: &self.times,
                 position: &self.position,
                 velocity: &self.velocity,
+                acceleration: &self.acceleration,
             }),
             (Space::Cartesian, Some(s)) => Some(JointTrack {
                 times: &self.times,
                 position: &s.position,
                 velocity: &s.velocity,
+                acceleration: &s.acceleration,
             }),
             (Space::Cartesian, None) => None,
         }
     }
+
+    /// The plan's duration, s.
+    pub fn duration(&self) -> f64 {
+        self.times.last().copied().unwrap_or(0.0)
+    }
+}
+
+/// The joints of a Cartesian plan's goals, the posture reference of its setpoints: the
+/// recorded ones (`None`) where no goal is given, inverse kinematics of the given goals seeded
+/// at the recorded joints; `None` when joints were not learned or a goal has no solution (the
+/// setpoints then follow the previous sample's posture).
+fn cartesian_joint_goals(
+    model: &Compiled,
+    goals: &[Option<Vec<f64>>],
+    ik: &IkConfig,
+) -> Option<Vec<Option<Vec<f64>>>> {
+    let limits = JointLimits::default();
+    model
+        .subtasks
+        .iter()
+        .zip(goals)
+        .map(|(s, g)| match g {
+            None => Some(None),
+            Some(g) => {
+                let recorded = s.joint.as_ref()?.goal();
+                let seed: [f64; 7] = recorded.try_into().ok()?;
+                let pose = request::pose_of("goal", g).ok()?;
+                let target = nalgebra::Isometry3::from_parts(
+                    nalgebra::Translation3::from(pose.position),
+                    pose.orientation,
+                );
+                crate::kinematics::inverse(&target, &seed, &seed, &limits, ik)
+                    .ok()
+                    .map(|q| Some(q.to_vec()))
+            }
+        })
+        .collect()
 }
 
 fn not_an_activity() -> ApiError {
@@ -187,36 +272,32 @@ pub fn plan_checked(model: &Compiled, request: &Request) -> Result<Plan, ApiErro
     Planner::new(model, request)?.plan()
 }
 
-/// [`plan`], and where it is refused only as too fast, the plan at the feasible duration the
-/// refusal names (the same path, slower) with that duration; for the generalisation check and
-/// figures, which compare shapes over normalised time.
-pub fn plan_at_feasible_pace(
-    model: &Compiled,
-    spec: &PlanSpec,
-    max_samples: usize,
-) -> Result<(Plan, Option<f64>), ApiError> {
-    match plan(model, spec, max_samples) {
-        Err(ApiError::Refused(r)) if r.code() == "plan_too_fast" => {
-            match r.fields().feasible_duration_s {
-                Some(feasible) => {
-                    let slower = PlanSpec {
-                        duration: Some(feasible),
-                        ..spec.clone()
-                    };
-                    plan(model, &slower, max_samples).map(|p| (p, Some(feasible)))
-                }
-                None => Err(ApiError::Refused(r)),
-            }
+/// Whether a refusal is of a path (not of a goal, not of the pace): another grasp of an object
+/// at one of its ends might change it.
+fn path_refusal(e: &ApiError) -> Option<usize> {
+    match e {
+        ApiError::Refused(r)
+            if matches!(
+                **r,
+                Refusal::PathUnreachable { .. } | Refusal::JointLimit { .. }
+            ) =>
+        {
+            Some(r.subtask().index)
         }
-        other => other.map(|p| (p, None)),
+        _ => None,
     }
 }
 
-/// One checked request against one model: the goals are worked out once, the rollout can be
-/// repeated at other durations (to find a feasible one).
+/// One checked request against one model: the goals are worked out once (and again with
+/// another grasp when a path to or from one cannot be followed), the rollout can be repeated at
+/// other timings (to slow a subtask that is too fast).
 struct Planner<'a> {
     model: &'a Compiled,
     request: &'a Request,
+    /// The activity's targets for the request's objects, when it has some.
+    targets: Option<Vec<Target>>,
+    /// With objects: each subtask's goal at a grasp the arm can take.
+    planned: Option<Vec<PlannedGoal>>,
     /// Goals in the plan's space.
     goals: Vec<Option<Vec<f64>>>,
     /// Joint goals, when known (recorded, or IK of the objects' targets): the posture
@@ -224,61 +305,119 @@ struct Planner<'a> {
     joint_goals: Option<Vec<Option<Vec<f64>>>>,
     activity: Option<PlannedActivity>,
     ik: IkConfig,
+    /// Follow a Cartesian subtask in joint space where the arm cannot follow its hand path.
+    joint_fallback: bool,
 }
+
+/// Most other grasps tried, over a plan, because a path to or from a goal could not be followed.
+pub const MAX_REGRASPS: usize = 6;
 
 impl<'a> Planner<'a> {
     fn new(model: &'a Compiled, request: &'a Request) -> Result<Self, ApiError> {
         let ik = IkConfig::default();
-        let n = model.subtasks.len();
         let binding = model.binding.as_ref();
         let targets = match &request.objects {
             Some(objects) => Some(binding.ok_or_else(not_an_activity)?.targets(objects)?),
             None => binding.map(|b| b.targets(&BTreeMap::new())).transpose()?,
         };
-        let (goals, joint_goals) = match (&targets, binding, &request.objects) {
-            (Some(t), Some(b), Some(_)) => {
-                let joint = goals::joint_goals(b, t, &ik)?;
+        let planned = match (&targets, binding, &request.objects) {
+            (Some(t), Some(b), Some(_)) => Some(goals::plan_goals(b, t, &ik)?),
+            _ => None,
+        };
+        let mut planner = Planner {
+            model,
+            request,
+            targets,
+            planned,
+            goals: Vec::new(),
+            joint_goals: None,
+            activity: None,
+            ik,
+            joint_fallback: false,
+        };
+        planner.derive_goals();
+        Ok(planner)
+    }
+
+    /// The goals in the plan's space, the joint goals and the activity's subtasks, from the
+    /// planned goals (or the request's).
+    fn derive_goals(&mut self) {
+        let (model, request) = (self.model, self.request);
+        let (goals, joint_goals) = match &self.planned {
+            Some(p) => {
+                let joint = goals::joint_goals(p);
                 let goals = match request.space {
                     Space::Joint => joint.clone(),
-                    Space::Cartesian => goals::cartesian_goals(t),
+                    Space::Cartesian => goals::cartesian_goals(p),
                 };
                 (goals, Some(joint))
             }
-            _ => {
-                let recorded = request.goals.iter().all(Option::is_none);
+            None => {
                 let joint_goals = match request.space {
                     Space::Joint => Some(request.goals.clone()),
-                    Space::Cartesian => recorded.then(|| vec![None; n]),
+                    Space::Cartesian => cartesian_joint_goals(model, &request.goals, &self.ik),
                 };
                 (request.goals.clone(), joint_goals)
             }
         };
-        let activity = binding.zip(targets.as_ref()).map(|(b, t)| PlannedActivity {
-            activity: b.activity.name.clone(),
-            generalisation: request.generalisation,
-            subtasks: b
-                .subtasks
-                .iter()
-                .zip(t)
-                .map(|(s, t)| PlannedSubtask {
-                    name: s.name.clone(),
-                    object: t.object.clone(),
-                    moved: t.moved,
-                    target: request::pose_row(&crate::dmp::Pose {
-                        position: t.pose.translation.vector,
-                        orientation: t.pose.rotation,
-                    }),
-                })
-                .collect(),
-        });
-        Ok(Planner {
-            model,
-            request,
-            goals,
-            joint_goals,
-            activity,
-            ik,
-        })
+        let planned = self.planned.as_ref();
+        self.activity = model
+            .binding
+            .as_ref()
+            .zip(self.targets.as_ref())
+            .map(|(b, t)| PlannedActivity {
+                activity: b.activity.name.clone(),
+                generalisation: request.generalisation,
+                subtasks: b
+                    .subtasks
+                    .iter()
+                    .zip(t)
+                    .enumerate()
+                    .map(|(i, (s, t))| {
+                        let goal = planned.map(|p| &p[i]);
+                        let pose = goal.map_or(t.pose, |g| g.pose);
+                        PlannedSubtask {
+                            name: s.name.clone(),
+                            object: t.object.clone(),
+                            moved: t.moved,
+                            target: request::pose_row(&crate::dmp::Pose {
+                                position: pose.translation.vector,
+                                orientation: pose.rotation,
+                            }),
+                            grasp: goal.and_then(|g| g.grasp),
+                        }
+                    })
+                    .collect(),
+            });
+        self.goals = goals;
+        self.joint_goals = joint_goals;
+    }
+
+    /// After a refusal of the path of subtask `s`: another grasp for the moved goal at either
+    /// end of it (its own first, then the previous subtask's), at least a step from every one
+    /// tried for that goal. False when there is none.
+    fn regrasp(&mut self, s: usize, tried: &mut [Vec<GraspChange>]) -> bool {
+        let (Some(binding), Some(targets), Some(planned)) = (
+            self.model.binding.as_ref(),
+            self.targets.as_ref(),
+            self.planned.as_mut(),
+        ) else {
+            return false;
+        };
+        for i in [Some(s), s.checked_sub(1)].into_iter().flatten() {
+            let Some(current) = planned.get(i).and_then(|g| g.grasp) else {
+                continue;
+            };
+            if !tried[i].contains(&current) {
+                tried[i].push(current);
+            }
+            if let Some(g) = goals::next_goal(binding, i, &targets[i], &tried[i], &self.ik) {
+                planned[i] = g;
+                self.derive_goals();
+                return true;
+            }
+        }
+        false
     }
 
     fn subtask(&self, i: usize) -> SubtaskRef {
@@ -294,8 +433,26 @@ impl<'a> Planner<'a> {
         }
     }
 
-    /// The rollout at `duration`, with setpoints if asked for.
-    fn roll(&self, duration: f64) -> Result<Plan, ApiError> {
+    /// Each subtask's share of a total `duration`: its recorded proportion.
+    fn shares(&self, duration: f64) -> Vec<f64> {
+        let recorded: Vec<f64> = self
+            .model
+            .subtasks
+            .iter()
+            .map(|s| s.t_end - s.t_start)
+            .collect();
+        let total: f64 = recorded.iter().sum();
+        recorded.iter().map(|r| r * duration / total).collect()
+    }
+
+    /// The rollout with each subtask lasting `durations`, with its joint setpoints if it is a
+    /// Cartesian plan.
+    fn roll(&self, durations: &[f64]) -> Result<Plan, ApiError> {
+        self.roll_with(durations, &[])
+    }
+
+    /// [`Planner::roll`] with the Cartesian plan's subtasks `in_joints` followed in joint space.
+    fn roll_with(&self, durations: &[f64], in_joints: &[usize]) -> Result<Plan, ApiError> {
         let r = self.request;
         let mut plan = chain::roll(
             self.model,
@@ -303,7 +460,7 @@ impl<'a> Planner<'a> {
                 space: r.space,
                 start: r.start.as_deref(),
                 goals: &self.goals,
-                duration,
+                durations,
                 dt: r.dt,
                 generalisation: r.generalisation,
             },
@@ -313,78 +470,184 @@ impl<'a> Planner<'a> {
                 &mut plan,
                 self.ik.limit_margin_rad,
             ));
-        }
-        if r.joint_setpoints {
-            let learned_joints = self.model.subtasks.iter().all(|s| s.joint.is_some());
-            let posture = match (&self.joint_goals, learned_joints) {
-                (Some(goals), true) => {
-                    let start = r.start_joints.map(|q| q.to_vec());
-                    let p = chain::roll(
-                        self.model,
-                        &Chain {
-                            space: Space::Joint,
-                            start: start.as_deref(),
-                            goals,
-                            duration,
-                            dt: r.dt,
-                            generalisation: r.generalisation,
-                        },
-                    )?;
-                    (p.times.len() == plan.times.len()).then_some(p)
-                }
-                _ => None,
-            };
-            let seed =
-                match (r.start_joints, &posture) {
-                    (Some(q), _) => q,
-                    (None, Some(p)) => std::array::from_fn(|j| p.position[j][0]),
-                    (None, None) => return Err(request::bad_plan(
-                        "Joint setpoints need the robot's joints to start from: give start_joints."
-                            .into(),
-                    )),
-                };
-            let starts = plan.subtask_starts.clone();
-            let subtask_of =
-                |k: usize| self.subtask(starts.partition_point(|&s| s <= k).saturating_sub(1));
-            let setpoints = setpoints::solve(
-                &plan,
-                &seed,
-                posture.as_ref().map(|p| p.position.as_slice()),
-                &self.ik,
-                subtask_of,
-            )?;
+            let setpoints = self.setpoints(&plan, durations, in_joints)?;
+            plan.joint_space_subtasks = setpoints.joint_space_subtasks.clone();
+            for &i in &setpoints.joint_space_subtasks {
+                setpoints::hand_along(&mut plan, &setpoints, i);
+            }
             plan.setpoints = Some(setpoints);
         }
         Ok(plan)
     }
 
-    /// Rolls out at the requested duration and checks the limits.
-    fn plan(&self) -> Result<Plan, ApiError> {
-        let limits = JointLimits::default();
-        let duration = self.request.duration;
-        let mut plan = self.roll(duration)?;
-        if let Some(track) = plan.joint_track() {
-            if let Err(v) = track.check(&limits) {
-                let ratio = track.velocity_ratio(&limits);
-                return Err(self.refusal(&plan, v, duration, ratio).into());
+    /// A Cartesian plan's joint setpoints: IK of every sample, seeded at the robot's joints
+    /// (or the joint plan's start) and pulled toward the joint plan of the same goals.
+    fn setpoints(
+        &self,
+        plan: &Plan,
+        durations: &[f64],
+        in_joints: &[usize],
+    ) -> Result<JointSetpoints, ApiError> {
+        let r = self.request;
+        let learned_joints = self.model.subtasks.iter().all(|s| s.joint.is_some());
+        let posture = match (&self.joint_goals, learned_joints) {
+            (Some(goals), true) => {
+                let start = r.start_joints.map(|q| q.to_vec());
+                let p = chain::roll(
+                    self.model,
+                    &Chain {
+                        space: Space::Joint,
+                        start: start.as_deref(),
+                        goals,
+                        durations,
+                        dt: r.dt,
+                        generalisation: r.generalisation,
+                    },
+                )?;
+                (p.times.len() == plan.times.len()).then_some(p)
             }
+            _ => None,
+        };
+        let recorded_start = self.model.subtasks[0]
+            .joint
+            .as_ref()
+            .map(|p| p.start())
+            .filter(|s| s.len() == 7);
+        let seed = match (r.start_joints, &posture, recorded_start) {
+            (Some(q), _, _) => q,
+            (None, Some(p), _) => std::array::from_fn(|j| p.position[j][0]),
+            (None, None, Some(s)) => std::array::from_fn(|j| s[j]),
+            (None, None, None) => {
+                return Err(request::bad_plan(
+                    "A Cartesian plan is checked against the joint limits through its joint setpoints, which need the robot's joints to start from: give start_joints."
+                        .into(),
+                ))
+            }
+        };
+        let starts = plan.subtask_starts.clone();
+        let subtask_of =
+            |k: usize| self.subtask(starts.partition_point(|&s| s <= k).saturating_sub(1));
+        setpoints::solve(
+            plan,
+            &seed,
+            posture.as_ref().map(|p| p.position.as_slice()),
+            &self.ik,
+            &setpoints::InJoints {
+                where_unreachable: self.joint_fallback,
+                subtasks: in_joints,
+            },
+            subtask_of,
+        )
+    }
+
+    /// The plan, with other grasps of the moved objects tried (at most [`MAX_REGRASPS`]) where
+    /// the path to or from one cannot be followed.
+    ///
+    /// **Choice of the order:** the hand's own path first, at other grasps where the path to or
+    /// from a goal leaves what the arm can do; only when no grasp tried gives a path the arm
+    /// can follow is a subtask followed in joint space ([`setpoints::solve`]), at the grasps the
+    /// plan began with, since that loses the hand's speed profile in that subtask.
+    fn plan(mut self) -> Result<Plan, ApiError> {
+        let mut tried = vec![Vec::new(); self.model.subtasks.len()];
+        let initial = self.planned.clone();
+        let mut first: Option<ApiError> = None;
+        for _ in 0..=MAX_REGRASPS {
+            match self.plan_paced() {
+                Err(e) => match path_refusal(&e) {
+                    Some(s) => {
+                        first.get_or_insert(e);
+                        if !self.regrasp(s, &mut tried) {
+                            break;
+                        }
+                    }
+                    None => return Err(e),
+                },
+                ok => return ok,
+            }
+        }
+        if self.request.space == Space::Cartesian {
+            self.planned = initial;
+            self.derive_goals();
+            self.joint_fallback = true;
+            if let Ok(p) = self.plan_paced() {
+                return Ok(p);
+            }
+        }
+        // The refusal of the demonstrated grasp's hand path is the one to report.
+        Err(first.expect("a refusal"))
+    }
+
+    /// Rolls out at the asked pace and checks the limits; slows the subtasks that are too fast
+    /// unless asked to refuse them.
+    fn plan_paced(&self) -> Result<Plan, ApiError> {
+        let limits = JointLimits::default();
+        let asked = self.shares(self.request.duration);
+        let mut durations = asked.clone();
+        let mut in_joints: Vec<usize> = Vec::new();
+        let mut plan = self.roll(&durations)?;
+        let mut last_ratios: Option<Vec<f64>> = None;
+        for round in 0..=SLOWING_ROUNDS {
+            let track = plan
+                .joint_track()
+                .expect("joint plans and setpoints have joints");
+            let Err(violation) = track.check(&limits) else {
+                break;
+            };
+            let ratios = track.subtask_ratios(&limits, &plan.subtask_starts);
+            // A Cartesian subtask slowed last round by a factor k whose ratio did not fall by
+            // even sqrt(k) (slowing divides it by k) is not too fast: its setpoints jump (the
+            // inverse kinematics turning the elbow abruptly at a joint's bound), and a jump does
+            // not slow down. It is followed in joint space instead, where slowing divides every
+            // speed and acceleration as it should.
+            if let (Some(last), Space::Cartesian) = (&last_ratios, self.request.space) {
+                for (i, (r, before)) in ratios.iter().zip(last).enumerate() {
+                    let k = before * SLOWING_MARGIN;
+                    if *before > 1.0
+                        && *r > 1.0
+                        && *r > before / k.sqrt()
+                        && !in_joints.contains(&i)
+                    {
+                        in_joints.push(i);
+                    }
+                }
+            }
+            let too_fast = matches!(
+                violation.limit,
+                LimitViolation::Velocity { .. } | LimitViolation::Acceleration { .. }
+            );
+            let slow = too_fast && self.request.on_too_fast == OnTooFast::Slow;
+            if !slow || round == SLOWING_ROUNDS {
+                let ratio = track.pace_ratio(&limits);
+                return Err(self.refusal(&plan, violation, ratio).into());
+            }
+            for (d, r) in durations.iter_mut().zip(&ratios) {
+                if *r > 1.0 {
+                    *d *= r * SLOWING_MARGIN;
+                }
+            }
+            if durations.iter().sum::<f64>() > MAX_DURATION_S {
+                let ratio = track.pace_ratio(&limits);
+                return Err(self.refusal(&plan, violation, ratio).into());
+            }
+            last_ratios = Some(ratios);
+            plan = self.roll_with(&durations, &in_joints)?;
+        }
+        plan.time_scale = durations.iter().zip(&asked).map(|(d, a)| d / a).collect();
+        if self.request.joint_setpoints == Some(false) {
+            plan.setpoints = None;
         }
         plan.activity = self.activity.clone();
         Ok(plan)
     }
 
-    /// The refusal for `violation` of `plan` at `duration`; for a velocity violation, the
-    /// duration at which the plan is within every limit.
-    fn refusal(
-        &self,
-        plan: &Plan,
-        violation: feasibility::Violation,
-        duration: f64,
-        ratio: f64,
-    ) -> Refusal {
+    /// The refusal for `violation` of `plan` at the asked duration; for a velocity or
+    /// acceleration violation, the duration at which the whole plan slowed evenly is within
+    /// every limit.
+    fn refusal(&self, plan: &Plan, violation: feasibility::Violation, ratio: f64) -> Refusal {
         let k = violation.sample;
         let subtask = self.subtask(plan.subtask_of(k));
         let time_s = plan.times[k];
+        let duration = self.request.duration;
         match violation.limit {
             LimitViolation::Velocity {
                 joint,
@@ -395,9 +658,26 @@ impl<'a> Planner<'a> {
                 subtask,
                 joint,
                 time_s,
-                speed_deg_s: value_rad_s.abs().to_degrees(),
-                limit_deg_s: limit_rad_s.to_degrees(),
-                excess_deg_s: excess_rad_s.to_degrees(),
+                value: value_rad_s.abs().to_degrees(),
+                limit: limit_rad_s.to_degrees(),
+                excess: excess_rad_s.to_degrees(),
+                unit: VELOCITY_UNIT,
+                duration_s: duration,
+                feasible_duration_s: self.feasible_duration(duration, ratio),
+            },
+            LimitViolation::Acceleration {
+                joint,
+                value_rad_s2,
+                limit_rad_s2,
+                excess_rad_s2,
+            } => Refusal::TooFast {
+                subtask,
+                joint,
+                time_s,
+                value: value_rad_s2.abs().to_degrees(),
+                limit: limit_rad_s2.to_degrees(),
+                excess: excess_rad_s2.to_degrees(),
+                unit: ACCELERATION_UNIT,
                 duration_s: duration,
                 feasible_duration_s: self.feasible_duration(duration, ratio),
             },
@@ -426,8 +706,9 @@ impl<'a> Planner<'a> {
         }
     }
 
-    /// The shortest duration, found by stretching and rolling out again (at most four times),
-    /// at which the plan is within every limit; `None` if there is none up to an hour.
+    /// The shortest total duration, found by stretching the whole plan evenly and rolling out
+    /// again (at most four times), at which it is within every limit; `None` if there is none
+    /// up to an hour.
     fn feasible_duration(&self, duration: f64, ratio: f64) -> Option<f64> {
         let limits = JointLimits::default();
         let (mut d, mut r) = (duration, ratio);
@@ -436,12 +717,17 @@ impl<'a> Planner<'a> {
             if d > MAX_DURATION_S {
                 return None;
             }
-            let plan = self.roll(d).ok()?;
+            let plan = self.roll(&self.shares(d)).ok()?;
             let track = plan.joint_track()?;
             match track.check(&limits) {
                 Ok(()) => return Some(d),
-                Err(v) if matches!(v.limit, LimitViolation::Velocity { .. }) => {
-                    r = track.velocity_ratio(&limits);
+                Err(v)
+                    if matches!(
+                        v.limit,
+                        LimitViolation::Velocity { .. } | LimitViolation::Acceleration { .. }
+                    ) =>
+                {
+                    r = track.pace_ratio(&limits);
                 }
                 Err(_) => return None,
             }

@@ -2,7 +2,7 @@
 //! vector has the right length and finite values, joints are inside the LWR 4+ limits,
 //! quaternions are unit, duration and time step are sane, the plan is not too large.
 
-use super::PlanSpec;
+use super::{OnTooFast, PlanSpec};
 use crate::dmp::{GoalScaling, Pose};
 use crate::http::error::{code, ApiError};
 use crate::kinematics::forward::pose_from_joints;
@@ -27,13 +27,15 @@ pub struct Request {
     /// Total duration, s.
     pub duration: f64,
     pub dt: f64,
-    /// Turn a Cartesian plan into joint setpoints by inverse kinematics.
-    pub joint_setpoints: bool,
+    /// Give a Cartesian plan's joint setpoints in the response (`None`: yes).
+    pub joint_setpoints: Option<bool>,
     /// How goals other than the recorded ones are reached.
     pub generalisation: GoalScaling,
+    /// Slow a plan that is too fast, or refuse it.
+    pub on_too_fast: OnTooFast,
 }
 
-/// A plan is light when it needs no inverse kinematics (no objects, no joint setpoints) and
+/// A plan is light when it needs no inverse kinematics (a joint plan without objects) and
 /// its rollouts take at most this many integration steps. A rollout steps at least as finely
 /// as the demonstration was sampled, so the steps are the larger of the plan's samples and
 /// the demonstration's, per subtask. The service benchmark's model (2001 demonstrated samples)
@@ -44,7 +46,7 @@ pub const LIGHT_STEPS: usize = 6000;
 impl Request {
     /// Cheap enough to compute on the task that serves the request.
     pub fn is_light(&self, model: &Compiled) -> bool {
-        if self.objects.is_some() || self.joint_setpoints {
+        if self.objects.is_some() || self.space == Space::Cartesian {
             return false;
         }
         let samples = (self.duration / self.dt).ceil();
@@ -137,9 +139,24 @@ pub fn objects_of(
         .collect()
 }
 
+/// The space a request that does not name one is planned in (see the module's choice of
+/// defaults in [`super`]): Cartesian for an activity learned in it, joint otherwise.
+pub fn default_space(model: &Compiled) -> Space {
+    let cartesian = model.subtasks.iter().all(|s| s.cartesian.is_some());
+    if model.binding.is_some() && cartesian {
+        Space::Cartesian
+    } else {
+        Space::Joint
+    }
+}
+
+/// The generalisation a request that does not name one gets: the similarity (the measured
+/// best, see [`super`]).
+pub const DEFAULT_GENERALISATION: GoalScaling = GoalScaling::Similarity;
+
 /// Checks `spec` against `model`; `max_samples` bounds the plan's size.
 pub fn check(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Request, ApiError> {
-    let space = spec.space.unwrap_or(Space::Joint);
+    let space = spec.space.unwrap_or_else(|| default_space(model));
     let n_sub = model.subtasks.len();
     if model.subtasks.iter().any(|s| match space {
         Space::Joint => s.joint.is_none(),
@@ -150,7 +167,7 @@ pub fn check(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Re
             space.as_str()
         )));
     }
-    if spec.joint_setpoints && space != Space::Cartesian {
+    if spec.joint_setpoints == Some(true) && space != Space::Cartesian {
         return Err(bad_plan(
             "joint_setpoints turns a Cartesian plan into joints; a joint plan already is one. Ask for space cartesian, or leave joint_setpoints out.".into(),
         ));
@@ -249,11 +266,8 @@ pub fn check(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Re
         duration,
         dt,
         joint_setpoints: spec.joint_setpoints,
-        generalisation: spec.generalisation.unwrap_or(if spec.objects.is_some() {
-            GoalScaling::Similarity
-        } else {
-            GoalScaling::Paper
-        }),
+        generalisation: spec.generalisation.unwrap_or(DEFAULT_GENERALISATION),
+        on_too_fast: spec.on_too_fast.unwrap_or_default(),
     })
 }
 
@@ -273,8 +287,9 @@ mod tests {
             objects: None,
             duration,
             dt: 0.01,
-            joint_setpoints: false,
+            joint_setpoints: None,
             generalisation: GoalScaling::Paper,
+            on_too_fast: OnTooFast::Slow,
         }
     }
 
@@ -287,7 +302,7 @@ mod tests {
         assert!(request(2.9).is_light(&model));
         assert!(!request(LIGHT_STEPS as f64 * 0.01 + 1.0).is_light(&model));
         let mut r = request(2.9);
-        r.joint_setpoints = true;
+        r.space = Space::Cartesian;
         assert!(!r.is_light(&model));
         let mut r = request(2.9);
         r.objects = Some(BTreeMap::new());

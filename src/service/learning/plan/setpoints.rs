@@ -2,11 +2,19 @@
 //! every sample, each seeded with the previous sample's solution (so the arm stays on one
 //! branch and consecutive setpoints stay close), the redundant degree of freedom pulled toward
 //! a reference posture (the joint plan of the same subtasks: the demonstrated posture carried
-//! to the new goals), joint limits kept with the IK's margin. Velocities are central
-//! differences of the setpoints.
+//! to the new goals), joint limits kept with the IK's margin. Over the last
+//! [`landing::WINDOW_S`](crate::dmp::landing::WINDOW_S) the pull fades out, so the elbow comes
+//! to rest with the hand instead of drifting on toward the posture after the hand has stopped.
+//! Velocities are differences of the setpoints: central ones inside, and at the plan's two ends
+//! the second-order one-sided ones, which read a plan that starts and ends at rest as at rest
+//! (a first-order difference there would read half a sample's motion); accelerations are
+//! their three-point second differences.
 
 use super::Plan;
-use crate::kinematics::{inverse, IkConfig, IkError, JointLimits};
+use crate::dmp::generalisation::ramp;
+use crate::dmp::landing::WINDOW_S;
+use crate::http::error::ApiError;
+use crate::kinematics::{forward, inverse, IkConfig, IkError, JointLimits};
 use crate::service::learning::refusal::{Refusal, SubtaskRef};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::Serialize;
@@ -20,6 +28,11 @@ pub struct JointSetpoints {
     pub position: Vec<Vec<f64>>,
     /// Column-major, rad/s.
     pub velocity: Vec<Vec<f64>>,
+    /// Column-major, rad/s² (checked against the limits; not part of the plan's response).
+    pub acceleration: Vec<Vec<f64>>,
+    /// Subtasks whose hand path the arm could not follow, followed in joint space (see
+    /// [`solve`]).
+    pub joint_space_subtasks: Vec<usize>,
 }
 
 impl JointSetpoints {
@@ -46,16 +59,37 @@ pub fn pose_at(plan: &Plan, k: usize) -> Isometry3<f64> {
     )
 }
 
+/// Which subtasks of a Cartesian plan [`solve`] follows in joint space.
+pub struct InJoints<'a> {
+    /// Those whose hand path the arm cannot follow.
+    pub where_unreachable: bool,
+    /// These, from their start.
+    pub subtasks: &'a [usize],
+}
+
 /// Solves `plan` (Cartesian) from `seed` (joints near its first pose); `posture`, column-major
 /// joints at the same samples, is the null-space reference (the previous solution where
 /// absent). `subtask_of(k)` names the subtask of sample `k` for a refusal.
+///
+/// **Choice: a subtask whose path the arm cannot follow is followed in joint space.** Where
+/// inverse kinematics fails along a subtask (the hand's path passes where the elbow or the
+/// wrist cannot go, though both its ends are reachable), and `posture` is given (the joint plan
+/// of the same goals), that subtask's setpoints are the joint plan's, with the difference
+/// between where the previous subtask left the joints and where the joint plan starts faded out
+/// along the minimum-jerk ramp; the next subtask is tracked on from the joint plan's end (the
+/// joints of its goal). The hand then reaches the same goal along the path the joint
+/// interpolation gives; the subtask is listed in `joint_space_subtasks`. Without `posture`, or
+/// unless `in_joints.where_unreachable`, the plan is refused there. The subtasks in
+/// `in_joints.subtasks` are followed in joint space from the start (the planner asks for it
+/// where the tracked setpoints jump).
 pub fn solve(
     plan: &Plan,
     seed: &[f64; 7],
     posture: Option<&[Vec<f64>]>,
     ik: &IkConfig,
+    in_joints: &InJoints<'_>,
     subtask_of: impl Fn(usize) -> SubtaskRef,
-) -> Result<JointSetpoints, Refusal> {
+) -> Result<JointSetpoints, ApiError> {
     let limits = JointLimits::default();
     let n = plan.times.len();
     // Tracking stays local: a restart could land on another branch and make the arm jump. Once
@@ -67,65 +101,260 @@ pub fn solve(
         nullspace_tolerance_rad: ik.nullspace_tolerance_rad.max(1e-3),
         ..*ik
     };
+    // Where the solver cannot meet its tolerance (at the edge of what the margin-reduced joint
+    // ranges allow, damped least squares crawls the last micrometres), the hand may be up to
+    // half a millimetre off the planned path, but not within a window of a subtask's end, where
+    // it comes back onto the path to the solver's own tolerance smoothly (a jump there would be
+    // a seam).
+    let loose = IkConfig {
+        position_tolerance_m: PATH_TOLERANCE_M.max(ik.position_tolerance_m),
+        orientation_tolerance_rad: PATH_TOLERANCE_RAD.max(ik.orientation_tolerance_rad),
+        ..tracking
+    };
+    let ends: Vec<f64> = plan
+        .subtask_starts
+        .iter()
+        .map(|&k| plan.times[k])
+        .chain(std::iter::once(plan.times[n - 1]))
+        .collect();
+    let near_an_end = |t: f64| ends.iter().any(|e| (t - e).abs() < WINDOW_S);
     let mut position: Vec<Vec<f64>> = (0..7).map(|_| Vec::with_capacity(n)).collect();
+    let mut joint_space_subtasks = Vec::new();
     let mut prev = *seed;
-    for k in 0..n {
+    let end = plan.times[n - 1];
+    let mut k = 0;
+    while k < n {
         let target = pose_at(plan, k);
         let reference: [f64; 7] = match posture {
             Some(p) => std::array::from_fn(|j| p[j][k]),
             None => prev,
         };
-        let cfg = if k == 0 { ik } else { &tracking };
-        let q = inverse(&target, &prev, &reference, &limits, cfg).map_err(|e| {
-            let excess_m = match e {
-                IkError::OutOfReach {
-                    distance_m,
-                    reach_m,
-                } => distance_m - reach_m,
-                IkError::WristOutOfReach {
-                    distance_m,
-                    min_m,
-                    max_m,
-                } => (distance_m - max_m).max(min_m - distance_m),
-                IkError::Unreachable {
-                    position_error_m, ..
-                } => position_error_m,
-                IkError::InvalidInput(_) => 0.0,
-            };
-            let at = target.translation.vector;
-            Refusal::PathUnreachable {
-                subtask: subtask_of(k),
-                time_s: plan.times[k],
-                excess_m,
-                reason: format!(
-                    "with the hand at ({:.3}, {:.3}, {:.3}) m, {e}",
-                    at.x, at.y, at.z
-                ),
+        let fade = ((end - plan.times[k]) / WINDOW_S).clamp(0.0, 1.0);
+        let settling = IkConfig {
+            posture_gain: tracking.posture_gain * ramp(fade).0,
+            ..tracking
+        };
+        let cfg = if k == 0 { ik } else { &settling };
+        // A subtask's first sample is the previous one's last: solved as the goal it is.
+        let here = plan.subtask_of(k);
+        let asked = k > plan.subtask_starts[here] && in_joints.subtasks.contains(&here);
+        let solved = if asked {
+            Err(IkError::InvalidInput("followed in joint space".into()))
+        } else {
+            // Tracking is local; where it stalls a few micrometres short (near a singularity or
+            // a joint's bound, where damped least squares crawls), the full solver is tried from
+            // the same seed, and its answer kept if it stays next to the previous setpoint
+            // (another branch would be a jump).
+            inverse(&target, &prev, &reference, &limits, cfg).or_else(|e| {
+                let close = matches!(e, IkError::Unreachable { position_error_m, orientation_error_rad }
+                    if position_error_m <= loose.position_tolerance_m
+                        && orientation_error_rad <= loose.orientation_tolerance_rad);
+                if k == 0 || !close || near_an_end(plan.times[k]) {
+                    return Err(e);
+                }
+                let retry = IkConfig {
+                    posture_gain: settling.posture_gain,
+                    ..loose
+                };
+                match inverse(&target, &prev, &reference, &limits, &retry) {
+                    Ok(q) if near(&q, &prev) => Ok(q),
+                    _ => Err(e),
+                }
+            })
+        };
+        match solved {
+            Ok(q) => {
+                for (c, v) in position.iter_mut().zip(q) {
+                    c.push(v);
+                }
+                prev = q;
+                k += 1;
             }
-        })?;
-        for (c, v) in position.iter_mut().zip(q) {
-            c.push(v);
-        }
-        prev = q;
-    }
-    let velocity = position
-        .iter()
-        .map(|c| {
-            (0..n)
-                .map(|k| {
-                    let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
-                    if b == a {
-                        0.0
-                    } else {
-                        (c[b] - c[a]) / (plan.times[b] - plan.times[a])
+            Err(e) => {
+                let i = plan.subtask_of(k);
+                let (a, b) = (plan.subtask_starts[i], plan.subtask_end(i));
+                match posture {
+                    // Not the plan's first sample, and not twice the same subtask.
+                    Some(p)
+                        if (asked || in_joints.where_unreachable)
+                            && k > 0
+                            && a < k
+                            && joint_space_subtasks.last() != Some(&i) =>
+                    {
+                        for c in position.iter_mut() {
+                            c.truncate(a + 1);
+                        }
+                        let offset: [f64; 7] = std::array::from_fn(|j| position[j][a] - p[j][a]);
+                        let span = plan.times[b] - plan.times[a];
+                        for (m, t) in plan.times.iter().enumerate().take(b + 1).skip(a + 1) {
+                            let (r, _, _) = ramp((t - plan.times[a]) / span);
+                            for (j, c) in position.iter_mut().enumerate() {
+                                c.push(p[j][m] + offset[j] * (1.0 - r));
+                            }
+                        }
+                        prev = std::array::from_fn(|j| position[j][b]);
+                        joint_space_subtasks.push(i);
+                        k = b + 1;
                     }
-                })
-                .collect()
-        })
+                    _ => return Err(path_refusal(plan, k, &target, &e, &subtask_of).into()),
+                }
+            }
+        }
+    }
+    let velocity: Vec<Vec<f64>> = position
+        .iter()
+        .map(|c| derivative(&plan.times, c))
+        .collect();
+    let acceleration = position
+        .iter()
+        .map(|c| second_difference(&plan.times, c))
         .collect();
     Ok(JointSetpoints {
         names: (1..=7).map(|j| format!("j{j}")).collect(),
         position,
         velocity,
+        acceleration,
+        joint_space_subtasks,
     })
+}
+
+/// Rewrites the Cartesian columns of subtask `i` of `plan` (position, orientation and their
+/// velocities) as the hand's pose along `setpoints` (forward kinematics), for a subtask followed
+/// in joint space.
+pub fn hand_along(plan: &mut Plan, setpoints: &JointSetpoints, i: usize) {
+    let (a, b) = (plan.subtask_starts[i], plan.subtask_end(i));
+    let mut previous: Option<UnitQuaternion<f64>> = None;
+    for k in a..=b {
+        let pose = forward(&setpoints.at(k));
+        let mut q = pose.rotation.into_inner();
+        // The quaternion's sign kept continuous with the column's.
+        if previous.is_some_and(|p| p.coords.dot(&q.coords) < 0.0) {
+            q = -q;
+        }
+        previous = Some(UnitQuaternion::new_unchecked(q));
+        let p = pose.translation.vector;
+        for (c, v) in plan
+            .position
+            .iter_mut()
+            .zip([p.x, p.y, p.z, q.w, q.i, q.j, q.k])
+        {
+            c[k] = v;
+        }
+    }
+    let times = plan.times[a..=b].to_vec();
+    for axis in 0..3 {
+        let v = derivative(&times, &plan.position[axis][a..=b]);
+        plan.velocity[axis][a..=b].copy_from_slice(&v);
+    }
+    for k in a..=b {
+        let (m0, m1) = (k.saturating_sub(1).max(a), (k + 1).min(b));
+        let w = if m1 > m0 {
+            (pose_at(plan, m1).rotation * pose_at(plan, m0).rotation.inverse()).scaled_axis()
+                / (plan.times[m1] - plan.times[m0])
+        } else {
+            nalgebra::Vector3::zeros()
+        };
+        for axis in 0..3 {
+            plan.velocity[3 + axis][k] = w[axis];
+        }
+    }
+}
+
+/// How far the hand may be from the planned path where the solver cannot meet its own
+/// tolerance, away from the subtasks' ends, m and rad.
+pub const PATH_TOLERANCE_M: f64 = 5e-4;
+pub const PATH_TOLERANCE_RAD: f64 = 2e-3;
+
+/// Largest change of any joint between two setpoints that a retried solve may make, rad: at
+/// 100 Hz, 0.05 rad is 290 deg/s, over every joint's velocity limit (the limit check slows or
+/// refuses that anyway); larger is another branch.
+const MAX_STEP_RAD: f64 = 0.05;
+
+fn near(q: &[f64; 7], prev: &[f64; 7]) -> bool {
+    q.iter()
+        .zip(prev)
+        .all(|(a, b)| (a - b).abs() <= MAX_STEP_RAD)
+}
+
+/// The refusal of a path the arm cannot follow at sample `k`.
+fn path_refusal(
+    plan: &Plan,
+    k: usize,
+    target: &Isometry3<f64>,
+    e: &IkError,
+    subtask_of: &impl Fn(usize) -> SubtaskRef,
+) -> Refusal {
+    let excess_m = match *e {
+        IkError::OutOfReach {
+            distance_m,
+            reach_m,
+        } => distance_m - reach_m,
+        IkError::WristOutOfReach {
+            distance_m,
+            min_m,
+            max_m,
+        } => (distance_m - max_m).max(min_m - distance_m),
+        IkError::Unreachable {
+            position_error_m, ..
+        } => position_error_m,
+        IkError::InvalidInput(_) => 0.0,
+    };
+    let at = target.translation.vector;
+    Refusal::PathUnreachable {
+        subtask: subtask_of(k),
+        time_s: plan.times[k],
+        excess_m,
+        reason: format!(
+            "with the hand at ({:.3}, {:.3}, {:.3}) m, {e}",
+            at.x, at.y, at.z
+        ),
+    }
+}
+
+/// The second derivative of `y` sampled at `t`: the three-point difference (on unequal
+/// steps), the ends taking their neighbours'. Not smoothed: what the setpoints themselves ask
+/// of the joints from one sample to the next.
+pub fn second_difference(t: &[f64], y: &[f64]) -> Vec<f64> {
+    let n = t.len().min(y.len());
+    if n < 3 {
+        return vec![0.0; n];
+    }
+    let mut out: Vec<f64> = (0..n)
+        .map(|k| {
+            let k = k.clamp(1, n - 2);
+            let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
+            2.0 * ((y[k + 1] - y[k]) / h1 - (y[k] - y[k - 1]) / h0) / (h0 + h1)
+        })
+        .collect();
+    out[0] = out[1];
+    out[n - 1] = out[n - 2];
+    out
+}
+
+/// The derivative of `y` sampled at `t`: central differences inside, second-order one-sided
+/// ones at the ends (see the module).
+pub fn derivative(t: &[f64], y: &[f64]) -> Vec<f64> {
+    let n = t.len().min(y.len());
+    if n < 2 {
+        return vec![0.0; n];
+    }
+    if n == 2 {
+        let v = (y[1] - y[0]) / (t[1] - t[0]);
+        return vec![v, v];
+    }
+    // Three-point formulas on unequal steps: the derivative of the parabola through the points.
+    let three = |a: usize, b: usize, c: usize, at: usize| {
+        let (ta, tb, tc) = (t[a], t[b], t[c]);
+        let x = t[at];
+        y[a] * (2.0 * x - tb - tc) / ((ta - tb) * (ta - tc))
+            + y[b] * (2.0 * x - ta - tc) / ((tb - ta) * (tb - tc))
+            + y[c] * (2.0 * x - ta - tb) / ((tc - ta) * (tc - tb))
+    };
+    (0..n)
+        .map(|k| match k {
+            0 => three(0, 1, 2, 0),
+            k if k == n - 1 => three(n - 3, n - 2, n - 1, n - 1),
+            k => (y[k + 1] - y[k - 1]) / (t[k + 1] - t[k - 1]),
+        })
+        .collect()
 }

@@ -10,7 +10,9 @@
 //! limit, the hand's path is pushed away from the shoulder (along the shoulder-to-wrist
 //! direction at the worst sample, orientation unchanged, so the wrist moves by the same vector)
 //! by the shortfall plus that clearance, with a raised-cosine bump [`HALF_WIDTH_S`] wide on
-//! either side, kept inside its subtask so every subtask still starts and ends where it should.
+//! either side, kept inside its subtask so every subtask still starts and ends where it should
+//! (a grazing close to the subtask's start or end gets a bump shorter on that side: the start
+//! and end themselves are reachable, they are the goals).
 //! The bump's own speed is the push over a few tenths of a second: millimetres per second,
 //! against a hand that moves at tenths of a metre per second, so the speed profile the shape
 //! measure compares hardly changes. A shortfall over [`MAX_PUSH_M`], or one that a bump inside
@@ -51,9 +53,17 @@ pub fn keep_wrist_in_reach(plan: &mut Plan, margin_rad: f64) -> f64 {
     let half = ((HALF_WIDTH_S / plan.dt).round() as usize).max(1);
     let mut largest = 0.0f64;
     for _ in 0..ROUNDS {
-        let shortfall: Vec<f64> = (0..n)
+        let mut shortfall: Vec<f64> = (0..n)
             .map(|k| wanted - (wrist(plan, k) - shoulder).norm())
             .collect();
+        // The subtasks' ends are their goals, which stay where they are (inverse kinematics
+        // found them reachable, possibly within the clearance): a stretch short of the range
+        // next to one is bent on the subtask's side of it only.
+        for &k in plan.subtask_starts.iter().chain(std::iter::once(&(n - 1))) {
+            if let Some(s) = shortfall.get_mut(k) {
+                *s = s.min(0.0);
+            }
+        }
         let mut pushed = false;
         let mut k = 0;
         while k < n {
@@ -73,16 +83,18 @@ pub fn keep_wrist_in_reach(plan: &mut Plan, margin_rad: f64) -> f64 {
             let push = shortfall[worst];
             let i = plan.subtask_of(worst);
             let (a, b) = (plan.subtask_starts[i], plan.subtask_end(i));
-            // As wide as HALF_WIDTH_S where the subtask leaves room, never narrower than the
-            // stretch.
-            let cover = (worst - first + 1).max(last - worst + 1);
-            let room = (worst - a).min(b - worst);
-            let reach = half.max(2 * cover).min(room).max(cover);
-            if push > MAX_PUSH_M || reach > room {
+            // Each side as wide as HALF_WIDTH_S (or twice the stretch's) where the subtask
+            // leaves room, never narrower than the stretch's side.
+            let side = |cover: usize, room: usize| half.max(2 * cover).min(room).max(cover);
+            let (left, right) = (
+                side(worst - first + 1, worst - a),
+                side(last - worst + 1, b - worst),
+            );
+            if push > MAX_PUSH_M || left > worst - a || right > b - worst {
                 continue;
             }
             let direction = (wrist(plan, worst) - shoulder).normalize();
-            bump(plan, worst, reach, direction * push);
+            bump(plan, worst, (left, right), direction * push);
             largest = largest.max(push);
             pushed = true;
         }
@@ -93,12 +105,14 @@ pub fn keep_wrist_in_reach(plan: &mut Plan, margin_rad: f64) -> f64 {
     largest
 }
 
-/// Adds `by` times a raised cosine centred on sample `centre`, `reach` samples each side, to
-/// the positions and its derivative to the velocities.
-fn bump(plan: &mut Plan, centre: usize, reach: usize, by: Vector3<f64>) {
-    let w = reach as f64;
-    let rate = std::f64::consts::PI / (w * plan.dt);
-    for k in centre - reach..=centre + reach {
+/// Adds `by` times a raised cosine peaking at sample `centre`, `reach.0` samples wide before it
+/// and `reach.1` after (each side half a cosine, so the bump has no kink at its peak), to the
+/// positions and its derivative to the velocities.
+fn bump(plan: &mut Plan, centre: usize, reach: (usize, usize), by: Vector3<f64>) {
+    let (left, right) = (reach.0.max(1), reach.1.max(1));
+    for k in centre.saturating_sub(left)..=(centre + right).min(plan.times.len() - 1) {
+        let w = if k < centre { left } else { right } as f64;
+        let rate = std::f64::consts::PI / (w * plan.dt);
         let phase = std::f64::consts::PI * (k as f64 - centre as f64) / w;
         let shape = 0.5 * (1.0 + phase.cos());
         let slope = -0.5 * phase.sin() * rate;
@@ -163,6 +177,8 @@ mod tests {
             activity: None,
             selection: None,
             path_bend_m: None,
+            time_scale: Vec::new(),
+            joint_space_subtasks: Vec::new(),
         }
     }
 
