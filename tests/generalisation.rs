@@ -1,0 +1,324 @@
+//! The README's table of generalisation to moved objects, on both demonstration generators:
+//! for each generator, activity and seed, a demonstration (5 trials at 1 kHz, with the objects'
+//! positions) uploaded as the service's JSON, learned as an upload is, and planned for the 24
+//! displaced positions of the 5 x 5 grid with the plan endpoint's default request (only the
+//! objects), each plan judged independently (`tests/support/judge.rs`).
+//!
+//! ```sh
+//! cargo test --test generalisation -- --ignored --nocapture table
+//! ```
+//!
+//! `DMP_TABLE_GENERATORS` (`synthetic,kinesthetic`), `DMP_TABLE_ACTIVITIES`
+//! (`drinking,eating,pouring`), `DMP_TABLE_SEEDS` (`1,2,3,4,5`) and `DMP_TABLE_BOUNDARIES`
+//! (what the uploads carry: `per-trial`, one list per trial, by default; `mean`, the mean over
+//! the trials of each boundary; `none`, the service segments) narrow or change it.
+//! The one test that always runs checks a single position of each generator, so the command
+//! cannot rot.
+
+#[path = "support/judge.rs"]
+mod judge;
+#[path = "support/kinesthetic/mod.rs"]
+mod kinesthetic;
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
+use dmp_planner::cli::adl::upload_json;
+use dmp_planner::http::error::ApiError;
+use dmp_planner::service::activities::positions;
+use dmp_planner::service::learning::{compile, learn, plan, ActivityContext, Compiled, PlanSpec};
+use judge::{judge, reachable, Planned, Truth, Verdict};
+use kinesthetic::Boundaries;
+use nalgebra::Vector3;
+use serde_json::Value;
+
+/// One demonstration to evaluate.
+struct Case {
+    generator: &'static str,
+    activity: String,
+    seed: u64,
+    upload: Value,
+    truth: Truth,
+    /// How the scene differs: the object's distance from the base and side, the table height.
+    scene: String,
+}
+
+fn synthetic(activity: &str, seed: u64, boundaries: Boundaries) -> Case {
+    let template = builtin(activity).unwrap();
+    let scene = Scene::default();
+    // Seeds 1, 11, 21, ...: five trials each, none shared.
+    let first = 1 + 10 * (seed - 1);
+    let trials =
+        generate_demonstration(&template, &scene, 5, first, &SyntheticConfig::default()).unwrap();
+    let truth = judge::truth_of_synthetic(&template, &scene, &trials);
+    let o = scene.objects[truth.moved_object()];
+    let mut upload = upload_json(&trials);
+    match boundaries {
+        Boundaries::None => {}
+        Boundaries::Mean => {
+            let n = trials.len() as f64;
+            let mean: Vec<f64> = (0..trials[0].boundaries.len())
+                .map(|i| trials.iter().map(|t| t.boundaries[i]).sum::<f64>() / n)
+                .collect();
+            upload["boundaries"] = serde_json::json!(mean);
+        }
+        Boundaries::PerTrial => {
+            upload["boundaries"] =
+                serde_json::json!(trials.iter().map(|t| &t.boundaries).collect::<Vec<_>>());
+        }
+    }
+    Case {
+        generator: "synthetic",
+        activity: activity.into(),
+        seed,
+        upload,
+        scene: format!("{:.2} m, y {:+.2}, table {:+.2}", o.xy().norm(), o.y, -0.30),
+        truth,
+    }
+}
+
+fn kinesthetic_case(activity: &str, seed: u64, boundaries: Boundaries) -> Case {
+    let d = kinesthetic::demonstration(activity, seed, &kinesthetic::Config::default());
+    let truth = judge::truth_of_kinesthetic(&d);
+    let o = d.scene.objects[truth.moved_object()];
+    Case {
+        generator: "kinesthetic",
+        activity: activity.into(),
+        seed,
+        upload: d.upload(boundaries),
+        scene: format!(
+            "{:.2} m, y {:+.2}, table {:+.2}",
+            o.xy().norm(),
+            o.y,
+            d.scene.table_z
+        ),
+        truth,
+    }
+}
+
+/// The upload learned as the service learns it.
+fn learned(case: &Case) -> Result<Compiled, ApiError> {
+    let upload = dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())?;
+    let context = ActivityContext {
+        template: builtin(&case.activity).unwrap(),
+        objects: positions(upload.objects.as_ref().unwrap())?,
+    };
+    let model = learn(
+        &upload.trials,
+        upload.boundaries.as_ref(),
+        &upload.options,
+        Some(&context),
+    )?;
+    Ok(compile(&model).unwrap())
+}
+
+/// What became of one position.
+enum Outcome {
+    Planned(Verdict),
+    Refused { code: String, detail: String },
+}
+
+struct Row {
+    reachable: usize,
+    succeeded: usize,
+    refused_right: usize,
+    /// Positions that count against the planner: a failed plan, or a refusal where a grasp
+    /// was reachable.
+    wrong: Vec<String>,
+    worst_correlation: f64,
+    worst_position_mm: f64,
+    slowed: usize,
+    seconds: f64,
+}
+
+fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ApiError> {
+    let started = Instant::now();
+    let model = learned(case)?;
+    let object = case.truth.moved_object().to_string();
+    let recorded = case.truth.objects[&object];
+    let object_subtasks: Vec<usize> = (0..case.truth.goals.len())
+        .filter(|&i| matches!(case.truth.goals[i], judge::TrueGoal::Object { .. }))
+        .collect();
+    let mut row = Row {
+        reachable: 0,
+        succeeded: 0,
+        refused_right: 0,
+        wrong: Vec::new(),
+        worst_correlation: 1.0,
+        worst_position_mm: 0.0,
+        slowed: 0,
+        seconds: 0.0,
+    };
+    for (k, d) in Grid::default().displacements().into_iter().enumerate() {
+        if only.is_some_and(|o| o != k) {
+            continue;
+        }
+        let at = recorded + d;
+        let now: BTreeMap<String, Vector3<f64>> = case
+            .truth
+            .objects
+            .iter()
+            .map(|(n, p)| (n.clone(), if *n == object { at } else { *p }))
+            .collect();
+        let spec = PlanSpec {
+            objects: Some(
+                now.iter()
+                    .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                    .collect(),
+            ),
+            ..Default::default()
+        };
+        let outcome = match plan(&model, &spec, 1_000_000) {
+            Ok(p) => {
+                if p.time_scale.iter().any(|s| *s > 1.0) {
+                    row.slowed += 1;
+                }
+                Outcome::Planned(judge(&case.truth, &now, &Planned::from_plan(&p)))
+            }
+            Err(e) => Outcome::Refused {
+                code: e.parts().1.to_string(),
+                detail: e.to_string(),
+            },
+        };
+        let is_reachable = |i: &usize| reachable(&case.truth, *i, &at);
+        match outcome {
+            Outcome::Planned(v) => {
+                row.reachable += 1;
+                row.worst_correlation = row.worst_correlation.min(v.worst_correlation);
+                row.worst_position_mm = row.worst_position_mm.max(v.worst_position_m * 1e3);
+                if v.success {
+                    row.succeeded += 1;
+                } else {
+                    row.wrong.push(format!(
+                        "({:+.1}, {:+.1}) planned: {}",
+                        d.x,
+                        d.y,
+                        v.failures.join("; ")
+                    ));
+                }
+            }
+            Outcome::Refused { code, detail } => {
+                if object_subtasks.iter().all(is_reachable) {
+                    row.reachable += 1;
+                    row.wrong.push(format!(
+                        "({:+.1}, {:+.1}) refused {code}: {detail}",
+                        d.x, d.y
+                    ));
+                } else {
+                    row.refused_right += 1;
+                }
+            }
+        }
+    }
+    row.seconds = started.elapsed().as_secs_f64();
+    Ok(row)
+}
+
+fn list(var: &str, default: &str) -> Vec<String> {
+    std::env::var(var)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+#[test]
+#[ignore = "the README's table: run with --ignored --nocapture"]
+fn table() {
+    let generators = list("DMP_TABLE_GENERATORS", "synthetic,kinesthetic");
+    let activities = list("DMP_TABLE_ACTIVITIES", "drinking,eating,pouring");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1,2,3,4,5")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let boundaries = match std::env::var("DMP_TABLE_BOUNDARIES").as_deref() {
+        Ok("none") => Boundaries::None,
+        Ok("mean") => Boundaries::Mean,
+        _ => Boundaries::PerTrial,
+    };
+    println!("| generator | activity | seed | object recorded at | reachable | succeeded | refused, rightly | slowed | worst shape | worst end (mm) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let mut details = Vec::new();
+    let (mut total_reachable, mut total_succeeded) = (0, 0);
+    for g in &generators {
+        for a in &activities {
+            for &seed in &seeds {
+                let case = match g.as_str() {
+                    "synthetic" => synthetic(a, seed, boundaries),
+                    _ => kinesthetic_case(a, seed, boundaries),
+                };
+                match evaluate(&case, None) {
+                    Ok(r) => {
+                        total_reachable += r.reachable;
+                        total_succeeded += r.succeeded;
+                        println!(
+                            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.1} |",
+                            case.generator,
+                            case.activity,
+                            case.seed,
+                            case.scene,
+                            r.reachable,
+                            r.succeeded,
+                            r.refused_right,
+                            r.slowed,
+                            r.worst_correlation,
+                            r.worst_position_mm
+                        );
+                        for w in r.wrong {
+                            details.push(format!("{g} {a} {seed}: {w}"));
+                        }
+                        eprintln!("  ({g} {a} {seed}: {:.1} s)", r.seconds);
+                    }
+                    Err(e) => {
+                        println!(
+                            "| {} | {} | {} | {} | upload refused: {} | | | | | |",
+                            case.generator, case.activity, case.seed, case.scene, e
+                        );
+                    }
+                }
+            }
+        }
+    }
+    println!("\n{total_succeeded} of {total_reachable} reachable positions succeeded");
+    // What failed, by kind (a position can fail in several ways).
+    let mut kinds: BTreeMap<String, usize> = BTreeMap::new();
+    for d in &details {
+        for part in d
+            .split(": ")
+            .skip(1)
+            .collect::<Vec<_>>()
+            .join(": ")
+            .split("; ")
+        {
+            let kind: String = part
+                .split_whitespace()
+                .filter(|w| !w.chars().any(|c| c.is_ascii_digit()))
+                .take(6)
+                .collect::<Vec<_>>()
+                .join(" ");
+            *kinds.entry(kind).or_default() += 1;
+        }
+    }
+    for (k, n) in &kinds {
+        println!("{n:>4}  {k}");
+    }
+    if std::env::var("DMP_TABLE_DETAILS").is_ok() {
+        for d in details {
+            println!("- {d}");
+        }
+    }
+}
+
+/// The command above stays runnable: one position of each generator, learned and judged.
+#[test]
+fn one_position_of_each_generator_is_judged() {
+    for case in [
+        synthetic("drinking", 1, Boundaries::Mean),
+        kinesthetic_case("drinking", 2, Boundaries::Mean),
+    ] {
+        let row = evaluate(&case, Some(12)).unwrap();
+        assert_eq!(row.reachable + row.refused_right, 1);
+    }
+}
