@@ -5,9 +5,14 @@
 //! against every limit and slowed subtask by subtask where it is too fast.
 //! `cargo bench --bench activities`; the README quotes the medians.
 //!
-//! The glass is put at the first position of the generalisation grid whose plan needs both a
-//! grasp other than the demonstrated one and a slowed subtask (else the first that needs the
-//! grasp search, else the first that plans), so that every step is timed.
+//! Three plans, so that every step is timed: `grid_position`, the glass at the first position
+//! of the generalisation grid that plans, as the bridge asks (only the objects);
+//! `too_fast_slowed`, the same asked to last 60 % of the demonstration, which the robot's limits
+//! do not allow, so that it is slowed; `other_grasp`, the glass at the position nearest where
+//! it was recorded, of a 7 x 7 grid 0.1 m apart (the generalisation grid and a ring beyond it),
+//! whose plan needs a grasp other than the demonstrated one. A plan refused is not timed (it
+//! says so). Each is timed by the wall clock and by the thread's CPU time (`*_cpu`): on a
+//! machine shared with other work the wall clock counts the time the planner waited for a core.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use dmp_planner::activities::{
@@ -16,6 +21,18 @@ use dmp_planner::activities::{
 use dmp_planner::service::learning::{compile, learn, plan, ActivityContext, Compiled, PlanSpec};
 use dmp_planner::storage::RawTrial;
 use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// CPU time of the calling thread.
+fn thread_cpu_time() -> Duration {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid timespec for the call to write into.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+}
 
 fn drinking() -> (Compiled, Scene) {
     let scene = Scene::default();
@@ -49,41 +66,78 @@ fn spec(glass: [f64; 3]) -> PlanSpec {
 fn full_plan(c: &mut Criterion) {
     let (model, scene) = drinking();
     let g = scene.objects["glass"];
-    let planned: Vec<([f64; 3], bool, bool)> = Grid::default()
+    let at = |d: nalgebra::Vector3<f64>| [g.x + d.x, g.y + d.y, g.z + d.z];
+    // The first position of the generalisation grid that plans.
+    let first = Grid::default()
         .displacements()
         .into_iter()
-        .map(|d| [g.x + d.x, g.y + d.y, g.z + d.z])
-        .filter_map(|p| {
-            let plan = plan(&model, &spec(p), 1_000_000).ok()?;
-            let regrasped = plan
-                .activity
-                .as_ref()?
-                .subtasks
-                .iter()
-                .any(|s| s.grasp.is_some_and(|g| g != GraspChange::NONE));
-            let slowed = plan.time_scale.iter().any(|k| *k > 1.0);
-            Some((p, regrasped, slowed))
-        })
-        .collect();
-    let (glass, regrasped, slowed) = planned
-        .iter()
-        .find(|(_, r, s)| *r && *s)
-        .or_else(|| planned.iter().find(|(_, r, _)| *r))
-        .or_else(|| planned.first())
-        .copied()
+        .map(at)
+        .find(|p| plan(&model, &spec(*p), 1_000_000).is_ok())
         .expect("a grid position that plans");
-    let s = spec(glass);
-    let p = plan(&model, &s, 1_000_000).unwrap();
-    eprintln!(
-        "glass at {glass:?}: grasp searched {regrasped}, slowed {slowed} (time scales {:?}), plan of {:.2} s, {} samples",
-        p.time_scale,
-        p.duration(),
-        p.times.len()
-    );
-    let mut group = c.benchmark_group("drinking_plan_moved_glass");
-    group.bench_function("default_request", |b| {
-        b.iter(|| plan(black_box(&model), black_box(&s), 1_000_000).unwrap())
+    // The position nearest the recorded one, of a 7 x 7 grid, that needs another grasp.
+    let mut wider = Grid {
+        size: 7,
+        spacing_m: 0.1,
+    }
+    .displacements();
+    wider.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+    let regrasped = wider.into_iter().map(at).find(|p| {
+        plan(&model, &spec(*p), 1_000_000).is_ok_and(|plan| {
+            plan.activity.as_ref().is_some_and(|a| {
+                a.subtasks
+                    .iter()
+                    .any(|s| s.grasp.is_some_and(|g| g != GraspChange::NONE))
+            })
+        })
     });
+    let demonstrated = plan(&model, &spec(first), 1_000_000).unwrap().duration();
+    let fast = PlanSpec {
+        duration: Some(0.6 * demonstrated),
+        ..spec(first)
+    };
+    let mut cases = vec![("grid_position", spec(first)), ("too_fast_slowed", fast)];
+    if let Some(p) = regrasped {
+        cases.push(("other_grasp", spec(p)));
+    }
+    let mut group = c.benchmark_group("drinking_plan_moved_glass");
+    group.sample_size(20);
+    for (name, s) in &cases {
+        let p = match plan(&model, s, 1_000_000) {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("{name}: refused, not timed: {e}");
+                continue;
+            }
+        };
+        let grasps: Vec<String> = p
+            .activity
+            .as_ref()
+            .unwrap()
+            .subtasks
+            .iter()
+            .filter_map(|s| s.grasp)
+            .map(|g| format!("turn {:.0} tilt {:.0}", g.turn_deg, g.tilt_deg))
+            .collect();
+        eprintln!(
+            "{name}: glass at {:?}, grasps {grasps:?}, time scales {:?}, plan of {:.2} s, {} samples",
+            s.objects.as_ref().unwrap()["glass"],
+            p.time_scale,
+            p.duration(),
+            p.times.len()
+        );
+        group.bench_function(*name, |b| {
+            b.iter(|| plan(black_box(&model), black_box(s), 1_000_000).unwrap())
+        });
+        group.bench_function(format!("{name}_cpu"), |b| {
+            b.iter_custom(|iters| {
+                let start = thread_cpu_time();
+                for _ in 0..iters {
+                    black_box(plan(black_box(&model), black_box(s), 1_000_000).unwrap());
+                }
+                thread_cpu_time() - start
+            })
+        });
+    }
     group.finish();
 }
 
