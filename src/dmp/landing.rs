@@ -265,8 +265,8 @@ mod tests {
         let expected = 0.5 * (goal[0] - before[0][n - 1]) - 0.25 * w * v0 + 0.25 * w * v1;
         assert!((p[0][mid] - before[0][mid] - expected).abs() < 1e-9);
         // Easing never overshoots: near the start the speed stays under the rollout's.
-        for k in 1..200 {
-            assert!(v[0][k] > -1e-4 && v[0][k] <= before_v(k, &t) + 1e-4, "{k}");
+        for (k, v) in v[0].iter().enumerate().take(200).skip(1) {
+            assert!(*v > -1e-4 && *v <= before_v(k, &t) + 1e-4, "{k}");
         }
     }
 

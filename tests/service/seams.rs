@@ -55,8 +55,9 @@ fn assert_smooth_and_at_rest(plan: &Value, what: &str) {
         );
     }
     let h = t[n - 1] - t[n - 2];
+    let (last, before, third) = (q[n - 1], q[n - 2], q[n - 3]);
     for j in 0..7 {
-        let v = (3.0 * q[n - 1][j] - 4.0 * q[n - 2][j] + q[n - 3][j]) / (2.0 * h);
+        let v = (3.0 * last[j] - 4.0 * before[j] + third[j]) / (2.0 * h);
         assert!(
             v.abs() < 5e-3,
             "{what}: joint {} ends moving at {v} rad/s",
@@ -262,17 +263,7 @@ async fn a_cartesian_plan_of_a_task_without_objects_ends_on_a_moved_goal_near_th
 async fn a_cartesian_plan_is_checked_against_the_joint_limits_without_being_asked_for_setpoints() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic unasked").await;
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/snake/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .header("content-type", "text/csv")
-        .body(lasa_as_joints("Snake"))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
+    upload_snake(&app, &s).await;
     // A tenth of a second: far too fast for the joints, though nobody asked for them.
     let fast = json!({ "space": "cartesian", "joint_setpoints": false, "duration": 0.1 });
     let plan = plan_ok(&app, &s, "snake", &fast).await;

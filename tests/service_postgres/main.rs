@@ -59,6 +59,9 @@ mod replicas;
 #[path = "../service/robot_link.rs"]
 mod robot_link;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/seams.rs"]
+mod seams;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/shutdown.rs"]
 mod shutdown;
 #[cfg(dmp_postgres_tests)]
@@ -67,8 +70,7 @@ mod startup;
 #[path = "../service/strict_input.rs"]
 mod strict_input;
 #[cfg(dmp_postgres_tests)]
-#[path = "../service/seams.rs"]
-mod seams;
+mod startup;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
 mod support;
