@@ -18,8 +18,9 @@ info:
     Cost limits: what one request of a role may ask to compute (defaults; operators change
     them with `--cost-limit role.limit=N`). `plan_samples`, a plan's samples (`duration / dt`):
     clinician 200,000, bridge 60,000. `ik_plan_samples`, a plan whose every sample is solved
-    by inverse kinematics (`joint_setpoints`, the generalisation check's plans, the fan
-    figure): clinician 20,000, bridge 6,000. Beyond either, 422 `plan_too_large`.
+    by inverse kinematics (every cartesian plan, slowed or not, the generalisation check's
+    plans, the fan figure): clinician 20,000, bridge 6,000. Beyond either, 422
+    `plan_too_large`.
     `learn_samples`, the samples a learn fits over all subtasks: 20,000 for both; trials with
     more are averaged onto that many (each subtask its share, `samples` in the summary), and an
     explicit `samples` asking more is 422 `over_cost_limit`.

@@ -4,7 +4,7 @@
 //! | limit | what it bounds | clinician | bridge |
 //! |---|---|---|---|
 //! | `plan_samples` | samples of a plan (`duration / dt`), 422 `plan_too_large` | 200,000 | 60,000 |
-//! | `ik_plan_samples` | samples of a plan solved one by one by inverse kinematics (`joint_setpoints`; every plan of the generalisation check and the fan figure), 422 `plan_too_large` | 20,000 | 6,000 |
+//! | `ik_plan_samples` | samples of a plan solved one by one by inverse kinematics (every Cartesian plan, slowed or not: its joint setpoints are checked against every limit; every plan of the generalisation check and the fan figure), 422 `plan_too_large` | 20,000 | 6,000 |
 //! | `learn_samples` | samples learned per upload, over all subtasks: trials with more are averaged onto this many (each subtask its share); an explicit `samples` asking more is 422 `over_cost_limit` | 20,000 | 20,000 |
 //!
 //! The defaults are sized by measurement (README, "Cost limits"): on one core of the 2-core

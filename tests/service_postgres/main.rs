@@ -70,8 +70,6 @@ mod startup;
 #[path = "../service/strict_input.rs"]
 mod strict_input;
 #[cfg(dmp_postgres_tests)]
-mod startup;
-#[cfg(dmp_postgres_tests)]
 #[path = "../service/support.rs"]
 mod support;
 

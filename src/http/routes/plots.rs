@@ -195,7 +195,9 @@ pub async fn plan(
         .config
         .limits
         .of(caller.role)
-        .plan(spec.joint_setpoints);
+        .plan(learning::plan::request::solves_every_sample(
+            &compiled, &spec,
+        ));
     draw(&state, move || {
         Ok(learning::plan_figure(&task, &compiled, &spec, max)?.figure()?)
     })

@@ -192,7 +192,11 @@ pub async fn post_execution(
         duration: start.duration,
         ..Default::default()
     };
-    let max = state.config.limits.of(caller.role).plan(false);
+    let max = state
+        .config
+        .limits
+        .of(caller.role)
+        .plan(learning::plan::request::solves_every_sample(&model, &spec));
     state
         .plan_compute(move || learning::plan(&model, &spec, max).map(|_| ()))
         .await?;

@@ -577,7 +577,11 @@ async fn roll_out(
     spec: &PlanSpec,
 ) -> ApiResult<learning::Plan> {
     // The role's cost limit: fewer samples when every one is solved by inverse kinematics.
-    let max_samples = state.config.limits.of(role).plan(spec.joint_setpoints);
+    let max_samples = state
+        .config
+        .limits
+        .of(role)
+        .plan(learning::plan::request::solves_every_sample(&model, spec));
     let request = learning::plan::request::check(&model, spec, max_samples)?;
     let request_is_light = request.is_light(&model);
     let compute = move || {

@@ -629,6 +629,16 @@ impl<'a> Planner<'a> {
                 let ratio = track.pace_ratio(&limits);
                 return Err(self.refusal(&plan, violation, ratio).into());
             }
+            let slowed: f64 = durations.iter().sum();
+            if slowed / self.request.dt > self.request.max_samples as f64 {
+                return Err(ApiError::invalid(
+                    code::PLAN_TOO_LARGE,
+                    format!(
+                        "Slowed to stay within the robot's velocity and acceleration limits, the plan would last {slowed:.1} s: at {} s that is more than {} samples; use a larger dt, or on_too_fast refuse.",
+                        self.request.dt, self.request.max_samples
+                    ),
+                ));
+            }
             last_ratios = Some(ratios);
             plan = self.roll_with(&durations, &in_joints)?;
         }

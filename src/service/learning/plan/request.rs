@@ -33,6 +33,8 @@ pub struct Request {
     pub generalisation: GoalScaling,
     /// Slow a plan that is too fast, or refuse it.
     pub on_too_fast: OnTooFast,
+    /// The most samples the plan may have, slowed or not (the caller's cost limit).
+    pub max_samples: usize,
 }
 
 /// A plan is light when it needs no inverse kinematics (a joint plan without objects) and
@@ -148,6 +150,13 @@ pub fn default_space(model: &Compiled) -> Space {
     } else {
         Space::Joint
     }
+}
+
+/// Whether the plan `spec` asks of `model` is solved sample by sample by inverse kinematics:
+/// every Cartesian plan is (its joint setpoints are checked against every limit), so its cost
+/// limit is the role's `ik_plan_samples`.
+pub fn solves_every_sample(model: &Compiled, spec: &PlanSpec) -> bool {
+    spec.space.unwrap_or_else(|| default_space(model)) == Space::Cartesian
 }
 
 /// The generalisation a request that does not name one gets: the similarity (the measured
@@ -268,6 +277,7 @@ pub fn check(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Re
         joint_setpoints: spec.joint_setpoints,
         generalisation: spec.generalisation.unwrap_or(DEFAULT_GENERALISATION),
         on_too_fast: spec.on_too_fast.unwrap_or_default(),
+        max_samples,
     })
 }
 
@@ -290,6 +300,7 @@ mod tests {
             joint_setpoints: None,
             generalisation: GoalScaling::Paper,
             on_too_fast: OnTooFast::Slow,
+            max_samples: usize::MAX,
         }
     }
 
