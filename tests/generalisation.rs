@@ -322,3 +322,117 @@ fn one_position_of_each_generator_is_judged() {
         assert_eq!(row.reachable + row.refused_right, 1);
     }
 }
+
+/// Where a subtask's hand-speed profile is lost: its correlation with the demonstration's (the
+/// generator's truth) for the averaged demonstration the service learns from, the learned
+/// rollout at the demonstrated goal as it is and held at rest on its goal, and the plan for the
+/// objects where they were recorded (its hand poses, and the forward kinematics of its joint
+/// setpoints as the judge takes them).
+///
+/// ```sh
+/// cargo test --test generalisation -- --ignored --nocapture shape_losses
+/// ```
+#[test]
+#[ignore = "a diagnostic: run with --ignored --nocapture"]
+fn shape_losses() {
+    use dmp_planner::dmp::GoalScaling;
+    use dmp_planner::service::learning::{subtask_demos, DEFAULT_DT};
+    let activities = list("DMP_TABLE_ACTIVITIES", "drinking");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1,2")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let profile = |times: &[f64], xyz: [&[f64]; 3]| {
+        let p: Vec<Vector3<f64>> = (0..times.len())
+            .map(|k| Vector3::new(xyz[0][k], xyz[1][k], xyz[2][k]))
+            .collect();
+        judge::movement_profile(times, &p)
+    };
+    println!("| case | subtask | demo | rollout | held | plan | plan FK | time_scale |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for g in list("DMP_TABLE_GENERATORS", "synthetic,kinesthetic") {
+        for a in &activities {
+            for &seed in &seeds {
+                let mut case = match g.as_str() {
+                    "synthetic" => synthetic(a, seed, Boundaries::PerTrial),
+                    _ => kinesthetic_case(a, seed, Boundaries::PerTrial),
+                };
+                if let Ok(k) = std::env::var("DMP_SHAPE_KERNELS") {
+                    case.upload["options"]["kernels"] =
+                        serde_json::json!(k.parse::<u64>().unwrap());
+                }
+                let upload =
+                    dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())
+                        .unwrap();
+                let demos = subtask_demos(
+                    &upload.trials,
+                    upload.boundaries.as_ref(),
+                    &upload.options,
+                    Some(case.truth.goals.len()),
+                    None,
+                )
+                .unwrap();
+                let model = learned(&case).unwrap();
+                let spec = PlanSpec {
+                    objects: Some(
+                        case.truth
+                            .objects
+                            .iter()
+                            .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                            .collect(),
+                    ),
+                    ..Default::default()
+                };
+                let plan = plan(&model, &spec, 1_000_000).unwrap();
+                let fk = Planned::from_plan(&plan);
+                for (i, sub) in model.subtasks.iter().enumerate() {
+                    let truth = &case.truth.profiles[i];
+                    let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+                    let c = demos[i].cartesian.as_ref().unwrap();
+                    let demo = r(profile(
+                        &c.times,
+                        [&c.columns[0], &c.columns[1], &c.columns[2]],
+                    ));
+                    let cart = sub.cartesian.as_ref().unwrap();
+                    let mut roll = cart
+                        .rollout_with(None, None, None, Some(DEFAULT_DT), GoalScaling::Similarity)
+                        .unwrap();
+                    let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
+                        let cols: Vec<Vec<f64>> = (0..3)
+                            .map(|j| roll.poses.iter().map(|p| p.position[j]).collect())
+                            .collect();
+                        r(profile(&roll.times, [&cols[0], &cols[1], &cols[2]]))
+                    };
+                    let raw = xyz(&roll);
+                    roll.settle(cart.goal());
+                    let held = xyz(&roll);
+                    let a0 = plan.subtask_starts[i];
+                    let b0 = plan
+                        .subtask_starts
+                        .get(i + 1)
+                        .copied()
+                        .unwrap_or(plan.times.len() - 1);
+                    let span = &plan.times[a0..=b0];
+                    let planned = r(profile(
+                        span,
+                        [
+                            &plan.position[0][a0..=b0],
+                            &plan.position[1][a0..=b0],
+                            &plan.position[2][a0..=b0],
+                        ],
+                    ));
+                    let hand: Vec<Vector3<f64>> = fk.joints[a0..=b0]
+                        .iter()
+                        .map(|q| dmp_planner::kinematics::forward(q).translation.vector)
+                        .collect();
+                    let by_fk = r(judge::movement_profile(span, &hand));
+                    println!(
+                        "| {g} {a} {seed} | {i} | {demo:.3} | {raw:.3} | {held:.3} | {planned:.3} | {by_fk:.3} | {:.2} | {} |",
+                        plan.time_scale.get(i).copied().unwrap_or(f64::NAN),
+                        cart.parameter_count()
+                    );
+                }
+            }
+        }
+    }
+}

@@ -68,6 +68,12 @@ async fn limits_are_per_role_and_configurable() {
     );
     let res = ask(ik, &s.clinician).await.unwrap();
     assert_eq!(problem(res, 422).await, "plan_too_large");
+    // A Cartesian plan's joint setpoints are solved whether the response gives them or not.
+    let without = format!(
+        "{plan}?space=cartesian&joint_setpoints=false&start_joints=0,0.3,0,-1.2,0,0.6,0&duration=4&dt=0.01"
+    );
+    let res = ask(without, &s.clinician).await.unwrap();
+    assert_eq!(problem(res, 422).await, "plan_too_large");
 
     // The upload (two trials of 351 samples, two subtasks) was averaged onto 300 samples.
     let summary: Value = app

@@ -191,13 +191,14 @@ pub async fn plan(
         &format!("patients/{pid}/tasks/{task}/plots/plan"),
     )
     .await?;
-    let max = state
-        .config
-        .limits
-        .of(caller.role)
-        .plan(learning::plan::request::solves_every_sample(
-            &compiled, &spec,
-        ));
+    let max =
+        state
+            .config
+            .limits
+            .of(caller.role)
+            .plan(learning::plan::request::solves_every_sample(
+                &compiled, &spec,
+            ));
     draw(&state, move || {
         Ok(learning::plan_figure(&task, &compiled, &spec, max)?.figure()?)
     })

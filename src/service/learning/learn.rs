@@ -3,6 +3,7 @@
 //! flange pose recorded, or by LWR 4+ forward kinematics).
 
 use super::codec::{split_cartesian, split_joint};
+use super::keep_shape::keep_speed_profile;
 use super::{LearnSettings, CARTESIAN_COLUMNS};
 use crate::activities::{ActivityBinding, ActivityTemplate, SubtaskRecording};
 use crate::dmp::preprocess::{align_trials, low_pass, segment, SegmentOptions};
@@ -429,7 +430,13 @@ pub fn learn_reporting(
             if (control.stop)() {
                 return Err(abandoned());
             }
-            let learned = learn_cartesian(&cartesian_demo(cart), &opts).map_err(learning_failed)?;
+            let hand = cartesian_demo(cart);
+            let mut learned = learn_cartesian(&hand, &opts).map_err(learning_failed)?;
+            // An activity's plans are judged by the hand's speed profile.
+            if activity.is_some() && settings.kernels.is_none() {
+                learned = keep_speed_profile(&hand, learned, &opts, settings.max_kernels)
+                    .map_err(learning_failed)?;
+            }
             poor.extend(PoorDimension::of(
                 index,
                 Space::Cartesian,

@@ -6,6 +6,7 @@
 pub mod codec;
 mod figures;
 pub mod generalise;
+pub mod keep_shape;
 mod learn;
 pub mod plan;
 pub mod refusal;
