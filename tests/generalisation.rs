@@ -385,6 +385,38 @@ fn shape_losses() {
                 };
                 let plan = plan(&model, &spec, 1_000_000).unwrap();
                 let fk = Planned::from_plan(&plan);
+                {
+                    // How the plan ends: the last speeds of the hand, its orientation and the
+                    // joints (backward differences over the last three samples, as the judge).
+                    let n = plan.times.len();
+                    let h = plan.times[n - 1] - plan.times[n - 2];
+                    let d3 = |c: &[f64]| (3.0 * c[n - 1] - 4.0 * c[n - 2] + c[n - 3]) / (2.0 * h);
+                    let linear = (0..3)
+                        .map(|j| d3(&plan.position[j]).powi(2))
+                        .sum::<f64>()
+                        .sqrt();
+                    let q = |k: usize| {
+                        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                            plan.position[3][k],
+                            plan.position[4][k],
+                            plan.position[5][k],
+                            plan.position[6][k],
+                        ))
+                    };
+                    let angular = q(n - 2).angle_to(&q(n - 1)) / h;
+                    let joints = (0..7)
+                        .map(|j| {
+                            let c: Vec<f64> = fk.joints.iter().map(|r| r[j]).collect();
+                            d3(&c).abs()
+                        })
+                        .fold(0.0, f64::max);
+                    println!(
+                        "end of {g} {a} {seed}: hand {:.4} mm/s, {:.4} deg/s; joints {:.4} deg/s",
+                        linear * 1e3,
+                        angular.to_degrees(),
+                        joints.to_degrees()
+                    );
+                }
                 for (i, sub) in model.subtasks.iter().enumerate() {
                     let truth = &case.truth.profiles[i];
                     let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);

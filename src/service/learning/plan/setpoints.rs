@@ -129,12 +129,31 @@ pub fn solve(
             Some(p) => std::array::from_fn(|j| p[j][k]),
             None => prev,
         };
-        let fade = ((end - plan.times[k]) / WINDOW_S).clamp(0.0, 1.0);
+        // Within the last window the null-space pulls (toward the posture, away from the
+        // joint limits) fade out: the plan ends at rest, and every solve that met its pose
+        // still takes one null-space step, which at the held last pose would be a joint
+        // creeping at a fraction of a degree per second.
+        let fade = ramp(((end - plan.times[k]) / WINDOW_S).clamp(0.0, 1.0)).0;
         let settling = IkConfig {
-            posture_gain: tracking.posture_gain * ramp(fade).0,
+            posture_gain: tracking.posture_gain * fade,
+            limit_gain: tracking.limit_gain * fade,
             ..tracking
         };
-        let cfg = if k == 0 { ik } else { &settling };
+        // And the pose tolerance tightens toward a hundredth of the solver's: a solution kept
+        // while the slowing hand stays within 10 µm of it, then corrected at once, would make
+        // the joints move in steps where the hand comes to rest smoothly.
+        let exact = IkConfig {
+            position_tolerance_m: settling.position_tolerance_m * fade.max(0.01),
+            orientation_tolerance_rad: settling.orientation_tolerance_rad * fade.max(0.01),
+            ..settling
+        };
+        let cfg = if k == 0 {
+            ik
+        } else if fade < 1.0 {
+            &exact
+        } else {
+            &settling
+        };
         // A subtask's first sample is the previous one's last: solved as the goal it is.
         let here = plan.subtask_of(k);
         let asked = k > plan.subtask_starts[here] && in_joints.subtasks.contains(&here);
@@ -145,7 +164,15 @@ pub fn solve(
             // a joint's bound, where damped least squares crawls), the full solver is tried from
             // the same seed, and its answer kept if it stays next to the previous setpoint
             // (another branch would be a jump).
-            inverse(&target, &prev, &reference, &limits, cfg).or_else(|e| {
+            inverse(&target, &prev, &reference, &limits, cfg)
+                .or_else(|e| {
+                    if std::ptr::eq(cfg, &exact) {
+                        inverse(&target, &prev, &reference, &limits, &settling)
+                    } else {
+                        Err(e)
+                    }
+                })
+                .or_else(|e| {
                 let close = matches!(e, IkError::Unreachable { position_error_m, orientation_error_rad }
                     if position_error_m <= loose.position_tolerance_m
                         && orientation_error_rad <= loose.orientation_tolerance_rad);
