@@ -6,7 +6,6 @@
 //! the nearest recorded set, refusals, and the clinic's own activity definitions with their
 //! roles. (`tests/generalisation.rs` judges both generators' demonstrations independently.)
 
-use crate::judge::{self, Truth};
 use crate::support::{post_plan, problem, spawn_app, Setup, TestApp};
 use dmp_planner::activities::shape::{correlation, speed_profile};
 use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
@@ -28,23 +27,16 @@ const REFUSALS: [&str; 4] = [
 /// trial's peak speed, still moving, and a plan, which starts and ends every subtask at rest,
 /// would not keep a speed profile that starts and ends moving.
 fn demonstration(activity: &str, scene: &Scene, seed: u64) -> Value {
-    demonstration_and_truth(activity, scene, seed).0
-}
-
-/// [`demonstration`], and what the generator knows of it (see `judge.rs`).
-fn demonstration_and_truth(activity: &str, scene: &Scene, seed: u64) -> (Value, Truth) {
     let cfg = SyntheticConfig::default();
-    let template = builtin(activity).unwrap();
-    let trials =
-        generate_demonstration(&template, scene, 5, seed, &cfg).expect("the scene is reachable");
-    let truth = judge::truth_of_synthetic(&template, scene, &trials);
+    let trials = generate_demonstration(&builtin(activity).unwrap(), scene, 5, seed, &cfg)
+        .expect("the scene is reachable");
     let mut upload = upload_json(&trials);
     let n = trials.len() as f64;
     let mean: Vec<f64> = (0..trials[0].boundaries.len())
         .map(|i| trials.iter().map(|t| t.boundaries[i]).sum::<f64>() / n)
         .collect();
     upload["boundaries"] = json!(mean);
-    (upload, truth)
+    upload
 }
 
 async fn upload(app: &TestApp, s: &Setup, task: &str, body: &Value) -> Value {
@@ -141,8 +133,7 @@ async fn every_grid_position_succeeds_for_every_activity_and_the_check_judges_th
         ("eating", "plate"),
         ("pouring", "bottle"),
     ] {
-        let (demo, truth) = demonstration_and_truth(activity, &scene, 1);
-        let summary = upload(&app, &s, activity, &demo).await;
+        let summary = upload(&app, &s, activity, &demonstration(activity, &scene, 1)).await;
         let n_sub = builtin(activity).unwrap().subtasks.len();
         assert_eq!(summary["subtasks"].as_array().unwrap().len(), n_sub);
         let recorded = scene.objects[object];
@@ -155,46 +146,12 @@ async fn every_grid_position_succeeds_for_every_activity_and_the_check_judges_th
         assert_eq!(report["moved_objects"], json!([object]));
         assert_successes_meet_the_criteria(&report, n_sub);
         let results = report["results"].as_array().unwrap();
-        // Every position succeeds, or is refused as out of reach where no grasp the activity
-        // allows reaches the object (the judge's own search says so), but for at most one
-        // (eating's plate at (0.76, -0.10): its hand path after the plate leaves what the arm's
-        // joint ranges allow at every grasp tried, that subtask is followed in joint space and
-        // its speed profile is lost; README, "Activities of daily living").
+        // Every position succeeds.
         let displacements = Grid::default().displacements();
-        let object_subtasks: Vec<usize> = (0..n_sub)
-            .filter(|&i| matches!(truth.goals[i], judge::TrueGoal::Object { .. }))
-            .collect();
-        let (mut refused, mut failed) = (0, Vec::new());
-        for (d, r) in displacements.iter().zip(results) {
-            if r["success"] == true {
-                continue;
-            }
-            let Some(why) = r["refused"].as_str() else {
-                failed.push((d, r["subtask_correlations"].clone()));
-                continue;
-            };
-            assert!(
-                why.starts_with("object_unreachable"),
-                "{activity} at {d:?}: {r:#}"
-            );
-            let at = recorded + d;
-            assert!(
-                !object_subtasks
-                    .iter()
-                    .all(|i| judge::reachable(&truth, *i, &at)),
-                "{activity} at {d:?}: refused, but a grasp reaches it: {why}"
-            );
-            refused += 1;
-        }
-        assert_eq!(
-            report["succeeded"].as_u64().unwrap() as usize,
-            24 - refused - failed.len(),
-            "{activity}"
-        );
-        assert!(
-            refused <= 2 && failed.len() <= 1,
-            "{activity}: {refused} refused, failed {failed:?}"
-        );
+        let failed: Vec<&Value> = results.iter().filter(|r| r["success"] != true).collect();
+        assert!(failed.is_empty(), "{activity}: {failed:#?}");
+        assert_eq!(report["succeeded"], 24, "{activity}");
+        assert_eq!(report["success_rate"], 1.0, "{activity}");
         // Paths by the robot are bent out of the elbow's inner limit, by at most 6 cm.
         let bends: Vec<f64> = results
             .iter()
