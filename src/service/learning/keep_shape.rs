@@ -55,7 +55,7 @@ pub fn keep_speed_profile(
         kernels = ((kernels as f64 * GROWTH).ceil() as usize).clamp(kernels + 1, bound);
         let fixed = LearnOptions {
             kernels: KernelCount::Fixed(kernels),
-            ..opts.clone()
+            ..*opts
         };
         learned = learn_cartesian(demo, &fixed)?;
     }
