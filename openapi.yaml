@@ -1315,7 +1315,7 @@ components:
       properties:
         layout: { type: string, enum: [equal, optimized, equal-phase], default: equal, description: "equal (in normalised time; the measured best), optimized (the paper's, at the critical points) or equal-phase (the paper's baseline)." }
         regression: { type: string, enum: [lwr, ls], default: ls }
-        kernels: { type: [integer, "null"], minimum: 2, maximum: 500, description: "A fixed count; absent searches per dimension." }
+        kernels: { type: [integer, "null"], minimum: 2, maximum: 500, description: "A fixed count; absent searches per dimension (for an activity, each subtask's hand path then refitted with more kernels until its rollout keeps the demonstration's speed profile, up to max_kernels)." }
         max_nde: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.05 }
         max_kernels: { type: integer, minimum: 2, maximum: 500, default: 100 }
         cutoff_hz: { type: [number, "null"], exclusiveMinimum: 0, default: 20, description: "Low-pass cut-off; null disables it." }
