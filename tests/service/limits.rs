@@ -74,6 +74,21 @@ async fn limits_are_per_role_and_configurable() {
     );
     let res = ask(without, &s.clinician).await.unwrap();
     assert_eq!(problem(res, 422).await, "plan_too_large");
+    // 100 samples asked (0.3 s at 3 ms), but too fast for the robot: slowed to the pace its
+    // limits allow (over a second), it would be more than the clinician's 300.
+    let fast =
+        format!("{plan}?space=cartesian&start_joints=0,0.3,0,-1.2,0,0.6,0&duration=0.3&dt=0.003");
+    let res = ask(fast.clone(), &s.clinician).await.unwrap();
+    let body: Value = res.json().await.unwrap();
+    assert_eq!(body["code"], "plan_too_large", "{body}");
+    assert!(
+        body["detail"].as_str().unwrap().contains("Slowed"),
+        "{body}"
+    );
+    let res = ask(format!("{fast}&on_too_fast=refuse"), &s.clinician)
+        .await
+        .unwrap();
+    assert_eq!(problem(res, 422).await, "plan_too_fast");
 
     // The upload (two trials of 351 samples, two subtasks) was averaged onto 300 samples.
     let summary: Value = app
