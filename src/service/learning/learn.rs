@@ -171,6 +171,31 @@ fn subtask_ranges(
         .collect()
 }
 
+/// Where the hand's movement begins and ends in one subtask of a trial (its flange pose, x y z
+/// qw qx qy qz): [`movement_landmarks`] of the position only.
+///
+/// **Choice: the trials are lined up by the hand, not the joints.** What an activity keeps of a
+/// subtask is the hand's speed profile, and the joints of a kinesthetic recording need not
+/// cross a tenth of their peak speed at the same phase of the hand's movement in every trial
+/// (the elbow goes where the person pushes it). Lined up where the joints did, the held-out
+/// generator's trials of some eating and pouring subtasks were averaged at different phases of
+/// the hand's movement: the mean's profile correlated with the mean of the trials' own at 0.32-0.85 while
+/// every trial, lined up, kept 0.97-1.00; lined up by the hand, the means keep 0.97-1.00
+/// (README, "Held out"; `averaging` in `tests/generalisation.rs`).
+fn hand_landmarks(pose: &Trajectory, opts: &SegmentationOptions) -> Vec<f64> {
+    if pose.columns.len() < 3 {
+        return movement_landmarks(pose, opts);
+    }
+    match Trajectory::new(
+        pose.names[..3].to_vec(),
+        pose.times.clone(),
+        pose.columns[..3].to_vec(),
+    ) {
+        Ok(hand) => movement_landmarks(&hand, opts),
+        Err(_) => movement_landmarks(pose, opts),
+    }
+}
+
 /// One subtask of every trial, lined up at where each trial's movement begins and ends
 /// ([`movement_landmarks`], [`align_trials`]) and averaged. A single trial is taken as it is
 /// unless a sample count is asked for.
@@ -305,10 +330,14 @@ pub fn subtask_demos(
                     .collect()
             };
             let slices = slice(&joints);
-            let landmarks: Vec<Vec<f64>> = slices
-                .iter()
-                .map(|t| movement_landmarks(t, &opts))
-                .collect();
+            let cart_slices = cart.as_ref().map(|c| slice(c));
+            let landmarks: Vec<Vec<f64>> = match &cart_slices {
+                Some(c) => c.iter().map(|t| hand_landmarks(t, &opts)).collect(),
+                None => slices
+                    .iter()
+                    .map(|t| movement_landmarks(t, &opts))
+                    .collect(),
+            };
             let spans: Vec<[f64; 2]> = joints
                 .iter()
                 .zip(&ranges)
@@ -316,8 +345,8 @@ pub fn subtask_demos(
                 .collect();
             let t_start = spans.iter().map(|s| s[0]).sum::<f64>() / spans.len() as f64;
             let (joint, joint_trials) = aligned(slices, &landmarks, samples[s])?;
-            let cartesian = match &cart {
-                Some(c) => Some(aligned(slice(c), &landmarks, samples[s])?.0),
+            let cartesian = match cart_slices {
+                Some(c) => Some(aligned(c, &landmarks, samples[s])?.0),
                 None => None,
             };
             Ok(SubtaskDemo {
