@@ -219,6 +219,7 @@ pub fn solve(
                                 c.push(p[j][m] + offset[j] * (1.0 - r));
                             }
                         }
+                        retime_along_hand(plan, &mut position, a, b);
                         prev = std::array::from_fn(|j| position[j][b]);
                         joint_space_subtasks.push(i);
                         k = b + 1;
@@ -243,6 +244,76 @@ pub fn solve(
         acceleration,
         joint_space_subtasks,
     })
+}
+
+/// Weight of the joints' own motion in the progress along a joint-space subtask's path, m/rad
+/// (see [`retime_along_hand`]): small next to the hand's, so the hand's progress decides the
+/// timing, but enough that joints moving while the hand stands still (a posture fading out)
+/// still take time instead of jumping.
+const JOINT_PROGRESS_M_PER_RAD: f64 = 0.1;
+
+/// Retimes samples `a..=b` of `position` (a subtask followed in joint space) so that the hand
+/// advances along the joint path as it advances along the plan's own hand path over the same
+/// samples: the same path in joint space, each sample moved to where the hand (forward
+/// kinematics) has covered the fraction of its path length that the planned hand has covered.
+///
+/// **Why:** a subtask is followed in joint space where the arm cannot follow its hand path (see
+/// [`solve`]); the joint plan's timing is the joints' own, and the hand's speed along it lost the
+/// demonstrated profile (on the held-out generator, every subtask whose profile correlated
+/// below 0.9 at a moved object was one followed in joint space, 0.39-0.89, while the same
+/// subtask's similarity rollout kept 0.97-1.00; README "Held out"). Retimed, the hand's speed
+/// is the planned one scaled by the ratio of the two paths' lengths, so its profile over the
+/// movement is the planned one's. The ends stay where they were (the first and last samples
+/// keep their parameter), and a plan at rest there stays at rest there; the joints' path, and
+/// so every position limit, is unchanged; speeds and accelerations change, and are checked
+/// (and the subtask slowed) as any others.
+fn retime_along_hand(plan: &Plan, position: &mut [Vec<f64>], a: usize, b: usize) {
+    if b < a + 2 || position.iter().any(|c| c.len() <= b) {
+        return;
+    }
+    let joints = |m: usize| -> [f64; 7] { std::array::from_fn(|j| position[j][m]) };
+    let hand: Vec<nalgebra::Vector3<f64>> = (a..=b)
+        .map(|m| forward(&joints(m)).translation.vector)
+        .collect();
+    // Progress along the joint path: the hand's distance plus a little of the joints'.
+    let mut along = vec![0.0; hand.len()];
+    for m in 1..hand.len() {
+        let dq: f64 = (0..7)
+            .map(|j| (position[j][a + m] - position[j][a + m - 1]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        along[m] = along[m - 1] + (hand[m] - hand[m - 1]).norm() + JOINT_PROGRESS_M_PER_RAD * dq;
+    }
+    // Progress along the planned hand path.
+    let planned = |m: usize| {
+        nalgebra::Vector3::new(
+            plan.position[0][m],
+            plan.position[1][m],
+            plan.position[2][m],
+        )
+    };
+    let mut wanted = vec![0.0; hand.len()];
+    for m in 1..hand.len() {
+        wanted[m] = wanted[m - 1] + (planned(a + m) - planned(a + m - 1)).norm();
+    }
+    let (total, total_wanted) = (along[along.len() - 1], wanted[wanted.len() - 1]);
+    if !(total > 0.0 && total_wanted > 1e-6) {
+        return;
+    }
+    let old: Vec<[f64; 7]> = (a..=b).map(joints).collect();
+    for m in 1..hand.len() - 1 {
+        let u = wanted[m] / total_wanted * total;
+        let i = along.partition_point(|x| *x <= u).clamp(1, along.len() - 1);
+        let span = along[i] - along[i - 1];
+        let f = if span > 0.0 {
+            ((u - along[i - 1]) / span).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        for (j, c) in position.iter_mut().enumerate() {
+            c[a + m] = old[i - 1][j] + f * (old[i][j] - old[i - 1][j]);
+        }
+    }
 }
 
 /// Rewrites the Cartesian columns of subtask `i` of `plan` (position, orientation and their
