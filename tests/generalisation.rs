@@ -468,3 +468,227 @@ fn shape_losses() {
         }
     }
 }
+
+/// Where a subtask's shape is lost at moved objects, stage by stage, for the grid positions
+/// `DMP_SHAPE_POSITIONS` (indices into the grid's 24 displacements, default `0,5,12,18,23`):
+/// the correlation with the truth of the similarity rollout between the plan's own start and
+/// end of the subtask (`roll`; `offset` marks where the similarity fell back to offsets), the
+/// same held at rest (`held`), the plan's Cartesian path (after any bend, `plan`) and the
+/// forward kinematics of its joint setpoints (`FK`, what the judge takes), with the subtask's
+/// time scale, whether it was followed in joint space and the plan's bend.
+///
+/// ```sh
+/// DMP_TABLE_GENERATORS=kinesthetic DMP_TABLE_ACTIVITIES=eating DMP_TABLE_SEEDS=1 \
+///   cargo test --test generalisation -- --ignored --nocapture moved_shape
+/// ```
+#[test]
+#[ignore = "a diagnostic: run with --ignored --nocapture"]
+fn moved_shape() {
+    use dmp_planner::dmp::generalisation::{extent, Similarity};
+    use dmp_planner::dmp::{GoalScaling, Pose};
+    let activities = list("DMP_TABLE_ACTIVITIES", "eating");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let positions: Vec<usize> = list("DMP_SHAPE_POSITIONS", "0,5,12,18,23")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    println!("| case | position | subtask | roll | held | plan | FK | time_scale | joint space | bend mm | scale |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for g in list("DMP_TABLE_GENERATORS", "kinesthetic") {
+        for a in &activities {
+            for &seed in &seeds {
+                let case = match g.as_str() {
+                    "synthetic" => synthetic(a, seed, Boundaries::PerTrial),
+                    _ => kinesthetic_case(a, seed, Boundaries::PerTrial),
+                };
+                let model = learned(&case).unwrap();
+                let object = case.truth.moved_object().to_string();
+                let recorded = case.truth.objects[&object];
+                let grid = Grid::default().displacements();
+                for &k in &positions {
+                    let d = grid[k];
+                    let now: BTreeMap<String, Vector3<f64>> = case
+                        .truth
+                        .objects
+                        .iter()
+                        .map(|(n, p)| (n.clone(), if *n == object { recorded + d } else { *p }))
+                        .collect();
+                    let spec = PlanSpec {
+                        objects: Some(
+                            now.iter()
+                                .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                                .collect(),
+                        ),
+                        ..Default::default()
+                    };
+                    let plan = match plan(&model, &spec, 1_000_000) {
+                        Ok(p) => p,
+                        Err(e) => {
+                            println!(
+                                "| {g} {a} {seed} | {k} ({:+.1}, {:+.1}) | refused: {e} |",
+                                d.x, d.y
+                            );
+                            continue;
+                        }
+                    };
+                    let fk = Planned::from_plan(&plan);
+                    let pose_at = |k: usize| Pose {
+                        position: Vector3::new(
+                            plan.position[0][k],
+                            plan.position[1][k],
+                            plan.position[2][k],
+                        ),
+                        orientation: nalgebra::UnitQuaternion::from_quaternion(
+                            nalgebra::Quaternion::new(
+                                plan.position[3][k],
+                                plan.position[4][k],
+                                plan.position[5][k],
+                                plan.position[6][k],
+                            ),
+                        ),
+                    };
+                    for (i, sub) in model.subtasks.iter().enumerate() {
+                        let truth = &case.truth.profiles[i];
+                        let r =
+                            |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+                        let a0 = plan.subtask_starts[i];
+                        let b0 = plan.subtask_end(i);
+                        let span = &plan.times[a0..=b0];
+                        let cart = sub.cartesian.as_ref().unwrap();
+                        let (s, e) = (pose_at(a0), pose_at(b0));
+                        let mut roll = cart
+                            .rollout_with(
+                                Some(s),
+                                Some(e),
+                                Some(span[span.len() - 1] - span[0]),
+                                Some(plan.dt),
+                                GoalScaling::Similarity,
+                            )
+                            .unwrap();
+                        let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
+                            let p: Vec<Vector3<f64>> =
+                                roll.poses.iter().map(|p| p.position).collect();
+                            r(judge::movement_profile(&roll.times, &p))
+                        };
+                        let raw = xyz(&roll);
+                        roll.settle(e);
+                        let held = xyz(&roll);
+                        let own = cart
+                            .rollout_with(None, None, None, None, GoalScaling::Similarity)
+                            .unwrap();
+                        let cols: Vec<Vec<f64>> = (0..3)
+                            .map(|j| own.poses.iter().map(|p| p.position[j]).collect())
+                            .collect();
+                        let (ds, dg) = (cart.start().position, cart.goal().position);
+                        let sim = Similarity::between(
+                            ds.as_slice(),
+                            dg.as_slice(),
+                            s.position.as_slice(),
+                            e.position.as_slice(),
+                            extent(&cols),
+                            Some(2),
+                        );
+                        let p: Vec<Vector3<f64>> = (a0..=b0).map(|k| pose_at(k).position).collect();
+                        let planned = r(judge::movement_profile(span, &p));
+                        let hand: Vec<Vector3<f64>> = fk.joints[a0..=b0]
+                            .iter()
+                            .map(|q| dmp_planner::kinematics::forward(q).translation.vector)
+                            .collect();
+                        let by_fk = r(judge::movement_profile(span, &hand));
+                        println!(
+                            "| {g} {a} {seed} | {k} ({:+.1}, {:+.1}) | {i} | {raw:.3} | {held:.3} | {planned:.3} | {by_fk:.3} | {:.2} | {} | {:.1} | {} |",
+                            d.x,
+                            d.y,
+                            plan.time_scale.get(i).copied().unwrap_or(f64::NAN),
+                            plan.joint_space_subtasks.contains(&i),
+                            plan.path_bend_m.unwrap_or(0.0) * 1e3,
+                            sim.map_or_else(
+                                || format!("offset ({:.3} of {:.3} m)", (dg - ds).norm(), extent(&cols)),
+                                |s| format!("{:.2}", s.scale())
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Where the averaged demonstration loses a subtask's shape, on the second generator: for each
+/// subtask, the correlation with the truth (the mean of the trials' own profiles) of every
+/// trial's own hand path, of every trial as the service cut and lined it up (forward kinematics
+/// of its aligned joints), and of their mean (what the service learns), with each trial's true
+/// movement and the span the service cut.
+///
+/// ```sh
+/// DMP_TABLE_ACTIVITIES=eating,pouring DMP_TABLE_SEEDS=1,2 \
+///   cargo test --test generalisation -- --ignored --nocapture averaging
+/// ```
+#[test]
+#[ignore = "a diagnostic: run with --ignored --nocapture"]
+fn averaging() {
+    use dmp_planner::service::learning::subtask_demos;
+    let activities = list("DMP_TABLE_ACTIVITIES", "eating");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    for a in &activities {
+        for &seed in &seeds {
+            let d = kinesthetic::demonstration(a, seed, &kinesthetic::Config::default());
+            let case = kinesthetic_case(a, seed, Boundaries::PerTrial);
+            let upload =
+                dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())
+                    .unwrap();
+            let demos = subtask_demos(
+                &upload.trials,
+                upload.boundaries.as_ref(),
+                &upload.options,
+                Some(case.truth.goals.len()),
+                None,
+            )
+            .unwrap();
+            for (i, demo) in demos.iter().enumerate() {
+                let truth = &case.truth.profiles[i];
+                let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+                let own: Vec<String> = d
+                    .subtask_hands(i)
+                    .iter()
+                    .map(|(t, h)| format!("{:.2}", r(judge::movement_profile(t, h))))
+                    .collect();
+                let fk = |t: &dmp_planner::dmp::Trajectory| {
+                    let h: Vec<Vector3<f64>> = (0..t.len())
+                        .map(|k| {
+                            let q: [f64; 7] = std::array::from_fn(|j| t.columns[j][k]);
+                            dmp_planner::kinematics::forward(&q).translation.vector
+                        })
+                        .collect();
+                    r(judge::movement_profile(&t.times, &h))
+                };
+                let lined: Vec<String> = demo
+                    .joint_trials
+                    .iter()
+                    .map(|t| format!("{:.2}", fk(t)))
+                    .collect();
+                let movements: Vec<String> = d
+                    .trials
+                    .iter()
+                    .zip(&demo.spans)
+                    .map(|(t, s)| {
+                        format!(
+                            "{:.2}-{:.2} in {:.2}-{:.2}",
+                            t.movements[i].0, t.movements[i].1, s[0], s[1]
+                        )
+                    })
+                    .collect();
+                println!(
+                    "{a} {seed} subtask {i}: own {own:?} lined up {lined:?} mean {:.3}; movements {movements:?}",
+                    fk(&demo.joint)
+                );
+            }
+        }
+    }
+}
