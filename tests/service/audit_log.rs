@@ -22,9 +22,13 @@ async fn busy_clinic(app: &TestApp) -> crate::support::Setup {
         let res = app.get(&url, &s.clinician).send().await.unwrap();
         assert_eq!(res.status(), 200, "{url}");
     }
-    // Too fast by far: refused, and audited as such.
+    // Too fast by far, and asked to be refused rather than slowed: refused, and audited as
+    // such.
     let res = app
-        .get(&format!("{p}/tasks/drinking/plan?duration=0.05"), &s.bridge)
+        .get(
+            &format!("{p}/tasks/drinking/plan?duration=0.05&on_too_fast=refuse"),
+            &s.bridge,
+        )
         .send()
         .await
         .unwrap();
