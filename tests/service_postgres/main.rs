@@ -36,6 +36,12 @@ mod fields;
 #[cfg(dmp_postgres_tests)]
 mod isolation;
 #[cfg(dmp_postgres_tests)]
+#[path = "../support/judge.rs"]
+mod judge;
+#[cfg(dmp_postgres_tests)]
+#[path = "../support/kinesthetic/mod.rs"]
+mod kinesthetic;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/lifecycle.rs"]
 mod lifecycle;
 #[cfg(dmp_postgres_tests)]
@@ -52,6 +58,9 @@ mod replicas;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/robot_link.rs"]
 mod robot_link;
+#[cfg(dmp_postgres_tests)]
+#[path = "../service/seams.rs"]
+mod seams;
 #[cfg(dmp_postgres_tests)]
 #[path = "../service/shutdown.rs"]
 mod shutdown;

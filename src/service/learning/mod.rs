@@ -6,6 +6,7 @@
 pub mod codec;
 mod figures;
 pub mod generalise;
+pub mod keep_shape;
 mod learn;
 pub mod plan;
 pub mod refusal;
@@ -20,10 +21,7 @@ pub use learn::{
     learn, learn_reporting, subtask_demos, work_units, ActivityContext, LearnControl,
     PoorDimension, PoorFit, SubtaskDemo,
 };
-pub use plan::{
-    plan, plan_at_feasible_pace, plan_checked, Plan, PlanSpec, PlannedActivity, Selection,
-    DEFAULT_DT,
-};
+pub use plan::{plan, plan_checked, Plan, PlanSpec, PlannedActivity, Selection, DEFAULT_DT};
 pub use refusal::{Refusal, RefusalFields, SubtaskRef};
 pub use settings::{LearnSettings, MAX_KERNELS};
 

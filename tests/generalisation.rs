@@ -1,0 +1,694 @@
+//! The README's table of generalisation to moved objects, on both demonstration generators:
+//! for each generator, activity and seed, a demonstration (5 trials at 1 kHz, with the objects'
+//! positions) uploaded as the service's JSON, learned as an upload is, and planned for the 24
+//! displaced positions of the 5 x 5 grid with the plan endpoint's default request (only the
+//! objects), each plan judged independently (`tests/support/judge.rs`).
+//!
+//! ```sh
+//! cargo test --test generalisation -- --ignored --nocapture table
+//! ```
+//!
+//! `DMP_TABLE_GENERATORS` (`synthetic,kinesthetic`), `DMP_TABLE_ACTIVITIES`
+//! (`drinking,eating,pouring`), `DMP_TABLE_SEEDS` (`1,2,3,4,5`) and `DMP_TABLE_BOUNDARIES`
+//! (what the uploads carry: `per-trial`, one list per trial, by default; `mean`, the mean over
+//! the trials of each boundary; `none`, the service segments) narrow or change it.
+//! The one test that always runs checks a single position of each generator, so the command
+//! cannot rot.
+
+#[path = "support/judge.rs"]
+mod judge;
+#[path = "support/kinesthetic/mod.rs"]
+mod kinesthetic;
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
+use dmp_planner::cli::adl::upload_json;
+use dmp_planner::http::error::ApiError;
+use dmp_planner::service::activities::positions;
+use dmp_planner::service::learning::{compile, learn, plan, ActivityContext, Compiled, PlanSpec};
+use judge::{judge, reachable, Planned, Truth, Verdict};
+use kinesthetic::Boundaries;
+use nalgebra::Vector3;
+use serde_json::Value;
+
+/// One demonstration to evaluate.
+struct Case {
+    generator: &'static str,
+    activity: String,
+    seed: u64,
+    upload: Value,
+    truth: Truth,
+    /// How the scene differs: the object's distance from the base and side, the table height.
+    scene: String,
+}
+
+fn synthetic(activity: &str, seed: u64, boundaries: Boundaries) -> Case {
+    let template = builtin(activity).unwrap();
+    let scene = Scene::default();
+    // Seeds 1, 11, 21, ...: five trials each, none shared.
+    let first = 1 + 10 * (seed - 1);
+    let trials =
+        generate_demonstration(&template, &scene, 5, first, &SyntheticConfig::default()).unwrap();
+    let truth = judge::truth_of_synthetic(&template, &scene, &trials);
+    let o = scene.objects[truth.moved_object()];
+    let mut upload = upload_json(&trials);
+    match boundaries {
+        Boundaries::None => {}
+        Boundaries::Mean => {
+            let n = trials.len() as f64;
+            let mean: Vec<f64> = (0..trials[0].boundaries.len())
+                .map(|i| trials.iter().map(|t| t.boundaries[i]).sum::<f64>() / n)
+                .collect();
+            upload["boundaries"] = serde_json::json!(mean);
+        }
+        Boundaries::PerTrial => {
+            upload["boundaries"] =
+                serde_json::json!(trials.iter().map(|t| &t.boundaries).collect::<Vec<_>>());
+        }
+    }
+    Case {
+        generator: "synthetic",
+        activity: activity.into(),
+        seed,
+        upload,
+        scene: format!("{:.2} m, y {:+.2}, table {:+.2}", o.xy().norm(), o.y, -0.30),
+        truth,
+    }
+}
+
+fn kinesthetic_case(activity: &str, seed: u64, boundaries: Boundaries) -> Case {
+    let d = kinesthetic::demonstration(activity, seed, &kinesthetic::Config::default());
+    let truth = judge::truth_of_kinesthetic(&d);
+    let o = d.scene.objects[truth.moved_object()];
+    Case {
+        generator: "kinesthetic",
+        activity: activity.into(),
+        seed,
+        upload: d.upload(boundaries),
+        scene: format!(
+            "{:.2} m, y {:+.2}, table {:+.2}",
+            o.xy().norm(),
+            o.y,
+            d.scene.table_z
+        ),
+        truth,
+    }
+}
+
+/// The upload learned as the service learns it.
+fn learned(case: &Case) -> Result<Compiled, ApiError> {
+    let upload = dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())?;
+    let context = ActivityContext {
+        template: builtin(&case.activity).unwrap(),
+        objects: positions(upload.objects.as_ref().unwrap())?,
+    };
+    let model = learn(
+        &upload.trials,
+        upload.boundaries.as_ref(),
+        &upload.options,
+        Some(&context),
+    )?;
+    Ok(compile(&model).unwrap())
+}
+
+/// What became of one position.
+enum Outcome {
+    Planned(Verdict),
+    Refused { code: String, detail: String },
+}
+
+struct Row {
+    reachable: usize,
+    succeeded: usize,
+    refused_right: usize,
+    /// Positions that count against the planner: a failed plan, or a refusal where a grasp
+    /// was reachable.
+    wrong: Vec<String>,
+    worst_correlation: f64,
+    worst_position_mm: f64,
+    slowed: usize,
+    seconds: f64,
+}
+
+fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ApiError> {
+    let started = Instant::now();
+    let model = learned(case)?;
+    let object = case.truth.moved_object().to_string();
+    let recorded = case.truth.objects[&object];
+    let object_subtasks: Vec<usize> = (0..case.truth.goals.len())
+        .filter(|&i| matches!(case.truth.goals[i], judge::TrueGoal::Object { .. }))
+        .collect();
+    let mut row = Row {
+        reachable: 0,
+        succeeded: 0,
+        refused_right: 0,
+        wrong: Vec::new(),
+        worst_correlation: 1.0,
+        worst_position_mm: 0.0,
+        slowed: 0,
+        seconds: 0.0,
+    };
+    for (k, d) in Grid::default().displacements().into_iter().enumerate() {
+        if only.is_some_and(|o| o != k) {
+            continue;
+        }
+        let at = recorded + d;
+        let now: BTreeMap<String, Vector3<f64>> = case
+            .truth
+            .objects
+            .iter()
+            .map(|(n, p)| (n.clone(), if *n == object { at } else { *p }))
+            .collect();
+        let spec = PlanSpec {
+            objects: Some(
+                now.iter()
+                    .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                    .collect(),
+            ),
+            ..Default::default()
+        };
+        let outcome = match plan(&model, &spec, 1_000_000) {
+            Ok(p) => {
+                if p.time_scale.iter().any(|s| *s > 1.0) {
+                    row.slowed += 1;
+                }
+                Outcome::Planned(judge(&case.truth, &now, &Planned::from_plan(&p)))
+            }
+            Err(e) => Outcome::Refused {
+                code: e.parts().1.to_string(),
+                detail: e.to_string(),
+            },
+        };
+        let is_reachable = |i: &usize| reachable(&case.truth, *i, &at);
+        match outcome {
+            Outcome::Planned(v) => {
+                row.reachable += 1;
+                row.worst_correlation = row.worst_correlation.min(v.worst_correlation);
+                row.worst_position_mm = row.worst_position_mm.max(v.worst_position_m * 1e3);
+                if v.success {
+                    row.succeeded += 1;
+                } else {
+                    row.wrong.push(format!(
+                        "({:+.1}, {:+.1}) planned: {}",
+                        d.x,
+                        d.y,
+                        v.failures.join("; ")
+                    ));
+                }
+            }
+            Outcome::Refused { code, detail } => {
+                if object_subtasks.iter().all(is_reachable) {
+                    row.reachable += 1;
+                    row.wrong.push(format!(
+                        "({:+.1}, {:+.1}) refused {code}: {detail}",
+                        d.x, d.y
+                    ));
+                } else {
+                    row.refused_right += 1;
+                }
+            }
+        }
+    }
+    row.seconds = started.elapsed().as_secs_f64();
+    Ok(row)
+}
+
+fn list(var: &str, default: &str) -> Vec<String> {
+    std::env::var(var)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+#[test]
+#[ignore = "the README's table: run with --ignored --nocapture"]
+fn table() {
+    let generators = list("DMP_TABLE_GENERATORS", "synthetic,kinesthetic");
+    let activities = list("DMP_TABLE_ACTIVITIES", "drinking,eating,pouring");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1,2,3,4,5")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let boundaries = match std::env::var("DMP_TABLE_BOUNDARIES").as_deref() {
+        Ok("none") => Boundaries::None,
+        Ok("mean") => Boundaries::Mean,
+        _ => Boundaries::PerTrial,
+    };
+    println!("| generator | activity | seed | object recorded at | reachable | succeeded | refused, rightly | slowed | worst shape | worst end (mm) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let mut details = Vec::new();
+    let (mut total_reachable, mut total_succeeded) = (0, 0);
+    for g in &generators {
+        for a in &activities {
+            for &seed in &seeds {
+                let case = match g.as_str() {
+                    "synthetic" => synthetic(a, seed, boundaries),
+                    _ => kinesthetic_case(a, seed, boundaries),
+                };
+                match evaluate(&case, None) {
+                    Ok(r) => {
+                        total_reachable += r.reachable;
+                        total_succeeded += r.succeeded;
+                        println!(
+                            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.1} |",
+                            case.generator,
+                            case.activity,
+                            case.seed,
+                            case.scene,
+                            r.reachable,
+                            r.succeeded,
+                            r.refused_right,
+                            r.slowed,
+                            r.worst_correlation,
+                            r.worst_position_mm
+                        );
+                        for w in r.wrong {
+                            details.push(format!("{g} {a} {seed}: {w}"));
+                        }
+                        eprintln!("  ({g} {a} {seed}: {:.1} s)", r.seconds);
+                    }
+                    Err(e) => {
+                        println!(
+                            "| {} | {} | {} | {} | upload refused: {} | | | | | |",
+                            case.generator, case.activity, case.seed, case.scene, e
+                        );
+                    }
+                }
+            }
+        }
+    }
+    println!("\n{total_succeeded} of {total_reachable} reachable positions succeeded");
+    // What failed, by kind (a position can fail in several ways).
+    let mut kinds: BTreeMap<String, usize> = BTreeMap::new();
+    for d in &details {
+        for part in d
+            .split(": ")
+            .skip(1)
+            .collect::<Vec<_>>()
+            .join(": ")
+            .split("; ")
+        {
+            let kind: String = part
+                .split_whitespace()
+                .filter(|w| !w.chars().any(|c| c.is_ascii_digit()))
+                .take(6)
+                .collect::<Vec<_>>()
+                .join(" ");
+            *kinds.entry(kind).or_default() += 1;
+        }
+    }
+    for (k, n) in &kinds {
+        println!("{n:>4}  {k}");
+    }
+    if std::env::var("DMP_TABLE_DETAILS").is_ok() {
+        for d in details {
+            println!("- {d}");
+        }
+    }
+}
+
+/// The command above stays runnable: one position of each generator, learned and judged.
+#[test]
+fn one_position_of_each_generator_is_judged() {
+    for case in [
+        synthetic("drinking", 1, Boundaries::Mean),
+        kinesthetic_case("drinking", 2, Boundaries::Mean),
+    ] {
+        let row = evaluate(&case, Some(12)).unwrap();
+        assert_eq!(row.reachable + row.refused_right, 1);
+    }
+}
+
+/// Where a subtask's hand-speed profile is lost: its correlation with the demonstration's (the
+/// generator's truth) for the averaged demonstration the service learns from, the learned
+/// rollout at the demonstrated goal as it is and held at rest on its goal, and the plan for the
+/// objects where they were recorded (its hand poses, and the forward kinematics of its joint
+/// setpoints as the judge takes them).
+///
+/// ```sh
+/// cargo test --test generalisation -- --ignored --nocapture shape_losses
+/// ```
+#[test]
+#[ignore = "a diagnostic: run with --ignored --nocapture"]
+fn shape_losses() {
+    use dmp_planner::dmp::GoalScaling;
+    use dmp_planner::service::learning::{subtask_demos, DEFAULT_DT};
+    let activities = list("DMP_TABLE_ACTIVITIES", "drinking");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1,2")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let profile = |times: &[f64], xyz: [&[f64]; 3]| {
+        let p: Vec<Vector3<f64>> = (0..times.len())
+            .map(|k| Vector3::new(xyz[0][k], xyz[1][k], xyz[2][k]))
+            .collect();
+        judge::movement_profile(times, &p)
+    };
+    println!("| case | subtask | demo | rollout | held | plan | plan FK | time_scale |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for g in list("DMP_TABLE_GENERATORS", "synthetic,kinesthetic") {
+        for a in &activities {
+            for &seed in &seeds {
+                let mut case = match g.as_str() {
+                    "synthetic" => synthetic(a, seed, Boundaries::PerTrial),
+                    _ => kinesthetic_case(a, seed, Boundaries::PerTrial),
+                };
+                if let Ok(k) = std::env::var("DMP_SHAPE_KERNELS") {
+                    case.upload["options"]["kernels"] =
+                        serde_json::json!(k.parse::<u64>().unwrap());
+                }
+                let upload =
+                    dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())
+                        .unwrap();
+                let demos = subtask_demos(
+                    &upload.trials,
+                    upload.boundaries.as_ref(),
+                    &upload.options,
+                    Some(case.truth.goals.len()),
+                    None,
+                )
+                .unwrap();
+                let model = learned(&case).unwrap();
+                let spec = PlanSpec {
+                    objects: Some(
+                        case.truth
+                            .objects
+                            .iter()
+                            .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                            .collect(),
+                    ),
+                    ..Default::default()
+                };
+                let plan = plan(&model, &spec, 1_000_000).unwrap();
+                let fk = Planned::from_plan(&plan);
+                {
+                    // How the plan ends: the last speeds of the hand, its orientation and the
+                    // joints (backward differences over the last three samples, as the judge).
+                    let n = plan.times.len();
+                    let h = plan.times[n - 1] - plan.times[n - 2];
+                    let d3 = |c: &[f64]| (3.0 * c[n - 1] - 4.0 * c[n - 2] + c[n - 3]) / (2.0 * h);
+                    let linear = (0..3)
+                        .map(|j| d3(&plan.position[j]).powi(2))
+                        .sum::<f64>()
+                        .sqrt();
+                    let q = |k: usize| {
+                        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                            plan.position[3][k],
+                            plan.position[4][k],
+                            plan.position[5][k],
+                            plan.position[6][k],
+                        ))
+                    };
+                    let angular = q(n - 2).angle_to(&q(n - 1)) / h;
+                    let joints = (0..7)
+                        .map(|j| {
+                            let c: Vec<f64> = fk.joints.iter().map(|r| r[j]).collect();
+                            d3(&c).abs()
+                        })
+                        .fold(0.0, f64::max);
+                    println!(
+                        "end of {g} {a} {seed}: hand {:.4} mm/s, {:.4} deg/s; joints {:.4} deg/s",
+                        linear * 1e3,
+                        angular.to_degrees(),
+                        joints.to_degrees()
+                    );
+                }
+                for (i, sub) in model.subtasks.iter().enumerate() {
+                    let truth = &case.truth.profiles[i];
+                    let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+                    let c = demos[i].cartesian.as_ref().unwrap();
+                    let demo = r(profile(
+                        &c.times,
+                        [&c.columns[0], &c.columns[1], &c.columns[2]],
+                    ));
+                    let cart = sub.cartesian.as_ref().unwrap();
+                    let mut roll = cart
+                        .rollout_with(None, None, None, Some(DEFAULT_DT), GoalScaling::Similarity)
+                        .unwrap();
+                    let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
+                        let cols: Vec<Vec<f64>> = (0..3)
+                            .map(|j| roll.poses.iter().map(|p| p.position[j]).collect())
+                            .collect();
+                        r(profile(&roll.times, [&cols[0], &cols[1], &cols[2]]))
+                    };
+                    let raw = xyz(&roll);
+                    roll.settle(cart.goal());
+                    let held = xyz(&roll);
+                    let a0 = plan.subtask_starts[i];
+                    let b0 = plan
+                        .subtask_starts
+                        .get(i + 1)
+                        .copied()
+                        .unwrap_or(plan.times.len() - 1);
+                    let span = &plan.times[a0..=b0];
+                    let planned = r(profile(
+                        span,
+                        [
+                            &plan.position[0][a0..=b0],
+                            &plan.position[1][a0..=b0],
+                            &plan.position[2][a0..=b0],
+                        ],
+                    ));
+                    let hand: Vec<Vector3<f64>> = fk.joints[a0..=b0]
+                        .iter()
+                        .map(|q| dmp_planner::kinematics::forward(q).translation.vector)
+                        .collect();
+                    let by_fk = r(judge::movement_profile(span, &hand));
+                    println!(
+                        "| {g} {a} {seed} | {i} | {demo:.3} | {raw:.3} | {held:.3} | {planned:.3} | {by_fk:.3} | {:.2} | {} |",
+                        plan.time_scale.get(i).copied().unwrap_or(f64::NAN),
+                        cart.parameter_count()
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Where a subtask's shape is lost at moved objects, stage by stage, for the grid positions
+/// `DMP_SHAPE_POSITIONS` (indices into the grid's 24 displacements, default `0,5,12,18,23`):
+/// the correlation with the truth of the similarity rollout between the plan's own start and
+/// end of the subtask (`roll`; `offset` marks where the similarity fell back to offsets), the
+/// same held at rest (`held`), the plan's Cartesian path (after any bend, `plan`) and the
+/// forward kinematics of its joint setpoints (`FK`, what the judge takes), with the subtask's
+/// time scale, whether it was followed in joint space and the plan's bend.
+///
+/// ```sh
+/// DMP_TABLE_GENERATORS=kinesthetic DMP_TABLE_ACTIVITIES=eating DMP_TABLE_SEEDS=1 \
+///   cargo test --test generalisation -- --ignored --nocapture moved_shape
+/// ```
+#[test]
+#[ignore = "a diagnostic: run with --ignored --nocapture"]
+fn moved_shape() {
+    use dmp_planner::dmp::generalisation::{extent, Similarity};
+    use dmp_planner::dmp::{GoalScaling, Pose};
+    let activities = list("DMP_TABLE_ACTIVITIES", "eating");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let positions: Vec<usize> = list("DMP_SHAPE_POSITIONS", "0,5,12,18,23")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    println!("| case | position | subtask | roll | held | plan | FK | time_scale | joint space | bend mm | scale |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for g in list("DMP_TABLE_GENERATORS", "kinesthetic") {
+        for a in &activities {
+            for &seed in &seeds {
+                let case = match g.as_str() {
+                    "synthetic" => synthetic(a, seed, Boundaries::PerTrial),
+                    _ => kinesthetic_case(a, seed, Boundaries::PerTrial),
+                };
+                let model = learned(&case).unwrap();
+                let object = case.truth.moved_object().to_string();
+                let recorded = case.truth.objects[&object];
+                let grid = Grid::default().displacements();
+                for &k in &positions {
+                    let d = grid[k];
+                    let now: BTreeMap<String, Vector3<f64>> = case
+                        .truth
+                        .objects
+                        .iter()
+                        .map(|(n, p)| (n.clone(), if *n == object { recorded + d } else { *p }))
+                        .collect();
+                    let spec = PlanSpec {
+                        objects: Some(
+                            now.iter()
+                                .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                                .collect(),
+                        ),
+                        ..Default::default()
+                    };
+                    let plan = match plan(&model, &spec, 1_000_000) {
+                        Ok(p) => p,
+                        Err(e) => {
+                            println!(
+                                "| {g} {a} {seed} | {k} ({:+.1}, {:+.1}) | refused: {e} |",
+                                d.x, d.y
+                            );
+                            continue;
+                        }
+                    };
+                    let fk = Planned::from_plan(&plan);
+                    let pose_at = |k: usize| Pose {
+                        position: Vector3::new(
+                            plan.position[0][k],
+                            plan.position[1][k],
+                            plan.position[2][k],
+                        ),
+                        orientation: nalgebra::UnitQuaternion::from_quaternion(
+                            nalgebra::Quaternion::new(
+                                plan.position[3][k],
+                                plan.position[4][k],
+                                plan.position[5][k],
+                                plan.position[6][k],
+                            ),
+                        ),
+                    };
+                    for (i, sub) in model.subtasks.iter().enumerate() {
+                        let truth = &case.truth.profiles[i];
+                        let r =
+                            |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+                        let a0 = plan.subtask_starts[i];
+                        let b0 = plan.subtask_end(i);
+                        let span = &plan.times[a0..=b0];
+                        let cart = sub.cartesian.as_ref().unwrap();
+                        let (s, e) = (pose_at(a0), pose_at(b0));
+                        let mut roll = cart
+                            .rollout_with(
+                                Some(s),
+                                Some(e),
+                                Some(span[span.len() - 1] - span[0]),
+                                Some(plan.dt),
+                                GoalScaling::Similarity,
+                            )
+                            .unwrap();
+                        let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
+                            let p: Vec<Vector3<f64>> =
+                                roll.poses.iter().map(|p| p.position).collect();
+                            r(judge::movement_profile(&roll.times, &p))
+                        };
+                        let raw = xyz(&roll);
+                        roll.settle(e);
+                        let held = xyz(&roll);
+                        let own = cart
+                            .rollout_with(None, None, None, None, GoalScaling::Similarity)
+                            .unwrap();
+                        let cols: Vec<Vec<f64>> = (0..3)
+                            .map(|j| own.poses.iter().map(|p| p.position[j]).collect())
+                            .collect();
+                        let (ds, dg) = (cart.start().position, cart.goal().position);
+                        let sim = Similarity::between(
+                            ds.as_slice(),
+                            dg.as_slice(),
+                            s.position.as_slice(),
+                            e.position.as_slice(),
+                            extent(&cols),
+                            Some(2),
+                        );
+                        let p: Vec<Vector3<f64>> = (a0..=b0).map(|k| pose_at(k).position).collect();
+                        let planned = r(judge::movement_profile(span, &p));
+                        let hand: Vec<Vector3<f64>> = fk.joints[a0..=b0]
+                            .iter()
+                            .map(|q| dmp_planner::kinematics::forward(q).translation.vector)
+                            .collect();
+                        let by_fk = r(judge::movement_profile(span, &hand));
+                        println!(
+                            "| {g} {a} {seed} | {k} ({:+.1}, {:+.1}) | {i} | {raw:.3} | {held:.3} | {planned:.3} | {by_fk:.3} | {:.2} | {} | {:.1} | {} |",
+                            d.x,
+                            d.y,
+                            plan.time_scale.get(i).copied().unwrap_or(f64::NAN),
+                            plan.joint_space_subtasks.contains(&i),
+                            plan.path_bend_m.unwrap_or(0.0) * 1e3,
+                            sim.map_or_else(
+                                || format!("offset ({:.3} of {:.3} m)", (dg - ds).norm(), extent(&cols)),
+                                |s| format!("{:.2}", s.scale())
+                            ),
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Where the averaged demonstration loses a subtask's shape, on the second generator: for each
+/// subtask, the correlation with the truth (the mean of the trials' own profiles) of every
+/// trial's own hand path, of every trial as the service cut and lined it up (forward kinematics
+/// of its aligned joints), and of their mean (what the service learns), with each trial's true
+/// movement and the span the service cut.
+///
+/// ```sh
+/// DMP_TABLE_ACTIVITIES=eating,pouring DMP_TABLE_SEEDS=1,2 \
+///   cargo test --test generalisation -- --ignored --nocapture averaging
+/// ```
+#[test]
+#[ignore = "a diagnostic: run with --ignored --nocapture"]
+fn averaging() {
+    use dmp_planner::service::learning::subtask_demos;
+    let activities = list("DMP_TABLE_ACTIVITIES", "eating");
+    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1")
+        .iter()
+        .map(|s| s.parse().unwrap())
+        .collect();
+    for a in &activities {
+        for &seed in &seeds {
+            let d = kinesthetic::demonstration(a, seed, &kinesthetic::Config::default());
+            let case = kinesthetic_case(a, seed, Boundaries::PerTrial);
+            let upload =
+                dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())
+                    .unwrap();
+            let demos = subtask_demos(
+                &upload.trials,
+                upload.boundaries.as_ref(),
+                &upload.options,
+                Some(case.truth.goals.len()),
+                None,
+            )
+            .unwrap();
+            for (i, demo) in demos.iter().enumerate() {
+                let truth = &case.truth.profiles[i];
+                let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+                let own: Vec<String> = d
+                    .subtask_hands(i)
+                    .iter()
+                    .map(|(t, h)| format!("{:.2}", r(judge::movement_profile(t, h))))
+                    .collect();
+                let fk = |t: &dmp_planner::dmp::Trajectory| {
+                    let h: Vec<Vector3<f64>> = (0..t.len())
+                        .map(|k| {
+                            let q: [f64; 7] = std::array::from_fn(|j| t.columns[j][k]);
+                            dmp_planner::kinematics::forward(&q).translation.vector
+                        })
+                        .collect();
+                    r(judge::movement_profile(&t.times, &h))
+                };
+                let lined: Vec<String> = demo
+                    .joint_trials
+                    .iter()
+                    .map(|t| format!("{:.2}", fk(t)))
+                    .collect();
+                let movements: Vec<String> = d
+                    .trials
+                    .iter()
+                    .zip(&demo.spans)
+                    .map(|(t, s)| {
+                        format!(
+                            "{:.2}-{:.2} in {:.2}-{:.2}",
+                            t.movements[i].0, t.movements[i].1, s[0], s[1]
+                        )
+                    })
+                    .collect();
+                println!(
+                    "{a} {seed} subtask {i}: own {own:?} lined up {lined:?} mean {:.3}; movements {movements:?}",
+                    fk(&demo.joint)
+                );
+            }
+        }
+    }
+}
