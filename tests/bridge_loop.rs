@@ -315,9 +315,9 @@ fn measurements_stop_mid_motion(realtime: RealtimeConfig) {
     let (b, sim) = pair_with(realtime);
     let id = execute(&b, min_jerk_plan(START, GOAL, 2.0, CYCLE));
     let h = sim.handle();
-    while h.state() != FriState::Cmd || h.cycle() < 200 {
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    until(10.0, "command mode for 200 cycles", || {
+        h.state() == FriState::Cmd && h.cycle() >= 200
+    });
     let r = sim.stop();
     match outcome(&b, id, 5.0) {
         Event::Aborted { reason, .. } => assert_eq!(reason, AbortReason::MeasurementsMissing),
@@ -406,9 +406,7 @@ fn records_a_guided_demonstration_in_monitor_mode() {
     }
     let demo = human_guided_reach(START, GOAL, 0.6, 0.1, 1e-4, CYCLE);
     sim.handle().start_playback(demo.clone());
-    while sim.handle().playing() {
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    until(10.0, "the playback to end", || !sim.handle().playing());
     // The playback ends when its last sample is ticked, not when the loop has read it: a few
     // cycles more before stopping, so the recording holds the whole playback.
     std::thread::sleep(Duration::from_secs_f64(10.0 * CYCLE));

@@ -7,7 +7,7 @@ use metrics::{Key, Metadata, Recorder};
 use metrics_exporter_prometheus::PrometheusBuilder;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicIsize, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The system allocator, counting the bytes live at any moment.
 struct Counting;
@@ -28,9 +28,10 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static ALLOCATOR: Counting = Counting;
 
-/// Bytes held after recording `values` latencies in bursts of 10,000 a millisecond apart,
-/// with an upkeep every 10 ms or none.
-fn held_after_recording(values: usize, upkeep: bool) -> isize {
+/// Records `values` latencies in bursts of 10,000 a millisecond apart (the pause paces the
+/// bursts, so that an upkeep every 10 ms runs between them, as under a steady load), with an
+/// upkeep every 10 ms or none; returns the recorder and the bytes live before the bursts.
+fn record(values: usize, upkeep: bool) -> (metrics_exporter_prometheus::PrometheusRecorder, isize) {
     let recorder = PrometheusBuilder::new()
         .set_buckets(&[0.001, 0.01, 0.1])
         .unwrap()
@@ -41,7 +42,6 @@ fn held_after_recording(values: usize, upkeep: bool) -> isize {
     static METADATA: Metadata<'static> = Metadata::new(module_path!(), metrics::Level::INFO, None);
     let histogram = recorder.register_histogram(&Key::from_name("probe_seconds"), &METADATA);
     histogram.record(0.002);
-    std::thread::sleep(Duration::from_millis(30));
     let before = LIVE.load(Ordering::Relaxed);
     for _ in 0..values / 10_000 {
         for _ in 0..10_000 {
@@ -49,9 +49,14 @@ fn held_after_recording(values: usize, upkeep: bool) -> isize {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    std::thread::sleep(Duration::from_millis(50));
-    let held = LIVE.load(Ordering::Relaxed) - before;
-    // Folding them all at once (a scrape) still counts every value.
+    (recorder, before)
+}
+
+/// Folding them all at once (a scrape) still counts every value.
+fn assert_every_value_counted(
+    recorder: &metrics_exporter_prometheus::PrometheusRecorder,
+    values: usize,
+) {
     let text = recorder.handle().render();
     assert!(
         text.contains(&format!(
@@ -60,23 +65,36 @@ fn held_after_recording(values: usize, upkeep: bool) -> isize {
         )),
         "{text}"
     );
-    held
 }
 
 #[test]
 fn unscraped_histograms_hold_a_bounded_number_of_values() {
     const VALUES: usize = 1_000_000;
-    let without = held_after_recording(VALUES, false);
-    let with = held_after_recording(VALUES, true);
-    // Without upkeep every value is kept (8 bytes and more each) until a scrape.
+    // Without upkeep every value is kept (8 bytes and more each) until a scrape: nothing
+    // runs in the background, so what is held is known once the bursts are recorded.
+    let (recorder, before) = record(VALUES, false);
+    let without = LIVE.load(Ordering::Relaxed) - before;
     assert!(
         without > 8 * VALUES as isize,
         "without upkeep: {without} bytes held"
     );
-    // With it, what a few bursts recorded (the exporter frees folded values lazily, through
-    // epoch-based reclamation, so this is not zero).
+    assert_every_value_counted(&recorder, VALUES);
+    drop(recorder);
+    // With it, what is held falls to what a few bursts recorded (the exporter frees folded
+    // values lazily, through epoch-based reclamation, so not to zero) once an upkeep has run
+    // after the last burst: polled, with a deadline, rather than a sleep assumed long enough.
+    let (recorder, before) = record(VALUES, true);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let with = loop {
+        let held = LIVE.load(Ordering::Relaxed) - before;
+        if held < without / 4 || Instant::now() > deadline {
+            break held;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
     assert!(
         with < without / 4,
-        "with upkeep: {with} bytes held, without: {without}"
+        "with upkeep: {with} bytes held 10 s after the last burst, without: {without}"
     );
+    assert_every_value_counted(&recorder, VALUES);
 }

@@ -109,6 +109,15 @@ async fn until(
     }
 }
 
+/// Waits for the simulated arm's playback to end; fails the test after 60 s.
+async fn playback_ended(sim: &KrcSim) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while sim.handle().playing() {
+        assert!(Instant::now() < deadline, "the playback never ended");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
 /// Stops the recording at `rec_path` and waits until the bridge has uploaded it (or failed).
 async fn stop_and_wait(app: &TestApp, key: &str, rec_path: &str) -> Value {
     let res = app
@@ -207,9 +216,7 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
     // The guided movement (played back by the simulated arm in monitor mode).
     sim.handle()
         .start_playback(human_guided_reach(HOME, REACH, 1.6, 0.3, 2e-4, 0.002));
-    while sim.handle().playing() {
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    playback_ended(&sim).await;
     let rec = stop_and_wait(&app, &s.clinician, &rec_path).await;
     assert_eq!(rec["state"], "uploaded", "{rec}");
     assert!(rec["demonstration_id"].is_string());
@@ -426,9 +433,7 @@ async fn a_recording_with_objects_and_marks_plans_for_a_moved_glass() {
     }
     // Drinking has four subtasks: a fourth mark is refused.
     assert_eq!(support::problem(mark().await, 409).await, "conflict");
-    while sim.handle().playing() {
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    playback_ended(&sim).await;
     let rec = stop_and_wait(&app, &s.clinician, &rec_path).await;
     assert_eq!(rec["state"], "uploaded", "{rec}");
     assert_eq!(marks_before, 0, "{rec}");

@@ -7,6 +7,7 @@ use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 const CLIENTS: usize = 32;
 const PATIENTS: usize = 4;
@@ -30,7 +31,6 @@ fn small_upload(i: usize) -> Value {
 struct Tally {
     uploads: usize,
     plans: usize,
-    refused: usize,
     acknowledged: Vec<(String, String, String)>,
     failures: Vec<String>,
 }
@@ -93,12 +93,14 @@ async fn client(
             Ok(r) => {
                 let status = r.status();
                 let body = r.text().await.unwrap_or_default();
-                if status.is_server_error() || body.contains("locked") {
-                    t.failures.push(format!("{status}: {body}"));
+                // Every answer but the success is a failure here: a 5xx or "database is
+                // locked" most of all, but no request of this load should be refused either.
+                let what = if status.is_server_error() || body.contains("locked") {
+                    "server failure"
                 } else {
-                    t.refused += 1;
-                    t.failures.push(format!("unexpected {status}: {body}"));
-                }
+                    "unexpected refusal"
+                };
+                t.failures.push(format!("{what} {status}: {body}"));
             }
             Err(e) => t.failures.push(format!("transport: {e}")),
         }
@@ -146,7 +148,6 @@ async fn thirty_two_clients_upload_and_plan_at_once() {
         let t = h.await.unwrap();
         total.uploads += t.uploads;
         total.plans += t.plans;
-        total.refused += t.refused;
         total.acknowledged.extend(t.acknowledged);
         total.failures.extend(t.failures);
     }
@@ -200,23 +201,48 @@ async fn thirty_two_clients_upload_and_plan_at_once() {
 async fn shutdown_finishes_the_upload_in_flight() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Shutdown").await;
-    let url = app.url(&format!(
-        "/v1/patients/{}/tasks/eating/demonstrations",
-        s.patient
-    ));
-    let body = crate::support::upload_json(5);
-    let client = app.client.clone();
-    let key = s.clinician.clone();
-    let upload =
-        tokio::spawn(async move { client.post(url).bearer_auth(key).json(&body).send().await });
-    // Let the request arrive and start learning, then ask the server to stop.
-    tokio::time::sleep(Duration::from_millis(150)).await;
-    let dir = app.stop().await;
-    let res = upload
+    let path = format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient);
+    let body = serde_json::to_vec(&crate::support::upload_json(5)).unwrap();
+    // The request by hand, asking `Expect: 100-continue`: the server answers `100 Continue`
+    // only once a handler reads the body, so when it comes the request is known to be in
+    // flight (no sleep guessing how long arriving takes).
+    let addr = app.base.trim_start_matches("http://").to_string();
+    let mut tcp = tokio::net::TcpStream::connect(&addr).await.unwrap();
+    let head = format!(
+        "POST {path} HTTP/1.1\r\nhost: {addr}\r\nauthorization: Bearer {}\r\n\
+         content-type: application/json\r\ncontent-length: {}\r\n\
+         expect: 100-continue\r\nconnection: close\r\n\r\n",
+        s.clinician,
+        body.len()
+    );
+    tcp.write_all(head.as_bytes()).await.unwrap();
+    let mut interim = Vec::new();
+    while !interim.ends_with(b"\r\n\r\n") {
+        let mut byte = [0u8; 1];
+        let n = tokio::time::timeout(Duration::from_secs(30), tcp.read(&mut byte))
+            .await
+            .expect("the server reads the body within 30 s")
+            .unwrap();
+        assert_eq!(n, 1, "closed before 100 Continue: {:?}", interim);
+        interim.push(byte[0]);
+    }
+    assert!(
+        interim.starts_with(b"HTTP/1.1 100"),
+        "{}",
+        String::from_utf8_lossy(&interim)
+    );
+    // The server is told to stop while the body is still on its way; the request in flight
+    // is finished and answered, and what it acknowledged is there after a restart.
+    let stopping = tokio::spawn(app.stop());
+    tcp.write_all(&body).await.unwrap();
+    let mut response = Vec::new();
+    tokio::time::timeout(Duration::from_secs(120), tcp.read_to_end(&mut response))
         .await
-        .unwrap()
-        .expect("the request in flight is answered");
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+        .expect("the request in flight is answered")
+        .unwrap();
+    let response = String::from_utf8_lossy(&response);
+    assert!(response.starts_with("HTTP/1.1 201"), "{response}");
+    let dir = stopping.await.unwrap();
     let app = spawn_in(dir, ServiceConfig::default()).await;
     let res = app
         .get(

@@ -1,15 +1,20 @@
 //! The whole life of a patient's data: create, upload, summary, plan, relearn, export, erase.
+//! One test per stage, each on its own server, so that the first failure does not hide the
+//! rest.
 
-use crate::support::{problem, spawn_app, trial_csv, upload_json};
+use crate::support::{problem, spawn_app, trial_csv, upload_json, Setup, TestApp};
 use serde_json::{json, Value};
 
-#[tokio::test]
-async fn upload_summary_plan_export_erase() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Lifecycle").await;
-    let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
+/// A new start and goal for the patient's drinking, inside the joint limits.
+const START: [f64; 7] = [0.05, 0.35, 0.02, -1.1, 0.05, 0.55, 0.05];
+const GOAL: [f64; 7] = [0.1, 0.25, 0.05, -1.25, -0.05, 0.65, -0.05];
 
-    // Upload five trials; the response is the learned summary.
+/// A server with a clinic whose patient's `drinking` is learned from five trials; the upload's
+/// answer (the learned summary) with it.
+async fn uploaded(clinic: &str) -> (TestApp, Setup, String, Value) {
+    let app = spawn_app().await;
+    let s = app.clinic_setup(clinic).await;
+    let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
     let res = app
         .post(&format!("{base}/demonstrations"), &s.clinician)
         .json(&upload_json(5))
@@ -19,6 +24,26 @@ async fn upload_summary_plan_export_erase() {
     let status = res.status();
     let created: Value = res.json().await.unwrap();
     assert_eq!(status, 201, "{created}");
+    (app, s, base, created)
+}
+
+/// Relearns `base` with 12 equally spaced kernels per joint and the joint space only.
+async fn relearn_joints(app: &TestApp, s: &Setup, base: &str) -> Value {
+    let res = app
+        .post(&format!("{base}/relearn"), &s.clinician)
+        .json(&json!({ "options": { "kernels": 12, "layout": "equal", "spaces": ["joint"] } }))
+        .send()
+        .await
+        .unwrap();
+    let status = res.status();
+    let relearned: Value = res.json().await.unwrap();
+    assert_eq!(status, 201, "{relearned}");
+    relearned
+}
+
+#[tokio::test]
+async fn an_upload_is_learned_and_read_back() {
+    let (app, s, base, created) = uploaded("Lifecycle upload").await;
     let subtasks = created["subtasks"].as_array().unwrap();
     assert_eq!(
         subtasks.len(),
@@ -44,24 +69,18 @@ async fn upload_summary_plan_export_erase() {
     assert_eq!(created["parameter_bytes"].as_u64().unwrap(), bytes);
     assert!(created["database_bytes"].as_u64().unwrap() > bytes);
 
-    // Read it back.
-    let summary: Value = app
-        .get(&base, &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let summary = app.json(&base, &s.clinician).await;
     assert_eq!(summary["primitive_id"], created["primitive_id"]);
     assert_eq!(summary["subtasks"], created["subtasks"]);
+}
 
+#[tokio::test]
+async fn a_plan_to_a_new_goal_is_the_same_in_json_csv_and_f32() {
+    let (app, s, base, _) = uploaded("Lifecycle plan").await;
     // Plan from a new start to a new goal (the bridge's key).
-    let start = [0.05, 0.35, 0.02, -1.1, 0.05, 0.55, 0.05];
-    let goal = [0.1, 0.25, 0.05, -1.25, -0.05, 0.65, -0.05];
     let res = app
         .post(&format!("{base}/plan"), &s.bridge)
-        .json(&json!({ "start": start, "goal": goal, "dt": 0.01 }))
+        .json(&json!({ "start": START, "goal": GOAL, "dt": 0.01 }))
         .send()
         .await
         .unwrap();
@@ -73,16 +92,16 @@ async fn upload_summary_plan_export_erase() {
     let last: Vec<f64> = serde_json::from_value(pos[pos.len() - 1].clone()).unwrap();
     for j in 0..7 {
         assert!(
-            (first[j] - start[j]).abs() < 1e-9,
+            (first[j] - START[j]).abs() < 1e-9,
             "joint {j} starts at {} not {}",
             first[j],
-            start[j]
+            START[j]
         );
         assert!(
-            (last[j] - goal[j]).abs() < 0.01,
+            (last[j] - GOAL[j]).abs() < 0.01,
             "joint {j} ends at {} not {}",
             last[j],
-            goal[j]
+            GOAL[j]
         );
     }
     assert_eq!(plan["subtask_starts"].as_array().unwrap().len(), 2);
@@ -92,8 +111,8 @@ async fn upload_summary_plan_export_erase() {
     // The same plan as CSV and as raw f32, with the time step and columns stated.
     let q = format!(
         "{base}/plan?start={}&goal={}&dt=0.01",
-        start.map(|v| v.to_string()).join(","),
-        goal.map(|v| v.to_string()).join(",")
+        START.map(|v| v.to_string()).join(","),
+        GOAL.map(|v| v.to_string()).join(",")
     );
     let res = app
         .get(&q, &s.bridge)
@@ -123,7 +142,7 @@ async fn upload_summary_plan_export_erase() {
     let raw = res.bytes().await.unwrap();
     assert_eq!(raw.len(), 4 * ncol * pos.len());
     let j1 = f32::from_le_bytes(raw[4..8].try_into().unwrap());
-    assert!((j1 as f64 - start[0]).abs() < 1e-6);
+    assert!((j1 as f64 - START[0]).abs() < 1e-6);
     // Every cell of the raw table is the CSV's, row by row in the same column order.
     let cells: Vec<f64> = csv
         .lines()
@@ -142,7 +161,11 @@ async fn upload_summary_plan_export_erase() {
         .await
         .unwrap();
     assert_eq!(problem(res, 406).await, "not_acceptable");
+}
 
+#[tokio::test]
+async fn cartesian_plans_start_where_asked_and_bad_starts_are_refused() {
+    let (app, s, base, _) = uploaded("Lifecycle cartesian").await;
     // Cartesian plan from the recorded start.
     let res = app
         .get(&format!("{base}/plan?space=cartesian"), &s.bridge)
@@ -160,7 +183,7 @@ async fn upload_summary_plan_export_erase() {
     // A Cartesian plan from the robot's current joints starts at their flange pose.
     let res = app
         .post(&format!("{base}/plan"), &s.bridge)
-        .json(&json!({ "space": "cartesian", "start_joints": start }))
+        .json(&json!({ "space": "cartesian", "start_joints": START }))
         .send()
         .await
         .unwrap();
@@ -168,7 +191,7 @@ async fn upload_summary_plan_export_erase() {
     let cart: Value = res.json().await.unwrap();
     assert_eq!(status, 200, "{cart}");
     let p0: Vec<f64> = serde_json::from_value(cart["position"][0].clone()).unwrap();
-    let fk = dmp_planner::kinematics::forward::pose_from_joints(&start);
+    let fk = dmp_planner::kinematics::forward::pose_from_joints(&START);
     assert!(
         (p0[0] - fk.position.x).abs() < 1e-9 && (p0[2] - fk.position.z).abs() < 1e-9,
         "{p0:?}"
@@ -177,7 +200,7 @@ async fn upload_summary_plan_export_erase() {
     let dot = p0[3] * q.w + p0[4] * q.i + p0[5] * q.j + p0[6] * q.k;
     assert!(dot.abs() > 1.0 - 1e-9, "orientation {p0:?} vs {q:?}");
 
-    // A start beyond the joint limits is refused.
+    // A start beyond the joint limits is refused, and so is one of the wrong length.
     let res = app
         .post(&format!("{base}/plan"), &s.bridge)
         .json(&json!({ "start": [0.0, 2.2, 0.0, 0.0, 0.0, 0.0, 0.0] }))
@@ -192,8 +215,12 @@ async fn upload_summary_plan_export_erase() {
         .await
         .unwrap();
     assert_eq!(problem(res, 422).await, "invalid_plan_request");
+}
 
-    // The bridge reports an execution.
+#[tokio::test]
+async fn a_relearn_replaces_the_model_from_the_same_demonstration() {
+    let (app, s, base, created) = uploaded("Lifecycle relearn").await;
+    // The bridge reports an execution of the first model.
     let res = app
         .post(&format!("{base}/executions"), &s.bridge)
         .json(&json!({ "outcome": "succeeded" }))
@@ -202,16 +229,7 @@ async fn upload_summary_plan_export_erase() {
         .unwrap();
     assert_eq!(res.status(), 201);
 
-    // Relearn with a fixed kernel count and the joint space only.
-    let res = app
-        .post(&format!("{base}/relearn"), &s.clinician)
-        .json(&json!({ "options": { "kernels": 12, "layout": "equal", "spaces": ["joint"] } }))
-        .send()
-        .await
-        .unwrap();
-    let status = res.status();
-    let relearned: Value = res.json().await.unwrap();
-    assert_eq!(status, 201, "{relearned}");
+    let relearned = relearn_joints(&app, &s, &base).await;
     assert_ne!(relearned["primitive_id"], created["primitive_id"]);
     assert_eq!(relearned["demonstration_id"], created["demonstration_id"]);
     for sub in relearned["subtasks"].as_array().unwrap() {
@@ -220,14 +238,20 @@ async fn upload_summary_plan_export_erase() {
             assert_eq!(d["bytes"], 48, "4 bytes per parameter");
         }
     }
+    // Learned in the joint space only, it has no Cartesian plan.
     let res = app
         .get(&format!("{base}/plan?space=cartesian"), &s.bridge)
         .send()
         .await
         .unwrap();
     assert_eq!(problem(res, 422).await, "invalid_plan_request");
+    let summary = app.json(&base, &s.clinician).await;
+    assert_eq!(summary["primitive_id"], relearned["primitive_id"]);
+}
 
-    // A CSV upload of another task.
+#[tokio::test]
+async fn csv_and_f32_uploads_learn_other_tasks_and_bad_ones_are_refused() {
+    let (app, s, _, _) = uploaded("Lifecycle formats").await;
     let res = app
         .post(
             &format!(
@@ -244,22 +268,16 @@ async fn upload_summary_plan_export_erase() {
     let status = res.status();
     let body = res.text().await.unwrap();
     assert_eq!(status, 201, "{body}");
-    let detail: Value = app
-        .get(&format!("/v1/patients/{}", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    assert_eq!(detail["tasks"].as_array().unwrap().len(), 2, "{detail}");
+    let detail = app
+        .json(&format!("/v1/patients/{}", s.patient), &s.clinician)
+        .await;
     let tasks: Vec<&str> = detail["tasks"]
         .as_array()
         .unwrap()
         .iter()
         .map(|t| t["task"].as_str().unwrap())
         .collect();
-    assert_eq!(tasks, ["drinking", "pouring"]);
+    assert_eq!(tasks, ["drinking", "pouring"], "{detail}");
 
     // A raw little-endian f32 upload: rows of 7 joints, the time step in a header.
     let (_, rows) = crate::support::trial(100.0, 0.0);
@@ -268,14 +286,9 @@ async fn upload_summary_plan_export_erase() {
         .flatten()
         .flat_map(|v| (*v as f32).to_le_bytes())
         .collect();
+    let eating = format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient);
     let res = app
-        .post(
-            &format!(
-                "/v1/patients/{}/tasks/eating/demonstrations?kernels=10&spaces=joint",
-                s.patient
-            ),
-            &s.clinician,
-        )
+        .post(&format!("{eating}?kernels=10&spaces=joint"), &s.clinician)
         .header("content-type", "application/octet-stream")
         .header("x-time-step", "0.01")
         .body(raw.clone())
@@ -286,10 +299,7 @@ async fn upload_summary_plan_export_erase() {
     let body = res.text().await.unwrap();
     assert_eq!(status, 201, "{body}");
     let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient),
-            &s.clinician,
-        )
+        .post(&eating, &s.clinician)
         .header("content-type", "application/octet-stream")
         .body(raw[..raw.len() - 3].to_vec())
         .send()
@@ -297,10 +307,7 @@ async fn upload_summary_plan_export_erase() {
         .unwrap();
     assert_eq!(problem(res, 400).await, "malformed_body", "no x-time-step");
     let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient),
-            &s.clinician,
-        )
+        .post(&eating, &s.clinician)
         .header("content-type", "application/octet-stream")
         .header("x-time-step", "0.01")
         .body(raw[..raw.len() - 3].to_vec())
@@ -308,8 +315,16 @@ async fn upload_summary_plan_export_erase() {
         .await
         .unwrap();
     assert_eq!(problem(res, 422).await, "ragged_array", "a partial row");
+    let detail = app
+        .json(&format!("/v1/patients/{}", s.patient), &s.clinician)
+        .await;
+    assert_eq!(detail["tasks"].as_array().unwrap().len(), 3, "{detail}");
+}
 
-    // Export: a SQLite file holding the primitives as f32 blobs.
+#[tokio::test]
+async fn the_export_is_a_sqlite_file_with_f32_weights_and_the_raw_trials() {
+    let (app, s, base, _) = uploaded("Lifecycle export").await;
+    let relearned = relearn_joints(&app, &s, &base).await;
     let res = app
         .get(&format!("/v1/patients/{}/export", s.patient), &s.clinician)
         .send()
@@ -333,7 +348,7 @@ async fn upload_summary_plan_export_erase() {
     .fetch_one(&pool)
     .await
     .unwrap();
-    assert_eq!(n, 14);
+    assert_eq!(n, 14, "two subtasks of 7 joints");
     assert_eq!(
         blob_bytes,
         4 * kernels,
@@ -343,10 +358,28 @@ async fn upload_summary_plan_export_erase() {
         .fetch_one(&pool)
         .await
         .unwrap();
-    assert_eq!(trials, 7, "raw trials are kept");
+    assert_eq!(trials, 5, "the upload's raw trials are kept");
     pool.close().await;
+}
 
-    // Erase: the data are gone, the patient is unknown, the audit log says who did it.
+#[tokio::test]
+async fn erasure_removes_everything_and_the_audit_log_says_who() {
+    let (app, s, base, _) = uploaded("Lifecycle erase").await;
+    app.json(&base, &s.clinician).await;
+    let res = app
+        .get(&format!("{base}/plan"), &s.bridge)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    relearn_joints(&app, &s, &base).await;
+    let res = app
+        .get(&format!("/v1/patients/{}/export", s.patient), &s.clinician)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+
     assert!(app.patient_data_exists(&s.clinic, &s.patient).await);
     let res = app
         .delete(&format!("/v1/patients/{}", s.patient), &s.clinician)
@@ -366,14 +399,7 @@ async fn upload_summary_plan_export_erase() {
         .await
         .unwrap();
     assert_eq!(problem(res, 404).await, "unknown_patient");
-    let audit: Value = app
-        .get("/v1/audit", &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let audit = app.json("/v1/audit", &s.clinician).await;
     let actions: Vec<&str> = audit["entries"]
         .as_array()
         .unwrap()

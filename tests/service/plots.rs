@@ -5,6 +5,10 @@ use crate::support::{lasa_as_joints, problem, spawn_app, TestApp};
 use serde_json::Value;
 use std::time::Duration;
 
+/// How long a background learn of one LASA shape may take before the test fails: generous,
+/// it only turns a learn that never ends into a failure that says so.
+const LEARN_WITHIN: Duration = Duration::from_secs(120);
+
 struct Svg {
     text: String,
 }
@@ -451,22 +455,14 @@ async fn a_background_learn_reports_progress_then_the_summary() {
     let first: Value = res.json().await.unwrap();
     assert_eq!(first["state"], "running");
 
-    let mut seen = Vec::new();
-    let job = loop {
-        let job: Value = app
-            .get(&location, &s.clinician)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
-        seen.push(job["done"].as_u64().unwrap());
-        if job["state"] != "running" {
-            break job;
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    };
+    let seen = std::sync::Mutex::new(Vec::new());
+    let job = app
+        .json_until(&location, &s.clinician, LEARN_WITHIN, |job| {
+            seen.lock().unwrap().push(job["done"].as_u64().unwrap());
+            job["state"] != "running"
+        })
+        .await;
+    let seen = seen.into_inner().unwrap();
     assert_eq!(job["state"], "succeeded", "{job}");
     // 7 joints and one Cartesian space, one subtask.
     assert_eq!(job["total"], 8);
@@ -517,20 +513,11 @@ async fn a_background_learn_reports_progress_then_the_summary() {
         .unwrap();
     assert_eq!(res.status(), 202);
     let location = res.headers()["location"].to_str().unwrap().to_string();
-    let job = loop {
-        let job: Value = app
-            .get(&location, &s.clinician)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
-        if job["state"] != "running" {
-            break job;
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    };
+    let job = app
+        .json_until(&location, &s.clinician, LEARN_WITHIN, |job| {
+            job["state"] != "running"
+        })
+        .await;
     assert_eq!(job["state"], "failed");
     assert_eq!(job["error"]["status"], 422);
     assert_eq!(job["error"]["code"], "learning_failed");

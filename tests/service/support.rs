@@ -170,6 +170,29 @@ impl TestApp {
         res.json().await.unwrap()
     }
 
+    /// GETs `path` with `key` every 20 ms until `done` accepts the JSON body, and returns it;
+    /// fails the test after `within`, showing the last body (no test waits without a bound).
+    pub async fn json_until(
+        &self,
+        path: &str,
+        key: &str,
+        within: Duration,
+        done: impl Fn(&Value) -> bool,
+    ) -> Value {
+        let deadline = tokio::time::Instant::now() + within;
+        loop {
+            let v = self.json(path, key).await;
+            if done(&v) {
+                return v;
+            }
+            assert!(
+                tokio::time::Instant::now() < deadline,
+                "{path}: not done within {within:?}, last: {v}"
+            );
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
     /// [`Self::clinic_setup`] with the patient's `drinking` learned from two trials.
     pub async fn learned_setup(&self, name: &str) -> Setup {
         let s = self.clinic_setup(name).await;

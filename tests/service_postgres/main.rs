@@ -51,6 +51,9 @@ mod limits;
 #[path = "../service/plan_grid.rs"]
 mod plan_grid;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/plots.rs"]
+mod plots;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/postgres_db.rs"]
 mod postgres_db;
 #[cfg(dmp_postgres_tests)]
