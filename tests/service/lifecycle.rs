@@ -15,30 +15,34 @@ async fn uploaded(clinic: &str) -> (TestApp, Setup, String, Value) {
     let app = spawn_app().await;
     let s = app.clinic_setup(clinic).await;
     let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
-    let res = app
-        .post(&format!("{base}/demonstrations"), &s.clinician)
-        .json(&upload_json(5))
-        .send()
-        .await
-        .unwrap();
-    let status = res.status();
-    let created: Value = res.json().await.unwrap();
-    assert_eq!(status, 201, "{created}");
+    let created = app
+        .post_json(
+            &format!("{base}/demonstrations"),
+            &s.clinician,
+            &upload_json(5),
+            201,
+        )
+        .await;
     (app, s, base, created)
 }
 
 /// Relearns `base` with 12 equally spaced kernels per joint and the joint space only.
 async fn relearn_joints(app: &TestApp, s: &Setup, base: &str) -> Value {
+    let options = json!({ "options": { "kernels": 12, "layout": "equal", "spaces": ["joint"] } });
+    app.post_json(&format!("{base}/relearn"), &s.clinician, &options, 201)
+        .await
+}
+
+/// The patient's export, a SQLite file.
+async fn export(app: &TestApp, s: &Setup) -> Vec<u8> {
     let res = app
-        .post(&format!("{base}/relearn"), &s.clinician)
-        .json(&json!({ "options": { "kernels": 12, "layout": "equal", "spaces": ["joint"] } }))
+        .get(&format!("/v1/patients/{}/export", s.patient), &s.clinician)
         .send()
         .await
         .unwrap();
-    let status = res.status();
-    let relearned: Value = res.json().await.unwrap();
-    assert_eq!(status, 201, "{relearned}");
-    relearned
+    assert_eq!(res.status(), 200);
+    assert_eq!(res.headers()["content-type"], "application/vnd.sqlite3");
+    res.bytes().await.unwrap().to_vec()
 }
 
 #[tokio::test]
@@ -325,14 +329,7 @@ async fn csv_and_f32_uploads_learn_other_tasks_and_bad_ones_are_refused() {
 async fn the_export_is_a_sqlite_file_with_f32_weights_and_the_raw_trials() {
     let (app, s, base, _) = uploaded("Lifecycle export").await;
     let relearned = relearn_joints(&app, &s, &base).await;
-    let res = app
-        .get(&format!("/v1/patients/{}/export", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
-    assert_eq!(res.headers()["content-type"], "application/vnd.sqlite3");
-    let file = res.bytes().await.unwrap();
+    let file = export(&app, &s).await;
     assert!(file.starts_with(b"SQLite format 3\0"));
     let path = app.dir.path().join("exported.db");
     std::fs::write(&path, &file).unwrap();
@@ -373,12 +370,7 @@ async fn erasure_removes_everything_and_the_audit_log_says_who() {
         .unwrap();
     assert_eq!(res.status(), 200);
     relearn_joints(&app, &s, &base).await;
-    let res = app
-        .get(&format!("/v1/patients/{}/export", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    export(&app, &s).await;
 
     assert!(app.patient_data_exists(&s.clinic, &s.patient).await);
     let res = app

@@ -170,6 +170,15 @@ impl TestApp {
         res.json().await.unwrap()
     }
 
+    /// POSTs `body` as JSON to `path` with `key`; the answer must have `status`; its JSON body.
+    pub async fn post_json(&self, path: &str, key: &str, body: &Value, status: u16) -> Value {
+        let res = self.post(path, key).json(body).send().await.unwrap();
+        let got = res.status();
+        let answer: Value = res.json().await.unwrap();
+        assert_eq!(got, status, "POST {path}: {answer}");
+        answer
+    }
+
     /// GETs `path` with `key` every 20 ms until `done` accepts the JSON body, and returns it;
     /// fails the test after `within`, showing the last body (no test waits without a bound).
     pub async fn json_until(
