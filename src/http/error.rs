@@ -216,7 +216,7 @@ impl ApiError {
 impl From<StorageError> for ApiError {
     fn from(e: StorageError) -> Self {
         match e {
-            StorageError::NotFound(what) => ApiError::not_found(what),
+            StorageError::NotFound(what) => ApiError::not_found(what.as_str()),
             StorageError::Conflict(m) => ApiError::Conflict(m),
             StorageError::Invalid(m) => ApiError::invalid(
                 crate::service::fields::INVALID_FIELD,

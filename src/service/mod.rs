@@ -99,7 +99,7 @@ impl AppState {
             config,
             metrics: metrics::handle(),
             writes: TaskTracker::new(),
-            models: learning::ModelCache::default(),
+            models: learning::ModelCache,
             learn_jobs: learn_jobs::LearnJobs::default(),
             abandon: CancellationToken::new(),
         }))

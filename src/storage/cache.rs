@@ -1,5 +1,8 @@
-//! What a backend keeps in memory between requests: verified keys, and on PostgreSQL the
-//! current models of tasks. Both backends use this one cache type.
+//! What a backend keeps in memory between requests: verified keys ([`KeyCache`]) and the
+//! models of tasks ([`ModelCache`]). Both backends use these, and the service keeps what it
+//! derives from a model (its rebuilt primitives) in the model itself ([`Derived`]), so there
+//! is one place a model is cached and one place it is dropped: on a write of its task (an
+//! upload, a relearn) and on the erasure of its patient.
 //!
 //! A value read from the database is kept only if nothing was invalidated while it was being
 //! read: the cache counts its invalidations (its *generation*), a reader takes the count
@@ -11,11 +14,12 @@
 //! A cache holds at most `capacity` entries; a fill beyond that empties it first (the working
 //! set of a deployment is its active patients' tasks, far fewer).
 
-use crate::storage::{Result, StoredKey};
+use crate::storage::{Result, StoredKey, StoredModel};
+use std::any::Any;
 use std::collections::HashMap;
 use std::future::Future;
 use std::hash::Hash;
-use std::sync::RwLock;
+use std::sync::{Arc, OnceLock, RwLock};
 use uuid::Uuid;
 
 struct Inner<K, V> {
@@ -118,6 +122,121 @@ impl<K: Hash + Eq, V: Clone> Cache<K, V> {
         let mut inner = self.inner.write().expect("lock");
         inner.generation += 1;
         inner.map.clear();
+    }
+}
+
+/// A task of a patient of a clinic: what models are cached by.
+pub type TaskKey = (Uuid, Uuid, String);
+
+/// The newest model of every demonstration of a task, newest first.
+pub type ModelSet = Arc<Vec<Arc<StoredModel>>>;
+
+/// The models of tasks a backend serves from memory: the current model of a task
+/// ([`crate::storage::Storage::current_model`]) and the newest model of each of its
+/// demonstrations ([`crate::storage::Storage::task_models`]).
+pub struct ModelCache {
+    current: Cache<TaskKey, Arc<StoredModel>>,
+    sets: Cache<TaskKey, ModelSet>,
+}
+
+impl ModelCache {
+    pub fn new(capacity: usize) -> Self {
+        ModelCache {
+            current: Cache::new(capacity),
+            sets: Cache::new(capacity),
+        }
+    }
+
+    /// The current model of a task, cached or `load`ed ([`Cache::get_or_load`]).
+    pub async fn current<F>(
+        &self,
+        key: TaskKey,
+        usable: bool,
+        load: F,
+    ) -> Result<Option<Arc<StoredModel>>>
+    where
+        F: Future<Output = Result<Option<Arc<StoredModel>>>>,
+    {
+        self.current.get_or_load(key, usable, |_| true, load).await
+    }
+
+    /// The models of every demonstration of a task, cached or `load`ed.
+    pub async fn set<F>(&self, key: TaskKey, usable: bool, load: F) -> Result<Option<ModelSet>>
+    where
+        F: Future<Output = Result<Option<ModelSet>>>,
+    {
+        self.sets.get_or_load(key, usable, |_| true, load).await
+    }
+
+    /// A model of the task was stored: drop what is cached of it, and keep `stored` as its
+    /// current model if the writer knows it (loads in flight will not keep what they read).
+    pub fn task_changed(&self, key: &TaskKey, stored: Option<Arc<StoredModel>>) {
+        self.current.remove(key);
+        self.sets.remove(key);
+        if let Some(m) = stored {
+            self.current.insert(key.clone(), m);
+        }
+    }
+
+    /// The patient was erased: drop every model of theirs.
+    pub fn patient_erased(&self, clinic: Uuid, patient: Uuid) {
+        let of = |k: &TaskKey| k.0 == clinic && k.1 == patient;
+        self.current.remove_where(of);
+        self.sets.remove_where(of);
+    }
+
+    /// Drop everything (a replica that may have missed invalidations).
+    pub fn clear(&self) {
+        self.current.clear();
+        self.sets.clear();
+    }
+
+    /// Is anything of this patient's cached? (For tests of erasure.)
+    pub fn holds_patient(&self, clinic: Uuid, patient: Uuid) -> bool {
+        let of = |k: &TaskKey| k.0 == clinic && k.1 == patient;
+        self.current.any_key(of) || self.sets.any_key(of)
+    }
+}
+
+impl<K: Hash + Eq, V: Clone> Cache<K, V> {
+    fn any_key(&self, f: impl Fn(&K) -> bool) -> bool {
+        self.inner.read().expect("lock").map.keys().any(f)
+    }
+}
+
+/// What the service derives from a stored model (its primitives rebuilt for the core), kept
+/// with the model, so that it lives exactly as long as the model stays cached. Storage never
+/// looks inside: the type is the service's. Not part of what a model is: two models compare
+/// equal whatever each has derived.
+#[derive(Default, Clone)]
+pub struct Derived(OnceLock<Arc<dyn Any + Send + Sync>>);
+
+impl Derived {
+    /// What was derived, if it was, and is a `T`.
+    pub fn get<T: Any + Send + Sync>(&self) -> Option<Arc<T>> {
+        self.0.get()?.clone().downcast::<T>().ok()
+    }
+
+    /// Keep `value` unless something was derived first; returns what is kept.
+    pub fn get_or_set<T: Any + Send + Sync>(&self, value: Arc<T>) -> Arc<T> {
+        let _ = self.0.set(value.clone());
+        self.get::<T>().unwrap_or(value)
+    }
+}
+
+impl std::fmt::Debug for Derived {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.get().is_some() {
+            "Derived(..)"
+        } else {
+            "Derived(none)"
+        })
+    }
+}
+
+impl PartialEq for Derived {
+    fn eq(&self, _: &Derived) -> bool {
+        true
     }
 }
 

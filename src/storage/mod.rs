@@ -16,6 +16,7 @@ pub mod read_audit;
 pub mod records;
 pub mod robot_jobs;
 pub mod robot_links;
+pub mod rows;
 pub mod sqlite;
 
 use async_trait::async_trait;
@@ -241,6 +242,8 @@ pub struct StoredModel {
     pub task: String,
     pub created_at: String,
     pub model: LearnedModel,
+    /// What the service rebuilt from `model`, kept while the model is cached.
+    pub derived: cache::Derived,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -299,11 +302,48 @@ pub struct Execution {
     pub notes: Option<String>,
 }
 
+/// What a lookup did not find.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Missing {
+    Patient,
+    Task,
+    Clinic,
+    Key,
+    Demonstration,
+    Activity,
+    /// A robot job (an execution or a recording).
+    Execution,
+    DataDirectory,
+    DatabaseFile,
+}
+
+impl Missing {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Missing::Patient => "patient",
+            Missing::Task => "task",
+            Missing::Clinic => "clinic",
+            Missing::Key => "key",
+            Missing::Demonstration => "demonstration",
+            Missing::Activity => "activity",
+            Missing::Execution => "execution",
+            Missing::DataDirectory => "data directory",
+            Missing::DatabaseFile => "database file",
+        }
+    }
+}
+
+impl std::fmt::Display for Missing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum StorageError {
     /// The thing does not exist, or belongs to another clinic (indistinguishable on purpose).
     #[error("{0} not found")]
-    NotFound(&'static str),
+    NotFound(Missing),
     #[error("{0}")]
     Conflict(String),
     /// A value the database refuses to store (PostgreSQL's data exceptions, SQLSTATE class
@@ -439,7 +479,7 @@ pub trait Storage: Send + Sync + 'static {
     ) -> Result<std::sync::Arc<StoredModel>>;
     /// The newest model of every demonstration of a task, newest first: the lookup table of
     /// demonstrations recorded at several object positions (served from memory after the
-    /// first read). `NotFound("task")` when the task has none.
+    /// first read). `NotFound(Missing::Task)` when the task has none.
     async fn task_models(
         &self,
         clinic: Uuid,
@@ -456,7 +496,7 @@ pub trait Storage: Send + Sync + 'static {
         name: &str,
         definition: &serde_json::Value,
     ) -> Result<(ActivityRecord, bool)>;
-    /// One activity definition; `NotFound("activity")` if the clinic has none by that name.
+    /// One activity definition; `NotFound(Missing::Activity)` if the clinic has none by that name.
     async fn get_activity(&self, clinic: Uuid, name: &str) -> Result<ActivityRecord>;
     async fn list_activities(&self, clinic: Uuid) -> Result<Vec<ActivityRecord>>;
 
@@ -493,7 +533,7 @@ pub trait Storage: Send + Sync + 'static {
         clinic: Uuid,
         job: &robot_jobs::RobotJob,
     ) -> Result<()>;
-    /// A job of the clinic (`NotFound("execution")` for any other id).
+    /// A job of the clinic (`NotFound(Missing::Execution)` for any other id).
     async fn get_robot_job(&self, clinic: Uuid, id: Uuid) -> Result<robot_jobs::RobotJob>;
     /// The jobs of `robot` not in one of the `terminal` states, oldest first.
     async fn robot_work(

@@ -402,3 +402,52 @@ async fn erasure_removes_everything_and_the_audit_log_says_who() {
         assert!(actions.contains(&a), "no {a} in {actions:?}");
     }
 }
+
+/// The model a plan of `base` was made from.
+async fn planned_from(app: &TestApp, s: &Setup, base: &str) -> Value {
+    let plan = app.json(&format!("{base}/plan"), &s.bridge).await;
+    plan["selection"]["primitive_id"].clone()
+}
+
+#[tokio::test]
+async fn a_relearned_or_recreated_task_never_plans_from_a_cached_model() {
+    let (app, mut s, base, created) = uploaded("Lifecycle stale").await;
+    // Planned twice: the second plan is served from the cached model.
+    for _ in 0..2 {
+        assert_eq!(planned_from(&app, &s, &base).await, created["primitive_id"]);
+    }
+    let relearned = relearn_joints(&app, &s, &base).await;
+    assert_ne!(relearned["primitive_id"], created["primitive_id"]);
+    assert_eq!(
+        planned_from(&app, &s, &base).await,
+        relearned["primitive_id"]
+    );
+
+    // Erased, then a patient made again and the same task uploaded again.
+    let res = app
+        .delete(&format!("/v1/patients/{}", s.patient), &s.clinician)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 204);
+    let res = app
+        .get(&format!("{base}/plan"), &s.bridge)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(problem(res, 404).await, "unknown_patient");
+    s.patient = app.create_patient(&s.clinician).await;
+    let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
+    let again = app
+        .post_json(
+            &format!("{base}/demonstrations"),
+            &s.clinician,
+            &upload_json(4),
+            201,
+        )
+        .await;
+    for old in [&created["primitive_id"], &relearned["primitive_id"]] {
+        assert_ne!(&again["primitive_id"], old);
+    }
+    assert_eq!(planned_from(&app, &s, &base).await, again["primitive_id"]);
+}

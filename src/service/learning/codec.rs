@@ -8,9 +8,7 @@ use crate::http::error::ApiError;
 use crate::storage::{DimensionModel, LearnedModel, Space, SpaceModel, StoredModel};
 use serde::Serialize;
 use serde_json::{json, Value};
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
-use uuid::Uuid;
+use std::sync::Arc;
 
 fn weights_f32(w: &[f64]) -> Vec<f32> {
     w.iter().map(|&v| v as f32).collect()
@@ -232,26 +230,18 @@ pub fn compile(model: &LearnedModel) -> Result<Compiled, ApiError> {
     Ok(Compiled { subtasks, binding })
 }
 
-/// Rebuilt models by primitive id. Primitive ids are never reused, so entries never go stale;
-/// the cache is only bounded.
+/// Rebuilds stored models, once each: what is rebuilt is kept with the stored model
+/// ([`crate::storage::cache::Derived`]), in storage's one model cache, and dropped with it
+/// when the task is written or its patient erased.
 #[derive(Default)]
-pub struct ModelCache {
-    map: Mutex<HashMap<Uuid, Arc<Compiled>>>,
-}
-
-const CACHED_MODELS: usize = 1024;
+pub struct ModelCache;
 
 impl ModelCache {
     pub fn get(&self, model: &StoredModel) -> Result<Arc<Compiled>, ApiError> {
-        if let Some(c) = self.map.lock().expect("lock").get(&model.primitive_id) {
-            return Ok(c.clone());
+        if let Some(c) = model.derived.get::<Compiled>() {
+            return Ok(c);
         }
         let compiled = Arc::new(compile(&model.model)?);
-        let mut map = self.map.lock().expect("lock");
-        if map.len() >= CACHED_MODELS {
-            map.clear();
-        }
-        map.insert(model.primitive_id, compiled.clone());
-        Ok(compiled)
+        Ok(model.derived.get_or_set(compiled))
     }
 }

@@ -2,36 +2,22 @@
 //! function runs inside a clinic transaction ([`super::tx`]) and names the clinic as well.
 
 use super::audit::{self, Log};
+use super::glue::{bind, params};
+use crate::storage::rows::{self, ACTIVITY_COLUMNS};
+use crate::storage::Missing;
 use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
-use sqlx::postgres::PgRow;
-use sqlx::{PgConnection, Row};
+use sqlx::PgConnection;
 use uuid::Uuid;
-
-fn record(r: &PgRow) -> Result<ActivityRecord> {
-    let definition: &str = r.get(1);
-    Ok(ActivityRecord {
-        name: r.get(0),
-        definition: serde_json::from_str(definition).map_err(|_| {
-            StorageError::Internal("the database holds a malformed activity definition".into())
-        })?,
-        created_at: r.get(2),
-        updated_at: r.get(3),
-    })
-}
 
 /// Insert a definition as it was, times included (for `dmp-planner migrate`).
 pub async fn insert(conn: &mut PgConnection, clinic: Uuid, a: &ActivityRecord) -> Result<()> {
-    sqlx::query(
-        "INSERT INTO activities (clinic_id, name, definition, created_at, updated_at) \
-         VALUES ($1, $2, $3, $4, $5)",
-    )
-    .bind(clinic)
-    .bind(&a.name)
-    .bind(a.definition.to_string())
-    .bind(&a.created_at)
-    .bind(&a.updated_at)
-    .execute(conn)
-    .await?;
+    let sql = format!(
+        "INSERT INTO activities (clinic_id, {ACTIVITY_COLUMNS}) VALUES ($1, {})",
+        params(2, 4)
+    );
+    bind(sqlx::query(&sql).bind(clinic), rows::activity_values(a))
+        .execute(conn)
+        .await?;
     Ok(())
 }
 
@@ -65,7 +51,7 @@ pub async fn put(
     .await;
     match written {
         Err(sqlx::Error::Database(d)) if d.is_foreign_key_violation() => {
-            return Err(StorageError::NotFound("clinic"))
+            return Err(StorageError::NotFound(Missing::Clinic))
         }
         other => other?,
     };
@@ -90,26 +76,24 @@ pub async fn put(
     ))
 }
 
-const COLUMNS: &str = "name, definition, created_at, updated_at";
-
 pub async fn get(conn: &mut PgConnection, clinic: Uuid, name: &str) -> Result<ActivityRecord> {
     let row = sqlx::query(&format!(
-        "SELECT {COLUMNS} FROM activities WHERE clinic_id = $1 AND name = $2"
+        "SELECT {ACTIVITY_COLUMNS} FROM activities WHERE clinic_id = $1 AND name = $2"
     ))
     .bind(clinic)
     .bind(name)
     .fetch_optional(conn)
     .await?
-    .ok_or(StorageError::NotFound("activity"))?;
-    record(&row)
+    .ok_or(StorageError::NotFound(Missing::Activity))?;
+    rows::activity(&row)
 }
 
 pub async fn list(conn: &mut PgConnection, clinic: Uuid) -> Result<Vec<ActivityRecord>> {
-    let rows = sqlx::query(&format!(
-        "SELECT {COLUMNS} FROM activities WHERE clinic_id = $1 ORDER BY name"
+    let found = sqlx::query(&format!(
+        "SELECT {ACTIVITY_COLUMNS} FROM activities WHERE clinic_id = $1 ORDER BY name"
     ))
     .bind(clinic)
     .fetch_all(conn)
     .await?;
-    rows.iter().map(record).collect()
+    found.iter().map(rows::activity).collect()
 }

@@ -7,10 +7,10 @@
 use super::tx::{self, Mode};
 use crate::storage::audit_chain;
 use crate::storage::read_audit::{write_each, ReadRun, ReadSink};
+use crate::storage::rows::{self, AUDIT_COLUMNS};
 use crate::storage::{now, Actor, AuditEntry, Result};
 use async_trait::async_trait;
-use sqlx::postgres::PgRow;
-use sqlx::{PgConnection, PgPool, Row};
+use sqlx::{PgConnection, PgPool};
 use uuid::Uuid;
 
 /// Where an audit row goes.
@@ -78,31 +78,16 @@ pub async fn append_event(conn: &mut PgConnection, log: Log, e: &Event<'_>) -> R
     Ok(())
 }
 
-fn entry(r: &PgRow) -> AuditEntry {
-    AuditEntry {
-        seq: r.get(0),
-        at: r.get(1),
-        actor: r.get(2),
-        role: r.get(3),
-        action: r.get(4),
-        resource: r.get(5),
-        request_id: r.get(6),
-        detail: r.get(7),
-        hash: r.get::<Option<Vec<u8>>, _>(8).map(hex::encode),
-    }
-}
-
 pub async fn list(
     conn: &mut PgConnection,
     log: Log,
     after: i64,
     limit: u32,
 ) -> Result<Vec<AuditEntry>> {
-    const COLUMNS: &str = "seq, at, actor, role, action, resource, request_id, detail, hash";
-    let rows = match log {
+    let found = match log {
         Log::Operators => {
             sqlx::query(&format!(
-                "SELECT {COLUMNS} FROM operator_audit WHERE seq > $1 ORDER BY seq LIMIT $2"
+                "SELECT {AUDIT_COLUMNS} FROM operator_audit WHERE seq > $1 ORDER BY seq LIMIT $2"
             ))
             .bind(after)
             .bind(i64::from(limit))
@@ -111,7 +96,7 @@ pub async fn list(
         }
         Log::Clinic(clinic) => {
             sqlx::query(&format!(
-            "SELECT {COLUMNS} FROM audit WHERE clinic_id = $3 AND seq > $1 ORDER BY seq LIMIT $2"
+            "SELECT {AUDIT_COLUMNS} FROM audit WHERE clinic_id = $3 AND seq > $1 ORDER BY seq LIMIT $2"
         ))
             .bind(after)
             .bind(i64::from(limit))
@@ -120,7 +105,7 @@ pub async fn list(
             .await?
         }
     };
-    Ok(rows.iter().map(entry).collect())
+    found.iter().map(rows::audit_entry).collect()
 }
 
 /// Every row of a log, oldest first, read in pages.

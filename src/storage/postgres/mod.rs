@@ -26,6 +26,7 @@ pub mod activities;
 pub mod audit;
 pub mod changes;
 pub mod connect;
+mod glue;
 mod keys;
 pub mod patient;
 pub mod records;
@@ -33,11 +34,13 @@ mod robot_jobs;
 mod robot_links;
 pub mod tx;
 
-use crate::storage::cache::{unrevoked, Cache, KeyCache};
+use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
 use crate::storage::read_audit::ReadAudit;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::robot_jobs::{JobPatch, RobotJob};
+use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
 use crate::storage::sqlite::records::write_patient_file;
+use crate::storage::Missing;
 use crate::storage::{
     now, ActivityRecord, Actor, AuditEntry, Clinic, Demonstration, Execution, KeyRecord,
     LearnedModel, Outcome, Patient, Result, Role, Storage, StorageError, StoredKey, StoredModel,
@@ -48,7 +51,7 @@ use audit::Log;
 use changes::{Change, Changes, Invalidate};
 use patient::Scope;
 use sqlx::postgres::PgConnectOptions;
-use sqlx::{PgPool, Row};
+use sqlx::PgPool;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -85,18 +88,10 @@ const LISTENER_START: std::time::Duration = std::time::Duration::from_secs(5);
 /// Entries of each cache per replica; beyond this a cache starts over.
 const CACHE_ENTRIES: usize = 4096;
 
-/// A task of a patient of a clinic: what a current model is cached by.
-type TaskKey = (Uuid, Uuid, String);
-
-type ModelSet = Arc<Vec<Arc<StoredModel>>>;
-
 /// What a replica keeps in memory; [`changes`] drops what changes.
 struct Caches {
     keys: KeyCache,
-    /// The current model of a task ([`Storage::current_model`]).
-    models: Cache<TaskKey, Arc<StoredModel>>,
-    /// The newest model of every demonstration of a task ([`Storage::task_models`]).
-    model_sets: Cache<TaskKey, ModelSet>,
+    models: ModelCache,
 }
 
 impl Invalidate for Caches {
@@ -109,21 +104,15 @@ impl Invalidate for Caches {
                 task,
             } => {
                 let key = (*clinic, *patient, task.clone());
-                self.models.remove(&key);
-                self.model_sets.remove(&key);
+                self.models.task_changed(&key, None);
             }
-            Change::Patient { clinic, patient } => {
-                let of = |k: &TaskKey| k.0 == *clinic && k.1 == *patient;
-                self.models.remove_where(of);
-                self.model_sets.remove_where(of);
-            }
+            Change::Patient { clinic, patient } => self.models.patient_erased(*clinic, *patient),
         }
     }
 
     fn clear(&self) {
         self.keys.clear();
         self.models.clear();
-        self.model_sets.clear();
     }
 }
 
@@ -152,8 +141,7 @@ impl PostgresStorage {
         tokio::fs::create_dir_all(&config.export_dir).await?;
         let caches = Arc::new(Caches {
             keys: KeyCache::new(CACHE_ENTRIES),
-            models: Cache::new(CACHE_ENTRIES),
-            model_sets: Cache::new(CACHE_ENTRIES),
+            models: ModelCache::new(CACHE_ENTRIES),
         });
         let changes = Changes::start(&config.connect, caches.clone());
         if !changes.ready(LISTENER_START).await {
@@ -207,7 +195,9 @@ impl PostgresStorage {
             .bind(clinic)
             .fetch_optional(conn)
             .await?;
-        found.map(|_| ()).ok_or(StorageError::NotFound("clinic"))
+        found
+            .map(|_| ())
+            .ok_or(StorageError::NotFound(Missing::Clinic))
     }
 
     async fn append_clinic_audit(
@@ -241,7 +231,7 @@ impl PostgresStorage {
             Some(d) => patient::insert_demonstration(&mut tx, s, d).await?,
             None => match patient::demonstration_task(&mut tx, s, demonstration).await? {
                 Some(t) if t == task => {}
-                _ => return Err(StorageError::NotFound("demonstration")),
+                _ => return Err(StorageError::NotFound(Missing::Demonstration)),
             },
         }
         let (primitive_id, created_at) =
@@ -272,6 +262,7 @@ impl PostgresStorage {
             task: task.to_string(),
             created_at,
             model: model.clone(),
+            derived: Default::default(),
         })
     }
 
@@ -404,18 +395,9 @@ impl Storage for PostgresStorage {
 
     async fn list_clinics(&self) -> Result<Vec<Clinic>> {
         self.check_open()?;
-        let rows =
-            sqlx::query("SELECT id, name, created_at FROM clinics ORDER BY created_at, name")
-                .fetch_all(&self.pool)
-                .await?;
-        Ok(rows
-            .iter()
-            .map(|r| Clinic {
-                id: r.get(0),
-                name: r.get(1),
-                created_at: r.get(2),
-            })
-            .collect())
+        let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics ORDER BY created_at, name");
+        let found = sqlx::query(&sql).fetch_all(&self.pool).await?;
+        found.iter().map(rows::clinic).collect()
     }
 
     async fn clinic_exists(&self, clinic: Uuid) -> Result<bool> {
@@ -485,7 +467,7 @@ impl Storage for PostgresStorage {
         .execute(&mut *tx)
         .await?;
         if done.rows_affected() == 0 {
-            return Err(StorageError::NotFound("key"));
+            return Err(StorageError::NotFound(Missing::Key));
         }
         audit::append(
             &mut tx,
@@ -532,18 +514,16 @@ impl Storage for PostgresStorage {
             created_at: now(),
         };
         let mut tx = self.begin(clinic, Mode::Write).await?;
-        let inserted = sqlx::query(
-            "INSERT INTO patients (clinic_id, id, label, created_at) VALUES ($1, $2, $3, $4)",
-        )
-        .bind(clinic)
-        .bind(p.id)
-        .bind(&p.label)
-        .bind(&p.created_at)
-        .execute(&mut *tx)
-        .await;
+        let sql = format!(
+            "INSERT INTO patients (clinic_id, {PATIENT_COLUMNS}) VALUES ($1, {})",
+            glue::params(2, 3)
+        );
+        let inserted = glue::bind(sqlx::query(&sql).bind(clinic), rows::patient_values(&p))
+            .execute(&mut *tx)
+            .await;
         match inserted {
             Err(sqlx::Error::Database(d)) if d.is_foreign_key_violation() => {
-                return Err(StorageError::NotFound("clinic"))
+                return Err(StorageError::NotFound(Missing::Clinic))
             }
             other => other?,
         };
@@ -562,43 +542,31 @@ impl Storage for PostgresStorage {
 
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
-        let rows = sqlx::query(
-            "SELECT id, label, created_at FROM patients WHERE clinic_id = $1 ORDER BY created_at, id",
-        )
-        .bind(clinic)
-        .fetch_all(&mut *tx)
-        .await?;
-        Ok(rows
-            .iter()
-            .map(|r| Patient {
-                id: r.get(0),
-                label: r.get(1),
-                created_at: r.get(2),
-            })
-            .collect())
+        let sql = format!(
+            "SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 ORDER BY created_at, id"
+        );
+        let found = sqlx::query(&sql).bind(clinic).fetch_all(&mut *tx).await?;
+        found.iter().map(rows::patient).collect()
     }
 
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
-        let row =
-            sqlx::query("SELECT label, created_at FROM patients WHERE clinic_id = $1 AND id = $2")
-                .bind(clinic)
-                .bind(patient)
-                .fetch_optional(&mut *tx)
-                .await?
-                .ok_or(StorageError::NotFound("patient"))?;
-        Ok(Patient {
-            id: patient,
-            label: row.get(0),
-            created_at: row.get(1),
-        })
+        let sql =
+            format!("SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 AND id = $2");
+        let row = sqlx::query(&sql)
+            .bind(clinic)
+            .bind(patient)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or(StorageError::NotFound(Missing::Patient))?;
+        rows::patient(&row)
     }
 
     async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64> {
         let s = scope(clinic, patient);
         let mut tx = self.begin(clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         patient::stored_bytes(&mut tx, s).await
     }
@@ -613,7 +581,7 @@ impl Storage for PostgresStorage {
             .execute(&mut *tx)
             .await?;
         if done.rows_affected() == 0 {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         audit::append(
             &mut tx,
@@ -636,7 +604,7 @@ impl Storage for PostgresStorage {
         let records = {
             let mut tx = self.begin(clinic, Mode::Read).await?;
             if !patient::exists(&mut tx, s).await? {
-                return Err(StorageError::NotFound("patient"));
+                return Err(StorageError::NotFound(Missing::Patient));
             }
             records::read_patient(&mut tx, s).await?
         };
@@ -702,7 +670,7 @@ impl Storage for PostgresStorage {
         let s = scope(clinic, patient);
         let mut tx = self.begin(clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         patient::latest_demonstration(&mut tx, s, task).await
     }
@@ -711,7 +679,7 @@ impl Storage for PostgresStorage {
         let s = scope(clinic, patient);
         let mut tx = self.begin(clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         patient::list_tasks(&mut tx, s).await
     }
@@ -732,9 +700,9 @@ impl Storage for PostgresStorage {
         let key = (clinic, patient, task.to_string());
         self.caches
             .models
-            .get_or_load(key, self.changes.fresh(), |_| true, load)
+            .current(key, self.changes.fresh(), load)
             .await?
-            .ok_or(StorageError::NotFound("task"))
+            .ok_or(StorageError::NotFound(Missing::Task))
     }
 
     async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
@@ -742,17 +710,17 @@ impl Storage for PostgresStorage {
             let s = scope(clinic, patient);
             let mut tx = self.begin(clinic, Mode::Read).await?;
             if !patient::exists(&mut tx, s).await? {
-                return Err(StorageError::NotFound("patient"));
+                return Err(StorageError::NotFound(Missing::Patient));
             }
             let models = patient::task_models(&mut tx, s, task).await?;
             Ok(Some(Arc::new(models.into_iter().map(Arc::new).collect())))
         };
         let key = (clinic, patient, task.to_string());
         self.caches
-            .model_sets
-            .get_or_load(key, self.changes.fresh(), |_| true, load)
+            .models
+            .set(key, self.changes.fresh(), load)
             .await?
-            .ok_or(StorageError::NotFound("task"))
+            .ok_or(StorageError::NotFound(Missing::Task))
     }
 
     async fn put_activity(
@@ -833,7 +801,7 @@ impl Storage for PostgresStorage {
         let s = scope(clinic, patient);
         let mut tx = self.begin(clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         patient::list_executions(&mut tx, s, task).await
     }
@@ -863,7 +831,7 @@ impl Storage for PostgresStorage {
         let mut tx = self.begin(clinic, Mode::Read).await?;
         robot_jobs::get(&mut tx, clinic, id, false)
             .await?
-            .ok_or(StorageError::NotFound("execution"))
+            .ok_or(StorageError::NotFound(Missing::Execution))
     }
 
     async fn robot_work(
@@ -892,12 +860,12 @@ impl Storage for PostgresStorage {
         if history.is_some() {
             let patient = robot_jobs::patient_of(&mut tx, clinic, id)
                 .await?
-                .ok_or(StorageError::NotFound("execution"))?;
+                .ok_or(StorageError::NotFound(Missing::Execution))?;
             patient::lock(&mut tx, scope(clinic, patient)).await?;
         }
         let mut job = robot_jobs::get(&mut tx, clinic, id, true)
             .await?
-            .ok_or(StorageError::NotFound("execution"))?;
+            .ok_or(StorageError::NotFound(Missing::Execution))?;
         check(&job).map_err(StorageError::Conflict)?;
         let before = job.state.clone();
         patch.apply(&mut job);

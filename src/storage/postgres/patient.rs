@@ -3,11 +3,14 @@
 //! SQLite patient file, each keyed by (clinic, patient) first. Every function runs inside a
 //! clinic transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
+use super::glue::{bind, params};
 use crate::storage::blob;
 use crate::storage::records::PrimitiveRecord;
+use crate::storage::rows::{self, StoredRow};
+use crate::storage::Missing;
 use crate::storage::{
-    now, Demonstration, DimensionModel, Execution, LearnedModel, Outcome, RawTrial, Result, Space,
-    SpaceModel, StorageError, StoredModel, SubtaskModel, TaskListing,
+    now, Demonstration, DimensionModel, Execution, LearnedModel, Result, StorageError, StoredModel,
+    TaskListing,
 };
 use sqlx::postgres::PgRow;
 use sqlx::{PgConnection, Row};
@@ -18,10 +21,6 @@ use uuid::Uuid;
 pub struct Scope {
     pub clinic: Uuid,
     pub patient: Uuid,
-}
-
-fn corrupt(what: &str) -> StorageError {
-    StorageError::Internal(format!("the database holds a malformed {what}"))
 }
 
 /// Does the patient exist? Read inside the caller's transaction.
@@ -45,7 +44,7 @@ pub async fn lock(conn: &mut PgConnection, s: Scope) -> Result<()> {
     if exists(conn, s).await? {
         Ok(())
     } else {
-        Err(StorageError::NotFound("patient"))
+        Err(StorageError::NotFound(Missing::Patient))
     }
 }
 
@@ -65,41 +64,25 @@ pub async fn insert_demonstration(
     s: Scope,
     demo: &Demonstration,
 ) -> Result<()> {
-    let boundaries = demo
-        .boundaries
-        .as_ref()
-        .map(|b| serde_json::to_string(b).expect("lists of f64 serialise"));
-    let objects = demo.objects.as_ref().map(|o| o.to_string());
-    sqlx::query(
-        "INSERT INTO demonstrations (clinic_id, patient_id, id, task, created_at, boundaries, objects, trial_count) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
-    )
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(demo.id)
-    .bind(&demo.task)
-    .bind(&demo.created_at)
-    .bind(boundaries)
-    .bind(objects)
-    .bind(demo.trials.len() as i32)
-    .execute(&mut *conn)
-    .await?;
-    for (idx, t) in demo.trials.iter().enumerate() {
-        sqlx::query(
-            "INSERT INTO trials (clinic_id, patient_id, demonstration_id, idx, samples, joint_names, times, joints, pose) \
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
-        )
-        .bind(s.clinic)
-        .bind(s.patient)
-        .bind(demo.id)
-        .bind(idx as i32)
-        .bind(t.times.len() as i32)
-        .bind(serde_json::to_string(&t.joint_names).expect("names serialise"))
-        .bind(blob::f64_to_le(&t.times))
-        .bind(blob::rows7_to_le(&t.joints))
-        .bind(t.pose.as_ref().map(|p| blob::rows7_to_le(p)))
+    let sql = format!(
+        "INSERT INTO demonstrations (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
+        rows::DEMONSTRATION_INSERT_COLUMNS,
+        params(3, 6)
+    );
+    let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
+    bind(q, rows::demonstration_values(demo)?)
         .execute(&mut *conn)
         .await?;
+    let sql = format!(
+        "INSERT INTO trials (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
+        rows::TRIAL_INSERT_COLUMNS,
+        params(3, 7)
+    );
+    for (idx, t) in demo.trials.iter().enumerate() {
+        let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
+        bind(q, rows::trial_values(demo.id, idx, t)?)
+            .execute(&mut *conn)
+            .await?;
     }
     Ok(())
 }
@@ -149,47 +132,41 @@ pub async fn insert_primitive(
     head: &PrimitiveHead<'_>,
     model: &LearnedModel,
 ) -> Result<()> {
-    sqlx::query(
-        "INSERT INTO primitives (clinic_id, patient_id, id, task, demonstration_id, created_at, options, seq, activity) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
-    )
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(head.id)
-    .bind(head.task)
-    .bind(head.demonstration)
-    .bind(head.created_at)
-    .bind(model.options.to_string())
-    .bind(head.seq)
-    .bind(model.activity.as_ref().map(|a| a.to_string()))
-    .execute(&mut *conn)
-    .await?;
+    let sql = format!(
+        "INSERT INTO primitives (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
+        rows::PRIMITIVE_COLUMNS,
+        params(3, 7)
+    );
+    let values = rows::primitive_values(
+        head.id,
+        head.task,
+        head.demonstration,
+        head.created_at,
+        head.seq,
+        model,
+    );
+    let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
+    bind(q, values).execute(&mut *conn).await?;
+    let subtask_sql = format!(
+        "INSERT INTO subtasks (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
+        rows::SUBTASK_INSERT_COLUMNS,
+        params(3, 4)
+    );
+    let space_sql = format!(
+        "INSERT INTO spaces (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
+        rows::SPACE_INSERT_COLUMNS,
+        params(3, 4)
+    );
     for (s_idx, sub) in model.subtasks.iter().enumerate() {
-        sqlx::query(
-            "INSERT INTO subtasks (clinic_id, patient_id, primitive_id, idx, t_start, t_end) \
-             VALUES ($1, $2, $3, $4, $5, $6)",
-        )
-        .bind(s.clinic)
-        .bind(s.patient)
-        .bind(head.id)
-        .bind(s_idx as i32)
-        .bind(sub.t_start)
-        .bind(sub.t_end)
-        .execute(&mut *conn)
-        .await?;
-        for sp in &sub.spaces {
-            sqlx::query(
-                "INSERT INTO spaces (clinic_id, patient_id, primitive_id, subtask_idx, space, meta) \
-                 VALUES ($1, $2, $3, $4, $5, $6)",
-            )
-            .bind(s.clinic)
-            .bind(s.patient)
-            .bind(head.id)
-            .bind(s_idx as i32)
-            .bind(sp.space.as_str())
-            .bind(sp.meta.to_string())
+        let q = sqlx::query(&subtask_sql).bind(s.clinic).bind(s.patient);
+        bind(q, rows::subtask_values(head.id, s_idx, sub)?)
             .execute(&mut *conn)
             .await?;
+        for sp in &sub.spaces {
+            let q = sqlx::query(&space_sql).bind(s.clinic).bind(s.patient);
+            bind(q, rows::space_values(head.id, s_idx, sp)?)
+                .execute(&mut *conn)
+                .await?;
         }
         insert_dimensions(conn, s, head.id, s_idx as i32, &sub.dimensions).await?;
     }
@@ -254,87 +231,55 @@ pub async fn demonstration_task(
     .await?)
 }
 
-const DEMONSTRATION_COLUMNS: &str = "id, task, created_at, boundaries, objects";
-
 pub async fn latest_demonstration(
     conn: &mut PgConnection,
     s: Scope,
     task: &str,
 ) -> Result<Demonstration> {
     let row = sqlx::query(&format!(
-        "SELECT {DEMONSTRATION_COLUMNS} FROM demonstrations \
+        "SELECT {} FROM demonstrations \
          WHERE clinic_id = $1 AND patient_id = $2 AND task = $3 \
-         ORDER BY created_at DESC, ord DESC LIMIT 1"
+         ORDER BY created_at DESC, ord DESC LIMIT 1",
+        rows::DEMONSTRATION_COLUMNS
     ))
     .bind(s.clinic)
     .bind(s.patient)
     .bind(task)
     .fetch_optional(&mut *conn)
     .await?
-    .ok_or(StorageError::NotFound("task"))?;
+    .ok_or(StorageError::NotFound(Missing::Task))?;
     demonstration(conn, s, &row).await
 }
 
 /// Every demonstration of the patient with its trials, in the order they were stored.
 pub async fn all_demonstrations(conn: &mut PgConnection, s: Scope) -> Result<Vec<Demonstration>> {
-    let rows = sqlx::query(&format!(
-        "SELECT {DEMONSTRATION_COLUMNS} FROM demonstrations \
-         WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord"
+    let heads = sqlx::query(&format!(
+        "SELECT {} FROM demonstrations WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord",
+        rows::DEMONSTRATION_COLUMNS
     ))
     .bind(s.clinic)
     .bind(s.patient)
     .fetch_all(&mut *conn)
     .await?;
-    let mut all = Vec::with_capacity(rows.len());
-    for row in &rows {
+    let mut all = Vec::with_capacity(heads.len());
+    for row in &heads {
         all.push(demonstration(conn, s, row).await?);
     }
     Ok(all)
 }
 
 async fn demonstration(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result<Demonstration> {
-    let id: Uuid = row.get(0);
-    let boundaries: Option<String> = row.get(3);
-    let objects: Option<String> = row.get(4);
-    let trial_rows = sqlx::query(
-        "SELECT joint_names, times, joints, pose FROM trials \
+    let trials = sqlx::query(&format!(
+        "SELECT {} FROM trials \
          WHERE clinic_id = $1 AND patient_id = $2 AND demonstration_id = $3 ORDER BY idx",
-    )
+        rows::TRIAL_COLUMNS
+    ))
     .bind(s.clinic)
     .bind(s.patient)
-    .bind(id)
+    .bind(row.id(0)?)
     .fetch_all(conn)
     .await?;
-    let mut trials = Vec::with_capacity(trial_rows.len());
-    for r in trial_rows {
-        let names: String = r.get(0);
-        let times: Vec<u8> = r.get(1);
-        let joints: Vec<u8> = r.get(2);
-        let pose: Option<Vec<u8>> = r.get(3);
-        trials.push(RawTrial {
-            joint_names: serde_json::from_str(&names).map_err(|_| corrupt("trial"))?,
-            times: blob::f64_from_le(&times).ok_or_else(|| corrupt("trial"))?,
-            joints: blob::rows7_from_le(&joints).ok_or_else(|| corrupt("trial"))?,
-            pose: match pose {
-                None => None,
-                Some(p) => Some(blob::rows7_from_le(&p).ok_or_else(|| corrupt("trial"))?),
-            },
-        });
-    }
-    Ok(Demonstration {
-        id,
-        task: row.get(1),
-        created_at: row.get(2),
-        boundaries: match boundaries {
-            None => None,
-            Some(b) => Some(serde_json::from_str(&b).map_err(|_| corrupt("boundary list"))?),
-        },
-        objects: match objects {
-            None => None,
-            Some(o) => Some(serde_json::from_str(&o).map_err(|_| corrupt("object list"))?),
-        },
-        trials,
-    })
+    rows::demonstration(row, &trials)
 }
 
 /// The current primitive of a task: its id, or why there is none (no such patient, or no
@@ -352,12 +297,10 @@ pub async fn current_primitive_id(conn: &mut PgConnection, s: Scope, task: &str)
     .bind(task)
     .fetch_optional(conn)
     .await?
-    .ok_or(StorageError::NotFound("patient"))?;
+    .ok_or(StorageError::NotFound(Missing::Patient))?;
     row.get::<Option<Uuid>, _>(0)
-        .ok_or(StorageError::NotFound("task"))
+        .ok_or(StorageError::NotFound(Missing::Task))
 }
-
-const PRIMITIVE_COLUMNS: &str = "id, demonstration_id, created_at, options, task, seq, activity";
 
 pub async fn primitive_by_id(
     conn: &mut PgConnection,
@@ -365,41 +308,43 @@ pub async fn primitive_by_id(
     id: Uuid,
 ) -> Result<PrimitiveRecord> {
     let row = sqlx::query(&format!(
-        "SELECT {PRIMITIVE_COLUMNS} FROM primitives WHERE clinic_id = $1 AND patient_id = $2 AND id = $3"
+        "SELECT {} FROM primitives WHERE clinic_id = $1 AND patient_id = $2 AND id = $3",
+        rows::PRIMITIVE_COLUMNS
     ))
     .bind(s.clinic)
     .bind(s.patient)
     .bind(id)
     .fetch_optional(&mut *conn)
     .await?
-    .ok_or(StorageError::NotFound("task"))?;
+    .ok_or(StorageError::NotFound(Missing::Task))?;
     primitive(conn, s, &row).await
 }
 
-/// The newest primitive of every demonstration of `task`, newest first; `NotFound("task")`
+/// The newest primitive of every demonstration of `task`, newest first; `NotFound(Missing::Task)`
 /// when there is none.
 pub async fn task_models(
     conn: &mut PgConnection,
     s: Scope,
     task: &str,
 ) -> Result<Vec<StoredModel>> {
-    let rows = sqlx::query(&format!(
-        "SELECT {PRIMITIVE_COLUMNS} FROM primitives p \
+    let heads = sqlx::query(&format!(
+        "SELECT {} FROM primitives p \
          WHERE clinic_id = $1 AND patient_id = $2 AND task = $3 AND seq = \
            (SELECT MAX(q.seq) FROM primitives q WHERE q.clinic_id = p.clinic_id \
               AND q.patient_id = p.patient_id AND q.demonstration_id = p.demonstration_id) \
-         ORDER BY seq DESC"
+         ORDER BY seq DESC",
+        rows::PRIMITIVE_COLUMNS
     ))
     .bind(s.clinic)
     .bind(s.patient)
     .bind(task)
     .fetch_all(&mut *conn)
     .await?;
-    if rows.is_empty() {
-        return Err(StorageError::NotFound("task"));
+    if heads.is_empty() {
+        return Err(StorageError::NotFound(Missing::Task));
     }
-    let mut out = Vec::with_capacity(rows.len());
-    for row in &rows {
+    let mut out = Vec::with_capacity(heads.len());
+    for row in &heads {
         out.push(primitive(conn, s, row).await?.stored);
     }
     Ok(out)
@@ -407,117 +352,52 @@ pub async fn task_models(
 
 /// Every primitive of the patient, every task, oldest first.
 pub async fn all_primitives(conn: &mut PgConnection, s: Scope) -> Result<Vec<PrimitiveRecord>> {
-    let rows = sqlx::query(&format!(
-        "SELECT {PRIMITIVE_COLUMNS} FROM primitives WHERE clinic_id = $1 AND patient_id = $2 ORDER BY seq"
+    let heads = sqlx::query(&format!(
+        "SELECT {} FROM primitives WHERE clinic_id = $1 AND patient_id = $2 ORDER BY seq",
+        rows::PRIMITIVE_COLUMNS
     ))
     .bind(s.clinic)
     .bind(s.patient)
     .fetch_all(&mut *conn)
     .await?;
-    let mut all = Vec::with_capacity(rows.len());
-    for row in &rows {
+    let mut all = Vec::with_capacity(heads.len());
+    for row in &heads {
         all.push(primitive(conn, s, row).await?);
     }
     Ok(all)
 }
 
+/// A primitive from its row and its subtask, space and dimension rows.
 async fn primitive(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result<PrimitiveRecord> {
-    let id: Uuid = row.get(0);
-    let options: String = row.get(3);
-    let activity: Option<String> = row.get(6);
-    let subtask_rows = sqlx::query(
-        "SELECT t_start, t_end FROM subtasks \
-         WHERE clinic_id = $1 AND patient_id = $2 AND primitive_id = $3 ORDER BY idx",
-    )
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(id)
-    .fetch_all(&mut *conn)
-    .await?;
-    let mut subtasks: Vec<SubtaskModel> = subtask_rows
-        .iter()
-        .map(|r| SubtaskModel {
-            t_start: r.get(0),
-            t_end: r.get(1),
-            spaces: Vec::new(),
-            dimensions: Vec::new(),
-        })
-        .collect();
-    let spaces = sqlx::query(
-        "SELECT subtask_idx, space, meta FROM spaces \
-         WHERE clinic_id = $1 AND patient_id = $2 AND primitive_id = $3 ORDER BY subtask_idx, space DESC",
-    )
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(id)
-    .fetch_all(&mut *conn)
-    .await?;
-    for r in spaces {
-        let s_idx: i32 = r.get(0);
-        let space: String = r.get(1);
-        let meta: String = r.get(2);
-        subtasks
-            .get_mut(s_idx as usize)
-            .ok_or_else(|| corrupt("space row"))?
-            .spaces
-            .push(SpaceModel {
-                space: Space::parse(&space).ok_or_else(|| corrupt("space"))?,
-                meta: serde_json::from_str(&meta).map_err(|_| corrupt("space metadata"))?,
-            });
+    let id = row.id(0)?;
+    let mut parts = Vec::with_capacity(3);
+    for (columns, table, order) in [
+        (rows::SUBTASK_COLUMNS, "subtasks", "idx"),
+        (rows::SPACE_COLUMNS, "spaces", "subtask_idx, space DESC"),
+        (
+            rows::DIMENSION_COLUMNS,
+            "dimensions",
+            "subtask_idx, space DESC, idx",
+        ),
+    ] {
+        let sql = format!(
+            "SELECT {columns} FROM {table} \
+             WHERE clinic_id = $1 AND patient_id = $2 AND primitive_id = $3 ORDER BY {order}"
+        );
+        parts.push(
+            sqlx::query(&sql)
+                .bind(s.clinic)
+                .bind(s.patient)
+                .bind(id)
+                .fetch_all(&mut *conn)
+                .await?,
+        );
     }
-    let dims = sqlx::query(
-        "SELECT subtask_idx, space, idx, name, kernels, weights, meta, nde_max, nde_rms, msi, normaliser \
-         FROM dimensions WHERE clinic_id = $1 AND patient_id = $2 AND primitive_id = $3 \
-         ORDER BY subtask_idx, space DESC, idx",
-    )
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(id)
-    .fetch_all(&mut *conn)
-    .await?;
-    for r in dims {
-        let s_idx: i32 = r.get(0);
-        let space: String = r.get(1);
-        let weights: Vec<u8> = r.get(5);
-        let meta: String = r.get(6);
-        subtasks
-            .get_mut(s_idx as usize)
-            .ok_or_else(|| corrupt("dimension row"))?
-            .dimensions
-            .push(DimensionModel {
-                space: Space::parse(&space).ok_or_else(|| corrupt("space"))?,
-                index: r.get::<i32, _>(2) as usize,
-                name: r.get(3),
-                kernels: r.get::<i32, _>(4) as usize,
-                weights: blob::f32_from_le(&weights).ok_or_else(|| corrupt("weight blob"))?,
-                meta: serde_json::from_str(&meta).map_err(|_| corrupt("dimension metadata"))?,
-                nde_max: r.get(7),
-                nde_rms: r.get(8),
-                msi: r.get(9),
-                normaliser: r.get(10),
-            });
-    }
-    Ok(PrimitiveRecord {
-        seq: row.get(5),
-        stored: StoredModel {
-            primitive_id: id,
-            demonstration_id: row.get(1),
-            task: row.get(4),
-            created_at: row.get(2),
-            model: LearnedModel {
-                options: serde_json::from_str(&options).map_err(|_| corrupt("options"))?,
-                subtasks,
-                activity: match activity {
-                    None => None,
-                    Some(a) => Some(serde_json::from_str(&a).map_err(|_| corrupt("activity"))?),
-                },
-            },
-        },
-    })
+    rows::primitive(row, &parts[0], &parts[1], &parts[2])
 }
 
 pub async fn list_tasks(conn: &mut PgConnection, s: Scope) -> Result<Vec<TaskListing>> {
-    let rows = sqlx::query(
+    let listed = sqlx::query(
         "SELECT DISTINCT ON (p.task) p.task, p.id, p.demonstration_id, p.created_at, \
            (SELECT COUNT(*) FROM subtasks t WHERE t.clinic_id = p.clinic_id AND t.patient_id = p.patient_id AND t.primitive_id = p.id), \
            (SELECT COALESCE(SUM(length(d.weights)), 0)::bigint FROM dimensions d \
@@ -529,78 +409,49 @@ pub async fn list_tasks(conn: &mut PgConnection, s: Scope) -> Result<Vec<TaskLis
     .bind(s.patient)
     .fetch_all(conn)
     .await?;
-    Ok(rows
-        .iter()
-        .map(|r| TaskListing {
-            task: r.get(0),
-            primitive_id: r.get(1),
-            demonstration_id: r.get(2),
-            learned_at: r.get(3),
-            subtasks: r.get::<i64, _>(4) as usize,
-            parameter_bytes: r.get::<i64, _>(5) as u64,
-        })
-        .collect())
+    listed.iter().map(rows::task_listing).collect()
 }
 
 pub async fn insert_execution(conn: &mut PgConnection, s: Scope, e: &Execution) -> Result<()> {
-    sqlx::query(
-        "INSERT INTO executions (clinic_id, patient_id, id, task, primitive_id, created_at, outcome, notes) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
-    )
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(e.id)
-    .bind(&e.task)
-    .bind(e.primitive_id)
-    .bind(&e.created_at)
-    .bind(e.outcome.as_str())
-    .bind(e.notes.as_deref())
-    .execute(conn)
-    .await?;
+    let sql = format!(
+        "INSERT INTO executions (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
+        rows::EXECUTION_COLUMNS,
+        params(3, 6)
+    );
+    let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
+    bind(q, rows::execution_values(e)).execute(conn).await?;
     Ok(())
 }
-
-const EXECUTION_COLUMNS: &str = "id, primitive_id, created_at, outcome, notes, task";
 
 pub async fn list_executions(
     conn: &mut PgConnection,
     s: Scope,
     task: &str,
 ) -> Result<Vec<Execution>> {
-    let rows = sqlx::query(&format!(
-        "SELECT {EXECUTION_COLUMNS} FROM executions \
-         WHERE clinic_id = $1 AND patient_id = $2 AND task = $3 ORDER BY created_at, ord"
+    let found = sqlx::query(&format!(
+        "SELECT {} FROM executions \
+         WHERE clinic_id = $1 AND patient_id = $2 AND task = $3 ORDER BY created_at, ord",
+        rows::EXECUTION_COLUMNS
     ))
     .bind(s.clinic)
     .bind(s.patient)
     .bind(task)
     .fetch_all(conn)
     .await?;
-    rows.iter().map(execution).collect()
+    found.iter().map(rows::execution).collect()
 }
 
 /// Every execution of the patient, in the order they were reported.
 pub async fn all_executions(conn: &mut PgConnection, s: Scope) -> Result<Vec<Execution>> {
-    let rows = sqlx::query(&format!(
-        "SELECT {EXECUTION_COLUMNS} FROM executions WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord"
+    let found = sqlx::query(&format!(
+        "SELECT {} FROM executions WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord",
+        rows::EXECUTION_COLUMNS
     ))
     .bind(s.clinic)
     .bind(s.patient)
     .fetch_all(conn)
     .await?;
-    rows.iter().map(execution).collect()
-}
-
-fn execution(r: &PgRow) -> Result<Execution> {
-    let outcome: String = r.get(3);
-    Ok(Execution {
-        id: r.get(0),
-        task: r.get(5),
-        primitive_id: r.get(1),
-        created_at: r.get(2),
-        outcome: Outcome::parse(&outcome).ok_or_else(|| corrupt("execution outcome"))?,
-        notes: r.get(4),
-    })
+    found.iter().map(rows::execution).collect()
 }
 
 /// Bytes the patient's rows take (PostgreSQL's own size of each row, TOAST-compressed

@@ -5,12 +5,15 @@
 
 use super::activities;
 use super::audit::{self, Event, Log};
+use super::glue::{bind, params};
 use super::keys;
 use super::patient::{self, PrimitiveHead, Scope};
 use super::robot_jobs;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
-use crate::storage::{Actor, AuditEntry, Clinic, Patient, Result, Role, StorageError};
-use sqlx::{PgConnection, Row};
+use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
+use crate::storage::Missing;
+use crate::storage::{Actor, AuditEntry, Result, Role, StorageError};
+use sqlx::PgConnection;
 use uuid::Uuid;
 
 /// Append audit rows as they were (their `seq` is the target's own: a new number, same order).
@@ -52,32 +55,20 @@ pub async fn write_operators(conn: &mut PgConnection, records: &OperatorRecords)
 
 /// A clinic with its keys, patients and audit log (in a transaction of that clinic).
 pub async fn read_clinic(conn: &mut PgConnection, clinic: Uuid) -> Result<ClinicRecords> {
-    let row = sqlx::query("SELECT name, created_at FROM clinics WHERE id = $1")
+    let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics WHERE id = $1");
+    let row = sqlx::query(&sql)
         .bind(clinic)
         .fetch_optional(&mut *conn)
         .await?
-        .ok_or(StorageError::NotFound("clinic"))?;
-    let patients = sqlx::query(
-        "SELECT id, label, created_at FROM patients WHERE clinic_id = $1 ORDER BY created_at, id",
-    )
-    .bind(clinic)
-    .fetch_all(&mut *conn)
-    .await?
-    .iter()
-    .map(|r| Patient {
-        id: r.get(0),
-        label: r.get(1),
-        created_at: r.get(2),
-    })
-    .collect();
+        .ok_or(StorageError::NotFound(Missing::Clinic))?;
+    let sql = format!(
+        "SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 ORDER BY created_at, id"
+    );
+    let found = sqlx::query(&sql).bind(clinic).fetch_all(&mut *conn).await?;
     Ok(ClinicRecords {
-        clinic: Clinic {
-            id: clinic,
-            name: row.get(0),
-            created_at: row.get(1),
-        },
+        clinic: rows::clinic(&row)?,
+        patients: found.iter().map(rows::patient).collect::<Result<_>>()?,
         keys: keys::all_clinic(conn, clinic).await?,
-        patients,
         audit: audit::whole(conn, Log::Clinic(clinic)).await?,
         robot_jobs: robot_jobs::all(conn, clinic).await?,
         activities: activities::list(conn, clinic).await?,
@@ -89,10 +80,11 @@ pub async fn read_clinic(conn: &mut PgConnection, clinic: Uuid) -> Result<Clinic
 /// is a conflict.
 pub async fn write_clinic(conn: &mut PgConnection, records: &ClinicRecords) -> Result<()> {
     let c = &records.clinic;
-    let inserted = sqlx::query("INSERT INTO clinics (id, name, created_at) VALUES ($1, $2, $3)")
-        .bind(c.id)
-        .bind(&c.name)
-        .bind(&c.created_at)
+    let sql = format!(
+        "INSERT INTO clinics ({CLINIC_COLUMNS}) VALUES ({})",
+        params(1, 3)
+    );
+    let inserted = bind(sqlx::query(&sql), rows::clinic_values(c))
         .execute(&mut *conn)
         .await;
     match inserted {
@@ -107,16 +99,14 @@ pub async fn write_clinic(conn: &mut PgConnection, records: &ClinicRecords) -> R
     for k in &records.keys {
         keys::insert_clinic(conn, c.id, k).await?;
     }
+    let sql = format!(
+        "INSERT INTO patients (clinic_id, {PATIENT_COLUMNS}) VALUES ($1, {})",
+        params(2, 3)
+    );
     for p in &records.patients {
-        sqlx::query(
-            "INSERT INTO patients (clinic_id, id, label, created_at) VALUES ($1, $2, $3, $4)",
-        )
-        .bind(c.id)
-        .bind(p.id)
-        .bind(&p.label)
-        .bind(&p.created_at)
-        .execute(&mut *conn)
-        .await?;
+        bind(sqlx::query(&sql).bind(c.id), rows::patient_values(p))
+            .execute(&mut *conn)
+            .await?;
     }
     for j in &records.robot_jobs {
         robot_jobs::insert(conn, c.id, j).await?;

@@ -2,8 +2,9 @@
 //! inside a clinic transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
 use crate::storage::robot_links::StoredLink;
+use crate::storage::rows::{self, LINK_COLUMNS};
 use crate::storage::Result;
-use sqlx::{PgConnection, Row};
+use sqlx::PgConnection;
 use uuid::Uuid;
 
 /// Replaces `robot`'s report.
@@ -28,15 +29,11 @@ pub async fn put(
 }
 
 pub async fn get(conn: &mut PgConnection, clinic: Uuid, robot: &str) -> Result<Option<StoredLink>> {
-    let row = sqlx::query(
-        "SELECT report, reported_at FROM robot_links WHERE clinic_id = $1 AND robot = $2",
-    )
-    .bind(clinic)
-    .bind(robot)
-    .fetch_optional(conn)
-    .await?;
-    Ok(row.map(|r| StoredLink {
-        report: r.get(0),
-        reported_at: r.get(1),
-    }))
+    let sql = format!("SELECT {LINK_COLUMNS} FROM robot_links WHERE clinic_id = $1 AND robot = $2");
+    let row = sqlx::query(&sql)
+        .bind(clinic)
+        .bind(robot)
+        .fetch_optional(conn)
+        .await?;
+    row.as_ref().map(rows::link).transpose()
 }

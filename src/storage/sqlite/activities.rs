@@ -2,20 +2,9 @@
 
 use super::audit;
 use super::db::Db;
+use crate::storage::rows::{self, ACTIVITY_COLUMNS};
+use crate::storage::Missing;
 use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
-use sqlx::Row;
-
-fn record(r: &sqlx::sqlite::SqliteRow) -> Result<ActivityRecord> {
-    let definition: String = r.get(1);
-    Ok(ActivityRecord {
-        name: r.get(0),
-        definition: serde_json::from_str(&definition).map_err(|_| {
-            StorageError::Internal("catalog holds a malformed activity definition".into())
-        })?,
-        created_at: r.get(2),
-        updated_at: r.get(3),
-    })
-}
 
 /// Create or replace `name` and append its audit row, in one transaction.
 pub async fn put(
@@ -63,31 +52,26 @@ pub async fn put(
 }
 
 pub async fn get(catalog: &Db, name: &str) -> Result<ActivityRecord> {
-    let row = sqlx::query(
-        "SELECT name, definition, created_at, updated_at FROM activities WHERE name = ?",
-    )
+    let row = sqlx::query(&format!(
+        "SELECT {ACTIVITY_COLUMNS} FROM activities WHERE name = ?"
+    ))
     .bind(name)
     .fetch_optional(&catalog.pool)
     .await?
-    .ok_or(StorageError::NotFound("activity"))?;
-    record(&row)
+    .ok_or(StorageError::NotFound(Missing::Activity))?;
+    rows::activity(&row)
 }
 
-/// Every definition of a catalog, by name (for `dmp-planner migrate`).
+/// Every definition of a catalog, by name (for `dmp-planner migrate`, and listed).
 pub async fn all(pool: &sqlx::SqlitePool) -> Result<Vec<ActivityRecord>> {
-    let rows = sqlx::query(
-        "SELECT name, definition, created_at, updated_at FROM activities ORDER BY name",
-    )
+    let found = sqlx::query(&format!(
+        "SELECT {ACTIVITY_COLUMNS} FROM activities ORDER BY name"
+    ))
     .fetch_all(pool)
     .await?;
-    rows.iter().map(record).collect()
+    found.iter().map(rows::activity).collect()
 }
 
 pub async fn list(catalog: &Db) -> Result<Vec<ActivityRecord>> {
-    let rows = sqlx::query(
-        "SELECT name, definition, created_at, updated_at FROM activities ORDER BY name",
-    )
-    .fetch_all(&catalog.pool)
-    .await?;
-    rows.iter().map(record).collect()
+    all(&catalog.pool).await
 }

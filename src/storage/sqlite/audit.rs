@@ -7,8 +7,10 @@
 
 use crate::storage::audit_chain::{self, Fields};
 use crate::storage::read_audit::ReadRun;
+use crate::storage::rows::{self, AUDIT_COLUMNS};
+use crate::storage::Missing;
 use crate::storage::{now, Actor, AuditEntry, Result, StorageError};
-use sqlx::{Row, SqliteConnection, SqlitePool};
+use sqlx::{SqliteConnection, SqlitePool};
 
 /// The log's last row: its number and hash (`None` for an empty log).
 async fn last(conn: &mut SqliteConnection) -> Result<Option<(i64, Option<Vec<u8>>)>> {
@@ -152,28 +154,14 @@ pub async fn append_reads(conn: &mut SqliteConnection, runs: &[ReadRun]) -> Resu
 }
 
 pub async fn list(pool: &SqlitePool, after: i64, limit: u32) -> Result<Vec<AuditEntry>> {
-    let rows = sqlx::query(
-        "SELECT seq, at, actor, role, action, resource, request_id, detail, hash FROM audit \
-         WHERE seq > ? ORDER BY seq LIMIT ?",
-    )
+    let found = sqlx::query(&format!(
+        "SELECT {AUDIT_COLUMNS} FROM audit WHERE seq > ? ORDER BY seq LIMIT ?"
+    ))
     .bind(after)
     .bind(limit as i64)
     .fetch_all(pool)
     .await?;
-    Ok(rows
-        .into_iter()
-        .map(|r| AuditEntry {
-            seq: r.get(0),
-            at: r.get(1),
-            actor: r.get(2),
-            role: r.get(3),
-            action: r.get(4),
-            resource: r.get(5),
-            request_id: r.get(6),
-            detail: r.get(7),
-            hash: r.get::<Option<Vec<u8>>, _>(8).map(hex::encode),
-        })
-        .collect())
+    found.iter().map(rows::audit_entry).collect()
 }
 
 /// Every row of a log, oldest first, read in pages.
@@ -233,7 +221,7 @@ pub async fn seal(pool: &SqlitePool) -> Result<u64> {
 pub async fn verify_data_dir(root: &std::path::Path) -> Result<Vec<audit_chain::LogVerdict>> {
     let mut files = vec![("deployment.db".to_string(), root.join("deployment.db"))];
     if !files[0].1.exists() {
-        return Err(StorageError::NotFound("data directory"));
+        return Err(StorageError::NotFound(Missing::DataDirectory));
     }
     let mut clinics: Vec<std::path::PathBuf> = Vec::new();
     if let Ok(mut dir) = tokio::fs::read_dir(root.join("clinics")).await {

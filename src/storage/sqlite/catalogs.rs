@@ -2,6 +2,7 @@
 //! open databases. Shared with the read-audit writer, hence its own type.
 
 use super::db::{Db, CATALOG};
+use crate::storage::Missing;
 use crate::storage::{Result, StorageError};
 use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
@@ -43,7 +44,7 @@ impl Catalogs {
     /// The catalog of a known clinic, opened (created, migrated) on first use.
     pub async fn get(&self, clinic: Uuid) -> Result<Arc<Db>> {
         if !self.knows(clinic) {
-            return Err(StorageError::NotFound("clinic"));
+            return Err(StorageError::NotFound(Missing::Clinic));
         }
         let mut map = self.open.lock().await;
         if let Some(db) = map.get(&clinic) {

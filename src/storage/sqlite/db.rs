@@ -1,6 +1,7 @@
 //! One SQLite database file: a small pool, WAL, a busy timeout, and writes serialised
 //! in-process so that no request ever sees "database is locked".
 
+use crate::storage::Missing;
 use crate::storage::{Result, StorageError};
 use sqlx::migrate::Migrator;
 use sqlx::sqlite::{
@@ -47,7 +48,7 @@ impl Db {
         max_connections: u32,
     ) -> Result<Db> {
         if !create && !path.exists() {
-            return Err(StorageError::NotFound("database file"));
+            return Err(StorageError::NotFound(Missing::DatabaseFile));
         }
         let options = SqliteConnectOptions::new()
             .filename(path)
@@ -74,12 +75,6 @@ impl Db {
         let guard = self.write.lock().await;
         let tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         Ok(WriteTx { _guard: guard, tx })
-    }
-
-    /// Hold off writers of this file (without a transaction) while a read must not interleave
-    /// with one, e.g. to fill a cache consistently.
-    pub async fn write_lock(&self) -> MutexGuard<'_, ()> {
-        self.write.lock().await
     }
 
     /// Wait for the write in flight, then close every connection.

@@ -18,6 +18,7 @@ mod activities;
 pub mod audit;
 mod catalogs;
 mod db;
+mod glue;
 mod keys;
 mod patient;
 mod read_audit;
@@ -25,7 +26,9 @@ pub mod records;
 mod robot_jobs;
 mod robot_links;
 
-use crate::storage::cache::{unrevoked, KeyCache};
+use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
+use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
+use crate::storage::Missing;
 use crate::storage::{
     now, ActivityRecord, Actor, AuditEntry, Clinic, Demonstration, Execution, KeyRecord,
     LearnedModel, Outcome, Patient, Result, Role, Storage, StorageError, StoredKey, StoredModel,
@@ -35,7 +38,6 @@ use async_trait::async_trait;
 use catalogs::Catalogs;
 use db::{Db, DEPLOYMENT, PATIENT};
 use read_audit::ReadAudit;
-use sqlx::Row;
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -56,21 +58,13 @@ struct PatientHandle {
     /// `true` while the patient exists. Every use holds it shared; erasure holds it
     /// exclusively, so erasure waits for requests in flight and later ones see `false`.
     alive: Arc<RwLock<bool>>,
-    /// Current model per task, filled on first read and dropped on every write of that task.
-    models: std::sync::Mutex<HashMap<String, Arc<StoredModel>>>,
-    /// Newest model of every demonstration per task (the lookup table), likewise.
-    model_sets: std::sync::Mutex<HashMap<String, ModelSet>>,
 }
-
-type ModelSet = Arc<Vec<Arc<StoredModel>>>;
 
 impl PatientHandle {
     fn new(db: Db) -> PatientHandle {
         PatientHandle {
             db,
             alive: Arc::new(RwLock::new(true)),
-            models: std::sync::Mutex::new(HashMap::new()),
-            model_sets: std::sync::Mutex::new(HashMap::new()),
         }
     }
 }
@@ -95,6 +89,8 @@ pub struct SqliteStorage {
     reads: ReadAudit,
     /// Verified keys, dropped on revocation (one process: nothing else revokes them).
     keys: KeyCache,
+    /// Models of tasks, dropped on every write of the task and on erasure of the patient.
+    models: ModelCache,
     patients: Mutex<HashMap<(Uuid, Uuid), Arc<PatientHandle>>>,
     max_open_patients: usize,
     closed: AtomicBool,
@@ -102,6 +98,9 @@ pub struct SqliteStorage {
 
 /// Verified keys kept in memory; beyond this the cache starts over.
 const KEY_CACHE_ENTRIES: usize = 4096;
+
+/// Models of tasks kept in memory (of each kind); beyond this the cache starts over.
+const MODEL_CACHE_ENTRIES: usize = 4096;
 
 fn unique_violation(e: &sqlx::Error) -> bool {
     matches!(e, sqlx::Error::Database(d) if d.is_unique_violation())
@@ -132,6 +131,7 @@ impl SqliteStorage {
             reads: ReadAudit::start(catalogs.clone(), crate::storage::read_audit::LINGER),
             catalogs,
             keys: KeyCache::new(KEY_CACHE_ENTRIES),
+            models: ModelCache::new(MODEL_CACHE_ENTRIES),
             patients: Mutex::new(HashMap::new()),
             max_open_patients: config.max_open_patients.max(1),
             closed: AtomicBool::new(false),
@@ -169,12 +169,12 @@ impl SqliteStorage {
             .fetch_optional(&catalog.pool)
             .await?;
         if exists.is_none() {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         // A row without its file is a patient being erased (the row goes when the erasure
         // commits, just after the file): not found, like the erased patient it is.
         let db = match Db::open(&self.patient_path(clinic, patient), false, &PATIENT, 4).await {
-            Err(StorageError::NotFound(_)) => return Err(StorageError::NotFound("patient")),
+            Err(StorageError::NotFound(_)) => return Err(StorageError::NotFound(Missing::Patient)),
             other => other?,
         };
         let handle = Arc::new(PatientHandle::new(db));
@@ -188,7 +188,7 @@ impl SqliteStorage {
         let handle = self.patient(clinic, patient).await?;
         let guard = handle.alive.clone().read_owned().await;
         if !*guard {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         Ok(LivePatient {
             handle,
@@ -269,12 +269,11 @@ impl SqliteStorage {
             task: task.to_string(),
             created_at,
             model: model.clone(),
+            derived: Default::default(),
         };
-        h.models
-            .lock()
-            .expect("lock")
-            .insert(task.to_string(), Arc::new(stored.clone()));
-        h.model_sets.lock().expect("lock").remove(task);
+        let key = (clinic, patient, task.to_string());
+        self.models
+            .task_changed(&key, Some(Arc::new(stored.clone())));
         Ok(stored)
     }
 }
@@ -390,20 +389,9 @@ impl Storage for SqliteStorage {
 
     async fn list_clinics(&self) -> Result<Vec<Clinic>> {
         self.check_open()?;
-        let rows =
-            sqlx::query("SELECT id, name, created_at FROM clinics ORDER BY created_at, name")
-                .fetch_all(&self.deployment.pool)
-                .await?;
-        rows.iter()
-            .map(|r| {
-                Ok(Clinic {
-                    id: Uuid::parse_str(r.get::<&str, _>(0))
-                        .map_err(|_| StorageError::Internal("malformed clinic id".into()))?,
-                    name: r.get(1),
-                    created_at: r.get(2),
-                })
-            })
-            .collect()
+        let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics ORDER BY created_at, name");
+        let found = sqlx::query(&sql).fetch_all(&self.deployment.pool).await?;
+        found.iter().map(rows::clinic).collect()
     }
 
     async fn clinic_exists(&self, clinic: Uuid) -> Result<bool> {
@@ -463,7 +451,7 @@ impl Storage for SqliteStorage {
                 .execute(&mut *tx.tx)
                 .await?;
         if done.rows_affected() == 0 {
-            return Err(StorageError::NotFound("key"));
+            return Err(StorageError::NotFound(Missing::Key));
         }
         audit::append(&mut tx.tx, actor, "revoke", &format!("keys/{key_id}"), None).await?;
         tx.commit().await?;
@@ -502,10 +490,11 @@ impl Storage for SqliteStorage {
         let db = Db::open(&path, true, &PATIENT, 4).await?;
         let result = async {
             let mut tx = catalog.begin_write().await?;
-            sqlx::query("INSERT INTO patients (id, label, created_at) VALUES (?, ?, ?)")
-                .bind(p.id.to_string())
-                .bind(&p.label)
-                .bind(&p.created_at)
+            let sql = format!(
+                "INSERT INTO patients ({PATIENT_COLUMNS}) VALUES ({})",
+                glue::params(3)
+            );
+            glue::bind(sqlx::query(&sql), rows::patient_values(&p))
                 .execute(&mut *tx.tx)
                 .await?;
             audit::append(
@@ -532,34 +521,20 @@ impl Storage for SqliteStorage {
 
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>> {
         let catalog = self.catalog(clinic).await?;
-        let rows =
-            sqlx::query("SELECT id, label, created_at FROM patients ORDER BY created_at, id")
-                .fetch_all(&catalog.pool)
-                .await?;
-        rows.iter()
-            .map(|r| {
-                Ok(Patient {
-                    id: Uuid::parse_str(r.get::<&str, _>(0))
-                        .map_err(|_| StorageError::Internal("malformed patient id".into()))?,
-                    label: r.get(1),
-                    created_at: r.get(2),
-                })
-            })
-            .collect()
+        let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients ORDER BY created_at, id");
+        let found = sqlx::query(&sql).fetch_all(&catalog.pool).await?;
+        found.iter().map(rows::patient).collect()
     }
 
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {
         let catalog = self.catalog(clinic).await?;
-        let row = sqlx::query("SELECT label, created_at FROM patients WHERE id = ?")
+        let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients WHERE id = ?");
+        let row = sqlx::query(&sql)
             .bind(patient.to_string())
             .fetch_optional(&catalog.pool)
             .await?
-            .ok_or(StorageError::NotFound("patient"))?;
-        Ok(Patient {
-            id: patient,
-            label: row.get(0),
-            created_at: row.get(1),
-        })
+            .ok_or(StorageError::NotFound(Missing::Patient))?;
+        rows::patient(&row)
     }
 
     async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64> {
@@ -579,7 +554,7 @@ impl Storage for SqliteStorage {
         let h = self.patient(clinic, patient).await?;
         let mut alive = h.alive.write().await;
         if !*alive {
-            return Err(StorageError::NotFound("patient"));
+            return Err(StorageError::NotFound(Missing::Patient));
         }
         let mut tx = catalog.begin_write().await?;
         sqlx::query("DELETE FROM patients WHERE id = ?")
@@ -599,6 +574,7 @@ impl Storage for SqliteStorage {
         *alive = false;
         h.db.close().await;
         self.patients.lock().await.remove(&(clinic, patient));
+        self.models.patient_erased(clinic, patient);
         remove_db_files(&h.db.path).await?;
         tx.commit().await
     }
@@ -664,7 +640,7 @@ impl Storage for SqliteStorage {
             let h = self.patient(clinic, patient).await?;
             match patient::demonstration_task(&h.db.pool, demonstration).await? {
                 Some(t) if t == task => {}
-                _ => return Err(StorageError::NotFound("demonstration")),
+                _ => return Err(StorageError::NotFound(Missing::Demonstration)),
             }
         }
         self.store_model(
@@ -702,36 +678,26 @@ impl Storage for SqliteStorage {
         task: &str,
     ) -> Result<Arc<StoredModel>> {
         let h = self.live_patient(clinic, patient).await?;
-        if let Some(m) = h.models.lock().expect("lock").get(task) {
-            return Ok(m.clone());
-        }
-        let m = Arc::new(patient::current_model(&h.db.pool, task).await?);
-        let mut cache = h.models.lock().expect("lock");
-        // A write that landed meanwhile put a newer model in; keep that one.
-        Ok(cache.entry(task.to_string()).or_insert(m).clone())
+        let load = async {
+            let m = patient::current_model(&h.db.pool, task).await?;
+            Ok(Some(Arc::new(m)))
+        };
+        self.models
+            .current((clinic, patient, task.to_string()), true, load)
+            .await?
+            .ok_or(StorageError::NotFound(Missing::Task))
     }
 
     async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
         let h = self.live_patient(clinic, patient).await?;
-        if let Some(m) = h.model_sets.lock().expect("lock").get(task) {
-            return Ok(m.clone());
-        }
-        // Read under the write lock, so that no write of this task can land between the read
-        // and the cache fill (a write drops the entry after it commits, which then would be
-        // undone by this stale fill).
-        let _write = h.db.write_lock().await;
-        let models: ModelSet = Arc::new(
-            patient::task_models(&h.db.pool, task)
-                .await?
-                .into_iter()
-                .map(Arc::new)
-                .collect(),
-        );
-        h.model_sets
-            .lock()
-            .expect("lock")
-            .insert(task.to_string(), models.clone());
-        Ok(models)
+        let load = async {
+            let models = patient::task_models(&h.db.pool, task).await?;
+            Ok(Some(Arc::new(models.into_iter().map(Arc::new).collect())))
+        };
+        self.models
+            .set((clinic, patient, task.to_string()), true, load)
+            .await?
+            .ok_or(StorageError::NotFound(Missing::Task))
     }
 
     async fn put_activity(
@@ -764,7 +730,7 @@ impl Storage for SqliteStorage {
     ) -> Result<()> {
         self.check_open()?;
         if !self.catalogs.knows(clinic) {
-            return Err(StorageError::NotFound("clinic"));
+            return Err(StorageError::NotFound(Missing::Clinic));
         }
         self.reads.record(clinic, actor, action, resource)
     }
@@ -880,7 +846,7 @@ impl Storage for SqliteStorage {
         let mut ctx = catalog.begin_write().await?;
         let mut job = robot_jobs::get_in(&mut ctx.tx, id)
             .await?
-            .ok_or(StorageError::NotFound("execution"))?;
+            .ok_or(StorageError::NotFound(Missing::Execution))?;
         check(&job).map_err(StorageError::Conflict)?;
         let before = job.state.clone();
         patch.apply(&mut job);
@@ -913,7 +879,7 @@ impl Storage for SqliteStorage {
                 let h = self.patient(clinic, job.patient_id).await?;
                 let alive = h.alive.read().await;
                 if !*alive {
-                    return Err(StorageError::NotFound("patient"));
+                    return Err(StorageError::NotFound(Missing::Patient));
                 }
                 let e = Execution {
                     id,
@@ -1025,6 +991,50 @@ mod tests {
         assert!(s.clinic_exists(clinic.id).await.unwrap());
         assert_eq!(s.list_patients(clinic.id).await.unwrap().len(), 2);
         assert!(s.list_tasks(clinic.id, a.id).await.unwrap().is_empty());
+        s.close().await;
+    }
+
+    #[tokio::test]
+    async fn erasure_drops_the_patients_cached_models() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = SqliteStorage::open(SqliteConfig {
+            data_dir: dir.path().into(),
+            max_open_patients: 4,
+        })
+        .await
+        .unwrap();
+        let clinic = s.create_clinic(&actor(), "C").await.unwrap();
+        let p = s.create_patient(&actor(), clinic.id, "p").await.unwrap();
+        let demo = Demonstration {
+            id: Uuid::new_v4(),
+            task: "t".into(),
+            created_at: now(),
+            boundaries: None,
+            objects: None,
+            trials: Vec::new(),
+        };
+        let model = LearnedModel {
+            options: serde_json::json!({}),
+            subtasks: Vec::new(),
+            activity: None,
+        };
+        let stored = s
+            .store_demonstration(&actor(), clinic.id, p.id, &demo, &model)
+            .await
+            .unwrap();
+        let current = s.current_model(clinic.id, p.id, "t").await.unwrap();
+        assert_eq!(current.primitive_id, stored.primitive_id);
+        s.task_models(clinic.id, p.id, "t").await.unwrap();
+        assert!(s.models.holds_patient(clinic.id, p.id));
+        s.delete_patient(&actor(), clinic.id, p.id).await.unwrap();
+        assert!(
+            !s.models.holds_patient(clinic.id, p.id),
+            "erasure kept models"
+        );
+        assert!(matches!(
+            s.current_model(clinic.id, p.id, "t").await,
+            Err(StorageError::NotFound(Missing::Patient))
+        ));
         s.close().await;
     }
 }

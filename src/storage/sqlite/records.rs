@@ -9,25 +9,22 @@
 use super::db::PATIENT;
 use super::{activities, audit, keys, patient, robot_jobs};
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
-use crate::storage::{Clinic, Patient, Result, StorageError};
+use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
+use crate::storage::Missing;
+use crate::storage::{Clinic, Result, StorageError};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
-use sqlx::Row;
 use std::path::{Path, PathBuf};
 use uuid::Uuid;
 
 pub(crate) async fn open_read_only(path: &Path) -> Result<SqlitePool> {
     if !path.exists() {
-        return Err(StorageError::NotFound("database file"));
+        return Err(StorageError::NotFound(Missing::DatabaseFile));
     }
     let options = SqliteConnectOptions::new().filename(path).read_only(true);
     Ok(SqlitePoolOptions::new()
         .max_connections(1)
         .connect_with(options)
         .await?)
-}
-
-fn parse_uuid(s: &str, what: &str) -> Result<Uuid> {
-    Uuid::parse_str(s).map_err(|_| StorageError::Internal(format!("malformed {what} id {s:?}")))
 }
 
 /// A data directory opened for reading.
@@ -42,7 +39,7 @@ impl DataDir {
             open_read_only(&root.join("deployment.db"))
                 .await
                 .map_err(|e| match e {
-                    StorageError::NotFound(_) => StorageError::NotFound("data directory"),
+                    StorageError::NotFound(_) => StorageError::NotFound(Missing::DataDirectory),
                     other => other,
                 })?;
         Ok(DataDir {
@@ -56,18 +53,9 @@ impl DataDir {
     }
 
     pub async fn clinics(&self) -> Result<Vec<Clinic>> {
-        let rows = sqlx::query("SELECT id, name, created_at FROM clinics ORDER BY created_at, id")
-            .fetch_all(&self.deployment)
-            .await?;
-        rows.iter()
-            .map(|r| {
-                Ok(Clinic {
-                    id: parse_uuid(r.get(0), "clinic")?,
-                    name: r.get(1),
-                    created_at: r.get(2),
-                })
-            })
-            .collect()
+        let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics ORDER BY created_at, id");
+        let found = sqlx::query(&sql).fetch_all(&self.deployment).await?;
+        found.iter().map(rows::clinic).collect()
     }
 
     pub async fn operators(&self) -> Result<OperatorRecords> {
@@ -95,17 +83,9 @@ impl DataDir {
         let pool = open_read_only(&path).await?;
         let result = async {
             records.keys = keys::all_clinic(&pool).await?;
-            let rows =
-                sqlx::query("SELECT id, label, created_at FROM patients ORDER BY created_at, id")
-                    .fetch_all(&pool)
-                    .await?;
-            for r in rows {
-                records.patients.push(Patient {
-                    id: parse_uuid(r.get(0), "patient")?,
-                    label: r.get(1),
-                    created_at: r.get(2),
-                });
-            }
+            let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients ORDER BY created_at, id");
+            let found = sqlx::query(&sql).fetch_all(&pool).await?;
+            records.patients = found.iter().map(rows::patient).collect::<Result<_>>()?;
             records.audit = audit::whole(&pool).await?;
             records.robot_jobs = robot_jobs::all(&pool).await?;
             records.activities = activities::all(&pool).await?;

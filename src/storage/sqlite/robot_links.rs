@@ -1,8 +1,9 @@
 //! The `robot_links` table of a clinic catalog (`migrations/catalog/0005_robot_links.sql`).
 
 use crate::storage::robot_links::StoredLink;
+use crate::storage::rows::{self, LINK_COLUMNS};
 use crate::storage::Result;
-use sqlx::{Row, SqliteConnection, SqlitePool};
+use sqlx::{SqliteConnection, SqlitePool};
 
 /// Replaces `robot`'s report.
 pub async fn put(conn: &mut SqliteConnection, robot: &str, link: &StoredLink) -> Result<()> {
@@ -20,12 +21,7 @@ pub async fn put(conn: &mut SqliteConnection, robot: &str, link: &StoredLink) ->
 }
 
 pub async fn get(pool: &SqlitePool, robot: &str) -> Result<Option<StoredLink>> {
-    let row = sqlx::query("SELECT report, reported_at FROM robot_links WHERE robot = ?")
-        .bind(robot)
-        .fetch_optional(pool)
-        .await?;
-    Ok(row.map(|r| StoredLink {
-        report: r.get(0),
-        reported_at: r.get(1),
-    }))
+    let sql = format!("SELECT {LINK_COLUMNS} FROM robot_links WHERE robot = ?");
+    let row = sqlx::query(&sql).bind(robot).fetch_optional(pool).await?;
+    row.as_ref().map(rows::link).transpose()
 }
