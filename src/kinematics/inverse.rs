@@ -598,8 +598,29 @@ fn clamped_step(
     dq_locked
 }
 
-/// `J⁺_λ e + (I − J⁺J) z` via the SVD, with adaptive damping.
+/// `J⁺_λ e + (I − J⁺J) z`, with adaptive damping.
+///
+/// Where the arm is well conditioned (`σ_min > ε`, which holds exactly when `J Jᵀ − ε² I` is
+/// positive definite, so a Cholesky factorisation of it succeeds) there is no damping and the
+/// step is the plain pseudo-inverse one, `z + Jᵀ (J Jᵀ)⁻¹ (e − J z)`: the same vector as the
+/// SVD's sum, from two 6 × 6 Cholesky factorisations instead of a 6 × 7 SVD, which is most of
+/// an iteration's cost. Near a singularity (or with a joint locked by the clamping loop, which
+/// makes the rank 6 at most only by luck) the SVD gives the singular values the damping needs.
 fn dls_step(j: &Jacobian, e: &Vector6<f64>, z: &VectorQ, cfg: &IkConfig) -> VectorQ {
+    let eps = cfg.singular_value_threshold;
+    let jjt = j * j.transpose();
+    let shifted = jjt - nalgebra::Matrix6::identity() * (eps * eps);
+    if shifted.cholesky().is_some() {
+        if let Some(c) = jjt.cholesky() {
+            return z + j.transpose() * c.solve(&(e - j * z));
+        }
+    }
+    dls_step_svd(j, e, z, cfg)
+}
+
+/// [`dls_step`] by the SVD: `Σ σᵢ / (σᵢ² + λ²) vᵢ uᵢᵀ e` plus `z` less its part in the row
+/// space, with the damping of the module's method.
+fn dls_step_svd(j: &Jacobian, e: &Vector6<f64>, z: &VectorQ, cfg: &IkConfig) -> VectorQ {
     const RANK_EPS: f64 = 1e-9;
     let svd = j.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
@@ -645,6 +666,38 @@ mod tests {
         // Projecting twice changes nothing (N is idempotent).
         let dq2 = dls_step(&j, &Vector6::zeros(), &dq, &IkConfig::default());
         assert!((dq2 - dq).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_cholesky_step_is_the_svds_where_no_damping_acts() {
+        let cfg = IkConfig::default();
+        let mut state = 7u64;
+        let mut u = |scale: f64| scale * (2.0 * splitmix(&mut state) - 1.0);
+        let mut undamped = 0;
+        for _ in 0..500 {
+            let q: [f64; JOINTS] = std::array::from_fn(|_| u(2.5));
+            let j = jacobian(&q);
+            let e = Vector6::from_fn(|_, _| u(0.02));
+            let z = VectorQ::from_fn(|_, _| u(0.2));
+            let svd = dls_step_svd(&j, &e, &z, &cfg);
+            let fast = dls_step(&j, &e, &z, &cfg);
+            assert!(
+                (fast - svd).norm() <= 1e-10 * (1.0 + svd.norm()),
+                "at {q:?}: {fast} against {svd}"
+            );
+            if j.svd(false, false).singular_values.min() > cfg.singular_value_threshold {
+                undamped += 1;
+            }
+        }
+        assert!(
+            undamped > 250,
+            "only {undamped} of 500 poses without damping"
+        );
+        // At the stretched arm (rank 5) the damped SVD step is taken.
+        let j = jacobian(&[0.0; JOINTS]);
+        let e = Vector6::new(1e-3, 0.0, 0.0, 0.0, 1e-3, 0.0);
+        let z = VectorQ::from([0.1; JOINTS]);
+        assert_eq!(dls_step(&j, &e, &z, &cfg), dls_step_svd(&j, &e, &z, &cfg));
     }
 
     #[test]
