@@ -27,6 +27,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
+use std::sync::OnceLock;
 
 use super::JOINTS;
 
@@ -76,6 +77,26 @@ pub fn dh_transform(theta: f64, d: f64, alpha: f64) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::new(0.0, 0.0, d), rz * rx)
 }
 
+/// `Rot_x(alpha_i)` of every link, which does not depend on the joints: computed once (by
+/// [`dh_transform`]'s own expression, so the links below are its transforms to the bit), which
+/// halves the sines and cosines of [`frames`] and [`forward`], evaluated at every iteration of
+/// the inverse kinematics.
+fn twists() -> &'static [UnitQuaternion<f64>; JOINTS] {
+    static TWISTS: OnceLock<[UnitQuaternion<f64>; JOINTS]> = OnceLock::new();
+    TWISTS.get_or_init(|| {
+        std::array::from_fn(|i| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), DH_ALPHA_RAD[i])
+        })
+    })
+}
+
+/// Link `i`'s transform at joint angle `theta`: [`dh_transform`] with the link's `d` and
+/// `alpha`.
+fn link(i: usize, theta: f64) -> Isometry3<f64> {
+    let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
+    Isometry3::from_parts(Translation3::new(0.0, 0.0, DH_D_M[i]), rz * twists()[i])
+}
+
 /// All frames of the chain expressed in the base frame.
 ///
 /// Element 0 is the base (identity), element `i` is frame `i`; element
@@ -85,7 +106,7 @@ pub fn dh_transform(theta: f64, d: f64, alpha: f64) -> Isometry3<f64> {
 pub fn frames(q: &[f64; JOINTS]) -> [Isometry3<f64>; JOINTS + 1] {
     let mut out = [Isometry3::identity(); JOINTS + 1];
     for i in 0..JOINTS {
-        out[i + 1] = out[i] * dh_transform(q[i], DH_D_M[i], DH_ALPHA_RAD[i]);
+        out[i + 1] = out[i] * link(i, q[i]);
     }
     out
 }
@@ -93,8 +114,8 @@ pub fn frames(q: &[f64; JOINTS]) -> [Isometry3<f64>; JOINTS + 1] {
 /// Flange pose in the base frame for joint angles `q` (rad).
 pub fn forward(q: &[f64; JOINTS]) -> Isometry3<f64> {
     let mut t = Isometry3::identity();
-    for i in 0..JOINTS {
-        t *= dh_transform(q[i], DH_D_M[i], DH_ALPHA_RAD[i]);
+    for (i, theta) in q.iter().enumerate() {
+        t *= link(i, *theta);
     }
     t
 }
@@ -148,6 +169,20 @@ pub fn pose_from_joints(q: &[f64; JOINTS]) -> Pose {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_links_are_the_dh_transforms_to_the_bit() {
+        for i in 0..JOINTS {
+            for theta in [-2.9, -1.0, -0.1, 0.0, 0.3, 1.7, 2.9] {
+                let (a, b) = (
+                    link(i, theta),
+                    dh_transform(theta, DH_D_M[i], DH_ALPHA_RAD[i]),
+                );
+                assert_eq!(a.rotation.coords, b.rotation.coords, "link {i} at {theta}");
+                assert_eq!(a.translation.vector, b.translation.vector);
+            }
+        }
+    }
 
     #[test]
     fn frames_end_at_forward() {
