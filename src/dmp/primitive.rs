@@ -41,31 +41,40 @@ pub struct ForcingProfile {
 }
 
 /// What a rollout on one grid computes that depends only on the primitive and the grid: the
-/// last [`ForcingProfile`] and the last [`UnitResponses`] (one entry each). It is a cache, not
-/// data: clones start empty, comparisons ignore it, and it is never serialised.
+/// last [`ForcingProfile`]s and [`UnitResponses`] (up to [`REMEMBERED_GRIDS`] each). It is a
+/// cache, not data: clones start empty, comparisons ignore it, and it is never serialised.
 #[derive(Debug, Default)]
 pub struct RolloutMemo {
-    profile: Mutex<Option<Arc<ForcingProfile>>>,
-    responses: Mutex<Option<Arc<UnitResponses>>>,
+    profile: Mutex<Vec<Arc<ForcingProfile>>>,
+    responses: Mutex<Vec<Arc<UnitResponses>>>,
 }
 
-/// The entry of `slot` if `fits` it, else the one `make` gives, remembered.
-fn remembered<T>(
-    slot: &Mutex<Option<Arc<T>>>,
+/// Grids a memo keeps, the most recently used first: two, so that a plan slowed subtask by
+/// subtask, which rolls each slowed subtask out at the asked timing and then at the slowed one,
+/// finds both when it is asked for again.
+pub const REMEMBERED_GRIDS: usize = 2;
+
+/// The entry of `slot` that `fits`, else the one `make` gives, remembered (the oldest beyond
+/// [`REMEMBERED_GRIDS`] forgotten).
+pub(super) fn remembered<T>(
+    slot: &Mutex<Vec<Arc<T>>>,
     fits: impl Fn(&T) -> bool,
     make: impl FnOnce() -> T,
 ) -> Arc<T> {
-    if let Some(hit) = slot
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .as_ref()
-        .filter(|t| fits(t))
+    let lock = || slot.lock().unwrap_or_else(|e| e.into_inner());
     {
-        return hit.clone();
+        let mut entries = lock();
+        if let Some(i) = entries.iter().position(|t| fits(t)) {
+            let hit = entries.remove(i);
+            entries.insert(0, hit.clone());
+            return hit;
+        }
     }
     // Computed outside the lock: other rollouts of the primitive keep going meanwhile.
     let made = Arc::new(make());
-    *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(made.clone());
+    let mut entries = lock();
+    entries.insert(0, made.clone());
+    entries.truncate(REMEMBERED_GRIDS);
     made
 }
 

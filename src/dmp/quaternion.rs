@@ -15,6 +15,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
+use std::sync::{Arc, Mutex};
 
 use super::amplitude::NEAR_GOAL_FRACTION;
 use super::critical_points::critical_points;
@@ -22,7 +23,7 @@ use super::forcing::{phases, ForcingTerm};
 use super::layout::{kernels, LayoutKind};
 use super::learn::{max_kernels_for, KernelCount, LearnOptions, MIN_KERNELS};
 use super::metrics::{Nde, Normaliser};
-use super::primitive::TimeGrid;
+use super::primitive::{remembered, TimeGrid};
 use super::regression;
 use super::search::{search, SearchOptions};
 use super::DmpError;
@@ -37,6 +38,47 @@ pub struct QuaternionPrimitive {
     pub layout: LayoutKind,
     /// Forcing terms of the x, y and z axes of `eta'`.
     pub axes: Vec<ForcingTerm>,
+    /// The last rollouts (see [`OrientationMemo`]).
+    #[serde(skip)]
+    pub memo: OrientationMemo,
+}
+
+/// What [`QuaternionPrimitive::rollout`] was last asked for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RolloutKey {
+    opts: LearnOptions,
+    demo_duration: f64,
+    /// Compared component by component: `q` and `-q` are one rotation, but not one rollout's
+    /// numbers.
+    start: Option<[f64; 4]>,
+    goal: Option<[f64; 4]>,
+    grid: TimeGrid,
+    substeps: usize,
+}
+
+/// The last orientation rollouts (up to [`REMEMBERED_GRIDS`](super::primitive::REMEMBERED_GRIDS))
+/// and what each was asked for.
+/// Where the orientation is moved by offsets (the offset and the similarity generalisations,
+/// [`super::GoalScaling`]) the rollout runs between the demonstrated start and goal, so it
+/// depends only on the time grid: a planner asking again at a duration it planned at before,
+/// or slowing some subtasks of a plan and not the others, integrates it once (the
+/// semi-implicit Euler steps at the demonstration's rate, the costly part of a Cartesian
+/// rollout). A cache, not data, like the position's
+/// [`RolloutMemo`](super::primitive::RolloutMemo): clones start empty, comparisons ignore it,
+/// it is never serialised.
+#[derive(Debug, Default)]
+pub struct OrientationMemo(Mutex<Vec<Arc<(RolloutKey, OrientationStates)>>>);
+
+impl Clone for OrientationMemo {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl PartialEq for OrientationMemo {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// A rolled-out orientation.
@@ -121,6 +163,37 @@ impl QuaternionPrimitive {
     /// output step (see [`super::Primitive::euler_substeps`]).
     #[allow(clippy::too_many_arguments)]
     pub fn rollout(
+        &self,
+        opts: &LearnOptions,
+        demo_duration: f64,
+        start: Option<UnitQuaternion<f64>>,
+        goal: Option<UnitQuaternion<f64>>,
+        grid: &TimeGrid,
+        substeps: usize,
+    ) -> OrientationStates {
+        let key = RolloutKey {
+            opts: *opts,
+            demo_duration,
+            start: start.map(|q| q.coords.into()),
+            goal: goal.map(|q| q.coords.into()),
+            grid: *grid,
+            substeps,
+        };
+        remembered(
+            &self.memo.0,
+            |m| m.0 == key,
+            || {
+                let states = self.integrate_on(opts, demo_duration, start, goal, grid, substeps);
+                (key, states)
+            },
+        )
+        .1
+        .clone()
+    }
+
+    /// [`QuaternionPrimitive::rollout`] without the memo.
+    #[allow(clippy::too_many_arguments)]
+    fn integrate_on(
         &self,
         opts: &LearnOptions,
         demo_duration: f64,
@@ -247,6 +320,7 @@ pub fn learn_orientation(
             start_angular_velocity: omega[0],
             layout: opts.layout,
             axes,
+            memo: OrientationMemo::default(),
         };
         let states = prim.integrate(opts, tau, start, goal, omega[0], times);
         let errors: Vec<f64> = q
@@ -312,4 +386,43 @@ pub fn learn_orientation(
         fits,
         met_threshold: met,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_remembered_rollout_is_the_one_integrated_and_another_grid_is_not_served_it() {
+        let opts = LearnOptions::default();
+        let times: Vec<f64> = (0..=500).map(|k| k as f64 * 0.002).collect();
+        let orientations: Vec<UnitQuaternion<f64>> = times
+            .iter()
+            .map(|&t| UnitQuaternion::from_scaled_axis(Vector3::new(0.8, -0.3, 0.5) * t * t))
+            .collect();
+        let p = learn_orientation(&times, &orientations, &opts)
+            .unwrap()
+            .primitive;
+        let turned = UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.2));
+        let cases = [
+            (None, None, TimeGrid::new(1.5, 0.01).unwrap(), 4),
+            (None, None, TimeGrid::new(1.5, 0.01).unwrap(), 4),
+            (None, None, TimeGrid::new(2.0, 0.01).unwrap(), 3),
+            (Some(turned), None, TimeGrid::new(2.0, 0.01).unwrap(), 3),
+            (
+                Some(turned * turned),
+                None,
+                TimeGrid::new(2.0, 0.01).unwrap(),
+                3,
+            ),
+            (None, None, TimeGrid::new(1.5, 0.01).unwrap(), 4),
+        ];
+        for (start, goal, grid, m) in cases {
+            assert_eq!(
+                p.rollout(&opts, 1.0, start, goal, &grid, m),
+                p.integrate_on(&opts, 1.0, start, goal, &grid, m),
+                "{start:?} {grid:?} {m}"
+            );
+        }
+    }
 }
