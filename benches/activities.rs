@@ -13,13 +13,16 @@
 //! whose plan needs a grasp other than the demonstrated one. A plan refused is not timed (it
 //! says so). Each is timed by the wall clock and by the thread's CPU time (`*_cpu`): on a
 //! machine shared with other work the wall clock counts the time the planner waited for a core.
+//! A model remembers the rollouts of the last time grids it planned on, so these are the times
+//! of a request the model has planned before; `grid_position_first_cpu` times the first plan of
+//! a model just rebuilt.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use dmp_planner::activities::{
     builtin, generate_demonstration, GraspChange, Grid, Scene, SyntheticConfig,
 };
 use dmp_planner::service::learning::{compile, learn, plan, ActivityContext, Compiled, PlanSpec};
-use dmp_planner::storage::RawTrial;
+use dmp_planner::storage::{LearnedModel, RawTrial};
 use std::collections::BTreeMap;
 use std::time::Duration;
 
@@ -34,7 +37,7 @@ fn thread_cpu_time() -> Duration {
     Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
 }
 
-fn drinking() -> (Compiled, Scene) {
+fn drinking() -> (LearnedModel, Scene) {
     let scene = Scene::default();
     let activity = builtin("drinking").unwrap();
     let trials =
@@ -53,7 +56,7 @@ fn drinking() -> (Compiled, Scene) {
         objects: scene.objects.clone(),
     };
     let model = learn(&raw, None, &Default::default(), Some(&context)).unwrap();
-    (compile(&model).unwrap(), scene)
+    (model, scene)
 }
 
 fn spec(glass: [f64; 3]) -> PlanSpec {
@@ -64,7 +67,8 @@ fn spec(glass: [f64; 3]) -> PlanSpec {
 }
 
 fn full_plan(c: &mut Criterion) {
-    let (model, scene) = drinking();
+    let (learned, scene) = drinking();
+    let model: Compiled = compile(&learned).unwrap();
     let g = scene.objects["glass"];
     let at = |d: nalgebra::Vector3<f64>| [g.x + d.x, g.y + d.y, g.z + d.z];
     // The first position of the generalisation grid that plans.
@@ -138,6 +142,21 @@ fn full_plan(c: &mut Criterion) {
             })
         });
     }
+    // The first plan with a model just rebuilt from storage: nothing of its rollouts
+    // remembered (the figures above are of a model that has planned the same request before,
+    // as the service's model cache keeps it), the time grids integrated afresh.
+    group.bench_function("grid_position_first_cpu", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let fresh = compile(&learned).unwrap();
+                let start = thread_cpu_time();
+                black_box(plan(black_box(&fresh), black_box(&cases[0].1), 1_000_000).unwrap());
+                total += thread_cpu_time() - start;
+            }
+            total
+        })
+    });
     group.finish();
 }
 
