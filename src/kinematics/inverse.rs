@@ -6,7 +6,7 @@
 //! (metres and radians, base frame; see [`pose_error`]) and the joint step
 //!
 //! ```text
-//! Δq = J⁺_λ e + N z,      N = I − J⁺ J (exact projector, from the SVD)
+//! Δq = J⁺_λ e + N z,      N = I − J⁺ J (exact projector; see dls_step)
 //! ```
 //!
 //! * `J⁺_λ = Σ σᵢ / (σᵢ² + λ²) vᵢ uᵢᵀ` is the damped pseudo-inverse with
