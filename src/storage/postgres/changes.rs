@@ -328,6 +328,20 @@ async fn notify(listener: &mut PgListener, payload: String) -> Result<()> {
     Ok(())
 }
 
+/// A heartbeat: `payload` sent to every replica, and the server process of the connection it
+/// went through. The listener reconnects by itself when its connection is lost, and a loss
+/// noticed while its `try_recv` was cancelled by the heartbeat's timeout is never reported:
+/// a new process is how the loop learns that it listens on a new session, which may have
+/// missed notifications.
+async fn heartbeat(listener: &mut PgListener, payload: String) -> Result<i32> {
+    let pid = sqlx::query_scalar("SELECT pg_backend_pid() FROM (SELECT pg_notify($1, $2)) n")
+        .bind(REPLICAS)
+        .bind(payload)
+        .fetch_one(listener)
+        .await?;
+    Ok(pid)
+}
+
 /// Apply one notification; returns the token to acknowledge, if any.
 fn handle(changes: &Changes, caches: &dyn Invalidate, n: &PgNotification) -> Option<String> {
     if n.channel() == REPLICAS {
@@ -361,6 +375,8 @@ async fn connect(pool: &sqlx::PgPool) -> Result<PgListener> {
 async fn listen(changes: Arc<Changes>, pool: sqlx::PgPool, caches: Arc<dyn Invalidate>) {
     let alive = format!("alive {}", changes.replica);
     let mut listener: Option<PgListener> = None;
+    // The server process the listener's session runs in, as the last heartbeat saw it.
+    let mut session: Option<i32> = None;
     let mut next_beat = tokio::time::Instant::now();
     loop {
         let l = match listener.as_mut() {
@@ -400,10 +416,15 @@ async fn listen(changes: Arc<Changes>, pool: sqlx::PgPool, caches: Arc<dyn Inval
                     // before it, which are applied before the heartbeat counts.
                     let sent = changes.nanos();
                     next_beat = tokio::time::Instant::now() + BEAT;
-                    match tokio::time::timeout(BEAT, notify(l, alive.clone())).await {
-                        Ok(Ok(())) => {
+                    match tokio::time::timeout(BEAT, heartbeat(l, alive.clone())).await {
+                        Ok(Ok(pid)) => {
                             while let Some(n) = l.next_buffered() {
                                 acks.extend(handle(&changes, caches.as_ref(), &n));
+                            }
+                            if session.replace(pid) != Some(pid) {
+                                // A session the loop did not see begin: what was cached
+                                // before it may have missed notifications.
+                                caches.clear();
                             }
                             changes.confirmed.store(sent, Ordering::Release);
                             changes.beat.notify_waiters();
