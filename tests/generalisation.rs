@@ -224,6 +224,20 @@ fn list(var: &str, default: &str) -> Vec<String> {
         .collect()
 }
 
+/// The case's upload segmented, lined up and averaged per subtask, as the service learns it.
+fn averaged_subtasks(case: &Case) -> Vec<dmp_planner::service::learning::SubtaskDemo> {
+    let upload =
+        dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes()).unwrap();
+    dmp_planner::service::learning::subtask_demos(
+        &upload.trials,
+        upload.boundaries.as_ref(),
+        &upload.options,
+        Some(case.truth.goals.len()),
+        None,
+    )
+    .unwrap()
+}
+
 #[test]
 #[ignore = "the README's table: run with --ignored --nocapture"]
 fn table() {
@@ -336,7 +350,7 @@ fn one_position_of_each_generator_is_judged() {
 #[ignore = "a diagnostic: run with --ignored --nocapture"]
 fn shape_losses() {
     use dmp_planner::dmp::GoalScaling;
-    use dmp_planner::service::learning::{subtask_demos, DEFAULT_DT};
+    use dmp_planner::service::learning::DEFAULT_DT;
     let activities = list("DMP_TABLE_ACTIVITIES", "drinking");
     let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1,2")
         .iter()
@@ -361,17 +375,7 @@ fn shape_losses() {
                     case.upload["options"]["kernels"] =
                         serde_json::json!(k.parse::<u64>().unwrap());
                 }
-                let upload =
-                    dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())
-                        .unwrap();
-                let demos = subtask_demos(
-                    &upload.trials,
-                    upload.boundaries.as_ref(),
-                    &upload.options,
-                    Some(case.truth.goals.len()),
-                    None,
-                )
-                .unwrap();
+                let demos = averaged_subtasks(&case);
                 let model = learned(&case).unwrap();
                 let spec = PlanSpec {
                     objects: Some(
@@ -630,7 +634,6 @@ fn moved_shape() {
 #[test]
 #[ignore = "a diagnostic: run with --ignored --nocapture"]
 fn averaging() {
-    use dmp_planner::service::learning::subtask_demos;
     let activities = list("DMP_TABLE_ACTIVITIES", "eating");
     let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1")
         .iter()
@@ -640,17 +643,7 @@ fn averaging() {
         for &seed in &seeds {
             let d = kinesthetic::demonstration(a, seed, &kinesthetic::Config::default());
             let case = kinesthetic_case(a, seed, Boundaries::PerTrial);
-            let upload =
-                dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())
-                    .unwrap();
-            let demos = subtask_demos(
-                &upload.trials,
-                upload.boundaries.as_ref(),
-                &upload.options,
-                Some(case.truth.goals.len()),
-                None,
-            )
-            .unwrap();
+            let demos = averaged_subtasks(&case);
             for (i, demo) in demos.iter().enumerate() {
                 let truth = &case.truth.profiles[i];
                 let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);

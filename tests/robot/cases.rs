@@ -88,25 +88,8 @@ async fn until(
     secs: f64,
     done: impl Fn(&Value) -> bool,
 ) -> Value {
-    let deadline = Instant::now() + Duration::from_secs_f64(secs);
-    loop {
-        let v: Value = app
-            .get(path, key)
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap();
-        if done(&v) {
-            return v;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "timed out waiting on {path}: {v}"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    app.json_until(path, key, Duration::from_secs_f64(secs), done)
+        .await
 }
 
 /// Waits for the simulated arm's playback to end; fails the test after 60 s.

@@ -179,8 +179,9 @@ impl TestApp {
         answer
     }
 
-    /// GETs `path` with `key` every 20 ms until `done` accepts the JSON body, and returns it;
-    /// fails the test after `within`, showing the last body (no test waits without a bound).
+    /// GETs `path` with `key` every 20 ms until `done` accepts the JSON body (of any status:
+    /// a route may answer a problem until what is awaited exists), and returns it; fails the
+    /// test after `within`, showing the last body (no test waits without a bound).
     pub async fn json_until(
         &self,
         path: &str,
@@ -190,7 +191,14 @@ impl TestApp {
     ) -> Value {
         let deadline = tokio::time::Instant::now() + within;
         loop {
-            let v = self.json(path, key).await;
+            let v: Value = self
+                .get(path, key)
+                .send()
+                .await
+                .unwrap()
+                .json()
+                .await
+                .unwrap();
             if done(&v) {
                 return v;
             }
