@@ -319,21 +319,12 @@ impl Changes {
     }
 }
 
-async fn notify(listener: &mut PgListener, payload: String) -> Result<()> {
-    sqlx::query("SELECT pg_notify($1, $2)")
-        .bind(REPLICAS)
-        .bind(payload)
-        .execute(listener)
-        .await?;
-    Ok(())
-}
-
-/// A heartbeat: `payload` sent to every replica, and the server process of the connection it
-/// went through. The listener reconnects by itself when its connection is lost, and a loss
+/// Sends `payload` to every replica; returns the server process of the connection it went
+/// through. The listener reconnects by itself when its connection is lost, and a loss
 /// noticed while its `try_recv` was cancelled by the heartbeat's timeout is never reported:
 /// a new process is how the loop learns that it listens on a new session, which may have
 /// missed notifications.
-async fn heartbeat(listener: &mut PgListener, payload: String) -> Result<i32> {
+async fn notify(listener: &mut PgListener, payload: String) -> Result<i32> {
     let pid = sqlx::query_scalar("SELECT pg_backend_pid() FROM (SELECT pg_notify($1, $2)) n")
         .bind(REPLICAS)
         .bind(payload)
@@ -416,7 +407,7 @@ async fn listen(changes: Arc<Changes>, pool: sqlx::PgPool, caches: Arc<dyn Inval
                     // before it, which are applied before the heartbeat counts.
                     let sent = changes.nanos();
                     next_beat = tokio::time::Instant::now() + BEAT;
-                    match tokio::time::timeout(BEAT, heartbeat(l, alive.clone())).await {
+                    match tokio::time::timeout(BEAT, notify(l, alive.clone())).await {
                         Ok(Ok(pid)) => {
                             while let Some(n) = l.next_buffered() {
                                 acks.extend(handle(&changes, caches.as_ref(), &n));
