@@ -37,7 +37,7 @@ mod raw_http;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-use dmp_planner::service::config::{open_postgres, open_sqlite};
+use dmp_planner::server::config::{open_postgres, open_sqlite};
 use dmp_planner::{AppState, ServiceConfig};
 use postgres_db::TestDatabase;
 use serde_json::{json, Value};
@@ -506,8 +506,8 @@ fn main() {
     // The service's own logs (a line per request, on standard output), as `serve` installs
     // them: `DMP_BENCH_LOG=json` or `text`; unset, the benchmark runs without logs.
     match std::env::var("DMP_BENCH_LOG").as_deref() {
-        Ok("json") => dmp_planner::service::config::init_logging(true),
-        Ok("text") => dmp_planner::service::config::init_logging(false),
+        Ok("json") => dmp_planner::server::config::init_logging(true),
+        Ok("text") => dmp_planner::server::config::init_logging(false),
         _ => {}
     }
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -3,10 +3,10 @@
 
 use clap::{Parser, Subcommand};
 use dmp_planner::cli;
-use dmp_planner::service::config::{apply_schema, SchemaArgs};
-use dmp_planner::service::config::{serve, ServeArgs};
-use dmp_planner::service::healthcheck::{check, HealthcheckArgs};
-use dmp_planner::service::migrate::{migrate, MigrateArgs};
+use dmp_planner::server::config::{apply_schema, SchemaArgs};
+use dmp_planner::server::config::{serve, ServeArgs};
+use dmp_planner::server::healthcheck::{check, HealthcheckArgs};
+use dmp_planner::server::migrate::{migrate, MigrateArgs};
 
 /// mimalloc instead of the system allocator: a plan request allocates and frees its rollout
 /// and response buffers on whichever worker runs it, and with glibc's malloc the service
@@ -41,7 +41,7 @@ enum TopCommand {
     /// Apply the PostgreSQL schema migrations as the owning role, then exit.
     Schema(SchemaArgs),
     /// The audit logs: `audit verify` checks their hash chains.
-    Audit(dmp_planner::service::audit::AuditArgs),
+    Audit(dmp_planner::server::audit::AuditArgs),
     /// Exit 0 if the local service is ready (for container health checks).
     Healthcheck(HealthcheckArgs),
     /// Simulate a KUKA KRC speaking FRI 1.x over UDP (for trying the bridge).
@@ -49,7 +49,7 @@ enum TopCommand {
     /// The robot bridge: FRI 1.x remote side, streaming the service's plans to the KRC.
     Bridge(dmp_planner::bridge::cli::BridgeArgs),
     /// Benchmark the bridge at 1 ms against the simulator with the service under HTTP load.
-    BenchBridge(dmp_planner::bridge::bench::BenchArgs),
+    BenchBridge(dmp_planner::bench_bridge::BenchArgs),
     #[command(flatten)]
     Core(cli::Command),
 }
@@ -79,7 +79,7 @@ fn main() {
             return;
         }
         Some(TopCommand::BenchBridge(args)) => {
-            if let Err(e) = dmp_planner::bridge::bench::run(args) {
+            if let Err(e) = dmp_planner::bench_bridge::run(args) {
                 eprintln!("error: {e:#}");
                 std::process::exit(1);
             }
@@ -110,7 +110,7 @@ fn main() {
         }
         Some(TopCommand::Audit(args)) => {
             let runtime = tokio::runtime::Runtime::new().expect("tokio runtime");
-            match runtime.block_on(dmp_planner::service::audit::run(args)) {
+            match runtime.block_on(dmp_planner::server::audit::run(args)) {
                 Ok(true) => {}
                 Ok(false) => std::process::exit(1),
                 Err(e) => {

@@ -25,7 +25,7 @@ use std::time::Instant;
 
 use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
 use dmp_planner::cli::adl::upload_json;
-use dmp_planner::http::error::ApiError;
+use dmp_planner::service::error::ServiceError;
 use dmp_planner::service::activities::positions;
 use dmp_planner::service::learning::{compile, learn, plan, ActivityContext, Compiled, PlanSpec};
 use judge::{judge, reachable, Planned, Truth, Verdict};
@@ -98,7 +98,7 @@ fn kinesthetic_case(activity: &str, seed: u64, boundaries: Boundaries) -> Case {
 }
 
 /// The upload learned as the service learns it.
-fn learned(case: &Case) -> Result<Compiled, ApiError> {
+fn learned(case: &Case) -> Result<Compiled, ServiceError> {
     let upload = dmp_planner::service::upload::from_json(case.upload.to_string().as_bytes())?;
     let context = ActivityContext {
         template: builtin(&case.activity).unwrap(),
@@ -132,7 +132,7 @@ struct Row {
     seconds: f64,
 }
 
-fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ApiError> {
+fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ServiceError> {
     let started = Instant::now();
     let model = learned(case)?;
     let object = case.truth.moved_object().to_string();
@@ -177,7 +177,7 @@ fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ApiError> {
                 Outcome::Planned(judge(&case.truth, &now, &Planned::from_plan(&p)))
             }
             Err(e) => Outcome::Refused {
-                code: e.parts().1.to_string(),
+                code: e.code().to_string(),
                 detail: e.to_string(),
             },
         };

@@ -18,8 +18,8 @@ fn migration_skipped() {}
 #[cfg(dmp_postgres_tests)]
 mod with_postgres {
     use super::postgres_db::TestDatabase;
+    use dmp_planner::server::migrate::{migrate, MigrateArgs};
     use dmp_planner::service::learning::{learn, LearnSettings};
-    use dmp_planner::service::migrate::{migrate, MigrateArgs};
     use dmp_planner::storage::postgres::PostgresStorage;
     use dmp_planner::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
     use dmp_planner::storage::sqlite::records::DataDir;

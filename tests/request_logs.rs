@@ -12,7 +12,7 @@ mod support;
 /// The storage `support` starts the service on.
 const BACKEND: support::Backend = support::Backend::Sqlite;
 
-use dmp_planner::service::config::init_logging_to;
+use dmp_planner::server::config::init_logging_to;
 use serde_json::Value;
 use std::io::Write;
 use std::sync::{Arc, Mutex};

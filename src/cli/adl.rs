@@ -12,8 +12,8 @@ use crate::activities::{
     builtin, generate_demonstration, Grid, Scene, SyntheticConfig, SyntheticTrial,
 };
 use crate::dmp::GoalScaling;
-use crate::http::error::ApiError;
 use crate::service::activities::positions;
+use crate::service::error::ServiceError;
 use crate::service::learning::generalise::{check, CheckReport, CheckSpec};
 use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::{compile, learn, ActivityContext, LearnSettings};
@@ -135,7 +135,7 @@ pub fn upload_json(trials: &[SyntheticTrial]) -> serde_json::Value {
     })
 }
 
-fn input(e: ApiError) -> CliError {
+fn input(e: ServiceError) -> CliError {
     CliError::Input(e.to_string())
 }
 

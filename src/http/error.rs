@@ -1,42 +1,17 @@
 //! The one error type of the HTTP layer and its one mapping to `application/problem+json`
 //! (RFC 9457): `{type, title, status, code, detail}`. `code` is stable (clients branch on it);
-//! `detail` says what to fix, in words a clinician can act on.
+//! `detail` says what to fix, in words a clinician can act on. The domain's errors
+//! ([`ServiceError`]) become a status here and nowhere else.
 
-use crate::activities::{BindError, GridError, TemplateError};
-use crate::service::learning::{PoorFit, Refusal, RefusalFields};
+use crate::service::error::{not_found_code, BodyFormat, ServiceError};
+use crate::service::learning::{PoorFit, RefusalFields};
 use crate::storage::StorageError;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
-/// Codes of 422 problems about the data itself (the body parsed, but its numbers cannot be used).
-pub mod code {
-    pub const NOT_FINITE: &str = "not_finite";
-    pub const RAGGED_ARRAY: &str = "ragged_array";
-    pub const TIME_NOT_INCREASING: &str = "time_not_increasing";
-    pub const TOO_FEW_SAMPLES: &str = "too_few_samples";
-    pub const WRONG_JOINT_COUNT: &str = "wrong_joint_count";
-    pub const JOINT_LIMIT_EXCEEDED: &str = "joint_limit_exceeded";
-    pub const SAMPLE_RATE: &str = "sample_rate_out_of_range";
-    pub const NO_TRIALS: &str = "no_trials";
-    pub const INVALID_BOUNDARIES: &str = "invalid_boundaries";
-    pub const INVALID_OPTIONS: &str = "invalid_options";
-    pub const INVALID_POSE: &str = "invalid_pose";
-    pub const LEARNING_FAILED: &str = "learning_failed";
-    pub const INVALID_PLAN_REQUEST: &str = "invalid_plan_request";
-    pub const PLAN_FAILED: &str = "plan_failed";
-    pub const PLAN_OUTSIDE_JOINT_LIMITS: &str = "plan_outside_joint_limits";
-    pub const PLAN_TOO_LARGE: &str = "plan_too_large";
-    pub const PLAN_TOO_FAST: &str = "plan_too_fast";
-    pub const INVALID_OBJECTS: &str = "invalid_objects";
-    pub const INVALID_ACTIVITY: &str = "invalid_activity";
-    pub const INVALID_GRID: &str = "invalid_grid";
-    pub const NOT_AN_ACTIVITY: &str = "not_an_activity";
-    pub const FIGURE_UNAVAILABLE: &str = "figure_unavailable";
-    pub const INVALID_TRACE: &str = "invalid_trace";
-    pub const FIT_ABOVE_THRESHOLD: &str = "fit_above_threshold";
-    pub const OVER_COST_LIMIT: &str = "over_cost_limit";
-}
+/// The stable codes of 422 problems: the domain's (see [`crate::service::error::code`]).
+pub use crate::service::error::code;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ApiError {
@@ -49,17 +24,12 @@ pub enum ApiError {
     /// A query or path parameter that cannot be parsed.
     #[error("{0}")]
     InvalidParameter(String),
-    /// Well-formed input whose content cannot be used; `code` is one of [`code`].
-    #[error("{detail}")]
-    Invalid { code: &'static str, detail: String },
-    /// A well-formed plan the robot cannot or must not execute (422, with the subtask, what is
-    /// exceeded and by how much as extension members).
+    /// What the service refused as unusable: data it cannot use, a plan the robot must not
+    /// execute, a poor fit (422; a refusal's subtask, what is exceeded and by how much, or a
+    /// poor fit's threshold and dimensions, as extension members). Built through
+    /// `From<ServiceError>`, which sends every other kind to the variants above and below.
     #[error("{0}")]
-    Refused(Box<Refusal>),
-    /// A learn that reproduces its demonstration worse than its own threshold (422, with the
-    /// threshold and every such dimension as extension members).
-    #[error("{0}")]
-    PoorFit(Box<PoorFit>),
+    Service(ServiceError),
     #[error("{0}")]
     Unauthorized(String),
     #[error("{0}")]
@@ -100,25 +70,11 @@ struct Problem<'a> {
 
 impl ApiError {
     pub fn not_found(what: &'static str) -> ApiError {
-        let detail = match what {
-            "patient" => "No such patient in your clinic. Check the patient id (GET /v1/patients lists them).".into(),
-            "task" => "This patient has no learned primitive for that task yet. Upload a demonstration first (GET /v1/patients/{patient_id}/tasks lists the learned ones).".into(),
-            "clinic" => "No such clinic. GET /v1/clinics lists them.".into(),
-            "key" => "No such key in that clinic, or it is already revoked.".into(),
-            "demonstration" => "No such demonstration for this task.".into(),
-            "activity" => "Your clinic has no activity by that name (GET /v1/activities lists the built-in ones and yours).".into(),
-            "learn job" => "No such learn job for this task. Jobs are kept for 10 minutes after they finish.".into(),
-            "robot" => "No bridge has reported this robot's link yet. Check the robot's name, and that its bridge runs with that name (--robot) and can reach the service.".into(),
-            other => format!("No such {other}."),
-        };
-        ApiError::NotFound { what, detail }
+        ServiceError::not_found(what).into()
     }
 
     pub fn invalid(code: &'static str, detail: impl Into<String>) -> ApiError {
-        ApiError::Invalid {
-            code,
-            detail: detail.into(),
-        }
+        ApiError::Service(ServiceError::invalid(code, detail))
     }
 
     /// Status, stable code and title.
@@ -133,32 +89,10 @@ impl ApiError {
                 "invalid_parameter",
                 "Invalid parameter",
             ),
-            Invalid { code, .. } => (StatusCode::UNPROCESSABLE_ENTITY, code, "Unusable data"),
-            Refused(r) => (StatusCode::UNPROCESSABLE_ENTITY, r.code(), "Plan refused"),
-            PoorFit(_) => (
-                StatusCode::UNPROCESSABLE_ENTITY,
-                code::FIT_ABOVE_THRESHOLD,
-                "Learned too poorly",
-            ),
+            Service(e) => service_parts(e),
             Unauthorized(_) => (StatusCode::UNAUTHORIZED, "unauthorized", "Unauthorized"),
             Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden", "Forbidden"),
-            NotFound { what, .. } => (
-                StatusCode::NOT_FOUND,
-                match *what {
-                    "patient" => "unknown_patient",
-                    "task" => "unknown_task",
-                    "clinic" => "unknown_clinic",
-                    "key" => "unknown_key",
-                    "demonstration" => "unknown_demonstration",
-                    "activity" => "unknown_activity",
-                    "execution" => "unknown_execution",
-                    "recording" => "unknown_recording",
-                    "robot" => "unknown_robot",
-                    "learn job" => "unknown_learn_job",
-                    _ => "no_route",
-                },
-                "Not found",
-            ),
+            NotFound { what, .. } => (StatusCode::NOT_FOUND, not_found_code(what), "Not found"),
             MethodNotAllowed => (
                 StatusCode::METHOD_NOT_ALLOWED,
                 "method_not_allowed",
@@ -193,6 +127,20 @@ impl ApiError {
         }
     }
 
+    /// The problem as a background job keeps it, to answer later what a synchronous request
+    /// would have answered now; a server error is logged here, once, with `context`.
+    pub fn failure(&self, context: &'static str) -> crate::service::learn_jobs::Failure {
+        let (status, code, _) = self.parts();
+        if status.is_server_error() {
+            tracing::error!(code, error = %self, "{context}");
+        }
+        crate::service::learn_jobs::Failure {
+            status: status.as_u16(),
+            code: code.to_string(),
+            detail: self.client_detail(),
+        }
+    }
+
     /// What the client is told (internal errors are not described to it).
     pub fn client_detail(&self) -> String {
         self.detail()
@@ -213,62 +161,64 @@ impl ApiError {
     }
 }
 
-impl From<StorageError> for ApiError {
-    fn from(e: StorageError) -> Self {
+/// The one mapping of the domain's errors to HTTP.
+impl From<ServiceError> for ApiError {
+    fn from(e: ServiceError) -> Self {
         match e {
-            StorageError::NotFound(what) => ApiError::not_found(what.as_str()),
-            StorageError::Conflict(m) => ApiError::Conflict(m),
-            StorageError::Invalid(m) => ApiError::invalid(
-                crate::service::fields::INVALID_FIELD,
-                format!("A value of the request cannot be stored: {m}."),
-            ),
-            StorageError::Unavailable(m) => ApiError::Unavailable(m),
-            StorageError::Internal(m) => ApiError::Internal(m),
+            ServiceError::Malformed { format, detail } => match format {
+                BodyFormat::Json => ApiError::MalformedJson(detail),
+                BodyFormat::Csv => ApiError::MalformedCsv(detail),
+                BodyFormat::Other => ApiError::MalformedBody(detail),
+            },
+            ServiceError::InvalidParameter(m) => ApiError::InvalidParameter(m),
+            ServiceError::NotFound { what, detail } => ApiError::NotFound { what, detail },
+            ServiceError::Conflict(m) => ApiError::Conflict(m),
+            ServiceError::Unavailable(m) => ApiError::Unavailable(m),
+            ServiceError::Internal(m) => ApiError::Internal(m),
+            e @ (ServiceError::Invalid { .. }
+            | ServiceError::Refused(_)
+            | ServiceError::PoorFit(_)) => ApiError::Service(e),
         }
     }
 }
 
-impl From<crate::plots::PlotError> for ApiError {
-    fn from(e: crate::plots::PlotError) -> Self {
-        match e {
-            crate::plots::PlotError::Empty(m) => ApiError::invalid(
-                code::FIGURE_UNAVAILABLE,
-                format!("There is nothing to plot: {m}."),
-            ),
-            crate::plots::PlotError::Drawing(m) => ApiError::Internal(format!("figure: {m}")),
-        }
+/// Status, code and title of what the service refused as unusable (the rest of
+/// [`ServiceError`] becomes the HTTP layer's own variants).
+fn service_parts(e: &ServiceError) -> (StatusCode, &'static str, &'static str) {
+    let unprocessable = StatusCode::UNPROCESSABLE_ENTITY;
+    match e {
+        ServiceError::Invalid { .. } => (unprocessable, e.code(), "Unusable data"),
+        ServiceError::Refused(_) => (unprocessable, e.code(), "Plan refused"),
+        ServiceError::PoorFit(_) => (unprocessable, e.code(), "Learned too poorly"),
+        // `From<ServiceError>` turns every other variant into the HTTP layer's own; one built
+        // by hand around them is a bug on this side.
+        _ => (
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "internal",
+            "Internal error",
+        ),
     }
 }
 
-impl From<Refusal> for ApiError {
-    fn from(r: Refusal) -> Self {
-        ApiError::Refused(Box::new(r))
-    }
-}
-
-impl From<BindError> for ApiError {
-    fn from(e: BindError) -> Self {
-        let code = match e {
-            BindError::SubtaskCount { .. } => code::INVALID_BOUNDARIES,
-            BindError::MissingObject { .. } | BindError::InvalidPosition(_) => {
-                code::INVALID_OBJECTS
+/// Errors of the modules below the service that handlers meet directly: each goes through
+/// the service's meaning of it.
+macro_rules! through_service {
+    ($($t:ty),*) => {$(
+        impl From<$t> for ApiError {
+            fn from(e: $t) -> Self {
+                ServiceError::from(e).into()
             }
-        };
-        ApiError::invalid(code, format!("{e}."))
-    }
+        }
+    )*};
 }
-
-impl From<TemplateError> for ApiError {
-    fn from(e: TemplateError) -> Self {
-        ApiError::invalid(code::INVALID_ACTIVITY, format!("{e}."))
-    }
-}
-
-impl From<GridError> for ApiError {
-    fn from(e: GridError) -> Self {
-        ApiError::invalid(code::INVALID_GRID, format!("{e}."))
-    }
-}
+through_service!(
+    StorageError,
+    crate::plots::PlotError,
+    crate::service::learning::Refusal,
+    crate::activities::BindError,
+    crate::activities::TemplateError,
+    crate::activities::GridError
+);
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
@@ -285,11 +235,11 @@ impl IntoResponse for ApiError {
             code,
             detail: self.detail(),
             refusal: match &self {
-                ApiError::Refused(r) => Some(r.fields()),
+                ApiError::Service(ServiceError::Refused(r)) => Some(r.fields()),
                 _ => None,
             },
             poor_fit: match &self {
-                ApiError::PoorFit(p) => Some(p),
+                ApiError::Service(ServiceError::PoorFit(p)) => Some(p),
                 _ => None,
             },
         };

@@ -152,7 +152,7 @@ pub fn object_list(s: &str) -> Result<BTreeMap<String, Vec<f64>>, ApiError> {
 }
 
 /// Query parameters of a CSV or raw f32 upload (a JSON upload carries these in its body).
-#[derive(Deserialize, Default, PartialEq)]
+#[derive(Deserialize, Default, PartialEq, Clone)]
 #[serde(deny_unknown_fields)]
 pub struct UploadQuery {
     /// Subtask boundaries, seconds from each trial's first sample, comma-separated; one list
@@ -279,7 +279,7 @@ mod tests {
             let q: UploadQuery = serde_urlencoded::from_str(bad).unwrap();
             let (_, s) = q.into_parts().unwrap();
             assert_eq!(
-                s.validate().unwrap_err().parts().1,
+                ApiError::from(s.validate().unwrap_err()).parts().1,
                 "invalid_options",
                 "{bad}"
             );

@@ -5,7 +5,7 @@
 use super::learning::ActivityContext;
 use super::AppState;
 use crate::activities::{builtin, is_builtin, ActivityTemplate, SubtaskTemplate};
-use crate::http::error::{code, ApiError, ApiResult};
+use crate::service::error::{code, ServiceError, ServiceResult};
 use crate::storage::StorageError;
 use nalgebra::Vector3;
 use serde::Deserialize;
@@ -20,9 +20,9 @@ pub struct Definition {
 }
 
 /// The checked template of `name` defined as `definition`.
-pub fn template_from(name: &str, definition: Definition) -> ApiResult<ActivityTemplate> {
+pub fn template_from(name: &str, definition: Definition) -> ServiceResult<ActivityTemplate> {
     if is_builtin(name) {
-        return Err(ApiError::Conflict(format!(
+        return Err(ServiceError::Conflict(format!(
             "{name} is a built-in activity and cannot be redefined; choose another name."
         )));
     }
@@ -39,14 +39,14 @@ pub async fn template(
     state: &AppState,
     clinic: Uuid,
     task: &str,
-) -> ApiResult<Option<ActivityTemplate>> {
+) -> ServiceResult<Option<ActivityTemplate>> {
     if let Some(t) = builtin(task) {
         return Ok(Some(t));
     }
     match state.storage.get_activity(clinic, task).await {
         Ok(record) => {
             let d: Definition = serde_json::from_value(record.definition).map_err(|e| {
-                ApiError::Internal(format!("stored activity {task} is malformed: {e}"))
+                ServiceError::Internal(format!("stored activity {task} is malformed: {e}"))
             })?;
             Ok(Some(ActivityTemplate {
                 name: task.to_string(),
@@ -59,15 +59,15 @@ pub async fn template(
 }
 
 /// The positions in an upload's `objects`: name to 3 finite numbers.
-pub fn positions(objects: &serde_json::Value) -> ApiResult<BTreeMap<String, Vector3<f64>>> {
+pub fn positions(objects: &serde_json::Value) -> ServiceResult<BTreeMap<String, Vector3<f64>>> {
     let bad = |name: &str| {
-        ApiError::invalid(
+        ServiceError::invalid(
             code::INVALID_OBJECTS,
             format!("objects.{name} must be 3 finite numbers: x, y, z in metres, base frame."),
         )
     };
     let map = objects.as_object().ok_or_else(|| {
-        ApiError::invalid(
+        ServiceError::invalid(
             code::INVALID_OBJECTS,
             "objects maps each object's name to its position, e.g. {\"glass\": [0.5, 0.0, -0.24]}.",
         )
@@ -91,13 +91,13 @@ pub async fn context(
     clinic: Uuid,
     task: &str,
     objects: Option<&serde_json::Value>,
-) -> ApiResult<Option<ActivityContext>> {
+) -> ServiceResult<Option<ActivityContext>> {
     let Some(objects) = objects else {
         return Ok(None);
     };
     let objects = positions(objects)?;
     let template = template(state, clinic, task).await?.ok_or_else(|| {
-        ApiError::invalid(
+        ServiceError::invalid(
             code::NOT_AN_ACTIVITY,
             format!("objects were given, but {task} is neither a built-in activity (drinking, eating, pouring) nor one of your clinic's; define it first (PUT /v1/activities/{task}), or upload without objects."),
         )

@@ -8,7 +8,7 @@
 //! and tabs. Neither may hold any other control character (`char::is_control`: C0, DEL, C1),
 //! NUL among them. Lengths are counted in characters.
 
-use crate::http::error::{ApiError, ApiResult};
+use crate::service::error::{ServiceError, ServiceResult};
 
 /// The code of every problem raised here.
 pub const INVALID_FIELD: &str = "invalid_field";
@@ -17,8 +17,8 @@ pub const INVALID_FIELD: &str = "invalid_field";
 /// (`bigint` on PostgreSQL, `INTEGER` on SQLite). `openapi.yaml` states the same maximum.
 pub const MAX_COUNT: u64 = i64::MAX as u64;
 
-fn invalid(detail: String) -> ApiError {
-    ApiError::invalid(INVALID_FIELD, detail)
+fn invalid(detail: String) -> ServiceError {
+    ServiceError::invalid(INVALID_FIELD, detail)
 }
 
 fn is_line_char(c: char) -> bool {
@@ -30,7 +30,7 @@ fn is_text_char(c: char) -> bool {
 }
 
 /// A name or label: trimmed, 1 to `max` printable characters on one line.
-pub fn label(value: &str, field: &str, max: usize) -> ApiResult<String> {
+pub fn label(value: &str, field: &str, max: usize) -> ServiceResult<String> {
     let v = value.trim();
     if v.is_empty() || v.chars().count() > max || !v.chars().all(is_line_char) {
         return Err(invalid(format!(
@@ -42,7 +42,7 @@ pub fn label(value: &str, field: &str, max: usize) -> ApiResult<String> {
 
 /// One line as given (not trimmed): at most `max` printable characters, none a control
 /// character.
-pub fn line(value: &str, field: &str, max: usize) -> ApiResult<()> {
+pub fn line(value: &str, field: &str, max: usize) -> ServiceResult<()> {
     if value.chars().count() > max || !value.chars().all(is_line_char) {
         return Err(invalid(format!(
             "{field} must be one line of at most {max} printable characters (no control characters such as NUL)."
@@ -53,7 +53,7 @@ pub fn line(value: &str, field: &str, max: usize) -> ApiResult<()> {
 
 /// Free text as given: at most `max` characters, line breaks and tabs allowed, no other
 /// control character.
-pub fn text(value: &str, field: &str, max: usize) -> ApiResult<()> {
+pub fn text(value: &str, field: &str, max: usize) -> ServiceResult<()> {
     if value.chars().count() > max || !value.chars().all(is_text_char) {
         return Err(invalid(format!(
             "{field} must be at most {max} characters of text; line breaks and tabs are allowed, other control characters (such as NUL) are not."
@@ -65,15 +65,15 @@ pub fn text(value: &str, field: &str, max: usize) -> ApiResult<()> {
 /// [`line`] or [`text`] of an optional field.
 pub fn optional(
     value: Option<&str>,
-    check: fn(&str, &str, usize) -> ApiResult<()>,
+    check: fn(&str, &str, usize) -> ServiceResult<()>,
     field: &str,
     max: usize,
-) -> ApiResult<()> {
+) -> ServiceResult<()> {
     value.map_or(Ok(()), |v| check(v, field, max))
 }
 
 /// A count of a report: at most [`MAX_COUNT`].
-pub fn count(value: Option<u64>, field: &str) -> ApiResult<()> {
+pub fn count(value: Option<u64>, field: &str) -> ServiceResult<()> {
     match value {
         Some(v) if v > MAX_COUNT => Err(invalid(format!(
             "{field} must be an integer from 0 to {MAX_COUNT}."

@@ -14,7 +14,7 @@
 //! Progress is counted in units of [`crate::service::learning::work_units`]: one per joint
 //! and per Cartesian space of each subtask, reported by the core after each dimension.
 
-use crate::http::error::ApiError;
+use crate::service::error::ServiceError;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -76,26 +76,16 @@ impl LearnJob {
         self.done.store(done.min(total), Ordering::Relaxed);
     }
 
-    pub fn finish(&self, result: Result<serde_json::Value, ApiError>) {
+    /// Ends the job with its summary, or with the problem a synchronous upload would have
+    /// answered (the HTTP layer words it: `Failure` carries its status).
+    pub fn finish(&self, result: Result<serde_json::Value, Failure>) {
         let outcome = match result {
             Ok(summary) => {
                 let total = self.total.load(Ordering::Relaxed);
                 self.done.store(total, Ordering::Relaxed);
                 Outcome::Succeeded { summary }
             }
-            Err(e) => {
-                let (status, code, _) = e.parts();
-                if status.is_server_error() {
-                    tracing::error!(code, error = %e, "background learn failed");
-                }
-                Outcome::Failed {
-                    error: Failure {
-                        status: status.as_u16(),
-                        code: code.to_string(),
-                        detail: e.client_detail(),
-                    },
-                }
-            }
+            Err(error) => Outcome::Failed { error },
         };
         *self.outcome.lock().expect("lock") = (outcome, Some(Instant::now()));
     }
@@ -142,13 +132,13 @@ impl LearnJobs {
         clinic: Uuid,
         patient: Uuid,
         task: &str,
-    ) -> Result<Arc<LearnJob>, ApiError> {
+    ) -> Result<Arc<LearnJob>, ServiceError> {
         let mut map = self.map.lock().expect("lock");
         if let Some(cutoff) = Instant::now().checked_sub(KEEP_FINISHED) {
             map.retain(|_, j| !j.finished_before(cutoff));
         }
         if map.len() >= MAX_JOBS {
-            return Err(ApiError::Unavailable(
+            return Err(ServiceError::Unavailable(
                 "Too many learns are running or waiting to be read; try again in a few minutes, or upload without Prefer: respond-async.".into(),
             ));
         }
@@ -172,14 +162,14 @@ impl LearnJobs {
         patient: Uuid,
         task: &str,
         id: Uuid,
-    ) -> Result<Arc<LearnJob>, ApiError> {
+    ) -> Result<Arc<LearnJob>, ServiceError> {
         self.map
             .lock()
             .expect("lock")
             .get(&id)
             .filter(|j| j.clinic == clinic && j.patient == patient && j.task == task)
             .cloned()
-            .ok_or_else(|| ApiError::not_found("learn job"))
+            .ok_or_else(|| ServiceError::not_found("learn job"))
     }
 }
 
@@ -207,7 +197,11 @@ mod tests {
         let v = serde_json::to_value(j.view()).unwrap();
         assert_eq!(v["state"], "running");
         assert_eq!(v["progress"], 0.25);
-        j.finish(Err(ApiError::invalid("learning_failed", "no movement")));
+        j.finish(Err(Failure {
+            status: 422,
+            code: "learning_failed".into(),
+            detail: "no movement".into(),
+        }));
         let v = serde_json::to_value(j.view()).unwrap();
         assert_eq!(v["state"], "failed");
         assert_eq!(v["error"]["status"], 422);

@@ -1,26 +1,26 @@
-//! The service: shared state, and [`run`], which serves the HTTP API on a listener until a
-//! shutdown signal, then finishes the requests and writes in flight (learns that have not
-//! finished by the shutdown deadline are abandoned, storing nothing) and closes storage.
+//! The service: what a request can ask of dmp-planner, without HTTP. Shared state
+//! ([`AppState`]: storage, limits, the blocking pools, the learn jobs), uploads, learning and
+//! planning, robots and their links, and the one error type ([`error::ServiceError`]). The
+//! HTTP layer (`crate::http`) translates requests into calls here and errors into problems;
+//! `crate::server` runs both.
 
 pub mod activities;
-pub mod audit;
-pub mod config;
+pub mod error;
 pub mod fields;
-pub mod healthcheck;
+pub mod json;
 pub mod learn_jobs;
 pub mod learning;
 pub mod limits;
 pub mod metrics;
-pub mod migrate;
 pub mod robot_link;
 pub mod robots;
 pub mod upload;
 
-use crate::http::error::ApiError;
+use crate::service::error::ServiceError;
 use crate::storage::{LearnedModel, Role, Storage};
 use learning::{ActivityContext, LearnControl};
 pub use limits::{CostLimits, RoleLimits};
-use std::future::{Future, IntoFuture};
+use std::future::Future;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::sync::Semaphore;
@@ -106,31 +106,31 @@ impl AppState {
     }
 
     /// Run a write to completion on its own task, whatever happens to the request.
-    pub async fn write<T, F>(&self, f: F) -> Result<T, ApiError>
+    pub async fn write<T, F>(&self, f: F) -> Result<T, ServiceError>
     where
         T: Send + 'static,
-        F: Future<Output = Result<T, ApiError>> + Send + 'static,
+        F: Future<Output = Result<T, ServiceError>> + Send + 'static,
     {
         self.writes
             .spawn(f)
             .await
-            .map_err(|e| ApiError::Internal(format!("write task failed: {e}")))?
+            .map_err(|e| ServiceError::Internal(format!("write task failed: {e}")))?
     }
 
     /// Run learning (CPU-bound) on the blocking pool, at most `learn_concurrency` at once.
-    pub async fn compute<T, F>(&self, f: F) -> Result<T, ApiError>
+    pub async fn compute<T, F>(&self, f: F) -> Result<T, ServiceError>
     where
         T: Send + 'static,
-        F: FnOnce() -> Result<T, ApiError> + Send + 'static,
+        F: FnOnce() -> Result<T, ServiceError> + Send + 'static,
     {
         on_blocking_pool(&self.learn_slots, &self.abandon, f).await
     }
 
     /// Run a rollout on the blocking pool, at most one per core at once.
-    pub async fn plan_compute<T, F>(&self, f: F) -> Result<T, ApiError>
+    pub async fn plan_compute<T, F>(&self, f: F) -> Result<T, ServiceError>
     where
         T: Send + 'static,
-        F: FnOnce() -> Result<T, ApiError> + Send + 'static,
+        F: FnOnce() -> Result<T, ServiceError> + Send + 'static,
     {
         on_blocking_pool(&self.plan_slots, &self.abandon, f).await
     }
@@ -143,7 +143,7 @@ impl AppState {
         upload: upload::Upload,
         activity: Option<ActivityContext>,
         progress: impl Fn(usize, usize) + Send + Sync + 'static,
-    ) -> Result<(upload::Upload, LearnedModel), ApiError> {
+    ) -> Result<(upload::Upload, LearnedModel), ServiceError> {
         let started = Instant::now();
         let abandon = self.abandon.clone();
         let max_samples = self.config.limits.of(role).learn_samples;
@@ -168,8 +168,8 @@ impl AppState {
     }
 }
 
-fn shutting_down() -> ApiError {
-    ApiError::Unavailable(
+fn shutting_down() -> ServiceError {
+    ServiceError::Unavailable(
         "The service is shutting down; nothing was done. Try again once it is back.".into(),
     )
 }
@@ -178,10 +178,10 @@ async fn on_blocking_pool<T, F>(
     slots: &Semaphore,
     abandon: &CancellationToken,
     f: F,
-) -> Result<T, ApiError>
+) -> Result<T, ServiceError>
 where
     T: Send + 'static,
-    F: FnOnce() -> Result<T, ApiError> + Send + 'static,
+    F: FnOnce() -> Result<T, ServiceError> + Send + 'static,
 {
     let _slot = tokio::select! {
         slot = slots.acquire() => slot.map_err(|_| shutting_down())?,
@@ -189,72 +189,5 @@ where
     };
     tokio::task::spawn_blocking(f)
         .await
-        .map_err(|e| ApiError::Internal(format!("compute task failed: {e}")))?
-}
-
-/// Serve until `shutdown` resolves; then stop accepting and let requests in flight finish, for
-/// at most the configured shutdown timeout: past it, learns still running are abandoned
-/// (each at its next unit of work, storing nothing; its client gets 503) and the requests left
-/// are dropped. Then wait for every write task (a write is one short transaction: it is never
-/// cut) and close storage.
-pub async fn run(
-    listener: tokio::net::TcpListener,
-    state: AppState,
-    shutdown: impl Future<Output = ()> + Send + 'static,
-) -> std::io::Result<()> {
-    use axum::serve::ListenerExt;
-    let app = crate::http::router(state.clone());
-    // No Nagle delay on the connections: a response must not wait for the client's
-    // acknowledgement of the previous one's last segment.
-    let listener = listener.tap_io(|tcp| {
-        if let Err(e) = tcp.set_nodelay(true) {
-            tracing::warn!(error = %e, "cannot set TCP_NODELAY on a connection");
-        }
-    });
-    let stopping = CancellationToken::new();
-    let signalled = stopping.clone();
-    let signalled_at = Arc::new(std::sync::OnceLock::new());
-    let at = signalled_at.clone();
-    let server = axum::serve(listener, app).with_graceful_shutdown(async move {
-        shutdown.await;
-        let _ = at.set(tokio::time::Instant::now());
-        signalled.cancel();
-    });
-    let timeout = state.config.shutdown_timeout;
-    let abandon = || {
-        tracing::warn!(
-            timeout_s = timeout.as_secs_f64(),
-            "shutdown deadline passed: abandoning the learns still running (they store nothing) and the requests left"
-        );
-        state.abandon.cancel();
-    };
-    let result = tokio::select! {
-        r = server.into_future() => r,
-        () = async {
-            stopping.cancelled().await;
-            tokio::time::sleep(timeout).await;
-        } => {
-            abandon();
-            Ok(())
-        }
-    };
-    // Requests are done (or dropped); background learns and writes get what is left of the
-    // deadline, then learns are abandoned and the writes in flight finish.
-    state.writes.close();
-    let deadline = signalled_at
-        .get()
-        .copied()
-        .unwrap_or_else(tokio::time::Instant::now)
-        + timeout;
-    if tokio::time::timeout_at(deadline, state.writes.wait())
-        .await
-        .is_err()
-    {
-        abandon();
-    }
-    state.abandon.cancel();
-    state.writes.wait().await;
-    state.storage.close().await;
-    tracing::info!("stopped");
-    result
+        .map_err(|e| ServiceError::Internal(format!("compute task failed: {e}")))?
 }

@@ -14,74 +14,9 @@
 //! telemetry, not patient data: they are neither audited nor copied by `dmp-planner migrate`
 //! (the bridges report again within a second).
 
-use crate::bridge::session::{LinkState, LinkStats};
-use crate::fri::Quality;
 use crate::storage::robot_links::StoredLink;
-use serde::{Deserialize, Serialize};
-
-/// Longest report interval a bridge may announce, s.
-pub const MAX_REPORT_EVERY_S: f64 = 3600.0;
-
-/// What a bridge reports about its link.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LinkReport {
-    pub state: LinkState,
-    /// The controller's quality, while there is a session.
-    #[serde(default)]
-    pub quality: Option<Quality>,
-    /// The controller answered in the session (`IP:port`).
-    #[serde(default)]
-    pub krc: Option<String>,
-    /// The controller's measurement cycle, s, while there is a session.
-    #[serde(default)]
-    pub cycle_s: Option<f64>,
-    /// How often the bridge reports, s.
-    pub report_every_s: f64,
-    pub counters: LinkStats,
-}
-
-impl LinkReport {
-    /// Why this report cannot be stored, if it cannot.
-    pub fn check(&self) -> Result<(), String> {
-        if !(self.report_every_s.is_finite()
-            && self.report_every_s > 0.0
-            && self.report_every_s <= MAX_REPORT_EVERY_S)
-        {
-            return Err(format!(
-                "report_every_s must be in (0, {MAX_REPORT_EVERY_S}] seconds"
-            ));
-        }
-        if let Some(k) = &self.krc {
-            if k.parse::<std::net::SocketAddr>().is_err() {
-                return Err(format!("krc {k:?} is not an IP:port address"));
-            }
-        }
-        if let Some(c) = self.cycle_s {
-            if !(c.is_finite() && c > 0.0 && c <= 0.1) {
-                return Err("cycle_s must be in (0, 0.1] seconds".into());
-            }
-        }
-        let live = self.state.live();
-        let described = [
-            self.quality.is_some(),
-            self.krc.is_some(),
-            self.cycle_s.is_some(),
-        ];
-        if live && described.contains(&false) {
-            return Err(format!(
-                "a link in state {} has a session: quality, krc and cycle_s are needed",
-                self.state.as_str()
-            ));
-        }
-        if !live && described.contains(&true) {
-            return Err(
-                "a link with no measurements has no quality, krc or cycle_s: leave them out".into(),
-            );
-        }
-        Ok(())
-    }
-}
+pub use dmp_wire::{LinkReport, LinkState, LinkStats, MAX_REPORT_EVERY_S};
+use serde::Serialize;
 
 /// What a clinician reads: the newest report, when it came, and whether it is still current.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -123,6 +58,7 @@ pub fn view(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dmp_fri::Quality;
 
     fn live() -> LinkReport {
         LinkReport {
@@ -132,43 +68,6 @@ mod tests {
             cycle_s: Some(0.001),
             report_every_s: 1.0,
             counters: LinkStats::default(),
-        }
-    }
-
-    #[test]
-    fn reports_are_checked_for_consistency() {
-        assert!(live().check().is_ok());
-        let none = LinkReport {
-            state: LinkState::NoMeasurements,
-            quality: None,
-            krc: None,
-            cycle_s: None,
-            ..live()
-        };
-        assert!(none.check().is_ok());
-        for bad in [
-            LinkReport {
-                quality: None,
-                ..live()
-            },
-            LinkReport {
-                krc: Some("krc.local".into()),
-                ..live()
-            },
-            LinkReport {
-                cycle_s: Some(0.5),
-                ..live()
-            },
-            LinkReport {
-                report_every_s: f64::NAN,
-                ..live()
-            },
-            LinkReport {
-                quality: Some(Quality::Ok),
-                ..none.clone()
-            },
-        ] {
-            assert!(bad.check().is_err(), "{bad:?}");
         }
     }
 

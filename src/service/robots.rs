@@ -16,7 +16,7 @@
 //! `recording` -> `uploaded` | `failed`.
 
 use super::fields;
-use crate::http::error::ApiResult;
+use crate::service::error::ServiceResult;
 use serde::Deserialize;
 
 pub const EXECUTION_TERMINAL: &[&str] = &["succeeded", "aborted", "cancelled", "failed"];
@@ -30,7 +30,7 @@ pub const MAX_REASON: usize = 200;
 pub const MAX_DETAIL: usize = 2000;
 
 /// Why a job ended as the bridge tells it: `reason` one line, `detail` free text.
-fn check_why(reason: Option<&str>, detail: Option<&str>) -> ApiResult<()> {
+fn check_why(reason: Option<&str>, detail: Option<&str>) -> ServiceResult<()> {
     fields::optional(reason, fields::line, "reason", MAX_REASON)?;
     fields::optional(detail, fields::text, "detail", MAX_DETAIL)
 }
@@ -38,13 +38,7 @@ fn check_why(reason: Option<&str>, detail: Option<&str>) -> ApiResult<()> {
 /// Longest recording a clinician may ask for, s.
 pub const MAX_RECORDING_S: f64 = 600.0;
 
-/// Robot names: 1 to 64 of `a-z 0-9 - _`, like task names.
-pub fn valid_robot_name(s: &str) -> bool {
-    !s.is_empty()
-        && s.len() <= 64
-        && s.bytes()
-            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_')
-}
+pub use dmp_wire::valid_robot_name;
 
 /// A clinician's request to run the task's plan on a robot.
 #[derive(Debug, Clone, Deserialize, serde::Serialize)]
@@ -79,7 +73,7 @@ pub struct StartRecording {
     /// Learning options for the uploaded trial, as for an upload.
     #[serde(
         default,
-        deserialize_with = "crate::http::extract::non_null",
+        deserialize_with = "crate::service::json::non_null",
         skip_serializing_if = "Option::is_none"
     )]
     pub options: Option<serde_json::Value>,
@@ -143,13 +137,13 @@ pub struct ExecutionReport {
     #[serde(default)]
     pub detail: Option<String>,
     /// What was commanded and measured, usually with the final report.
-    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
+    #[serde(default, deserialize_with = "crate::service::json::non_null")]
     pub trace: Option<ExecutionTrace>,
 }
 
 impl ExecutionReport {
     /// Refuse counts and text that a backend could not store as given ([`fields`]).
-    pub fn check_fields(&self) -> ApiResult<()> {
+    pub fn check_fields(&self) -> ServiceResult<()> {
         fields::count(self.missed_cycles, "missed_cycles")?;
         fields::count(self.krc_missed_answers, "krc_missed_answers")?;
         check_why(self.reason.as_deref(), self.detail.as_deref())
@@ -167,11 +161,7 @@ pub struct ExecutionTrace {
     pub measured: Vec<[f64; 7]>,
 }
 
-/// Rate at which the bridge samples a trace: the figure is 800 px wide, and 100 Hz keeps a
-/// ten-minute execution under the body limit.
-pub const TRACE_RATE_HZ: f64 = 100.0;
-/// Most samples a trace may hold (ten minutes at [`TRACE_RATE_HZ`]).
-pub const MAX_TRACE_SAMPLES: usize = 60_000;
+pub use dmp_wire::{MAX_TRACE_SAMPLES, TRACE_RATE_HZ};
 
 impl ExecutionTrace {
     /// Why this trace cannot be stored, if it cannot.
@@ -258,13 +248,13 @@ pub struct RecordingReport {
     #[serde(default)]
     pub detail: Option<String>,
     /// One trial as in an upload: `t`, `joints`, optionally `pose`.
-    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
+    #[serde(default, deserialize_with = "crate::service::json::non_null")]
     pub trial: Option<serde_json::Value>,
 }
 
 impl RecordingReport {
     /// Refuse text that a backend could not store as given ([`fields`]).
-    pub fn check_fields(&self) -> ApiResult<()> {
+    pub fn check_fields(&self) -> ServiceResult<()> {
         check_why(self.reason.as_deref(), self.detail.as_deref())
     }
 }

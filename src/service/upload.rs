@@ -4,7 +4,7 @@
 
 use super::fields::{self, INVALID_FIELD};
 use super::learning::LearnSettings;
-use crate::http::error::{code, ApiError};
+use crate::service::error::{code, BodyFormat, ServiceError};
 use crate::storage::{Boundaries, RawTrial};
 use serde::Deserialize;
 
@@ -48,9 +48,9 @@ struct UploadJson {
 struct TrialJson {
     t: Vec<f64>,
     joints: Vec<Vec<f64>>,
-    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
+    #[serde(default, deserialize_with = "crate::service::json::non_null")]
     pose: Option<Vec<Vec<f64>>>,
-    #[serde(default, deserialize_with = "crate::http::extract::non_null")]
+    #[serde(default, deserialize_with = "crate::service::json::non_null")]
     names: Option<Vec<String>>,
 }
 
@@ -59,12 +59,12 @@ fn default_names() -> Vec<String> {
 }
 
 /// Rows of exactly 7 values, or the right problem.
-fn rows7(rows: Vec<Vec<f64>>, trial: usize, what: &str) -> Result<Vec<[f64; 7]>, ApiError> {
+fn rows7(rows: Vec<Vec<f64>>, trial: usize, what: &str) -> Result<Vec<[f64; 7]>, ServiceError> {
     let first = rows.first().map(Vec::len).unwrap_or(JOINTS);
     let mut out = Vec::with_capacity(rows.len());
     for (k, row) in rows.into_iter().enumerate() {
         if row.len() != first {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::RAGGED_ARRAY,
                 format!(
                     "Trial {trial}, sample {k}: {what} has {} values but sample 0 has {first}. Every sample needs the same number of values.",
@@ -74,7 +74,7 @@ fn rows7(rows: Vec<Vec<f64>>, trial: usize, what: &str) -> Result<Vec<[f64; 7]>,
         }
         let arr: [f64; 7] = row.try_into().map_err(|row: Vec<f64>| {
             if what == "joints" {
-                ApiError::invalid(
+                ServiceError::invalid(
                     code::WRONG_JOINT_COUNT,
                     format!(
                         "Trial {trial}: each sample has {} joint values; the LWR 4+ has 7 (j1..j7).",
@@ -82,7 +82,7 @@ fn rows7(rows: Vec<Vec<f64>>, trial: usize, what: &str) -> Result<Vec<[f64; 7]>,
                     ),
                 )
             } else {
-                ApiError::invalid(
+                ServiceError::invalid(
                     code::INVALID_POSE,
                     format!(
                         "Trial {trial}: each pose has {} values; send 7 (x, y, z in m, then qw, qx, qy, qz).",
@@ -97,15 +97,15 @@ fn rows7(rows: Vec<Vec<f64>>, trial: usize, what: &str) -> Result<Vec<[f64; 7]>,
 }
 
 /// Parse and validate a JSON upload.
-pub fn from_json(bytes: &[u8]) -> Result<Upload, ApiError> {
-    let body: UploadJson = crate::http::extract::parse_json(bytes)?;
+pub fn from_json(bytes: &[u8]) -> Result<Upload, ServiceError> {
+    let body: UploadJson = crate::service::json::parse_json(bytes)?;
     let mut trials = Vec::with_capacity(body.trials.len());
     for (i, t) in body.trials.into_iter().enumerate() {
         let joints = rows7(t.joints, i, "joints")?;
         let pose = t.pose.map(|p| rows7(p, i, "pose")).transpose()?;
         let names = t.names.unwrap_or_else(default_names);
         if names.len() != JOINTS {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::WRONG_JOINT_COUNT,
                 format!(
                     "Trial {i}: {} joint names given; the LWR 4+ has 7.",
@@ -138,7 +138,7 @@ pub fn from_csv(
     bytes: &[u8],
     boundaries: Option<Boundaries>,
     options: LearnSettings,
-) -> Result<Upload, ApiError> {
+) -> Result<Upload, ServiceError> {
     let mut reader = csv::ReaderBuilder::new()
         .flexible(true)
         .trim(csv::Trim::All)
@@ -146,15 +146,20 @@ pub fn from_csv(
         .from_reader(bytes);
     let header: Vec<String> = reader
         .headers()
-        .map_err(|e| ApiError::MalformedCsv(format!("The CSV header could not be read: {e}.")))?
+        .map_err(|e| {
+            ServiceError::malformed(
+                BodyFormat::Csv,
+                format!("The CSV header could not be read: {e}."),
+            )
+        })?
         .iter()
         .map(|h| h.to_ascii_lowercase())
         .collect();
     let col = |name: &str| header.iter().position(|h| h == name);
     let t_col = col("t").ok_or_else(|| {
-        ApiError::MalformedCsv(
-            "The CSV header needs a time column 't' (seconds), e.g. 't,j1,j2,j3,j4,j5,j6,j7'."
-                .into(),
+        ServiceError::malformed(
+            BodyFormat::Csv,
+            "The CSV header needs a time column 't' (seconds), e.g. 't,j1,j2,j3,j4,j5,j6,j7'.",
         )
     })?;
     let trial_col = col("trial");
@@ -167,7 +172,7 @@ pub fn from_csv(
         })
         .collect();
     if joint_cols.len() != JOINTS {
-        return Err(ApiError::invalid(
+        return Err(ServiceError::invalid(
             code::WRONG_JOINT_COUNT,
             format!(
                 "The CSV has {} joint columns; the LWR 4+ has 7. Use the header 't,j1,j2,j3,j4,j5,j6,j7'.",
@@ -179,10 +184,11 @@ pub fn from_csv(
     let mut trials: Vec<(String, RawTrial)> = Vec::new();
     for (line, record) in reader.records().enumerate() {
         let line = line + 2;
-        let record =
-            record.map_err(|e| ApiError::MalformedCsv(format!("CSV line {line}: {e}.")))?;
+        let record = record.map_err(|e| {
+            ServiceError::malformed(BodyFormat::Csv, format!("CSV line {line}: {e}."))
+        })?;
         if record.len() != header.len() {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::RAGGED_ARRAY,
                 format!(
                     "CSV line {line} has {} fields but the header has {}.",
@@ -191,20 +197,26 @@ pub fn from_csv(
                 ),
             ));
         }
-        let num = |i: usize| -> Result<f64, ApiError> {
+        let num = |i: usize| -> Result<f64, ServiceError> {
             record[i].parse::<f64>().map_err(|_| {
-                ApiError::MalformedCsv(format!(
-                    "CSV line {line}, column '{}': {:?} is not a number.",
-                    header[i], &record[i]
-                ))
+                ServiceError::malformed(
+                    BodyFormat::Csv,
+                    format!(
+                        "CSV line {line}, column '{}': {:?} is not a number.",
+                        header[i], &record[i]
+                    ),
+                )
             })
         };
         let trial_name = trial_col.map(|c| record[c].to_string()).unwrap_or_default();
         if trials.last().map(|(n, _)| n != &trial_name).unwrap_or(true) {
             if trials.iter().any(|(n, _)| n == &trial_name) {
-                return Err(ApiError::MalformedCsv(format!(
-                    "CSV line {line}: the rows of trial {trial_name:?} must be contiguous."
-                )));
+                return Err(ServiceError::malformed(
+                    BodyFormat::Csv,
+                    format!(
+                        "CSV line {line}: the rows of trial {trial_name:?} must be contiguous."
+                    ),
+                ));
             }
             trials.push((
                 trial_name,
@@ -249,11 +261,12 @@ pub fn from_f32(
     columns: Option<&str>,
     boundaries: Option<Boundaries>,
     options: LearnSettings,
-) -> Result<Upload, ApiError> {
+) -> Result<Upload, ServiceError> {
     let dt: f64 = time_step
         .ok_or_else(|| {
-            ApiError::MalformedBody(
-                "A raw f32 upload needs the header x-time-step (seconds between samples).".into(),
+            ServiceError::malformed(
+                BodyFormat::Other,
+                "A raw f32 upload needs the header x-time-step (seconds between samples).",
             )
         })?
         .trim()
@@ -261,14 +274,17 @@ pub fn from_f32(
         .ok()
         .filter(|dt: &f64| dt.is_finite() && *dt > 0.0)
         .ok_or_else(|| {
-            ApiError::MalformedBody("x-time-step must be a positive number of seconds.".into())
+            ServiceError::malformed(
+                BodyFormat::Other,
+                "x-time-step must be a positive number of seconds.",
+            )
         })?;
     let names: Vec<String> = match columns {
         Some(c) => c.split(',').map(|n| n.trim().to_string()).collect(),
         None => default_names(),
     };
     if names.len() != JOINTS {
-        return Err(ApiError::invalid(
+        return Err(ServiceError::invalid(
             code::WRONG_JOINT_COUNT,
             format!(
                 "x-columns names {} columns; the LWR 4+ has 7 joints (j1..j7).",
@@ -278,7 +294,7 @@ pub fn from_f32(
     }
     let row = 4 * JOINTS;
     if bytes.len() % row != 0 {
-        return Err(ApiError::invalid(
+        return Err(ServiceError::invalid(
             code::RAGGED_ARRAY,
             format!(
                 "The body is {} bytes, not a whole number of rows of 7 little-endian f32 ({row} bytes each).",
@@ -309,19 +325,19 @@ pub fn from_f32(
     Ok(upload)
 }
 
-fn not_finite(trial: usize, sample: usize, what: &str) -> ApiError {
-    ApiError::invalid(
+fn not_finite(trial: usize, sample: usize, what: &str) -> ServiceError {
+    ServiceError::invalid(
         code::NOT_FINITE,
         format!("Trial {trial}, sample {sample}: {what} is NaN or infinite. Remove or repair that sample."),
     )
 }
 
-fn boundaries_problem(detail: String) -> ApiError {
-    ApiError::invalid(code::INVALID_BOUNDARIES, detail)
+fn boundaries_problem(detail: String) -> ServiceError {
+    ServiceError::invalid(code::INVALID_BOUNDARIES, detail)
 }
 
 /// `boundaries` of a JSON upload: a list of seconds (every trial), or one list per trial.
-pub fn boundaries_from_json(v: serde_json::Value) -> Result<Boundaries, ApiError> {
+pub fn boundaries_from_json(v: serde_json::Value) -> Result<Boundaries, ServiceError> {
     serde_json::from_value(v).map_err(|_| {
         boundaries_problem(
             "boundaries must be a list of seconds, e.g. [1.8, 3.2, 4.9] for every trial, or one such list per trial, e.g. [[1.8, 3.2, 4.9], [1.9, 3.4, 5.1]].".into(),
@@ -332,7 +348,7 @@ pub fn boundaries_from_json(v: serde_json::Value) -> Result<Boundaries, ApiError
 /// Boundaries that every trial can be cut at: one list per trial (when lists are given per
 /// trial), each strictly increasing inside its trial, every trial with as many, and every
 /// subtask with enough samples to be learned.
-fn validate_boundaries(trials: &[RawTrial], b: &Boundaries) -> Result<(), ApiError> {
+fn validate_boundaries(trials: &[RawTrial], b: &Boundaries) -> Result<(), ServiceError> {
     if let Boundaries::PerTrial(lists) = b {
         if lists.len() != trials.len() {
             return Err(boundaries_problem(format!(
@@ -407,15 +423,15 @@ pub fn subtask_ranges_at(times: &[f64], boundaries: &[f64]) -> Vec<std::ops::Ran
 }
 
 /// Every check that needs no learning: counts, finiteness, time, rate, limits, boundaries.
-pub fn validate(u: &Upload) -> Result<(), ApiError> {
+pub fn validate(u: &Upload) -> Result<(), ServiceError> {
     if u.trials.is_empty() {
-        return Err(ApiError::invalid(
+        return Err(ServiceError::invalid(
             code::NO_TRIALS,
             "The upload has no trials. Send at least one recorded trial.",
         ));
     }
     if u.trials.len() > MAX_TRIALS {
-        return Err(ApiError::invalid(
+        return Err(ServiceError::invalid(
             code::NO_TRIALS,
             format!(
                 "{} trials in one upload; at most {MAX_TRIALS} are accepted.",
@@ -426,7 +442,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
     for (i, t) in u.trials.iter().enumerate() {
         for name in &t.joint_names {
             if name.trim().is_empty() {
-                return Err(ApiError::invalid(
+                return Err(ServiceError::invalid(
                     INVALID_FIELD,
                     format!(
                         "Trial {i}: a joint column has no name; name the 7 joints (e.g. j1..j7)."
@@ -440,7 +456,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
             )?;
         }
         if t.times.len() != t.joints.len() {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::RAGGED_ARRAY,
                 format!(
                     "Trial {i}: {} time stamps but {} joint samples; they must pair up.",
@@ -451,7 +467,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
         }
         if let Some(p) = &t.pose {
             if p.len() != t.times.len() {
-                return Err(ApiError::invalid(
+                return Err(ServiceError::invalid(
                     code::RAGGED_ARRAY,
                     format!(
                         "Trial {i}: {} poses but {} time stamps.",
@@ -462,7 +478,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
             }
         }
         if t.times.len() < MIN_SAMPLES {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::TOO_FEW_SAMPLES,
                 format!(
                     "Trial {i} has {} samples; at least {MIN_SAMPLES} are needed to learn a movement.",
@@ -475,7 +491,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
                 return Err(not_finite(i, k, "the time stamp"));
             }
             if k > 0 && time <= t.times[k - 1] {
-                return Err(ApiError::invalid(
+                return Err(ServiceError::invalid(
                     code::TIME_NOT_INCREASING,
                     format!(
                         "Trial {i}, sample {k}: time {time} s does not come after {} s. Time stamps must strictly increase.",
@@ -487,7 +503,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
         let duration = t.times[t.times.len() - 1] - t.times[0];
         let rate = (t.times.len() - 1) as f64 / duration;
         if !(MIN_RATE_HZ..=MAX_RATE_HZ).contains(&rate) {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::SAMPLE_RATE,
                 format!(
                     "Trial {i} is sampled at {rate:.1} Hz; recordings between {MIN_RATE_HZ} and {MAX_RATE_HZ} Hz are accepted (the LWR 4+ records at 100-1000 Hz). Are the times in seconds?"
@@ -501,7 +517,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
                     return Err(not_finite(i, k, &format!("joint {}", t.joint_names[j])));
                 }
                 if v.abs() > limits.position_rad[j] {
-                    return Err(ApiError::invalid(
+                    return Err(ServiceError::invalid(
                         code::JOINT_LIMIT_EXCEEDED,
                         format!(
                             "Trial {i}, sample {k}: joint {} is at {:.1} deg, outside the LWR 4+ limit of +-{} deg. Joint angles are in radians.",
@@ -521,7 +537,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
                 let qn =
                     (row[3] * row[3] + row[4] * row[4] + row[5] * row[5] + row[6] * row[6]).sqrt();
                 if (qn - 1.0).abs() > 0.01 {
-                    return Err(ApiError::invalid(
+                    return Err(ServiceError::invalid(
                         code::INVALID_POSE,
                         format!("Trial {i}, sample {k}: the orientation quaternion has norm {qn:.3}; it must be a unit quaternion (qw, qx, qy, qz)."),
                     ));
@@ -536,7 +552,7 @@ pub fn validate(u: &Upload) -> Result<(), ApiError> {
     if let Some(s) = u.options.samples {
         let longest = u.trials.iter().map(|t| t.times.len()).max().unwrap_or(0);
         if s > longest {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::INVALID_OPTIONS,
                 format!("samples ({s}) is more than the longest trial has ({longest}); averaging cannot add detail. Leave it out or choose fewer."),
             ));
@@ -587,14 +603,14 @@ mod tests {
             |trial, t| format!("{trial},{t},{t},0,0,0,0,0,0,0.1,0.2,{t},2,0,0,0"),
         );
         let e = from_csv(text.as_bytes(), None, LearnSettings::default()).unwrap_err();
-        assert_eq!(e.parts().1, code::INVALID_POSE);
+        assert_eq!(e.code(), code::INVALID_POSE);
     }
 
     #[test]
     fn interleaved_trials_are_refused() {
         let text = "trial,t,j1,j2,j3,j4,j5,j6,j7\na,0,0,0,0,0,0,0,0\nb,0,0,0,0,0,0,0,0\na,0.01,0,0,0,0,0,0,0\n";
         let e = from_csv(text.as_bytes(), None, LearnSettings::default()).unwrap_err();
-        assert_eq!(e.parts().1, "malformed_csv");
+        assert_eq!(e.code(), "malformed_csv");
     }
 
     #[test]
@@ -607,6 +623,6 @@ mod tests {
             ..LearnSettings::default()
         };
         let e = from_csv(text.as_bytes(), None, settings).unwrap_err();
-        assert_eq!(e.parts().1, code::INVALID_OPTIONS);
+        assert_eq!(e.code(), code::INVALID_OPTIONS);
     }
 }

@@ -6,7 +6,7 @@
 //! same files on a scratch PostgreSQL database ([`crate::postgres_db`]).
 
 use crate::postgres_db::TestDatabase;
-use dmp_planner::service::config::{open_postgres, open_sqlite};
+use dmp_planner::server::config::{open_postgres, open_sqlite};
 use dmp_planner::{AppState, ServiceConfig};
 use serde_json::{json, Value};
 use sqlx::Connection;

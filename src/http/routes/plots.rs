@@ -83,7 +83,10 @@ async fn draw<F>(state: &AppState, make: F) -> ApiResult<Response>
 where
     F: FnOnce() -> ApiResult<Figure> + Send + 'static,
 {
-    let body = state.plan_compute(move || Ok(make()?.render()?)).await?;
+    // The pool's own errors (shutting down) outside, the figure's inside.
+    let body = state
+        .plan_compute(move || Ok(make().and_then(|f| Ok(f.render()?))))
+        .await??;
     Ok(svg(body))
 }
 

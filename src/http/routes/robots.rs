@@ -139,7 +139,7 @@ async fn update_job(
     check: impl Fn(&RobotJob) -> Result<(), String> + Send + Sync + 'static,
     history: Option<(Outcome, Option<String>)>,
 ) -> ApiResult<RobotJob> {
-    state
+    Ok(state
         .write({
             let state = state.clone();
             let actor = caller.actor();
@@ -150,7 +150,7 @@ async fn update_job(
                     .await?)
             }
         })
-        .await
+        .await?)
 }
 
 /// `POST .../executions`: with `robot`, start the task's plan on that robot (201, state

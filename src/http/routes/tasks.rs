@@ -8,10 +8,12 @@ use crate::http::error::{ApiError, ApiResult};
 use crate::http::extract::{self, id, task_name, ApiJson, ApiPath, ApiQuery, Body};
 use crate::http::formats::{self, Format};
 use crate::http::params::{number_list, object_list, UploadQuery};
+use crate::service::error::ServiceResult;
 use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
 use crate::service::{activities, fields, metrics, upload, AppState};
+use crate::storage::Boundaries;
 use crate::storage::{
     now, Demonstration, Execution, Outcome, Role, Space, StoredModel, TaskListing,
 };
@@ -208,11 +210,22 @@ impl UploadInput {
         })
     }
 
-    fn parse(self) -> ApiResult<upload::Upload> {
+    /// The query's boundaries and settings (a JSON upload carries its own in the body).
+    fn query_parts(&self) -> ApiResult<Option<(Option<Boundaries>, LearnSettings)>> {
         if self.body.is_json() {
-            return upload::from_json(&self.body.bytes);
+            return Ok(None);
         }
-        let (boundaries, settings) = self.query.into_parts()?;
+        self.query.clone().into_parts().map(Some)
+    }
+
+    /// Reads the body (CPU-bound: on the learning pool), with what [`Self::query_parts`] read.
+    fn parse(
+        self,
+        query: Option<(Option<Boundaries>, LearnSettings)>,
+    ) -> ServiceResult<upload::Upload> {
+        let Some((boundaries, settings)) = query else {
+            return upload::from_json(&self.body.bytes);
+        };
         if self.raw {
             upload::from_f32(
                 &self.body.bytes,
@@ -290,7 +303,8 @@ pub async fn upload(
     let input = UploadInput::new(query, &headers, body)?;
     // Unknown patient before any work (and no work for another clinic's ids).
     state.storage.get_patient(clinic, pid).await?;
-    let upload = state.compute(move || input.parse()).await?;
+    let query = input.query_parts()?;
+    let upload = state.compute(move || input.parse(query)).await?;
     // Object positions make the upload a demonstration of an activity (only JSON has them).
     let activity = activities::context(&state, clinic, &task, upload.objects.as_ref()).await?;
     let location = format!("/v1/patients/{pid}/tasks/{task}");
@@ -312,7 +326,8 @@ pub async fn upload(
             .await
             .and_then(|s| {
                 serde_json::to_value(s).map_err(|e| ApiError::Internal(format!("summary: {e}")))
-            });
+            })
+            .map_err(|e| e.failure("background learn failed"));
             job.finish(result);
         });
         return Ok((
@@ -590,11 +605,11 @@ async fn roll_out(
         metrics::record_plan(started.elapsed().as_secs_f64());
         plan
     };
-    if request_is_light {
-        compute()
+    Ok(if request_is_light {
+        compute()?
     } else {
-        state.plan_compute(compute).await
-    }
+        state.plan_compute(compute).await?
+    })
 }
 
 pub async fn plan_get(

@@ -4,7 +4,7 @@
 
 use crate::activities::ActivityBinding;
 use crate::dmp::{CartesianPrimitive, DimensionReport, Primitive};
-use crate::http::error::ApiError;
+use crate::service::error::ServiceError;
 use crate::storage::{DimensionModel, LearnedModel, Space, SpaceModel, StoredModel};
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -149,8 +149,8 @@ pub struct Compiled {
     pub binding: Option<ActivityBinding>,
 }
 
-fn corrupt(e: impl std::fmt::Display) -> ApiError {
-    ApiError::Internal(format!("stored primitive cannot be rebuilt: {e}"))
+fn corrupt(e: impl std::fmt::Display) -> ServiceError {
+    ServiceError::Internal(format!("stored primitive cannot be rebuilt: {e}"))
 }
 
 fn with_weights(meta: &Value, pointer_weights: &[f32]) -> Value {
@@ -163,7 +163,7 @@ fn with_weights(meta: &Value, pointer_weights: &[f32]) -> Value {
 }
 
 /// A learned model rebuilt into the core's primitives.
-pub fn compile(model: &LearnedModel) -> Result<Compiled, ApiError> {
+pub fn compile(model: &LearnedModel) -> Result<Compiled, ServiceError> {
     let mut subtasks = Vec::new();
     for s in &model.subtasks {
         let mut joint = None;
@@ -237,7 +237,7 @@ pub fn compile(model: &LearnedModel) -> Result<Compiled, ApiError> {
 pub struct ModelCache;
 
 impl ModelCache {
-    pub fn get(&self, model: &StoredModel) -> Result<Arc<Compiled>, ApiError> {
+    pub fn get(&self, model: &StoredModel) -> Result<Arc<Compiled>, ServiceError> {
         if let Some(c) = model.derived.get::<Compiled>() {
             return Ok(c);
         }

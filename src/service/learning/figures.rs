@@ -13,18 +13,18 @@ use crate::dmp::critical_points::critical_points;
 use crate::dmp::layout::kernels;
 use crate::dmp::metrics::normaliser;
 use crate::dmp::{CriticalKind, DimensionPrimitive, LayoutKind, LearnOptions, RolloutSpec};
-use crate::http::error::{code, ApiError};
 use crate::kinematics::forward;
 use crate::plots::comparison::{Comparison, Dimension};
 use crate::plots::error::{ErrorCurve, ErrorOverTime};
 use crate::plots::fan::{Fan, Path, View};
 use crate::plots::kernels::{Critical, KernelLayouts, Layout};
+use crate::service::error::{code, ServiceError};
 use crate::storage::{Boundaries, Demonstration, Space, StoredModel};
 use nalgebra::Vector3;
 
 /// Why a figure cannot be made from this model.
-fn unusable(m: impl Into<String>) -> ApiError {
-    ApiError::invalid(code::FIGURE_UNAVAILABLE, m)
+fn unusable(m: impl Into<String>) -> ServiceError {
+    ServiceError::invalid(code::FIGURE_UNAVAILABLE, m)
 }
 
 /// A subtask's demonstration and its reproduction by the learned primitive, column by column.
@@ -76,8 +76,8 @@ struct LearnedWith {
     max_samples: Option<usize>,
 }
 
-fn settings_of(model: &StoredModel) -> Result<LearnedWith, ApiError> {
-    let corrupt = |e: serde_json::Error| ApiError::Internal(format!("stored options: {e}"));
+fn settings_of(model: &StoredModel) -> Result<LearnedWith, ServiceError> {
+    let corrupt = |e: serde_json::Error| ServiceError::Internal(format!("stored options: {e}"));
     let o = &model.model.options;
     Ok(LearnedWith {
         settings: serde_json::from_value(o["settings"].clone()).map_err(corrupt)?,
@@ -86,15 +86,19 @@ fn settings_of(model: &StoredModel) -> Result<LearnedWith, ApiError> {
     })
 }
 
-fn core_options(model: &StoredModel) -> Result<LearnOptions, ApiError> {
+fn core_options(model: &StoredModel) -> Result<LearnOptions, ServiceError> {
     serde_json::from_value(model.model.options["core"].clone())
-        .map_err(|e| ApiError::Internal(format!("stored core options: {e}")))
+        .map_err(|e| ServiceError::Internal(format!("stored core options: {e}")))
 }
 
 /// The learned primitive of `sub` in `space`, rolled out with the demonstration's start, goal
 /// and duration, on the demonstration's normalised times.
-fn reproduce(sub: &CompiledSubtask, space: Space, demo: &[f64]) -> Result<Vec<Vec<f64>>, ApiError> {
-    let failed = |e: crate::dmp::DmpError| ApiError::Internal(format!("reproduction: {e}"));
+fn reproduce(
+    sub: &CompiledSubtask,
+    space: Space,
+    demo: &[f64],
+) -> Result<Vec<Vec<f64>>, ServiceError> {
+    let failed = |e: crate::dmp::DmpError| ServiceError::Internal(format!("reproduction: {e}"));
     match space {
         Space::Joint => {
             let p = sub
@@ -137,9 +141,9 @@ fn reproduced(
     compiled: &Compiled,
     demonstration: &Demonstration,
     space: Space,
-) -> Result<Vec<Reproduced>, ApiError> {
+) -> Result<Vec<Reproduced>, ServiceError> {
     if demonstration.id != model.demonstration_id {
-        return Err(ApiError::Conflict(
+        return Err(ServiceError::Conflict(
             "The task's newest demonstration is being learned; try again in a moment.".into(),
         ));
     }
@@ -156,7 +160,7 @@ fn reproduced(
         with.max_samples,
     )?;
     if demos.len() != compiled.subtasks.len() {
-        return Err(ApiError::Internal(
+        return Err(ServiceError::Internal(
             "the demonstration no longer segments into the stored subtasks".into(),
         ));
     }
@@ -255,7 +259,7 @@ pub fn reproduction_figure(
     compiled: &Compiled,
     demonstration: &Demonstration,
     space: Space,
-) -> Result<Comparison, ApiError> {
+) -> Result<Comparison, ServiceError> {
     let subs = reproduced(model, compiled, demonstration, space)?;
     let names = subs[0].names.clone();
     let dims = names
@@ -312,7 +316,7 @@ pub fn error_figure(
     compiled: &Compiled,
     demonstration: &Demonstration,
     space: Space,
-) -> Result<ErrorOverTime, ApiError> {
+) -> Result<ErrorOverTime, ServiceError> {
     let subs = reproduced(model, compiled, demonstration, space)?;
     let total = subs
         .last()
@@ -372,7 +376,7 @@ fn dimension_of<'a>(
     sub: &'a CompiledSubtask,
     space: Space,
     name: Option<&str>,
-) -> Result<(usize, &'a DimensionPrimitive, crate::dmp::PhaseSystem), ApiError> {
+) -> Result<(usize, &'a DimensionPrimitive, crate::dmp::PhaseSystem), ServiceError> {
     let (dims, phase) = match space {
         Space::Joint => {
             let p = sub
@@ -393,7 +397,7 @@ fn dimension_of<'a>(
         None => 0,
         Some(n) => dims.iter().position(|d| d.name == n).ok_or_else(|| {
             let known: Vec<&str> = dims.iter().map(|d| d.name.as_str()).collect();
-            ApiError::InvalidParameter(format!(
+            ServiceError::InvalidParameter(format!(
                 "dimension {n:?} is not one of {}.",
                 known.join(", ")
             ))
@@ -411,9 +415,9 @@ pub fn kernel_figure(
     space: Space,
     subtask: usize,
     dimension: Option<&str>,
-) -> Result<KernelLayouts, ApiError> {
+) -> Result<KernelLayouts, ServiceError> {
     let sub = compiled.subtasks.get(subtask).ok_or_else(|| {
-        ApiError::InvalidParameter(format!(
+        ServiceError::InvalidParameter(format!(
             "subtask {subtask} does not exist; this task has {} (numbered from 0).",
             compiled.subtasks.len()
         ))
@@ -521,7 +525,7 @@ pub fn plan_figure(
     compiled: &Compiled,
     spec: &PlanSpec,
     max_samples: usize,
-) -> Result<Fan, ApiError> {
+) -> Result<Fan, ServiceError> {
     let space = spec
         .space
         .unwrap_or_else(|| super::plan::request::default_space(compiled));
@@ -605,10 +609,10 @@ struct Fanned {
 
 /// A refusal of one grid position (unreachable, outside the limits) leaves it out; anything
 /// else is the request's or the service's error.
-fn planned_or_refused(r: Result<Plan, ApiError>) -> Result<Option<Plan>, ApiError> {
+fn planned_or_refused(r: Result<Plan, ServiceError>) -> Result<Option<Plan>, ServiceError> {
     match r {
         Ok(p) => Ok(Some(p)),
-        Err(ApiError::Refused(_) | ApiError::Invalid { .. }) => Ok(None),
+        Err(ServiceError::Refused(_) | ServiceError::Invalid { .. }) => Ok(None),
         Err(e) => Err(e),
     }
 }
@@ -621,7 +625,7 @@ fn activity_fan(
     grid: &Grid,
     space: Space,
     max_samples: usize,
-) -> Result<Fanned, ApiError> {
+) -> Result<Fanned, ServiceError> {
     let moved: Vec<String> = binding
         .anchored_objects()
         .iter()
@@ -674,7 +678,7 @@ fn activity_fan(
 
 /// A task without objects: its final position moved over the grid (orientation kept), in
 /// Cartesian space.
-fn goal_fan(compiled: &Compiled, grid: &Grid, max_samples: usize) -> Result<Fanned, ApiError> {
+fn goal_fan(compiled: &Compiled, grid: &Grid, max_samples: usize) -> Result<Fanned, ServiceError> {
     let cartesian = |goal| PlanSpec {
         space: Some(Space::Cartesian),
         goal,
@@ -717,7 +721,7 @@ pub fn fan_figure(
     compiled: &Compiled,
     grid: &FanGrid,
     max_samples: usize,
-) -> Result<Fan, ApiError> {
+) -> Result<Fan, ServiceError> {
     let default = match &compiled.binding {
         Some(_) => Grid::default().spacing_m,
         None => GOAL_GRID_SPACING,

@@ -23,8 +23,8 @@ use super::plan::{plan, OnTooFast, PlanSpec};
 use crate::activities::shape::{correlation, speed_profile};
 use crate::activities::{ActivityBinding, GraspChange, Grid};
 use crate::dmp::GoalScaling;
-use crate::http::error::{code, ApiError};
 use crate::kinematics::{forward, JointLimits};
+use crate::service::error::{code, ServiceError};
 use crate::storage::Space;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -167,20 +167,20 @@ pub fn check(
     model: &Compiled,
     spec: &CheckSpec,
     max_samples: usize,
-) -> Result<CheckReport, ApiError> {
+) -> Result<CheckReport, ServiceError> {
     spec.grid.validate()?;
     let c = spec.criteria;
     if !(c.position_tolerance_m > 0.0
         && c.orientation_tolerance_deg > 0.0
         && (-1.0..=1.0).contains(&c.min_speed_correlation))
     {
-        return Err(ApiError::invalid(
+        return Err(ServiceError::invalid(
             code::INVALID_GRID,
             "criteria: tolerances must be positive and min_speed_correlation between -1 and 1.",
         ));
     }
     let binding = model.binding.as_ref().ok_or_else(|| {
-        ApiError::invalid(
+        ServiceError::invalid(
             code::NOT_AN_ACTIVITY,
             "This task's demonstration was uploaded without object positions; the check moves objects, so upload it again with \"objects\".",
         )
@@ -239,8 +239,8 @@ pub fn check(
         };
         let planned = match plan(model, &request, max_samples) {
             Ok(p) => p,
-            Err(e @ (ApiError::Refused(_) | ApiError::Invalid { .. })) => {
-                result.refused = Some(format!("{}: {e}", e.parts().1));
+            Err(e @ (ServiceError::Refused(_) | ServiceError::Invalid { .. })) => {
+                result.refused = Some(format!("{}: {e}", e.code()));
                 results.push(result);
                 continue;
             }

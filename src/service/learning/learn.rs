@@ -9,8 +9,8 @@ use crate::activities::{ActivityBinding, ActivityTemplate, SubtaskRecording};
 use crate::dmp::preprocess::{align_trials, low_pass, segment, SegmentOptions};
 use crate::dmp::segmentation::{movement_landmarks, segment_into, SegmentationOptions};
 use crate::dmp::{learn_cartesian, CartesianDemo, DimensionReport, DmpError, Pose, Trajectory};
-use crate::http::error::{code, ApiError};
 use crate::kinematics::forward::pose_from_joints;
+use crate::service::error::{code, ServiceError};
 use crate::service::upload::{subtask_ranges_at, MIN_SAMPLES};
 use crate::storage::{Boundaries, LearnedModel, RawTrial, Space, SubtaskModel};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -25,8 +25,8 @@ pub struct ActivityContext {
     pub template: ActivityTemplate,
     pub objects: BTreeMap<String, Vector3<f64>>,
 }
-fn learning_failed(e: DmpError) -> ApiError {
-    ApiError::invalid(
+fn learning_failed(e: DmpError) -> ServiceError {
+    ServiceError::invalid(
         code::LEARNING_FAILED,
         format!("The demonstration could not be learned: {e}."),
     )
@@ -121,7 +121,7 @@ fn subtask_ranges(
     trials: &[Trajectory],
     boundaries: Option<&Boundaries>,
     subtasks: Option<usize>,
-) -> Result<Vec<Vec<Range<usize>>>, ApiError> {
+) -> Result<Vec<Vec<Range<usize>>>, ServiceError> {
     if let Some(b) = boundaries {
         return Ok(trials
             .iter()
@@ -135,7 +135,7 @@ fn subtask_ranges(
             .map(|t| segment(t, &SegmentOptions::default()))
             .collect();
         if ranges[0].is_empty() {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::LEARNING_FAILED,
                 "No movement was found in trial 0: the joints do not move above 10 % of their peak speed for long enough. Check the recording, or give the subtask boundaries.",
             ));
@@ -145,7 +145,7 @@ fn subtask_ranges(
             .enumerate()
             .find(|(_, r)| r.len() != ranges[0].len())
         {
-            return Err(ApiError::invalid(
+            return Err(ServiceError::invalid(
                 code::INVALID_BOUNDARIES,
                 format!(
                     "Automatic segmentation found {} subtasks in trial 0 but {} in trial {i}; the trials must show the same subtasks. Give the boundaries, one list per trial.",
@@ -162,7 +162,7 @@ fn subtask_ranges(
         .enumerate()
         .map(|(i, t)| {
             segment_into(t, count, &opts).map_err(|e| {
-                ApiError::invalid(
+                ServiceError::invalid(
                     code::INVALID_BOUNDARIES,
                     format!("Trial {i} could not be cut into the activity's {count} subtasks automatically: {e}. Give the boundaries, one list per trial (seconds from each trial's first sample)."),
                 )
@@ -203,7 +203,7 @@ fn aligned(
     slices: Vec<Trajectory>,
     landmarks: &[Vec<f64>],
     samples: Option<usize>,
-) -> Result<(Trajectory, Vec<Trajectory>), ApiError> {
+) -> Result<(Trajectory, Vec<Trajectory>), ServiceError> {
     if slices.len() == 1 && samples.is_none() {
         let only = slices.into_iter().next().expect("one slice");
         return Ok((only.clone(), vec![only]));
@@ -213,7 +213,10 @@ fn aligned(
 }
 
 /// Every trial's demonstration of each subtask bound to its activity.
-fn bind(context: &ActivityContext, demos: &[SubtaskDemo]) -> Result<serde_json::Value, ApiError> {
+fn bind(
+    context: &ActivityContext,
+    demos: &[SubtaskDemo],
+) -> Result<serde_json::Value, ServiceError> {
     let recordings: Vec<SubtaskRecording> = demos
         .iter()
         .map(|d| SubtaskRecording {
@@ -257,7 +260,7 @@ fn samples_per_subtask(
     ranges: &[Vec<Range<usize>>],
     settings: &LearnSettings,
     max_samples: Option<usize>,
-) -> Result<Vec<Option<usize>>, ApiError> {
+) -> Result<Vec<Option<usize>>, ServiceError> {
     let count = ranges[0].len();
     let natural: Vec<usize> = (0..count)
         .map(|s| {
@@ -270,7 +273,7 @@ fn samples_per_subtask(
     match max_samples {
         Some(max) if total > max => {
             if settings.samples.is_some() {
-                return Err(ApiError::invalid(
+                return Err(ServiceError::invalid(
                     code::OVER_COST_LIMIT,
                     format!(
                         "samples asks for {total} samples over {count} subtasks; at most {max} are learned per upload with your key. Ask for fewer samples, or leave samples out (the trials are then averaged onto {max})."
@@ -296,7 +299,7 @@ pub fn subtask_demos(
     settings: &LearnSettings,
     subtasks: Option<usize>,
     max_samples: Option<usize>,
-) -> Result<Vec<SubtaskDemo>, ApiError> {
+) -> Result<Vec<SubtaskDemo>, ServiceError> {
     let filter = |t: Trajectory| match settings.cutoff_hz {
         Some(c) => low_pass(&t, c),
         None => t,
@@ -393,8 +396,8 @@ impl LearnControl<'static> {
     };
 }
 
-fn abandoned() -> ApiError {
-    ApiError::Unavailable(
+fn abandoned() -> ServiceError {
+    ServiceError::Unavailable(
         "The service is shutting down, and this learn did not finish before its deadline: nothing was stored. Send the upload again once the service is back.".into(),
     )
 }
@@ -406,7 +409,7 @@ pub fn learn(
     boundaries: Option<&Boundaries>,
     settings: &LearnSettings,
     activity: Option<&ActivityContext>,
-) -> Result<LearnedModel, ApiError> {
+) -> Result<LearnedModel, ServiceError> {
     learn_reporting(trials, boundaries, settings, activity, &LearnControl::NONE)
 }
 
@@ -418,7 +421,7 @@ pub fn learn_reporting(
     settings: &LearnSettings,
     activity: Option<&ActivityContext>,
     control: &LearnControl<'_>,
-) -> Result<LearnedModel, ApiError> {
+) -> Result<LearnedModel, ServiceError> {
     let opts = settings.core_options()?;
     let count = activity.map(|a| a.template.subtasks.len());
     let demos = subtask_demos(trials, boundaries, settings, count, control.max_samples)?;
@@ -489,7 +492,7 @@ pub fn learn_reporting(
         return Err(abandoned());
     }
     if !(poor.is_empty() || settings.keep_poor_fit) {
-        return Err(ApiError::PoorFit(Box::new(PoorFit {
+        return Err(ServiceError::PoorFit(Box::new(PoorFit {
             max_nde: settings.max_nde,
             dimensions: poor,
         })));

@@ -13,7 +13,7 @@ use super::request::{pose_of, pose_row};
 use super::Plan;
 use crate::dmp::landing::settle;
 use crate::dmp::{DmpError, GoalScaling, RolloutSpec};
-use crate::http::error::{code, ApiError};
+use crate::service::error::{code, ServiceError};
 use crate::service::learning::codec::Compiled;
 use crate::service::learning::CARTESIAN_COLUMNS;
 use crate::storage::Space;
@@ -32,8 +32,8 @@ pub struct Chain<'a> {
     pub generalisation: GoalScaling,
 }
 
-fn plan_failed(e: DmpError) -> ApiError {
-    ApiError::invalid(
+fn plan_failed(e: DmpError) -> ServiceError {
+    ServiceError::invalid(
         code::PLAN_FAILED,
         format!("The plan could not be computed: {e}."),
     )
@@ -49,7 +49,7 @@ struct Piece {
 
 /// Rolls `model` out as `chain` says. The space must have been learned (checked by the
 /// request).
-pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ApiError> {
+pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ServiceError> {
     let dims = 7;
     let (names, velocity_names, acceleration_names) = match chain.space {
         Space::Joint => {

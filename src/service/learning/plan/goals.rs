@@ -19,8 +19,8 @@ use super::request::pose_row;
 use crate::activities::grasp::{candidates, GraspChange, TILT_COST};
 use crate::activities::{ActivityBinding, GoalAnchor, GraspFreedom, Target};
 use crate::dmp::Pose;
-use crate::http::error::ApiError;
 use crate::kinematics::{check_reach, inverse, IkConfig, IkError, JointLimits, JOINTS};
+use crate::service::error::ServiceError;
 use crate::service::learning::refusal::{Refusal, SubtaskRef};
 use nalgebra::Isometry3;
 
@@ -245,7 +245,7 @@ pub fn plan_goals(
     binding: &ActivityBinding,
     targets: &[Target],
     ik: &IkConfig,
-) -> Result<Vec<PlannedGoal>, ApiError> {
+) -> Result<Vec<PlannedGoal>, ServiceError> {
     targets
         .iter()
         .enumerate()

@@ -34,9 +34,9 @@ use super::codec::Compiled;
 use super::refusal::{Refusal, SubtaskRef, ACCELERATION_UNIT, VELOCITY_UNIT};
 use crate::activities::{GraspChange, Target};
 use crate::dmp::GoalScaling;
-use crate::http::error::{code, ApiError};
 use crate::kinematics::limits::{JointLimits, LimitViolation};
 use crate::kinematics::IkConfig;
+use crate::service::error::{code, ServiceError};
 use crate::storage::Space;
 use chain::Chain;
 use feasibility::{stretched, JointTrack};
@@ -255,28 +255,28 @@ fn cartesian_joint_goals(
         .collect()
 }
 
-fn not_an_activity() -> ApiError {
-    ApiError::invalid(
+fn not_an_activity() -> ServiceError {
+    ServiceError::invalid(
         code::NOT_AN_ACTIVITY,
         "This task's demonstration was uploaded without object positions, so its goals cannot follow objects. Upload it again with \"objects\" (where each object stood), or plan without objects.",
     )
 }
 
 /// Rolls `model` out as `spec` asks; `max_samples` bounds the plan's size.
-pub fn plan(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Plan, ApiError> {
+pub fn plan(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Plan, ServiceError> {
     plan_checked(model, &request::check(model, spec, max_samples)?)
 }
 
 /// [`plan`] of a request already checked against `model` ([`request::check`]).
-pub fn plan_checked(model: &Compiled, request: &Request) -> Result<Plan, ApiError> {
+pub fn plan_checked(model: &Compiled, request: &Request) -> Result<Plan, ServiceError> {
     Planner::new(model, request)?.plan()
 }
 
 /// Whether a refusal is of a path (not of a goal, not of the pace): another grasp of an object
 /// at one of its ends might change it.
-fn path_refusal(e: &ApiError) -> Option<usize> {
+fn path_refusal(e: &ServiceError) -> Option<usize> {
     match e {
-        ApiError::Refused(r)
+        ServiceError::Refused(r)
             if matches!(
                 **r,
                 Refusal::PathUnreachable { .. } | Refusal::JointLimit { .. }
@@ -313,7 +313,7 @@ struct Planner<'a> {
 pub const MAX_REGRASPS: usize = 6;
 
 impl<'a> Planner<'a> {
-    fn new(model: &'a Compiled, request: &'a Request) -> Result<Self, ApiError> {
+    fn new(model: &'a Compiled, request: &'a Request) -> Result<Self, ServiceError> {
         let ik = IkConfig::default();
         let binding = model.binding.as_ref();
         let targets = match &request.objects {
@@ -447,12 +447,12 @@ impl<'a> Planner<'a> {
 
     /// The rollout with each subtask lasting `durations`, with its joint setpoints if it is a
     /// Cartesian plan.
-    fn roll(&self, durations: &[f64]) -> Result<Plan, ApiError> {
+    fn roll(&self, durations: &[f64]) -> Result<Plan, ServiceError> {
         self.roll_with(durations, &[])
     }
 
     /// [`Planner::roll`] with the Cartesian plan's subtasks `in_joints` followed in joint space.
-    fn roll_with(&self, durations: &[f64], in_joints: &[usize]) -> Result<Plan, ApiError> {
+    fn roll_with(&self, durations: &[f64], in_joints: &[usize]) -> Result<Plan, ServiceError> {
         let r = self.request;
         let mut plan = chain::roll(
             self.model,
@@ -487,7 +487,7 @@ impl<'a> Planner<'a> {
         plan: &Plan,
         durations: &[f64],
         in_joints: &[usize],
-    ) -> Result<JointSetpoints, ApiError> {
+    ) -> Result<JointSetpoints, ServiceError> {
         let r = self.request;
         let learned_joints = self.model.subtasks.iter().all(|s| s.joint.is_some());
         let posture = match (&self.joint_goals, learned_joints) {
@@ -547,10 +547,10 @@ impl<'a> Planner<'a> {
     /// from a goal leaves what the arm can do; only when no grasp tried gives a path the arm
     /// can follow is a subtask followed in joint space ([`setpoints::solve`]), at the grasps the
     /// plan began with, since that loses the hand's speed profile in that subtask.
-    fn plan(mut self) -> Result<Plan, ApiError> {
+    fn plan(mut self) -> Result<Plan, ServiceError> {
         let mut tried = vec![Vec::new(); self.model.subtasks.len()];
         let initial = self.planned.clone();
-        let mut first: Option<ApiError> = None;
+        let mut first: Option<ServiceError> = None;
         for _ in 0..=MAX_REGRASPS {
             match self.plan_paced() {
                 Err(e) => match path_refusal(&e) {
@@ -579,7 +579,7 @@ impl<'a> Planner<'a> {
 
     /// Rolls out at the asked pace and checks the limits; slows the subtasks that are too fast
     /// unless asked to refuse them.
-    fn plan_paced(&self) -> Result<Plan, ApiError> {
+    fn plan_paced(&self) -> Result<Plan, ServiceError> {
         let limits = JointLimits::default();
         let asked = self.shares(self.request.duration);
         let mut durations = asked.clone();
@@ -631,7 +631,7 @@ impl<'a> Planner<'a> {
             }
             let slowed: f64 = durations.iter().sum();
             if slowed / self.request.dt > self.request.max_samples as f64 {
-                return Err(ApiError::invalid(
+                return Err(ServiceError::invalid(
                     code::PLAN_TOO_LARGE,
                     format!(
                         "Slowed to stay within the robot's velocity and acceleration limits, the plan would last {slowed:.1} s: at {} s that is more than {} samples; use a larger dt, or on_too_fast refuse.",

@@ -13,8 +13,8 @@
 use super::Plan;
 use crate::dmp::generalisation::ramp;
 use crate::dmp::landing::WINDOW_S;
-use crate::http::error::ApiError;
 use crate::kinematics::{forward, inverse, IkConfig, IkError, JointLimits};
+use crate::service::error::ServiceError;
 use crate::service::learning::refusal::{Refusal, SubtaskRef};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::Serialize;
@@ -89,7 +89,7 @@ pub fn solve(
     ik: &IkConfig,
     in_joints: &InJoints<'_>,
     subtask_of: impl Fn(usize) -> SubtaskRef,
-) -> Result<JointSetpoints, ApiError> {
+) -> Result<JointSetpoints, ServiceError> {
     let limits = JointLimits::default();
     let n = plan.times.len();
     // Tracking stays local: a restart could land on another branch and make the arm jump. Once

@@ -1,0 +1,317 @@
+//! The measurement datagram, KRC -> remote: 916 bytes, id 0x2006.
+
+use super::header::SeqCounters;
+use super::krl::KrlData;
+use super::reject::{check_frame, DecodeError};
+use super::wire::{Reader, Writer, CART_VEC, FRAME_DIM, JOINTS, MSR_ID, MSR_SIZE};
+use serde::{Deserialize, Serialize};
+
+/// The FRI state machine of the KRC: `friOpen` goes OFF -> MON, `friStart` MON -> CMD,
+/// `friStop` back to MON, `friClose` to OFF.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FriState {
+    Off = 0,
+    /// Monitor mode: the KRC reports, the remote's commands are not executed.
+    Mon = 1,
+    /// Command mode: the KRC executes the remote's commands every cycle.
+    Cmd = 2,
+}
+
+impl FriState {
+    pub fn from_wire(v: u16) -> Result<FriState, DecodeError> {
+        Ok(match v {
+            0 => FriState::Off,
+            1 => FriState::Mon,
+            2 => FriState::Cmd,
+            other => return Err(DecodeError::UnknownState(other)),
+        })
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FriState::Off => "off",
+            FriState::Mon => "monitor",
+            FriState::Cmd => "command",
+        }
+    }
+}
+
+/// Communication quality as the KRC judges it from answer rate, latency and jitter over
+/// the last 100 packets. Ordered, so `q >= Quality::Ok` reads as it should.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Quality {
+    Unacceptable = 0,
+    /// Commanding is still allowed from here up; the bridge's default threshold is `Ok`.
+    Bad = 1,
+    Ok = 2,
+    Perfect = 3,
+}
+
+impl Quality {
+    pub fn from_wire(v: u16) -> Result<Quality, DecodeError> {
+        Ok(match v {
+            0 => Quality::Unacceptable,
+            1 => Quality::Bad,
+            2 => Quality::Ok,
+            3 => Quality::Perfect,
+            other => return Err(DecodeError::UnknownQuality(other)),
+        })
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Quality::Unacceptable => "unacceptable",
+            Quality::Bad => "bad",
+            Quality::Ok => "ok",
+            Quality::Perfect => "perfect",
+        }
+    }
+
+    /// Parses `unacceptable`, `bad`, `ok` or `perfect` (configuration files and flags).
+    pub fn parse(s: &str) -> Option<Quality> {
+        Some(match s.to_ascii_lowercase().as_str() {
+            "unacceptable" => Quality::Unacceptable,
+            "bad" => Quality::Bad,
+            "ok" => Quality::Ok,
+            "perfect" => Quality::Perfect,
+            _ => return None,
+        })
+    }
+}
+
+/// The controller the KRC runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlMode {
+    Other = 0,
+    Position = 1,
+    CartesianImpedance = 2,
+    JointImpedance = 3,
+}
+
+impl ControlMode {
+    pub fn from_wire(v: u16) -> Result<ControlMode, DecodeError> {
+        Ok(match v {
+            0 => ControlMode::Other,
+            1 => ControlMode::Position,
+            2 => ControlMode::CartesianImpedance,
+            3 => ControlMode::JointImpedance,
+            other => return Err(DecodeError::UnknownControl(other)),
+        })
+    }
+}
+
+/// One measurement datagram, field by field in wire order and wire precision (f32), so
+/// that decoding and encoding again gives the same bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    pub seq: SeqCounters,
+    pub krl: KrlData,
+    /// KRC time stamp, seconds. f32 loses millisecond resolution after about 4.6 hours of
+    /// uptime, so the bridge times recordings by sequence counter instead.
+    pub timestamp: f32,
+    pub state: FriState,
+    pub quality: Quality,
+    /// Cycle of the measurements, seconds.
+    pub desired_msr_sample_time: f32,
+    /// Cycle the KRC expects commands at, seconds: the plan is resampled to it.
+    pub desired_cmd_sample_time: f32,
+    pub safety_limits: f32,
+    /// Answers received per packet sent, averaged over the last 100 packets.
+    pub answer_rate: f32,
+    /// Seconds, averaged over the last 100 packets.
+    pub latency: f32,
+    pub jitter: f32,
+    pub miss_rate: f32,
+    /// Answers the KRC did not get in time, since `friOpen`.
+    pub miss_counter: u32,
+    /// Drive power: 0 means off (the remote then only mirrors).
+    pub power: u16,
+    pub control: ControlMode,
+    pub error: u16,
+    pub warning: u16,
+    pub temperature: [f32; JOINTS],
+    pub msr_jnt_pos: [f32; JOINTS],
+    /// Measured flange frame: row-major 3x4, metres.
+    pub msr_cart_pos: [f32; FRAME_DIM],
+    pub cmd_jnt_pos: [f32; JOINTS],
+    pub cmd_jnt_pos_fri_offset: [f32; JOINTS],
+    pub cmd_cart_pos: [f32; FRAME_DIM],
+    pub cmd_cart_pos_fri_offset: [f32; FRAME_DIM],
+    pub msr_jnt_trq: [f32; JOINTS],
+    pub est_ext_jnt_trq: [f32; JOINTS],
+    /// Fx Fy Fz Tz Ty Tx.
+    pub est_ext_tcp_ft: [f32; CART_VEC],
+    /// 6x7, row-major, rows X Y Z RZ RY RX.
+    pub jacobian: [f32; CART_VEC * JOINTS],
+    pub mass_matrix: [f32; JOINTS * JOINTS],
+    pub gravity: [f32; JOINTS],
+}
+
+impl Default for Measurement {
+    fn default() -> Self {
+        Measurement {
+            seq: SeqCounters::default(),
+            krl: KrlData::default(),
+            timestamp: 0.0,
+            state: FriState::Off,
+            quality: Quality::Unacceptable,
+            desired_msr_sample_time: 0.0,
+            desired_cmd_sample_time: 0.0,
+            safety_limits: 0.0,
+            answer_rate: 0.0,
+            latency: 0.0,
+            jitter: 0.0,
+            miss_rate: 0.0,
+            miss_counter: 0,
+            power: 0,
+            control: ControlMode::Other,
+            error: 0,
+            warning: 0,
+            temperature: [0.0; JOINTS],
+            msr_jnt_pos: [0.0; JOINTS],
+            msr_cart_pos: [0.0; FRAME_DIM],
+            cmd_jnt_pos: [0.0; JOINTS],
+            cmd_jnt_pos_fri_offset: [0.0; JOINTS],
+            cmd_cart_pos: [0.0; FRAME_DIM],
+            cmd_cart_pos_fri_offset: [0.0; FRAME_DIM],
+            msr_jnt_trq: [0.0; JOINTS],
+            est_ext_jnt_trq: [0.0; JOINTS],
+            est_ext_tcp_ft: [0.0; CART_VEC],
+            jacobian: [0.0; CART_VEC * JOINTS],
+            mass_matrix: [0.0; JOINTS * JOINTS],
+            gravity: [0.0; JOINTS],
+        }
+    }
+}
+
+impl Measurement {
+    /// Decodes a datagram, or says why it is refused. Length, id and packet size are
+    /// checked before any field is read; state, quality and control before anything is
+    /// returned.
+    pub fn decode(bytes: &[u8]) -> Result<Measurement, DecodeError> {
+        check_frame(bytes, MSR_SIZE, MSR_ID)?;
+        let mut r = Reader::new(bytes);
+        let (seq, _, _) = SeqCounters::read(&mut r);
+        let krl = KrlData::read(&mut r);
+        let timestamp = r.f32();
+        let state = FriState::from_wire(r.u16())?;
+        let quality = Quality::from_wire(r.u16())?;
+        let desired_msr_sample_time = r.f32();
+        let desired_cmd_sample_time = r.f32();
+        let safety_limits = r.f32();
+        let answer_rate = r.f32();
+        let latency = r.f32();
+        let jitter = r.f32();
+        let miss_rate = r.f32();
+        let miss_counter = r.u32();
+        let power = r.u16();
+        let control = ControlMode::from_wire(r.u16())?;
+        let error = r.u16();
+        let warning = r.u16();
+        let m = Measurement {
+            seq,
+            krl,
+            timestamp,
+            state,
+            quality,
+            desired_msr_sample_time,
+            desired_cmd_sample_time,
+            safety_limits,
+            answer_rate,
+            latency,
+            jitter,
+            miss_rate,
+            miss_counter,
+            power,
+            control,
+            error,
+            warning,
+            temperature: r.f32s(),
+            msr_jnt_pos: r.f32s(),
+            msr_cart_pos: r.f32s(),
+            cmd_jnt_pos: r.f32s(),
+            cmd_jnt_pos_fri_offset: r.f32s(),
+            cmd_cart_pos: r.f32s(),
+            cmd_cart_pos_fri_offset: r.f32s(),
+            msr_jnt_trq: r.f32s(),
+            est_ext_jnt_trq: r.f32s(),
+            est_ext_tcp_ft: r.f32s(),
+            jacobian: r.f32s(),
+            mass_matrix: r.f32s(),
+            gravity: r.f32s(),
+        };
+        debug_assert_eq!(r.position(), MSR_SIZE);
+        Ok(m)
+    }
+
+    /// Encodes into a datagram buffer, writing the size and id fields itself.
+    pub fn encode(&self, out: &mut [u8; MSR_SIZE]) {
+        let mut w = Writer::new(out);
+        self.seq.write(&mut w, MSR_SIZE, MSR_ID);
+        self.krl.write(&mut w);
+        w.f32(self.timestamp);
+        w.u16(self.state as u16);
+        w.u16(self.quality as u16);
+        w.f32(self.desired_msr_sample_time);
+        w.f32(self.desired_cmd_sample_time);
+        w.f32(self.safety_limits);
+        w.f32(self.answer_rate);
+        w.f32(self.latency);
+        w.f32(self.jitter);
+        w.f32(self.miss_rate);
+        w.u32(self.miss_counter);
+        w.u16(self.power);
+        w.u16(self.control as u16);
+        w.u16(self.error);
+        w.u16(self.warning);
+        w.f32s(&self.temperature);
+        w.f32s(&self.msr_jnt_pos);
+        w.f32s(&self.msr_cart_pos);
+        w.f32s(&self.cmd_jnt_pos);
+        w.f32s(&self.cmd_jnt_pos_fri_offset);
+        w.f32s(&self.cmd_cart_pos);
+        w.f32s(&self.cmd_cart_pos_fri_offset);
+        w.f32s(&self.msr_jnt_trq);
+        w.f32s(&self.est_ext_jnt_trq);
+        w.f32s(&self.est_ext_tcp_ft);
+        w.f32s(&self.jacobian);
+        w.f32s(&self.mass_matrix);
+        w.f32s(&self.gravity);
+        debug_assert_eq!(w.position(), MSR_SIZE);
+    }
+
+    /// A measurement of a KRC holding the arm still at `q` (rad): measured and commanded
+    /// joints `q`, both flange frames by forward kinematics, quality PERFECT, drives on, both
+    /// cycle times `cycle_s`. What the remote side's tests feed it.
+    pub fn holding(seq: u16, state: FriState, q: &[f64; JOINTS], cycle_s: f32) -> Measurement {
+        let qf = q.map(|v| v as f32);
+        let frame = super::frame::to_frame(&dmp_core::kinematics::forward(q));
+        Measurement {
+            seq: SeqCounters { send: seq, refl: 0 },
+            state,
+            quality: Quality::Perfect,
+            power: 0x7F,
+            desired_msr_sample_time: cycle_s,
+            desired_cmd_sample_time: cycle_s,
+            msr_jnt_pos: qf,
+            cmd_jnt_pos: qf,
+            msr_cart_pos: frame,
+            cmd_cart_pos: frame,
+            ..Measurement::default()
+        }
+    }
+
+    /// The joint position the remote must send to keep the robot where it is commanded:
+    /// `cmdJntPos + cmdJntPosFriOffset`, in f32 like the wire.
+    pub fn mirrored_joints(&self) -> [f32; JOINTS] {
+        std::array::from_fn(|i| self.cmd_jnt_pos[i] + self.cmd_jnt_pos_fri_offset[i])
+    }
+
+    /// The Cartesian frame to mirror: `cmdCartPos + cmdCartPosFriOffset`, element-wise.
+    pub fn mirrored_frame(&self) -> [f32; FRAME_DIM] {
+        std::array::from_fn(|i| self.cmd_cart_pos[i] + self.cmd_cart_pos_fri_offset[i])
+    }
+}

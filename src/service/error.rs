@@ -1,0 +1,215 @@
+//! The service's one error type: what learning, planning, uploads and the stores can refuse,
+//! in the domain's words, with no HTTP in it. `code` is the stable name a client branches on;
+//! the detail says what to fix, in words a clinician can act on. The HTTP layer maps each
+//! variant to a status in one place (`From<ServiceError> for ServiceError` in `http::error`); the
+//! CLI prints the detail.
+
+use crate::activities::{BindError, GridError, TemplateError};
+use crate::plots::PlotError;
+use crate::service::learning::{PoorFit, Refusal};
+use crate::storage::StorageError;
+
+/// Codes of problems about the data itself (the body parsed, but its numbers cannot be used).
+pub mod code {
+    pub const NOT_FINITE: &str = "not_finite";
+    pub const RAGGED_ARRAY: &str = "ragged_array";
+    pub const TIME_NOT_INCREASING: &str = "time_not_increasing";
+    pub const TOO_FEW_SAMPLES: &str = "too_few_samples";
+    pub const WRONG_JOINT_COUNT: &str = "wrong_joint_count";
+    pub const JOINT_LIMIT_EXCEEDED: &str = "joint_limit_exceeded";
+    pub const SAMPLE_RATE: &str = "sample_rate_out_of_range";
+    pub const NO_TRIALS: &str = "no_trials";
+    pub const INVALID_BOUNDARIES: &str = "invalid_boundaries";
+    pub const INVALID_OPTIONS: &str = "invalid_options";
+    pub const INVALID_POSE: &str = "invalid_pose";
+    pub const LEARNING_FAILED: &str = "learning_failed";
+    pub const INVALID_PLAN_REQUEST: &str = "invalid_plan_request";
+    pub const PLAN_FAILED: &str = "plan_failed";
+    pub const PLAN_OUTSIDE_JOINT_LIMITS: &str = "plan_outside_joint_limits";
+    pub const PLAN_TOO_LARGE: &str = "plan_too_large";
+    pub const PLAN_TOO_FAST: &str = "plan_too_fast";
+    pub const INVALID_OBJECTS: &str = "invalid_objects";
+    pub const INVALID_ACTIVITY: &str = "invalid_activity";
+    pub const INVALID_GRID: &str = "invalid_grid";
+    pub const NOT_AN_ACTIVITY: &str = "not_an_activity";
+    pub const FIGURE_UNAVAILABLE: &str = "figure_unavailable";
+    pub const INVALID_TRACE: &str = "invalid_trace";
+    pub const FIT_ABOVE_THRESHOLD: &str = "fit_above_threshold";
+    pub const OVER_COST_LIMIT: &str = "over_cost_limit";
+    /// A free-text or integer field that cannot be stored (control characters, out of range).
+    pub const INVALID_FIELD: &str = "invalid_field";
+}
+
+/// Which kind of body could not be read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyFormat {
+    Json,
+    Csv,
+    /// Any other (a binary trial, a form).
+    Other,
+}
+
+/// Why the service did not do what it was asked.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    /// The body could not be read at all in its format.
+    #[error("{detail}")]
+    Malformed { format: BodyFormat, detail: String },
+    /// A parameter that cannot be parsed.
+    #[error("{0}")]
+    InvalidParameter(String),
+    /// Well-formed input whose content cannot be used; `code` is one of [`code`].
+    #[error("{detail}")]
+    Invalid { code: &'static str, detail: String },
+    /// A well-formed plan the robot cannot or must not execute (with the subtask, what is
+    /// exceeded and by how much).
+    #[error("{0}")]
+    Refused(Box<Refusal>),
+    /// A learn that reproduces its demonstration worse than its own threshold.
+    #[error("{0}")]
+    PoorFit(Box<PoorFit>),
+    /// `what` is `patient`, `task`, `clinic`, `key`, `demonstration`, ...
+    #[error("{what} not found")]
+    NotFound { what: &'static str, detail: String },
+    #[error("{0}")]
+    Conflict(String),
+    #[error("{0}")]
+    Unavailable(String),
+    /// Logged in full; a client sees only a generic message.
+    #[error("{0}")]
+    Internal(String),
+}
+
+pub type ServiceResult<T> = Result<T, ServiceError>;
+
+impl ServiceError {
+    pub fn not_found(what: &'static str) -> ServiceError {
+        let detail = match what {
+            "patient" => "No such patient in your clinic. Check the patient id (GET /v1/patients lists them).".into(),
+            "task" => "This patient has no learned primitive for that task yet. Upload a demonstration first (GET /v1/patients/{patient_id}/tasks lists the learned ones).".into(),
+            "clinic" => "No such clinic. GET /v1/clinics lists them.".into(),
+            "key" => "No such key in that clinic, or it is already revoked.".into(),
+            "demonstration" => "No such demonstration for this task.".into(),
+            "activity" => "Your clinic has no activity by that name (GET /v1/activities lists the built-in ones and yours).".into(),
+            "learn job" => "No such learn job for this task. Jobs are kept for 10 minutes after they finish.".into(),
+            "robot" => "No bridge has reported this robot's link yet. Check the robot's name, and that its bridge runs with that name (--robot) and can reach the service.".into(),
+            other => format!("No such {other}."),
+        };
+        ServiceError::NotFound { what, detail }
+    }
+
+    pub fn invalid(code: &'static str, detail: impl Into<String>) -> ServiceError {
+        ServiceError::Invalid {
+            code,
+            detail: detail.into(),
+        }
+    }
+
+    pub fn malformed(format: BodyFormat, detail: impl Into<String>) -> ServiceError {
+        ServiceError::Malformed {
+            format,
+            detail: detail.into(),
+        }
+    }
+
+    /// The stable code a client reads (`code` of the problem the HTTP layer answers).
+    pub fn code(&self) -> &'static str {
+        match self {
+            ServiceError::Malformed { format, .. } => match format {
+                BodyFormat::Json => "malformed_json",
+                BodyFormat::Csv => "malformed_csv",
+                BodyFormat::Other => "malformed_body",
+            },
+            ServiceError::InvalidParameter(_) => "invalid_parameter",
+            ServiceError::Invalid { code, .. } => code,
+            ServiceError::Refused(r) => r.code(),
+            ServiceError::PoorFit(_) => code::FIT_ABOVE_THRESHOLD,
+            ServiceError::NotFound { what, .. } => not_found_code(what),
+            ServiceError::Conflict(_) => "conflict",
+            ServiceError::Unavailable(_) => "unavailable",
+            ServiceError::Internal(_) => "internal",
+        }
+    }
+
+    /// The refusal, if this is one (callers that retry or report a refusal by its kind).
+    pub fn refusal(&self) -> Option<&Refusal> {
+        match self {
+            ServiceError::Refused(r) => Some(r),
+            _ => None,
+        }
+    }
+}
+
+/// The stable code of a "not found" about `what` (`no_route` for anything else).
+pub fn not_found_code(what: &str) -> &'static str {
+    match what {
+        "patient" => "unknown_patient",
+        "task" => "unknown_task",
+        "clinic" => "unknown_clinic",
+        "key" => "unknown_key",
+        "demonstration" => "unknown_demonstration",
+        "activity" => "unknown_activity",
+        "execution" => "unknown_execution",
+        "recording" => "unknown_recording",
+        "robot" => "unknown_robot",
+        "learn job" => "unknown_learn_job",
+        _ => "no_route",
+    }
+}
+
+impl From<StorageError> for ServiceError {
+    fn from(e: StorageError) -> Self {
+        match e {
+            StorageError::NotFound(what) => ServiceError::not_found(what.as_str()),
+            StorageError::Conflict(m) => ServiceError::Conflict(m),
+            StorageError::Invalid(m) => ServiceError::invalid(
+                code::INVALID_FIELD,
+                format!("A value of the request cannot be stored: {m}."),
+            ),
+            StorageError::Unavailable(m) => ServiceError::Unavailable(m),
+            StorageError::Internal(m) => ServiceError::Internal(m),
+        }
+    }
+}
+
+impl From<PlotError> for ServiceError {
+    fn from(e: PlotError) -> Self {
+        match e {
+            PlotError::Empty(m) => ServiceError::invalid(
+                code::FIGURE_UNAVAILABLE,
+                format!("There is nothing to plot: {m}."),
+            ),
+            PlotError::Drawing(m) => ServiceError::Internal(format!("figure: {m}")),
+        }
+    }
+}
+
+impl From<Refusal> for ServiceError {
+    fn from(r: Refusal) -> Self {
+        ServiceError::Refused(Box::new(r))
+    }
+}
+
+impl From<BindError> for ServiceError {
+    fn from(e: BindError) -> Self {
+        let code = match e {
+            BindError::SubtaskCount { .. } => code::INVALID_BOUNDARIES,
+            BindError::MissingObject { .. } | BindError::InvalidPosition(_) => {
+                code::INVALID_OBJECTS
+            }
+        };
+        ServiceError::invalid(code, format!("{e}."))
+    }
+}
+
+impl From<TemplateError> for ServiceError {
+    fn from(e: TemplateError) -> Self {
+        ServiceError::invalid(code::INVALID_ACTIVITY, format!("{e}."))
+    }
+}
+
+impl From<GridError> for ServiceError {
+    fn from(e: GridError) -> Self {
+        ServiceError::invalid(code::INVALID_GRID, format!("{e}."))
+    }
+}
