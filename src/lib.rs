@@ -40,3 +40,88 @@ pub mod storage;
 
 pub use server::run;
 pub use service::{AppState, ServiceConfig};
+
+/// The layering of this crate's modules, checked from the sources: each top-level module may
+/// use only the modules after it in [`LAYERS`] (and the workspace's crates), so no two modules
+/// depend on each other. A `use crate::x` or `crate::x::...` path in code (not in comments)
+/// counts as a dependency.
+#[cfg(test)]
+mod layering {
+    use std::collections::BTreeSet;
+    use std::path::Path;
+
+    /// Top to bottom.
+    const LAYERS: [&str; 6] = [
+        "bench_bridge",
+        "server",
+        "cli",
+        "http",
+        "service",
+        "storage",
+    ];
+
+    fn sources(path: &Path, out: &mut Vec<String>) {
+        if path.is_dir() {
+            for entry in std::fs::read_dir(path).unwrap() {
+                sources(&entry.unwrap().path(), out);
+            }
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(std::fs::read_to_string(path).unwrap());
+        }
+    }
+
+    /// The crate's top-level modules that `module`'s code names.
+    fn uses(module: &str) -> BTreeSet<String> {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let mut files = Vec::new();
+        let dir = src.join(module);
+        sources(
+            &if dir.is_dir() {
+                dir
+            } else {
+                src.join(format!("{module}.rs"))
+            },
+            &mut files,
+        );
+        let mut found = BTreeSet::new();
+        for text in &files {
+            for line in text.lines() {
+                let code = line.split("//").next().unwrap_or("");
+                for (i, _) in code.match_indices("crate::") {
+                    let name: String = code[i + 7..]
+                        .chars()
+                        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                        .collect();
+                    if LAYERS.contains(&name.as_str()) && name != module {
+                        found.insert(name);
+                    }
+                }
+            }
+        }
+        found
+    }
+
+    #[test]
+    fn every_module_uses_only_the_layers_below_it() {
+        let mut wrong = Vec::new();
+        for (i, module) in LAYERS.iter().enumerate() {
+            for used in uses(module) {
+                if !LAYERS[i + 1..].contains(&used.as_str()) {
+                    wrong.push(format!("{module} uses {used}"));
+                }
+            }
+        }
+        assert!(
+            wrong.is_empty(),
+            "against the layering {LAYERS:?}: {wrong:?}"
+        );
+    }
+
+    #[test]
+    fn the_check_sees_a_dependency() {
+        // The service plans for the HTTP layer, which uses it: the check must see that edge,
+        // or it would pass on anything.
+        assert!(uses("http").contains("service"));
+        assert!(uses("server").contains("http"));
+    }
+}

@@ -25,8 +25,8 @@ use std::time::Instant;
 
 use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
 use dmp_planner::cli::adl::upload_json;
-use dmp_planner::service::error::ServiceError;
 use dmp_planner::service::activities::positions;
+use dmp_planner::service::error::ServiceError;
 use dmp_planner::service::learning::{compile, learn, plan, ActivityContext, Compiled, PlanSpec};
 use judge::{judge, reachable, Planned, Truth, Verdict};
 use kinesthetic::Boundaries;

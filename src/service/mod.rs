@@ -12,6 +12,7 @@ pub mod learn_jobs;
 pub mod learning;
 pub mod limits;
 pub mod metrics;
+pub mod plans;
 pub mod robot_link;
 pub mod robots;
 pub mod upload;

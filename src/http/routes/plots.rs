@@ -4,12 +4,13 @@
 
 use super::audited;
 use super::robots::{job_of, recorded_execution};
-use super::tasks::{choose_model, ids, PlanQuery};
+use super::tasks::{ids, PlanQuery};
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
 use crate::http::extract::{self, ApiPath, ApiQuery};
 use crate::plots::Figure;
 use crate::service::learning::{self, Compiled};
+use crate::service::plans::choose_model;
 use crate::service::robots::{self, ExecutionTrace};
 use crate::service::AppState;
 use crate::storage::robot_jobs::JobKind;

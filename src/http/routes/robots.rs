@@ -183,7 +183,8 @@ pub async fn post_execution(
     // The plan must be possible before a robot is told about it: plan once, as the bridge
     // will ask for it, from the requested start (the robot's joints) or the recorded one.
     let (model, _) =
-        tasks::choose_model(&state, clinic, pid, &task, start.objects.as_ref()).await?;
+        crate::service::plans::choose_model(&state, clinic, pid, &task, start.objects.as_ref())
+            .await?;
     let spec = PlanSpec {
         start_joints: start.start.clone(),
         goal: start.goal.clone(),

@@ -10,20 +10,16 @@ use crate::http::formats::{self, Format};
 use crate::http::params::{number_list, object_list, UploadQuery};
 use crate::service::error::ServiceResult;
 use crate::service::learning::plan::OnTooFast;
-use crate::service::learning::select::{self, Candidate};
-use crate::service::learning::{self, LearnSettings, PlanSpec, Selection};
-use crate::service::{activities, fields, metrics, upload, AppState};
-use crate::storage::Boundaries;
+use crate::service::learning::{self, LearnSettings, PlanSpec};
+use crate::service::{activities, fields, plans, upload, AppState};
 use crate::storage::{
-    now, Demonstration, Execution, Outcome, Role, Space, StoredModel, TaskListing,
+    now, Boundaries, Demonstration, Execution, Outcome, Space, StoredModel, TaskListing,
 };
 use axum::extract::State;
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
-use std::time::Instant;
 use uuid::Uuid;
 
 pub(super) fn ids(patient_id: &str, task: &str) -> ApiResult<(Uuid, String)> {
@@ -491,67 +487,6 @@ impl PlanQuery {
     }
 }
 
-/// The model to plan from: with objects, the demonstration recorded nearest to them (the
-/// lookup table); without, the task's current one.
-pub async fn choose_model(
-    state: &AppState,
-    clinic: Uuid,
-    pid: Uuid,
-    task: &str,
-    objects: Option<&std::collections::BTreeMap<String, Vec<f64>>>,
-) -> ApiResult<(Arc<learning::Compiled>, Selection)> {
-    let recorded = |c: &learning::Compiled| {
-        c.binding
-            .as_ref()
-            .map(|b| {
-                b.objects
-                    .iter()
-                    .map(|(k, v)| (k.clone(), [v.x, v.y, v.z]))
-                    .collect()
-            })
-            .unwrap_or_default()
-    };
-    match objects {
-        Some(objects) => {
-            let objects = learning::plan::request::objects_of(objects)?;
-            let all = state.storage.task_models(clinic, pid, task).await?;
-            let candidates = all
-                .iter()
-                .map(|m| {
-                    Ok(Candidate {
-                        stored: m.clone(),
-                        compiled: state.models.get(m)?,
-                    })
-                })
-                .collect::<ApiResult<Vec<_>>>()?;
-            let choice = select::select(&candidates, &objects)?;
-            let c = &candidates[choice.index];
-            Ok((
-                c.compiled.clone(),
-                Selection {
-                    demonstration_id: c.stored.demonstration_id,
-                    primitive_id: c.stored.primitive_id,
-                    recorded_objects: recorded(&c.compiled),
-                    distance_m: Some(choice.distance_m),
-                    candidates: choice.positions,
-                },
-            ))
-        }
-        None => {
-            let stored = state.storage.current_model(clinic, pid, task).await?;
-            let model = state.models.get(&stored)?;
-            let selection = Selection {
-                demonstration_id: stored.demonstration_id,
-                primitive_id: stored.primitive_id,
-                recorded_objects: recorded(&model),
-                distance_m: None,
-                candidates: 1,
-            };
-            Ok((model, selection))
-        }
-    }
-}
-
 async fn plan(
     state: AppState,
     caller: Caller,
@@ -563,8 +498,10 @@ async fn plan(
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
     let (model, selection) =
-        choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
-    let planned = roll_out(&state, caller.role, model, &spec).await;
+        plans::choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
+    let planned = plans::roll_out(&state, caller.role, model, &spec)
+        .await
+        .map_err(ApiError::from);
     // The model was read whether or not the plan is refused: both are audited.
     audited(
         &state,
@@ -581,35 +518,6 @@ async fn plan(
     let mut planned = planned?;
     planned.selection = Some(selection);
     Ok(formats::render(&planned, format))
-}
-
-/// The plan `spec` asks of `model`: light plans are rolled out on the request's task, the
-/// rest (IK, long rollouts) on the blocking pool.
-async fn roll_out(
-    state: &AppState,
-    role: Role,
-    model: Arc<learning::Compiled>,
-    spec: &PlanSpec,
-) -> ApiResult<learning::Plan> {
-    // The role's cost limit: fewer samples when every one is solved by inverse kinematics.
-    let max_samples = state
-        .config
-        .limits
-        .of(role)
-        .plan(learning::plan::request::solves_every_sample(&model, spec));
-    let request = learning::plan::request::check(&model, spec, max_samples)?;
-    let request_is_light = request.is_light(&model);
-    let compute = move || {
-        let started = Instant::now();
-        let plan = learning::plan_checked(&model, &request);
-        metrics::record_plan(started.elapsed().as_secs_f64());
-        plan
-    };
-    Ok(if request_is_light {
-        compute()?
-    } else {
-        state.plan_compute(compute).await?
-    })
 }
 
 pub async fn plan_get(
