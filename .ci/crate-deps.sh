@@ -32,6 +32,7 @@ pure=(tokio sqlx sqlx-core axum hyper plotters reqwest)
 check dmp-core "${pure[@]}"
 check dmp-fri "${pure[@]}"
 check dmp-wire "${pure[@]}"
+check dmp-planning "${pure[@]}"
 check dmp-plots tokio sqlx sqlx-core axum hyper reqwest
 check dmp-rt tokio sqlx sqlx-core axum hyper plotters reqwest
 check dmp-krc-sim tokio sqlx sqlx-core axum hyper plotters reqwest

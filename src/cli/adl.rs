@@ -13,7 +13,6 @@ use crate::activities::{
 };
 use crate::dmp::GoalScaling;
 use crate::service::activities::positions;
-use crate::service::error::ServiceError;
 use crate::service::learning::generalise::{check, CheckReport, CheckSpec};
 use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::{compile, learn, ActivityContext, LearnSettings};
@@ -135,7 +134,7 @@ pub fn upload_json(trials: &[SyntheticTrial]) -> serde_json::Value {
     })
 }
 
-fn input(e: ServiceError) -> CliError {
+fn input(e: impl std::fmt::Display) -> CliError {
     CliError::Input(e.to_string())
 }
 

@@ -212,6 +212,7 @@ macro_rules! through_service {
     )*};
 }
 through_service!(
+    crate::service::learning::PlanError,
     StorageError,
     crate::plots::PlotError,
     crate::service::learning::Refusal,

@@ -6,39 +6,11 @@
 
 use crate::activities::{BindError, GridError, TemplateError};
 use crate::plots::PlotError;
-use crate::service::learning::{PoorFit, Refusal};
+use crate::service::learning::{PlanError, PoorFit, Refusal};
 use crate::storage::StorageError;
 
-/// Codes of problems about the data itself (the body parsed, but its numbers cannot be used).
-pub mod code {
-    pub const NOT_FINITE: &str = "not_finite";
-    pub const RAGGED_ARRAY: &str = "ragged_array";
-    pub const TIME_NOT_INCREASING: &str = "time_not_increasing";
-    pub const TOO_FEW_SAMPLES: &str = "too_few_samples";
-    pub const WRONG_JOINT_COUNT: &str = "wrong_joint_count";
-    pub const JOINT_LIMIT_EXCEEDED: &str = "joint_limit_exceeded";
-    pub const SAMPLE_RATE: &str = "sample_rate_out_of_range";
-    pub const NO_TRIALS: &str = "no_trials";
-    pub const INVALID_BOUNDARIES: &str = "invalid_boundaries";
-    pub const INVALID_OPTIONS: &str = "invalid_options";
-    pub const INVALID_POSE: &str = "invalid_pose";
-    pub const LEARNING_FAILED: &str = "learning_failed";
-    pub const INVALID_PLAN_REQUEST: &str = "invalid_plan_request";
-    pub const PLAN_FAILED: &str = "plan_failed";
-    pub const PLAN_OUTSIDE_JOINT_LIMITS: &str = "plan_outside_joint_limits";
-    pub const PLAN_TOO_LARGE: &str = "plan_too_large";
-    pub const PLAN_TOO_FAST: &str = "plan_too_fast";
-    pub const INVALID_OBJECTS: &str = "invalid_objects";
-    pub const INVALID_ACTIVITY: &str = "invalid_activity";
-    pub const INVALID_GRID: &str = "invalid_grid";
-    pub const NOT_AN_ACTIVITY: &str = "not_an_activity";
-    pub const FIGURE_UNAVAILABLE: &str = "figure_unavailable";
-    pub const INVALID_TRACE: &str = "invalid_trace";
-    pub const FIT_ABOVE_THRESHOLD: &str = "fit_above_threshold";
-    pub const OVER_COST_LIMIT: &str = "over_cost_limit";
-    /// A free-text or integer field that cannot be stored (control characters, out of range).
-    pub const INVALID_FIELD: &str = "invalid_field";
-}
+/// The stable codes of problems about the data itself, shared with the planner.
+pub use crate::service::learning::code;
 
 /// Which kind of body could not be read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -184,32 +156,27 @@ impl From<PlotError> for ServiceError {
     }
 }
 
-impl From<Refusal> for ServiceError {
-    fn from(r: Refusal) -> Self {
-        ServiceError::Refused(Box::new(r))
+impl From<PlanError> for ServiceError {
+    fn from(e: PlanError) -> Self {
+        match e {
+            PlanError::Invalid { code, detail } => ServiceError::Invalid { code, detail },
+            PlanError::Refused(r) => ServiceError::Refused(r),
+            PlanError::PoorFit(p) => ServiceError::PoorFit(p),
+            PlanError::Unavailable(m) => ServiceError::Unavailable(m),
+            PlanError::Internal(m) => ServiceError::Internal(m),
+        }
     }
 }
 
-impl From<BindError> for ServiceError {
-    fn from(e: BindError) -> Self {
-        let code = match e {
-            BindError::SubtaskCount { .. } => code::INVALID_BOUNDARIES,
-            BindError::MissingObject { .. } | BindError::InvalidPosition(_) => {
-                code::INVALID_OBJECTS
+/// What the planner's own conversions say about these, for the service's code that meets them
+/// directly.
+macro_rules! through_planner {
+    ($($t:ty),*) => {$(
+        impl From<$t> for ServiceError {
+            fn from(e: $t) -> Self {
+                PlanError::from(e).into()
             }
-        };
-        ServiceError::invalid(code, format!("{e}."))
-    }
+        }
+    )*};
 }
-
-impl From<TemplateError> for ServiceError {
-    fn from(e: TemplateError) -> Self {
-        ServiceError::invalid(code::INVALID_ACTIVITY, format!("{e}."))
-    }
-}
-
-impl From<GridError> for ServiceError {
-    fn from(e: GridError) -> Self {
-        ServiceError::invalid(code::INVALID_GRID, format!("{e}."))
-    }
-}
+through_planner!(Refusal, BindError, TemplateError, GridError);

@@ -7,9 +7,11 @@
 pub mod activities;
 pub mod error;
 pub mod fields;
+/// Learning and planning: the `dmp-planning` crate.
+pub use dmp_planning as learning;
+pub mod figures;
 pub mod json;
 pub mod learn_jobs;
-pub mod learning;
 pub mod limits;
 pub mod metrics;
 pub mod plans;

@@ -93,7 +93,7 @@ pub async fn roll_out(
         let started = Instant::now();
         let plan = learning::plan_checked(&model, &request);
         metrics::record_plan(started.elapsed().as_secs_f64());
-        plan
+        Ok(plan?)
     };
     Ok(if request_is_light {
         compute()?

@@ -8,8 +8,7 @@ use crate::service::error::{code, BodyFormat, ServiceError};
 use crate::storage::{Boundaries, RawTrial};
 use serde::Deserialize;
 
-/// Fewer samples than this per trial cannot be learned (the core needs 10 per subtask).
-pub const MIN_SAMPLES: usize = 10;
+pub use crate::service::learning::learn::{subtask_ranges_at, MIN_SAMPLES};
 /// Trials in one upload.
 pub const MAX_TRIALS: usize = 50;
 /// Accepted recording rates. The LWR 4+ records at 100-1000 Hz; a margin either side.
@@ -406,20 +405,6 @@ fn validate_boundaries(trials: &[RawTrial], b: &Boundaries) -> Result<(), Servic
         }
     }
     Ok(())
-}
-
-/// The sample ranges of a trial's subtasks cut at `boundaries` (seconds from its first
-/// sample): each boundary falls on the first sample at or after it, and adjacent ranges share
-/// that sample, so the subtasks chain.
-pub fn subtask_ranges_at(times: &[f64], boundaries: &[f64]) -> Vec<std::ops::Range<usize>> {
-    let t0 = times[0];
-    let last = times.len() - 1;
-    let mut cuts = vec![0];
-    for &x in boundaries {
-        cuts.push(times.partition_point(|&s| s - t0 < x).min(last));
-    }
-    cuts.push(last);
-    cuts.windows(2).map(|w| w[0]..w[1] + 1).collect()
 }
 
 /// Every check that needs no learning: counts, finiteness, time, rate, limits, boundaries.

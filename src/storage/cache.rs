@@ -15,11 +15,10 @@
 //! set of a deployment is its active patients' tasks, far fewer).
 
 use crate::storage::{Result, StoredKey, StoredModel};
-use std::any::Any;
 use std::collections::HashMap;
 use std::future::Future;
 use std::hash::Hash;
-use std::sync::{Arc, OnceLock, RwLock};
+use std::sync::{Arc, RwLock};
 use uuid::Uuid;
 
 struct Inner<K, V> {
@@ -204,41 +203,7 @@ impl<K: Hash + Eq, V: Clone> Cache<K, V> {
     }
 }
 
-/// What the service derives from a stored model (its primitives rebuilt for the core), kept
-/// with the model, so that it lives exactly as long as the model stays cached. Storage never
-/// looks inside: the type is the service's. Not part of what a model is: two models compare
-/// equal whatever each has derived.
-#[derive(Default, Clone)]
-pub struct Derived(OnceLock<Arc<dyn Any + Send + Sync>>);
-
-impl Derived {
-    /// What was derived, if it was, and is a `T`.
-    pub fn get<T: Any + Send + Sync>(&self) -> Option<Arc<T>> {
-        self.0.get()?.clone().downcast::<T>().ok()
-    }
-
-    /// Keep `value` unless something was derived first; returns what is kept.
-    pub fn get_or_set<T: Any + Send + Sync>(&self, value: Arc<T>) -> Arc<T> {
-        let _ = self.0.set(value.clone());
-        self.get::<T>().unwrap_or(value)
-    }
-}
-
-impl std::fmt::Debug for Derived {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(if self.0.get().is_some() {
-            "Derived(..)"
-        } else {
-            "Derived(none)"
-        })
-    }
-}
-
-impl PartialEq for Derived {
-    fn eq(&self, _: &Derived) -> bool {
-        true
-    }
-}
+pub use dmp_planning::model::Derived;
 
 #[cfg(test)]
 mod tests {

@@ -137,7 +137,7 @@ pub async fn generalisation(
     // Every plan of the check is solved sample by sample.
     let max_samples = state.config.limits.of(caller.role).plan(true);
     let report = state
-        .plan_compute(move || generalise::check(&model, &spec, max_samples))
+        .plan_compute(move || Ok(generalise::check(&model, &spec, max_samples)?))
         .await;
     audited(
         &state,

@@ -12,7 +12,7 @@ use crate::plots::Figure;
 use crate::service::learning::{self, Compiled};
 use crate::service::plans::choose_model;
 use crate::service::robots::{self, ExecutionTrace};
-use crate::service::AppState;
+use crate::service::{figures, AppState};
 use crate::storage::robot_jobs::JobKind;
 use crate::storage::{Demonstration, Space, StoredModel};
 use axum::extract::State;
@@ -115,7 +115,7 @@ pub async fn reproduction(
     let l = learned(&state, &caller, clinic, pid, &task, "reproduction").await?;
     draw(&state, move || {
         Ok(
-            learning::reproduction_figure(&l.stored, &l.compiled, &l.demonstration, space)?
+            figures::reproduction_figure(&l.stored, &l.compiled, &l.demonstration, space)?
                 .figure()?,
         )
     })
@@ -134,7 +134,7 @@ pub async fn error(
     let space = space(q.space.as_deref())?;
     let l = learned(&state, &caller, clinic, pid, &task, "error").await?;
     draw(&state, move || {
-        Ok(learning::error_figure(&l.stored, &l.compiled, &l.demonstration, space)?.figure()?)
+        Ok(figures::error_figure(&l.stored, &l.compiled, &l.demonstration, space)?.figure()?)
     })
     .await
 }
@@ -162,7 +162,7 @@ pub async fn kernels(
     let space = space(q.space.as_deref())?;
     let l = learned(&state, &caller, clinic, pid, &task, "kernels").await?;
     draw(&state, move || {
-        Ok(learning::kernel_figure(
+        Ok(figures::kernel_figure(
             &l.stored,
             &l.compiled,
             &l.demonstration,
@@ -204,7 +204,7 @@ pub async fn plan(
                 &compiled, &spec,
             ));
     draw(&state, move || {
-        Ok(learning::plan_figure(&task, &compiled, &spec, max)?.figure()?)
+        Ok(figures::plan_figure(&task, &compiled, &spec, max)?.figure()?)
     })
     .await
 }
@@ -229,7 +229,7 @@ pub async fn fan(
 ) -> ApiResult<Response> {
     let clinic = caller.clinic()?;
     let (pid, task) = ids(&patient_id, &task)?;
-    let grid = learning::FanGrid {
+    let grid = figures::FanGrid {
         size: q.size.unwrap_or(5),
         spacing: q.spacing,
         space: q.space.as_deref().map(|s| space(Some(s))).transpose()?,
@@ -246,7 +246,7 @@ pub async fn fan(
     .await?;
     let max = state.config.limits.of(caller.role).plan(true);
     draw(&state, move || {
-        Ok(learning::fan_figure(&stored, &compiled, &grid, max)?.figure()?)
+        Ok(figures::fan_figure(&stored, &compiled, &grid, max)?.figure()?)
     })
     .await
 }

@@ -199,7 +199,7 @@ pub async fn post_execution(
         .of(caller.role)
         .plan(learning::plan::request::solves_every_sample(&model, &spec));
     state
-        .plan_compute(move || learning::plan(&model, &spec, max).map(|_| ()))
+        .plan_compute(move || Ok(learning::plan(&model, &spec, max).map(|_| ())?))
         .await?;
     let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
     let job = new_job(JobKind::Execution, robot, pid, &task, request, "queued");

@@ -12,7 +12,7 @@
 //!    is reachable; the planner refuses otherwise, and the refusal is the reason given;
 //! 3. **it is still the patient's movement**: in every subtask the hand's speed profile
 //!    correlates with the demonstration's by at least [`Criteria::min_speed_correlation`]
-//!    (see [`crate::activities::shape`] for why this measure).
+//!    (see [`dmp_core::activities::shape`] for why this measure).
 //!
 //! Each position is planned with the plan endpoint's request for it, `{"objects": ...}` and
 //! whatever the check's body overrides (space, generalisation, duration, time step, what to do
@@ -20,12 +20,12 @@
 
 use super::codec::Compiled;
 use super::plan::{plan, OnTooFast, PlanSpec};
-use crate::activities::shape::{correlation, speed_profile};
-use crate::activities::{ActivityBinding, GraspChange, Grid};
-use crate::dmp::GoalScaling;
-use crate::kinematics::{forward, JointLimits};
-use crate::service::error::{code, ServiceError};
-use crate::storage::Space;
+use crate::error::{code, PlanError};
+use crate::model::Space;
+use dmp_core::activities::shape::{correlation, speed_profile};
+use dmp_core::activities::{ActivityBinding, GraspChange, Grid};
+use dmp_core::dmp::GoalScaling;
+use dmp_core::kinematics::{forward, JointLimits};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -140,10 +140,7 @@ pub struct CheckReport {
 }
 
 /// The recorded objects with the anchored ones displaced by `d`, as a plan request names them.
-pub(super) fn grid_objects(
-    binding: &ActivityBinding,
-    d: Vector3<f64>,
-) -> BTreeMap<String, Vec<f64>> {
+pub fn grid_objects(binding: &ActivityBinding, d: Vector3<f64>) -> BTreeMap<String, Vec<f64>> {
     binding
         .displaced_objects(d)
         .into_iter()
@@ -167,20 +164,20 @@ pub fn check(
     model: &Compiled,
     spec: &CheckSpec,
     max_samples: usize,
-) -> Result<CheckReport, ServiceError> {
+) -> Result<CheckReport, PlanError> {
     spec.grid.validate()?;
     let c = spec.criteria;
     if !(c.position_tolerance_m > 0.0
         && c.orientation_tolerance_deg > 0.0
         && (-1.0..=1.0).contains(&c.min_speed_correlation))
     {
-        return Err(ServiceError::invalid(
+        return Err(PlanError::invalid(
             code::INVALID_GRID,
             "criteria: tolerances must be positive and min_speed_correlation between -1 and 1.",
         ));
     }
     let binding = model.binding.as_ref().ok_or_else(|| {
-        ServiceError::invalid(
+        PlanError::invalid(
             code::NOT_AN_ACTIVITY,
             "This task's demonstration was uploaded without object positions; the check moves objects, so upload it again with \"objects\".",
         )
@@ -239,7 +236,7 @@ pub fn check(
         };
         let planned = match plan(model, &request, max_samples) {
             Ok(p) => p,
-            Err(e @ (ServiceError::Refused(_) | ServiceError::Invalid { .. })) => {
+            Err(e @ (PlanError::Refused(_) | PlanError::Invalid { .. })) => {
                 result.refused = Some(format!("{}: {e}", e.code()));
                 results.push(result);
                 continue;

@@ -3,11 +3,6 @@
 //! primitive rolled out on the same grid, the kernel layouts, plans. This is the only place
 //! the figures touch the core; [`crate::plots`] receives plain numbers.
 
-use super::codec::{Compiled, CompiledSubtask};
-use super::generalise::grid_objects;
-use super::learn::{subtask_demos, SubtaskDemo};
-use super::plan::{plan, Plan, PlanSpec};
-use super::LearnSettings;
 use crate::activities::{ActivityBinding, Grid};
 use crate::dmp::critical_points::critical_points;
 use crate::dmp::layout::kernels;
@@ -19,6 +14,11 @@ use crate::plots::error::{ErrorCurve, ErrorOverTime};
 use crate::plots::fan::{Fan, Path, View};
 use crate::plots::kernels::{Critical, KernelLayouts, Layout};
 use crate::service::error::{code, ServiceError};
+use crate::service::learning::codec::{Compiled, CompiledSubtask};
+use crate::service::learning::generalise::grid_objects;
+use crate::service::learning::learn::{subtask_demos, SubtaskDemo};
+use crate::service::learning::plan::{plan, Plan, PlanSpec};
+use crate::service::learning::{LearnSettings, PlanError};
 use crate::storage::{Boundaries, Demonstration, Space, StoredModel};
 use nalgebra::Vector3;
 
@@ -528,7 +528,7 @@ pub fn plan_figure(
 ) -> Result<Fan, ServiceError> {
     let space = spec
         .space
-        .unwrap_or_else(|| super::plan::request::default_space(compiled));
+        .unwrap_or_else(|| crate::service::learning::plan::request::default_space(compiled));
     let recorded = plan(
         compiled,
         &PlanSpec {
@@ -609,11 +609,11 @@ struct Fanned {
 
 /// A refusal of one grid position (unreachable, outside the limits) leaves it out; anything
 /// else is the request's or the service's error.
-fn planned_or_refused(r: Result<Plan, ServiceError>) -> Result<Option<Plan>, ServiceError> {
+fn planned_or_refused(r: Result<Plan, PlanError>) -> Result<Option<Plan>, ServiceError> {
     match r {
         Ok(p) => Ok(Some(p)),
-        Err(ServiceError::Refused(_) | ServiceError::Invalid { .. }) => Ok(None),
-        Err(e) => Err(e),
+        Err(PlanError::Refused(_) | PlanError::Invalid { .. }) => Ok(None),
+        Err(e) => Err(e.into()),
     }
 }
 
@@ -736,8 +736,9 @@ pub fn fan_figure(
             compiled,
             b,
             &g,
-            grid.space
-                .unwrap_or_else(|| super::plan::request::default_space(compiled)),
+            grid.space.unwrap_or_else(|| {
+                crate::service::learning::plan::request::default_space(compiled)
+            }),
             max_samples,
         )?,
         None => goal_fan(compiled, &g, max_samples)?,

@@ -3,12 +3,12 @@
 //! quaternions are unit, duration and time step are sane, the plan is not too large.
 
 use super::{OnTooFast, PlanSpec};
-use crate::dmp::{GoalScaling, Pose};
-use crate::kinematics::forward::pose_from_joints;
-use crate::kinematics::limits::JointLimits;
-use crate::service::error::{code, ServiceError};
-use crate::service::learning::codec::Compiled;
-use crate::storage::Space;
+use crate::codec::Compiled;
+use crate::error::{code, PlanError};
+use crate::model::Space;
+use dmp_core::dmp::{GoalScaling, Pose};
+use dmp_core::kinematics::forward::pose_from_joints;
+use dmp_core::kinematics::limits::JointLimits;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 
@@ -67,11 +67,11 @@ impl Request {
     }
 }
 
-pub(super) fn bad_plan(m: String) -> ServiceError {
-    ServiceError::invalid(code::INVALID_PLAN_REQUEST, m)
+pub(super) fn bad_plan(m: String) -> PlanError {
+    PlanError::invalid(code::INVALID_PLAN_REQUEST, m)
 }
 
-fn vector(what: &str, v: &[f64], n: usize) -> Result<(), ServiceError> {
+fn vector(what: &str, v: &[f64], n: usize) -> Result<(), PlanError> {
     if v.len() != n {
         return Err(bad_plan(format!(
             "{what} has {} values; this space needs {n}.",
@@ -79,7 +79,7 @@ fn vector(what: &str, v: &[f64], n: usize) -> Result<(), ServiceError> {
         )));
     }
     if v.iter().any(|x| !x.is_finite()) {
-        return Err(ServiceError::invalid(
+        return Err(PlanError::invalid(
             code::NOT_FINITE,
             format!("{what} holds a value that is NaN or infinite."),
         ));
@@ -87,21 +87,21 @@ fn vector(what: &str, v: &[f64], n: usize) -> Result<(), ServiceError> {
     Ok(())
 }
 
-fn joints_in_limits(what: &str, v: &[f64]) -> Result<[f64; 7], ServiceError> {
+fn joints_in_limits(what: &str, v: &[f64]) -> Result<[f64; 7], PlanError> {
     let q: [f64; 7] = v
         .try_into()
         .map_err(|_| bad_plan(format!("{what} needs 7 joint values.")))?;
     JointLimits::default().check_position(&q, 0.0).map_err(|e| {
-        ServiceError::invalid(code::JOINT_LIMIT_EXCEEDED, format!("{what}: {e}. The LWR 4+ limits are +-170, +-120, +-170, +-120, +-170, +-120, +-170 deg."))
+        PlanError::invalid(code::JOINT_LIMIT_EXCEEDED, format!("{what}: {e}. The LWR 4+ limits are +-170, +-120, +-170, +-120, +-170, +-120, +-170 deg."))
     })?;
     Ok(q)
 }
 
 /// A pose from `x, y, z, qw, qx, qy, qz` (length checked by the caller).
-pub fn pose_of(what: &str, v: &[f64]) -> Result<Pose, ServiceError> {
+pub fn pose_of(what: &str, v: &[f64]) -> Result<Pose, PlanError> {
     let q = Quaternion::new(v[3], v[4], v[5], v[6]);
     if (q.norm() - 1.0).abs() > 0.01 {
-        return Err(ServiceError::invalid(
+        return Err(PlanError::invalid(
             code::INVALID_POSE,
             format!(
                 "{what}: the quaternion (qw, qx, qy, qz) has norm {:.3}; send a unit quaternion.",
@@ -124,12 +124,12 @@ pub fn pose_row(p: &Pose) -> [f64; 7] {
 /// Object positions as numbers: 3 finite values each.
 pub fn objects_of(
     objects: &BTreeMap<String, Vec<f64>>,
-) -> Result<BTreeMap<String, Vector3<f64>>, ServiceError> {
+) -> Result<BTreeMap<String, Vector3<f64>>, PlanError> {
     objects
         .iter()
         .map(|(name, p)| {
             if p.len() != 3 || !p.iter().all(|v| v.is_finite()) {
-                return Err(ServiceError::invalid(
+                return Err(PlanError::invalid(
                     code::INVALID_OBJECTS,
                     format!(
                         "objects.{name} must be 3 finite numbers: x, y, z in metres, base frame."
@@ -164,11 +164,7 @@ pub fn solves_every_sample(model: &Compiled, spec: &PlanSpec) -> bool {
 pub const DEFAULT_GENERALISATION: GoalScaling = GoalScaling::Similarity;
 
 /// Checks `spec` against `model`; `max_samples` bounds the plan's size.
-pub fn check(
-    model: &Compiled,
-    spec: &PlanSpec,
-    max_samples: usize,
-) -> Result<Request, ServiceError> {
+pub fn check(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Request, PlanError> {
     let space = spec.space.unwrap_or_else(|| default_space(model));
     let n_sub = model.subtasks.len();
     if model.subtasks.iter().any(|s| match space {
@@ -265,7 +261,7 @@ pub fn check(
         )));
     }
     if duration / dt > max_samples as f64 {
-        return Err(ServiceError::invalid(
+        return Err(PlanError::invalid(
             code::PLAN_TOO_LARGE,
             format!("{duration} s at {dt} s is more than {max_samples} samples; use a larger dt."),
         ));

@@ -32,13 +32,13 @@ pub mod workspace;
 
 use super::codec::Compiled;
 use super::refusal::{Refusal, SubtaskRef, ACCELERATION_UNIT, VELOCITY_UNIT};
-use crate::activities::{GraspChange, Target};
-use crate::dmp::GoalScaling;
-use crate::kinematics::limits::{JointLimits, LimitViolation};
-use crate::kinematics::IkConfig;
-use crate::service::error::{code, ServiceError};
-use crate::storage::Space;
+use crate::error::{code, PlanError};
+use crate::model::Space;
 use chain::Chain;
+use dmp_core::activities::{GraspChange, Target};
+use dmp_core::dmp::GoalScaling;
+use dmp_core::kinematics::limits::{JointLimits, LimitViolation};
+use dmp_core::kinematics::IkConfig;
 use feasibility::{stretched, JointTrack};
 use goals::PlannedGoal;
 use request::{Request, MAX_DURATION_S};
@@ -247,7 +247,7 @@ fn cartesian_joint_goals(
                     nalgebra::Translation3::from(pose.position),
                     pose.orientation,
                 );
-                crate::kinematics::inverse(&target, &seed, &seed, &limits, ik)
+                dmp_core::kinematics::inverse(&target, &seed, &seed, &limits, ik)
                     .ok()
                     .map(|q| Some(q.to_vec()))
             }
@@ -255,28 +255,28 @@ fn cartesian_joint_goals(
         .collect()
 }
 
-fn not_an_activity() -> ServiceError {
-    ServiceError::invalid(
+fn not_an_activity() -> PlanError {
+    PlanError::invalid(
         code::NOT_AN_ACTIVITY,
         "This task's demonstration was uploaded without object positions, so its goals cannot follow objects. Upload it again with \"objects\" (where each object stood), or plan without objects.",
     )
 }
 
 /// Rolls `model` out as `spec` asks; `max_samples` bounds the plan's size.
-pub fn plan(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Plan, ServiceError> {
+pub fn plan(model: &Compiled, spec: &PlanSpec, max_samples: usize) -> Result<Plan, PlanError> {
     plan_checked(model, &request::check(model, spec, max_samples)?)
 }
 
 /// [`plan`] of a request already checked against `model` ([`request::check`]).
-pub fn plan_checked(model: &Compiled, request: &Request) -> Result<Plan, ServiceError> {
+pub fn plan_checked(model: &Compiled, request: &Request) -> Result<Plan, PlanError> {
     Planner::new(model, request)?.plan()
 }
 
 /// Whether a refusal is of a path (not of a goal, not of the pace): another grasp of an object
 /// at one of its ends might change it.
-fn path_refusal(e: &ServiceError) -> Option<usize> {
+fn path_refusal(e: &PlanError) -> Option<usize> {
     match e {
-        ServiceError::Refused(r)
+        PlanError::Refused(r)
             if matches!(
                 **r,
                 Refusal::PathUnreachable { .. } | Refusal::JointLimit { .. }
@@ -313,7 +313,7 @@ struct Planner<'a> {
 pub const MAX_REGRASPS: usize = 6;
 
 impl<'a> Planner<'a> {
-    fn new(model: &'a Compiled, request: &'a Request) -> Result<Self, ServiceError> {
+    fn new(model: &'a Compiled, request: &'a Request) -> Result<Self, PlanError> {
         let ik = IkConfig::default();
         let binding = model.binding.as_ref();
         let targets = match &request.objects {
@@ -380,7 +380,7 @@ impl<'a> Planner<'a> {
                             name: s.name.clone(),
                             object: t.object.clone(),
                             moved: t.moved,
-                            target: request::pose_row(&crate::dmp::Pose {
+                            target: request::pose_row(&dmp_core::dmp::Pose {
                                 position: pose.translation.vector,
                                 orientation: pose.rotation,
                             }),
@@ -447,12 +447,12 @@ impl<'a> Planner<'a> {
 
     /// The rollout with each subtask lasting `durations`, with its joint setpoints if it is a
     /// Cartesian plan.
-    fn roll(&self, durations: &[f64]) -> Result<Plan, ServiceError> {
+    fn roll(&self, durations: &[f64]) -> Result<Plan, PlanError> {
         self.roll_with(durations, &[])
     }
 
     /// [`Planner::roll`] with the Cartesian plan's subtasks `in_joints` followed in joint space.
-    fn roll_with(&self, durations: &[f64], in_joints: &[usize]) -> Result<Plan, ServiceError> {
+    fn roll_with(&self, durations: &[f64], in_joints: &[usize]) -> Result<Plan, PlanError> {
         let r = self.request;
         let mut plan = chain::roll(
             self.model,
@@ -487,7 +487,7 @@ impl<'a> Planner<'a> {
         plan: &Plan,
         durations: &[f64],
         in_joints: &[usize],
-    ) -> Result<JointSetpoints, ServiceError> {
+    ) -> Result<JointSetpoints, PlanError> {
         let r = self.request;
         let learned_joints = self.model.subtasks.iter().all(|s| s.joint.is_some());
         let posture = match (&self.joint_goals, learned_joints) {
@@ -547,10 +547,10 @@ impl<'a> Planner<'a> {
     /// from a goal leaves what the arm can do; only when no grasp tried gives a path the arm
     /// can follow is a subtask followed in joint space ([`setpoints::solve`]), at the grasps the
     /// plan began with, since that loses the hand's speed profile in that subtask.
-    fn plan(mut self) -> Result<Plan, ServiceError> {
+    fn plan(mut self) -> Result<Plan, PlanError> {
         let mut tried = vec![Vec::new(); self.model.subtasks.len()];
         let initial = self.planned.clone();
-        let mut first: Option<ServiceError> = None;
+        let mut first: Option<PlanError> = None;
         for _ in 0..=MAX_REGRASPS {
             match self.plan_paced() {
                 Err(e) => match path_refusal(&e) {
@@ -579,7 +579,7 @@ impl<'a> Planner<'a> {
 
     /// Rolls out at the asked pace and checks the limits; slows the subtasks that are too fast
     /// unless asked to refuse them.
-    fn plan_paced(&self) -> Result<Plan, ServiceError> {
+    fn plan_paced(&self) -> Result<Plan, PlanError> {
         let limits = JointLimits::default();
         let asked = self.shares(self.request.duration);
         let mut durations = asked.clone();
@@ -631,7 +631,7 @@ impl<'a> Planner<'a> {
             }
             let slowed: f64 = durations.iter().sum();
             if slowed / self.request.dt > self.request.max_samples as f64 {
-                return Err(ServiceError::invalid(
+                return Err(PlanError::invalid(
                     code::PLAN_TOO_LARGE,
                     format!(
                         "Slowed to stay within the robot's velocity and acceleration limits, the plan would last {slowed:.1} s: at {} s that is more than {} samples; use a larger dt, or on_too_fast refuse.",

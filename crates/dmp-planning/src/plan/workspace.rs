@@ -21,7 +21,7 @@
 
 use super::setpoints::pose_at;
 use super::Plan;
-use crate::kinematics::{shoulder_position, wrist_centre, wrist_range, JointLimits};
+use dmp_core::kinematics::{shoulder_position, wrist_centre, wrist_range, JointLimits};
 use nalgebra::Vector3;
 
 /// Distance kept inside the wrist's range, m.
@@ -128,8 +128,8 @@ fn bump(plan: &mut Plan, centre: usize, reach: (usize, usize), by: Vector3<f64>)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::FLANGE_M;
-    use crate::storage::Space;
+    use crate::model::Space;
+    use dmp_core::kinematics::FLANGE_M;
     use nalgebra::UnitQuaternion;
 
     /// A straight pass of the hand whose wrist, pointing straight down, comes within `gap` of

@@ -5,18 +5,34 @@
 use super::codec::{split_cartesian, split_joint};
 use super::keep_shape::keep_speed_profile;
 use super::{LearnSettings, CARTESIAN_COLUMNS};
-use crate::activities::{ActivityBinding, ActivityTemplate, SubtaskRecording};
-use crate::dmp::preprocess::{align_trials, low_pass, segment, SegmentOptions};
-use crate::dmp::segmentation::{movement_landmarks, segment_into, SegmentationOptions};
-use crate::dmp::{learn_cartesian, CartesianDemo, DimensionReport, DmpError, Pose, Trajectory};
-use crate::kinematics::forward::pose_from_joints;
-use crate::service::error::{code, ServiceError};
-use crate::service::upload::{subtask_ranges_at, MIN_SAMPLES};
-use crate::storage::{Boundaries, LearnedModel, RawTrial, Space, SubtaskModel};
+use crate::error::{code, PlanError};
+use crate::model::{Boundaries, LearnedModel, RawTrial, Space, SubtaskModel};
+use dmp_core::activities::{ActivityBinding, ActivityTemplate, SubtaskRecording};
+use dmp_core::dmp::preprocess::{align_trials, low_pass, segment, SegmentOptions};
+use dmp_core::dmp::segmentation::{movement_landmarks, segment_into, SegmentationOptions};
+use dmp_core::dmp::{learn_cartesian, CartesianDemo, DimensionReport, DmpError, Pose, Trajectory};
+use dmp_core::kinematics::forward::pose_from_joints;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::ops::Range;
+
+/// Fewer samples than this per trial cannot be learned (the core needs 10 per subtask).
+pub const MIN_SAMPLES: usize = 10;
+
+/// The sample ranges of a trial's subtasks cut at `boundaries` (seconds from its first
+/// sample): each boundary falls on the first sample at or after it, and adjacent ranges share
+/// that sample, so the subtasks chain.
+pub fn subtask_ranges_at(times: &[f64], boundaries: &[f64]) -> Vec<std::ops::Range<usize>> {
+    let t0 = times[0];
+    let last = times.len() - 1;
+    let mut cuts = vec![0];
+    for &x in boundaries {
+        cuts.push(times.partition_point(|&s| s - t0 < x).min(last));
+    }
+    cuts.push(last);
+    cuts.windows(2).map(|w| w[0]..w[1] + 1).collect()
+}
 
 /// The activity a demonstration shows and where its objects stood: with it, learning also
 /// binds the demonstration to the activity (see [`ActivityBinding`]).
@@ -25,8 +41,8 @@ pub struct ActivityContext {
     pub template: ActivityTemplate,
     pub objects: BTreeMap<String, Vector3<f64>>,
 }
-fn learning_failed(e: DmpError) -> ServiceError {
-    ServiceError::invalid(
+fn learning_failed(e: DmpError) -> PlanError {
+    PlanError::invalid(
         code::LEARNING_FAILED,
         format!("The demonstration could not be learned: {e}."),
     )
@@ -121,7 +137,7 @@ fn subtask_ranges(
     trials: &[Trajectory],
     boundaries: Option<&Boundaries>,
     subtasks: Option<usize>,
-) -> Result<Vec<Vec<Range<usize>>>, ServiceError> {
+) -> Result<Vec<Vec<Range<usize>>>, PlanError> {
     if let Some(b) = boundaries {
         return Ok(trials
             .iter()
@@ -135,7 +151,7 @@ fn subtask_ranges(
             .map(|t| segment(t, &SegmentOptions::default()))
             .collect();
         if ranges[0].is_empty() {
-            return Err(ServiceError::invalid(
+            return Err(PlanError::invalid(
                 code::LEARNING_FAILED,
                 "No movement was found in trial 0: the joints do not move above 10 % of their peak speed for long enough. Check the recording, or give the subtask boundaries.",
             ));
@@ -145,7 +161,7 @@ fn subtask_ranges(
             .enumerate()
             .find(|(_, r)| r.len() != ranges[0].len())
         {
-            return Err(ServiceError::invalid(
+            return Err(PlanError::invalid(
                 code::INVALID_BOUNDARIES,
                 format!(
                     "Automatic segmentation found {} subtasks in trial 0 but {} in trial {i}; the trials must show the same subtasks. Give the boundaries, one list per trial.",
@@ -162,7 +178,7 @@ fn subtask_ranges(
         .enumerate()
         .map(|(i, t)| {
             segment_into(t, count, &opts).map_err(|e| {
-                ServiceError::invalid(
+                PlanError::invalid(
                     code::INVALID_BOUNDARIES,
                     format!("Trial {i} could not be cut into the activity's {count} subtasks automatically: {e}. Give the boundaries, one list per trial (seconds from each trial's first sample)."),
                 )
@@ -203,7 +219,7 @@ fn aligned(
     slices: Vec<Trajectory>,
     landmarks: &[Vec<f64>],
     samples: Option<usize>,
-) -> Result<(Trajectory, Vec<Trajectory>), ServiceError> {
+) -> Result<(Trajectory, Vec<Trajectory>), PlanError> {
     if slices.len() == 1 && samples.is_none() {
         let only = slices.into_iter().next().expect("one slice");
         return Ok((only.clone(), vec![only]));
@@ -213,10 +229,7 @@ fn aligned(
 }
 
 /// Every trial's demonstration of each subtask bound to its activity.
-fn bind(
-    context: &ActivityContext,
-    demos: &[SubtaskDemo],
-) -> Result<serde_json::Value, ServiceError> {
+fn bind(context: &ActivityContext, demos: &[SubtaskDemo]) -> Result<serde_json::Value, PlanError> {
     let recordings: Vec<SubtaskRecording> = demos
         .iter()
         .map(|d| SubtaskRecording {
@@ -260,7 +273,7 @@ fn samples_per_subtask(
     ranges: &[Vec<Range<usize>>],
     settings: &LearnSettings,
     max_samples: Option<usize>,
-) -> Result<Vec<Option<usize>>, ServiceError> {
+) -> Result<Vec<Option<usize>>, PlanError> {
     let count = ranges[0].len();
     let natural: Vec<usize> = (0..count)
         .map(|s| {
@@ -273,7 +286,7 @@ fn samples_per_subtask(
     match max_samples {
         Some(max) if total > max => {
             if settings.samples.is_some() {
-                return Err(ServiceError::invalid(
+                return Err(PlanError::invalid(
                     code::OVER_COST_LIMIT,
                     format!(
                         "samples asks for {total} samples over {count} subtasks; at most {max} are learned per upload with your key. Ask for fewer samples, or leave samples out (the trials are then averaged onto {max})."
@@ -299,7 +312,7 @@ pub fn subtask_demos(
     settings: &LearnSettings,
     subtasks: Option<usize>,
     max_samples: Option<usize>,
-) -> Result<Vec<SubtaskDemo>, ServiceError> {
+) -> Result<Vec<SubtaskDemo>, PlanError> {
     let filter = |t: Trajectory| match settings.cutoff_hz {
         Some(c) => low_pass(&t, c),
         None => t,
@@ -396,8 +409,8 @@ impl LearnControl<'static> {
     };
 }
 
-fn abandoned() -> ServiceError {
-    ServiceError::Unavailable(
+fn abandoned() -> PlanError {
+    PlanError::Unavailable(
         "The service is shutting down, and this learn did not finish before its deadline: nothing was stored. Send the upload again once the service is back.".into(),
     )
 }
@@ -409,7 +422,7 @@ pub fn learn(
     boundaries: Option<&Boundaries>,
     settings: &LearnSettings,
     activity: Option<&ActivityContext>,
-) -> Result<LearnedModel, ServiceError> {
+) -> Result<LearnedModel, PlanError> {
     learn_reporting(trials, boundaries, settings, activity, &LearnControl::NONE)
 }
 
@@ -421,7 +434,7 @@ pub fn learn_reporting(
     settings: &LearnSettings,
     activity: Option<&ActivityContext>,
     control: &LearnControl<'_>,
-) -> Result<LearnedModel, ServiceError> {
+) -> Result<LearnedModel, PlanError> {
     let opts = settings.core_options()?;
     let count = activity.map(|a| a.template.subtasks.len());
     let demos = subtask_demos(trials, boundaries, settings, count, control.max_samples)?;
@@ -435,7 +448,7 @@ pub fn learn_reporting(
         let mut spaces = Vec::new();
         let mut dimensions = Vec::new();
         if settings.spaces.contains(&Space::Joint) {
-            let learned = crate::dmp::learn_each(&demo.joint, &opts, &mut |_| {
+            let learned = dmp_core::dmp::learn_each(&demo.joint, &opts, &mut |_| {
                 done += 1;
                 (control.progress)(done, total);
                 if (control.stop)() {
@@ -492,7 +505,7 @@ pub fn learn_reporting(
         return Err(abandoned());
     }
     if !(poor.is_empty() || settings.keep_poor_fit) {
-        return Err(ServiceError::PoorFit(Box::new(PoorFit {
+        return Err(PlanError::PoorFit(Box::new(PoorFit {
             max_nde: settings.max_nde,
             dimensions: poor,
         })));

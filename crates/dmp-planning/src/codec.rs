@@ -2,10 +2,10 @@
 //! parameter, eq. 14) in its own blob, everything else as JSON metadata; and back, with a cache
 //! so plans do not rebuild a primitive on every request.
 
-use crate::activities::ActivityBinding;
-use crate::dmp::{CartesianPrimitive, DimensionReport, Primitive};
-use crate::service::error::ServiceError;
-use crate::storage::{DimensionModel, LearnedModel, Space, SpaceModel, StoredModel};
+use crate::error::PlanError;
+use crate::model::{DimensionModel, LearnedModel, Space, SpaceModel, StoredModel};
+use dmp_core::activities::ActivityBinding;
+use dmp_core::dmp::{CartesianPrimitive, DimensionReport, Primitive};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::sync::Arc;
@@ -149,8 +149,8 @@ pub struct Compiled {
     pub binding: Option<ActivityBinding>,
 }
 
-fn corrupt(e: impl std::fmt::Display) -> ServiceError {
-    ServiceError::Internal(format!("stored primitive cannot be rebuilt: {e}"))
+fn corrupt(e: impl std::fmt::Display) -> PlanError {
+    PlanError::Internal(format!("stored primitive cannot be rebuilt: {e}"))
 }
 
 fn with_weights(meta: &Value, pointer_weights: &[f32]) -> Value {
@@ -163,7 +163,7 @@ fn with_weights(meta: &Value, pointer_weights: &[f32]) -> Value {
 }
 
 /// A learned model rebuilt into the core's primitives.
-pub fn compile(model: &LearnedModel) -> Result<Compiled, ServiceError> {
+pub fn compile(model: &LearnedModel) -> Result<Compiled, PlanError> {
     let mut subtasks = Vec::new();
     for s in &model.subtasks {
         let mut joint = None;
@@ -231,13 +231,13 @@ pub fn compile(model: &LearnedModel) -> Result<Compiled, ServiceError> {
 }
 
 /// Rebuilds stored models, once each: what is rebuilt is kept with the stored model
-/// ([`crate::storage::cache::Derived`]), in storage's one model cache, and dropped with it
+/// ([`crate::model::Derived`]), in storage's one model cache, and dropped with it
 /// when the task is written or its patient erased.
 #[derive(Default)]
 pub struct ModelCache;
 
 impl ModelCache {
-    pub fn get(&self, model: &StoredModel) -> Result<Arc<Compiled>, ServiceError> {
+    pub fn get(&self, model: &StoredModel) -> Result<Arc<Compiled>, PlanError> {
         if let Some(c) = model.derived.get::<Compiled>() {
             return Ok(c);
         }

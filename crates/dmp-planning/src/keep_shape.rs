@@ -4,7 +4,7 @@
 //! upload's `max_nde`, 5 % of the movement by default. That bounds where the hand goes, not how
 //! fast: a fit that is a few percent off everywhere can shift the speed peak or flatten a
 //! second one, and an activity's plans are judged (and look like the patient's) by their speed
-//! profile ([`crate::activities::shape`]). Measured on drinking (the held-out table's
+//! profile ([`dmp_core::activities::shape`]). Measured on drinking (the held-out table's
 //! `shape_losses` diagnostic, `tests/generalisation.rs`): the averaged demonstration keeps the
 //! trials' profile (r 0.97-1.00), the rollout of the searched fit loses it (r 0.62-0.97), and
 //! the held poses, the grasp and the time scaling change it by at most 0.01; with 60 kernels
@@ -12,16 +12,16 @@
 //!
 //! **Choice: the hand path of an activity's subtask is refitted with more kernels until its
 //! rollout at the demonstrated start and goal, held at rest as a plan holds it
-//! ([`crate::dmp::landing`]), has the averaged demonstration's speed profile within
+//! ([`dmp_core::dmp::landing`]), has the averaged demonstration's speed profile within
 //! [`SHAPE_KEPT`]** (each step 1.5 times the kernels of the step before, from the most any
 //! dimension's search took, at most the upload's `max_kernels` and two samples per kernel).
 //! The refit uses the same count for every dimension (position and orientation), as a fixed
 //! `kernels` option does. A fit that reaches the bound without the shape is kept as the last
 //! refit (it is the closest) and judged as any other by `max_nde`.
 
-use crate::activities::shape::{correlation, speed_profile};
-use crate::dmp::learn::max_kernels_for;
-use crate::dmp::{
+use dmp_core::activities::shape::{correlation, speed_profile};
+use dmp_core::dmp::learn::max_kernels_for;
+use dmp_core::dmp::{
     learn_cartesian, CartesianDemo, CartesianPrimitive, DmpError, GoalScaling, KernelCount,
     LearnOptions, LearnedCartesian,
 };
@@ -102,7 +102,7 @@ pub fn movement_profile(times: &[f64], positions: &[Vector3<f64>]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dmp::Pose;
+    use dmp_core::dmp::Pose;
     use nalgebra::UnitQuaternion;
 
     /// A reach whose speed rises slowly and falls fast, then pauses and moves on a little (a

@@ -3,7 +3,7 @@
 //! branch and consecutive setpoints stay close), the redundant degree of freedom pulled toward
 //! a reference posture (the joint plan of the same subtasks: the demonstrated posture carried
 //! to the new goals), joint limits kept with the IK's margin. Over the last
-//! [`landing::WINDOW_S`](crate::dmp::landing::WINDOW_S) the pull fades out, so the elbow comes
+//! [`landing::WINDOW_S`](dmp_core::dmp::landing::WINDOW_S) the pull fades out, so the elbow comes
 //! to rest with the hand instead of drifting on toward the posture after the hand has stopped.
 //! Velocities are differences of the setpoints: central ones inside, and at the plan's two ends
 //! the second-order one-sided ones, which read a plan that starts and ends at rest as at rest
@@ -11,11 +11,11 @@
 //! their three-point second differences.
 
 use super::Plan;
-use crate::dmp::generalisation::ramp;
-use crate::dmp::landing::WINDOW_S;
-use crate::kinematics::{forward, inverse, IkConfig, IkError, JointLimits};
-use crate::service::error::ServiceError;
-use crate::service::learning::refusal::{Refusal, SubtaskRef};
+use crate::error::PlanError;
+use crate::refusal::{Refusal, SubtaskRef};
+use dmp_core::dmp::generalisation::ramp;
+use dmp_core::dmp::landing::WINDOW_S;
+use dmp_core::kinematics::{forward, inverse, IkConfig, IkError, JointLimits};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::Serialize;
 
@@ -89,7 +89,7 @@ pub fn solve(
     ik: &IkConfig,
     in_joints: &InJoints<'_>,
     subtask_of: impl Fn(usize) -> SubtaskRef,
-) -> Result<JointSetpoints, ServiceError> {
+) -> Result<JointSetpoints, PlanError> {
     let limits = JointLimits::default();
     let n = plan.times.len();
     // Tracking stays local: a restart could land on another branch and make the arm jump. Once

@@ -1,10 +1,10 @@
 //! Goals of an activity's subtasks for the objects where they stand now, in the plan's space.
 //!
 //! A goal that moved with its object is first tried with the demonstrated grasp (turned with
-//! the object's bearing, see [`crate::activities::binding`]); where the arm cannot take it, the
+//! the object's bearing, see [`dmp_core::activities::binding`]); where the arm cannot take it, the
 //! other grasps the activity allows ([`GraspFreedom`]: the hand turned about the object's
 //! vertical axis, the object tilted a little) are tried nearest first
-//! ([`crate::activities::grasp`]), and the first the arm can take is the goal. Its joints come
+//! ([`dmp_core::activities::grasp`]), and the first the arm can take is the goal. Its joints come
 //! from inverse kinematics seeded at the joints the demonstration ended that subtask in and
 //! pulled toward them in the arm's null space, so the patient's posture (the elbow's height, the
 //! wrist's turn) carries over; a fixed goal keeps the demonstrated joints. A Cartesian plan takes
@@ -16,12 +16,12 @@
 //! nearest allowed grasp is out of reach.
 
 use super::request::pose_row;
-use crate::activities::grasp::{candidates, GraspChange, TILT_COST};
-use crate::activities::{ActivityBinding, GoalAnchor, GraspFreedom, Target};
-use crate::dmp::Pose;
-use crate::kinematics::{check_reach, inverse, IkConfig, IkError, JointLimits, JOINTS};
-use crate::service::error::ServiceError;
-use crate::service::learning::refusal::{Refusal, SubtaskRef};
+use crate::error::PlanError;
+use crate::refusal::{Refusal, SubtaskRef};
+use dmp_core::activities::grasp::{candidates, GraspChange, TILT_COST};
+use dmp_core::activities::{ActivityBinding, GoalAnchor, GraspFreedom, Target};
+use dmp_core::dmp::Pose;
+use dmp_core::kinematics::{check_reach, inverse, IkConfig, IkError, JointLimits, JOINTS};
 use nalgebra::Isometry3;
 
 /// A subtask's goal as planned.
@@ -245,7 +245,7 @@ pub fn plan_goals(
     binding: &ActivityBinding,
     targets: &[Target],
     ik: &IkConfig,
-) -> Result<Vec<PlannedGoal>, ServiceError> {
+) -> Result<Vec<PlannedGoal>, PlanError> {
     targets
         .iter()
         .enumerate()

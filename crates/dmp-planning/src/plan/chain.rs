@@ -1,6 +1,6 @@
 //! Rolling a model's subtasks out one after the other: each starts where the previous one
 //! ended and lasts the duration it is given; each starts and ends at rest, the end exactly on
-//! its goal ([`crate::dmp::landing`]), so the chain is continuous in position and velocity
+//! its goal ([`dmp_core::dmp::landing`]), so the chain is continuous in position and velocity
 //! whatever the subtasks' durations (held poses between them).
 //!
 //! **Decision: every sample is on the grid the plan states.** Sample `k` is at `k * dt`
@@ -11,12 +11,12 @@
 
 use super::request::{pose_of, pose_row};
 use super::Plan;
-use crate::dmp::landing::settle;
-use crate::dmp::{DmpError, GoalScaling, RolloutSpec};
-use crate::service::error::{code, ServiceError};
-use crate::service::learning::codec::Compiled;
-use crate::service::learning::CARTESIAN_COLUMNS;
-use crate::storage::Space;
+use crate::codec::Compiled;
+use crate::error::{code, PlanError};
+use crate::model::Space;
+use crate::CARTESIAN_COLUMNS;
+use dmp_core::dmp::landing::settle;
+use dmp_core::dmp::{DmpError, GoalScaling, RolloutSpec};
 
 /// What to roll out.
 pub struct Chain<'a> {
@@ -32,8 +32,8 @@ pub struct Chain<'a> {
     pub generalisation: GoalScaling,
 }
 
-fn plan_failed(e: DmpError) -> ServiceError {
-    ServiceError::invalid(
+fn plan_failed(e: DmpError) -> PlanError {
+    PlanError::invalid(
         code::PLAN_FAILED,
         format!("The plan could not be computed: {e}."),
     )
@@ -49,7 +49,7 @@ struct Piece {
 
 /// Rolls `model` out as `chain` says. The space must have been learned (checked by the
 /// request).
-pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, ServiceError> {
+pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, PlanError> {
     let dims = 7;
     let (names, velocity_names, acceleration_names) = match chain.space {
         Space::Joint => {

@@ -6,7 +6,7 @@
 //! ratio ([`JointTrack::subtask_ratios`]), or the whole plan by the largest
 //! ([`stretched`]); the plan is then rolled out again to confirm it.
 
-use crate::kinematics::limits::{JointLimits, LimitViolation};
+use dmp_core::kinematics::limits::{JointLimits, LimitViolation};
 
 /// Joint columns of a plan to check: the joint plan itself, or a Cartesian plan's setpoints.
 pub struct JointTrack<'a> {

@@ -3,9 +3,9 @@
 //! Demonstrations at the same positions (within [`SAME_POSITIONS_M`]) count once, the newest.
 
 use super::codec::Compiled;
-use crate::activities::nearest;
-use crate::service::error::{code, ServiceError};
-use crate::storage::StoredModel;
+use crate::error::{code, PlanError};
+use crate::model::StoredModel;
+use dmp_core::activities::nearest;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -32,7 +32,7 @@ pub struct Choice {
 pub fn select(
     candidates: &[Candidate],
     objects: &BTreeMap<String, Vector3<f64>>,
-) -> Result<Choice, ServiceError> {
+) -> Result<Choice, PlanError> {
     // Newest first: keep a candidate unless a newer one was recorded at its positions.
     let mut kept: Vec<usize> = Vec::new();
     for (i, c) in candidates.iter().enumerate() {
@@ -51,7 +51,7 @@ pub fn select(
         }
     }
     if kept.is_empty() {
-        return Err(ServiceError::invalid(
+        return Err(PlanError::invalid(
             code::NOT_AN_ACTIVITY,
             "This task's demonstrations were uploaded without object positions, so its goals cannot follow objects. Upload one with \"objects\" (where each object stood), or plan without objects.",
         ));
@@ -70,7 +70,7 @@ pub fn select(
             .as_ref()
             .map(|b| b.anchored_objects().join(", "))
             .unwrap_or_default();
-        ServiceError::invalid(
+        PlanError::invalid(
             code::INVALID_OBJECTS,
             format!("objects must give the position of every object the activity's goals follow: {needed}."),
         )

@@ -1,8 +1,8 @@
 //! Learning options as requests state them, and their mapping to the core's options.
 
-use crate::dmp::{KernelCount, LayoutKind, LearnOptions, RegressionKind};
-use crate::service::error::{code, ServiceError};
-use crate::storage::Space;
+use crate::error::{code, PlanError};
+use crate::model::Space;
+use dmp_core::dmp::{KernelCount, LayoutKind, LearnOptions, RegressionKind};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
@@ -56,8 +56,8 @@ pub const MAX_KERNELS: usize = 500;
 pub const MAX_SAMPLES: usize = 10_000;
 
 impl LearnSettings {
-    pub fn validate(&self) -> Result<(), ServiceError> {
-        let bad = |m: String| Err(ServiceError::invalid(code::INVALID_OPTIONS, m));
+    pub fn validate(&self) -> Result<(), PlanError> {
+        let bad = |m: String| Err(PlanError::invalid(code::INVALID_OPTIONS, m));
         if !["optimized", "equal", "equal-phase"].contains(&self.layout.as_str()) {
             return bad(format!(
                 "layout {:?} is unknown; use optimized, equal or equal-phase.",
@@ -110,8 +110,8 @@ impl LearnSettings {
 
 impl LearnSettings {
     /// The core's options for these settings.
-    pub fn core_options(&self) -> Result<LearnOptions, ServiceError> {
-        let bad = |m: String| ServiceError::invalid(code::INVALID_OPTIONS, m);
+    pub fn core_options(&self) -> Result<LearnOptions, PlanError> {
+        let bad = |m: String| PlanError::invalid(code::INVALID_OPTIONS, m);
         let layout: LayoutKind = serde_json::from_value(json!(self.layout))
             .map_err(|_| bad(format!("layout {:?} is unknown", self.layout)))?;
         let regression: RegressionKind = serde_json::from_value(json!(self.regression))
