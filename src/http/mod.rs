@@ -7,6 +7,7 @@ pub mod extract;
 pub mod formats;
 pub mod params;
 mod routes;
+pub mod scope;
 
 use crate::service::AppState;
 use auth::{authorize, Access};

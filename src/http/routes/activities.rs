@@ -6,7 +6,8 @@ use super::audited;
 use crate::activities::{builtin, template::BUILTIN, ActivityTemplate, SubtaskTemplate};
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{id, task_name, ApiPath, Body};
+use crate::http::extract::{task_name, ApiPath, Body};
+use crate::http::scope::TaskScope;
 use crate::service::activities::{self, Definition};
 use crate::service::learning::generalise::{self, CheckReport, CheckSpec};
 use crate::service::AppState;
@@ -120,13 +121,14 @@ pub async fn put(
 /// the task (an empty body checks the default 5 x 5 grid in joint space).
 pub async fn generalisation(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     body: Body,
 ) -> ApiResult<Json<CheckReport>> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
     let spec: CheckSpec = if body.bytes.is_empty() {
         CheckSpec::default()
     } else {

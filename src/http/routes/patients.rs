@@ -4,7 +4,8 @@ use super::admin::{audit_page, Audit, AuditQuery};
 use super::audited;
 use crate::http::auth::Caller;
 use crate::http::error::ApiResult;
-use crate::http::extract::{id, ApiPath, ApiQuery};
+use crate::http::extract::ApiQuery;
+use crate::http::scope::PatientScope;
 use crate::service::fields::label;
 use crate::service::AppState;
 use crate::storage::{Patient, TaskListing};
@@ -78,11 +79,12 @@ pub struct PatientDetail {
 
 pub async fn show(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(patient_id): ApiPath<String>,
+    PatientScope {
+        caller,
+        clinic,
+        patient: pid,
+    }: PatientScope,
 ) -> ApiResult<Json<PatientDetail>> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
     let patient = state.storage.get_patient(clinic, pid).await?;
     let tasks = state.storage.list_tasks(clinic, pid).await?;
     let database_bytes = state.storage.patient_file_bytes(clinic, pid).await?;
@@ -97,11 +99,12 @@ pub async fn show(
 
 pub async fn erase(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(patient_id): ApiPath<String>,
+    PatientScope {
+        caller,
+        clinic,
+        patient: pid,
+    }: PatientScope,
 ) -> ApiResult<StatusCode> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
     state
         .write({
             let state = state.clone();
@@ -119,11 +122,12 @@ pub async fn erase(
 /// The patient's SQLite database, as a consistent snapshot (`VACUUM INTO`).
 pub async fn export(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(patient_id): ApiPath<String>,
+    PatientScope {
+        caller,
+        clinic,
+        patient: pid,
+    }: PatientScope,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
     let path = state
         .storage
         .export_patient(&caller.actor(), clinic, pid)

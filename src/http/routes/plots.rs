@@ -4,10 +4,11 @@
 
 use super::audited;
 use super::robots::{job_of, recorded_execution};
-use super::tasks::{ids, PlanQuery};
+use super::tasks::PlanQuery;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
 use crate::http::extract::{self, ApiPath, ApiQuery};
+use crate::http::scope::TaskScope;
 use crate::plots::Figure;
 use crate::service::learning::{self, Compiled};
 use crate::service::plans::choose_model;
@@ -105,12 +106,14 @@ pub struct SpaceQuery {
 /// Demonstration against learned primitive, per dimension, the error between them shaded.
 pub async fn reproduction(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let space = space(q.space.as_deref())?;
     let l = learned(&state, &caller, clinic, pid, &task, "reproduction").await?;
     draw(&state, move || {
@@ -125,12 +128,14 @@ pub async fn reproduction(
 /// The reproduction error over normalised time.
 pub async fn error(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let space = space(q.space.as_deref())?;
     let l = learned(&state, &caller, clinic, pid, &task, "error").await?;
     draw(&state, move || {
@@ -153,12 +158,14 @@ pub struct KernelQuery {
 /// beside the other one with the same count.
 pub async fn kernels(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     ApiQuery(q): ApiQuery<KernelQuery>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let space = space(q.space.as_deref())?;
     let l = learned(&state, &caller, clinic, pid, &task, "kernels").await?;
     draw(&state, move || {
@@ -179,12 +186,14 @@ pub async fn kernels(
 /// the demonstration recorded nearest to them, as the plan route chooses.
 pub async fn plan(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     ApiQuery(q): ApiQuery<PlanQuery>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let spec = q.into_spec()?;
     let (compiled, _) = choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
     audited(
@@ -223,12 +232,14 @@ pub struct FanQuery {
 /// Plans of the task for a grid of object positions (an activity) or of final positions.
 pub async fn fan(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     ApiQuery(q): ApiQuery<FanQuery>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let grid = figures::FanGrid {
         size: q.size.unwrap_or(5),
         spacing: q.spacing,
@@ -253,11 +264,14 @@ pub async fn fan(
 /// What an execution commanded against what the robot measured, per joint.
 pub async fn tracking(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, execution_id)): ApiPath<(String, String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
+    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let job = match job_of(
         &state,
         clinic,

@@ -7,6 +7,7 @@ use super::tasks;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
 use crate::http::extract::{id, task_name, ApiJson, ApiPath};
+use crate::http::scope::TaskScope;
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
     execution_transition, recording_boundaries, recording_transition, seconds_since,
@@ -153,32 +154,49 @@ async fn update_job(
         .await?)
 }
 
+/// The two bodies of `POST .../executions`, told apart by `robot`.
+pub enum ExecutionBody {
+    Start(StartExecution),
+    Report(tasks::NewExecution),
+}
+
+impl<'de> serde::Deserialize<'de> for ExecutionBody {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let value = serde_json::Value::deserialize(d)?;
+        if value.get("robot").is_some() {
+            serde_json::from_value(value)
+                .map(ExecutionBody::Start)
+                .map_err(D::Error::custom)
+        } else {
+            serde_json::from_value(value)
+                .map(ExecutionBody::Report)
+                .map_err(D::Error::custom)
+        }
+    }
+}
+
 /// `POST .../executions`: with `robot`, start the task's plan on that robot (201, state
 /// `queued`); without, record how an execution went (the earlier report form).
 pub async fn post_execution(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
-    ApiJson(body): ApiJson<serde_json::Value>,
+    scope: TaskScope,
+    ApiJson(body): ApiJson<ExecutionBody>,
 ) -> ApiResult<Response> {
-    if body.get("robot").is_none() {
-        let report = serde_json::from_value(body).map_err(|e| {
-            ApiError::MalformedJson(format!("The JSON body could not be read: {e}."))
-        })?;
-        return Ok(tasks::record_execution(
-            State(state),
-            caller,
-            ApiPath((patient_id, task)),
-            ApiJson(report),
-        )
-        .await?
-        .into_response());
-    }
-    let start: StartExecution = serde_json::from_value(body)
-        .map_err(|e| ApiError::MalformedJson(format!("The JSON body could not be read: {e}.")))?;
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
+    let start = match body {
+        ExecutionBody::Report(report) => {
+            return Ok(tasks::record_execution(&state, scope, report)
+                .await?
+                .into_response())
+        }
+        ExecutionBody::Start(start) => start,
+    };
+    let TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    } = scope;
     let robot = robot_name(&start.robot)?;
     // The plan must be possible before a robot is told about it: plan once, as the bridge
     // will ask for it, from the requested start (the robot's joints) or the recorded one.
@@ -229,12 +247,14 @@ pub(super) async fn recorded_execution(
 /// outcome only, the recorded execution (every id the list shows can be fetched).
 pub async fn get_execution(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, execution_id)): ApiPath<(String, String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
+    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
     let (eid, body) = match job_of(
         &state,
         clinic,
@@ -267,12 +287,14 @@ pub async fn get_execution(
 /// its next poll, holds position and reports it `cancelled`.
 pub async fn cancel_execution(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, execution_id)): ApiPath<(String, String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
+    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
     let job = match job_of(
         &state,
         clinic,
@@ -360,13 +382,14 @@ fn recording_list(
 
 pub async fn post_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     ApiJson(mut start): ApiJson<StartRecording>,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
     let robot = robot_name(&start.robot)?;
     if start
         .max_seconds
@@ -507,12 +530,14 @@ pub async fn mark_recording(
 
 pub async fn get_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
+    ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
-    let task = task_name(&task)?;
     let job = job_of(
         &state,
         clinic,

@@ -8,6 +8,7 @@ use crate::http::error::{ApiError, ApiResult};
 use crate::http::extract::{self, id, task_name, ApiJson, ApiPath, ApiQuery, Body};
 use crate::http::formats::{self, Format};
 use crate::http::params::{number_list, object_list, UploadQuery};
+use crate::http::scope::{PatientScope, TaskScope};
 use crate::service::error::ServiceResult;
 use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::{self, LearnSettings, PlanSpec};
@@ -33,11 +34,12 @@ pub struct Tasks {
 
 pub async fn list(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(patient_id): ApiPath<String>,
+    PatientScope {
+        caller,
+        clinic,
+        patient: pid,
+    }: PatientScope,
 ) -> ApiResult<Json<Tasks>> {
-    let clinic = caller.clinic()?;
-    let pid = id(&patient_id, "patient")?;
     let tasks = state.storage.list_tasks(clinic, pid).await?;
     audited(
         &state,
@@ -159,11 +161,13 @@ pub async fn summary_get(
 
 pub async fn summary(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
 ) -> ApiResult<Json<TaskSummary>> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     Ok(Json(
         summary_get(&state, &caller, clinic, pid, &task).await?,
     ))
@@ -288,14 +292,16 @@ async fn learn_and_store(
 /// and the job only ever reports what learning found.
 pub async fn upload(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     ApiQuery(query): ApiQuery<UploadQuery>,
     headers: HeaderMap,
     body: Body,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let input = UploadInput::new(query, &headers, body)?;
     // Unknown patient before any work (and no work for another clinic's ids).
     state.storage.get_patient(clinic, pid).await?;
@@ -359,11 +365,14 @@ pub async fn upload(
 /// A background learn's progress, and its summary or problem once it has finished.
 pub async fn learn_job(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, job_id)): ApiPath<(String, String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
+    ApiPath((_, _, job_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<crate::service::learn_jobs::JobView>> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let jid = id(&job_id, "learn job")?;
     // A finished job holds the whole summary: reading it is a read like the summary's.
     let view = state.learn_jobs.get(clinic, pid, &task, jid)?.view();
@@ -391,12 +400,14 @@ pub struct RelearnBody {
 /// Learn the newest demonstration of the task again with other settings.
 pub async fn relearn(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
     body: Body,
 ) -> ApiResult<(StatusCode, Json<TaskSummary>)> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let body: RelearnBody = if body.bytes.is_empty() {
         RelearnBody::default()
     } else {
@@ -552,14 +563,18 @@ pub struct NewExecution {
 /// Longest notes of an execution, characters.
 pub const MAX_NOTES: usize = 2000;
 
-pub async fn record_execution(
-    State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
-    ApiJson(body): ApiJson<NewExecution>,
+/// Records how an execution went, when it ran without the bridge's reports (`POST
+/// .../executions` without `robot`).
+pub(super) async fn record_execution(
+    state: &AppState,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
+    body: NewExecution,
 ) -> ApiResult<(StatusCode, Json<Execution>)> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     fields::optional(body.notes.as_deref(), fields::text, "notes", MAX_NOTES)?;
     let e = state
         .write({
@@ -589,11 +604,13 @@ pub struct Executions {
 
 pub async fn list_executions(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    TaskScope {
+        caller,
+        clinic,
+        patient: pid,
+        task,
+    }: TaskScope,
 ) -> ApiResult<Json<Executions>> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let executions = state.storage.list_executions(clinic, pid, &task).await?;
     audited(
         &state,

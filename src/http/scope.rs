@@ -1,0 +1,82 @@
+//! What a route under `/v1/patients/{patient_id}[/tasks/{task}]` is about, read once for every
+//! handler: the caller (for the audit), its clinic, the patient's id and the task's name. The
+//! checks come in the order every handler made them by hand: a clinic key (403 for an operator
+//! key), then the patient's id (404 when it is not a UUID: no such patient), then the task's
+//! name (400). A handler then only translates the request into a call to the service.
+
+use super::auth::Caller;
+use super::error::ApiError;
+use super::extract::{id, task_name};
+use axum::extract::{FromRequestParts, RawPathParams};
+use axum::http::request::Parts;
+use uuid::Uuid;
+
+/// The patient a route is about, in the caller's clinic.
+pub struct PatientScope {
+    pub caller: Caller,
+    pub clinic: Uuid,
+    pub patient: Uuid,
+}
+
+/// The task of a patient a route is about, in the caller's clinic.
+pub struct TaskScope {
+    pub caller: Caller,
+    pub clinic: Uuid,
+    pub patient: Uuid,
+    pub task: String,
+}
+
+/// The path parameter `name`, as the router matched it.
+async fn path_param<S: Send + Sync>(
+    parts: &mut Parts,
+    state: &S,
+    name: &str,
+) -> Result<String, ApiError> {
+    let params = RawPathParams::from_request_parts(parts, state)
+        .await
+        .map_err(|e| {
+            ApiError::InvalidParameter(format!(
+                "The path could not be read ({}). Ids are the UUIDs the service gave, names letters, digits, '-' and '_'.",
+                e.body_text()
+            ))
+        })?;
+    params
+        .iter()
+        .find(|(k, _)| *k == name)
+        .map(|(_, v)| v.to_string())
+        .ok_or_else(|| ApiError::Internal(format!("route has no {{{name}}} parameter")))
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for PatientScope {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        let caller = Caller::from_request_parts(parts, state).await?;
+        let clinic = caller.clinic()?;
+        let patient = id(&path_param(parts, state, "patient_id").await?, "patient")?;
+        Ok(PatientScope {
+            caller,
+            clinic,
+            patient,
+        })
+    }
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for TaskScope {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        let PatientScope {
+            caller,
+            clinic,
+            patient,
+        } = PatientScope::from_request_parts(parts, state).await?;
+        let task = task_name(&path_param(parts, state, "task").await?)?;
+        Ok(TaskScope {
+            caller,
+            clinic,
+            patient,
+            task,
+        })
+    }
+}
