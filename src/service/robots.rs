@@ -19,10 +19,7 @@ use super::fields;
 use crate::service::error::ServiceResult;
 use serde::Deserialize;
 
-pub const EXECUTION_TERMINAL: &[&str] = &["succeeded", "aborted", "cancelled", "failed"];
-pub const RECORDING_TERMINAL: &[&str] = &["uploaded", "failed"];
-/// Every terminal state of either kind: what the work list leaves out.
-pub const ALL_TERMINAL: &[&str] = &["succeeded", "aborted", "cancelled", "failed", "uploaded"];
+pub use crate::storage::robot_jobs::JobState;
 
 /// Longest `reason` of a bridge's report, characters (one line).
 pub const MAX_REASON: usize = 200;
@@ -121,7 +118,7 @@ pub fn recording_boundaries(
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ExecutionReport {
-    pub state: String,
+    pub state: JobState,
     #[serde(default)]
     pub progress: Option<f64>,
     #[serde(default)]
@@ -242,7 +239,7 @@ pub fn tracking_figure(
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RecordingReport {
-    pub state: String,
+    pub state: JobState,
     #[serde(default)]
     pub reason: Option<String>,
     #[serde(default)]
@@ -260,28 +257,31 @@ impl RecordingReport {
 }
 
 /// May an execution in state `from` be reported as `to` by the bridge?
-pub fn execution_transition(from: &str, to: &str) -> Result<(), String> {
-    if EXECUTION_TERMINAL.contains(&from) {
+pub fn execution_transition(from: JobState, to: JobState) -> Result<(), String> {
+    use JobState::*;
+    if from.is_terminal() {
         return Err(format!("execution already {from}"));
     }
     match (from, to) {
-        ("queued" | "running", "running") => Ok(()),
-        ("queued" | "running", t) if EXECUTION_TERMINAL.contains(&t) => Ok(()),
+        (Queued | Running, Running | Succeeded | Aborted | Cancelled | Failed) => Ok(()),
         (_, t) => Err(format!(
-            "state {t:?} is not one of running, succeeded, aborted, cancelled, failed"
+            "state {:?} is not one of running, succeeded, aborted, cancelled, failed",
+            t.as_str()
         )),
     }
 }
 
 /// May a recording in state `from` be reported as `to` by the bridge?
-pub fn recording_transition(from: &str, to: &str) -> Result<(), String> {
-    if RECORDING_TERMINAL.contains(&from) {
+pub fn recording_transition(from: JobState, to: JobState) -> Result<(), String> {
+    use JobState::*;
+    if from.is_terminal() {
         return Err(format!("recording already {from}"));
     }
     match (from, to) {
-        ("requested" | "recording", "recording" | "uploaded" | "failed") => Ok(()),
+        (Requested | Recording, Recording | Uploaded | Failed) => Ok(()),
         (_, t) => Err(format!(
-            "state {t:?} is not one of recording, uploaded, failed"
+            "state {:?} is not one of recording, uploaded, failed",
+            t.as_str()
         )),
     }
 }
@@ -311,16 +311,18 @@ mod tests {
 
     #[test]
     fn transitions() {
-        assert!(execution_transition("queued", "running").is_ok());
-        assert!(execution_transition("running", "running").is_ok());
-        assert!(execution_transition("running", "aborted").is_ok());
-        assert!(execution_transition("queued", "cancelled").is_ok());
-        assert!(execution_transition("succeeded", "running").is_err());
-        assert!(execution_transition("running", "queued").is_err());
-        assert!(recording_transition("requested", "recording").is_ok());
-        assert!(recording_transition("recording", "uploaded").is_ok());
-        assert!(recording_transition("uploaded", "failed").is_err());
-        assert!(recording_transition("recording", "running").is_err());
+        use JobState::*;
+        assert!(execution_transition(Queued, Running).is_ok());
+        assert!(execution_transition(Running, Running).is_ok());
+        assert!(execution_transition(Running, Aborted).is_ok());
+        assert!(execution_transition(Queued, Cancelled).is_ok());
+        assert!(execution_transition(Succeeded, Running).is_err());
+        assert!(execution_transition(Running, Queued).is_err());
+        assert!(execution_transition(Running, Uploaded).is_err());
+        assert!(recording_transition(Requested, Recording).is_ok());
+        assert!(recording_transition(Recording, Uploaded).is_ok());
+        assert!(recording_transition(Uploaded, Failed).is_err());
+        assert!(recording_transition(Recording, Running).is_err());
         assert!(valid_robot_name("lwr-1"));
         assert!(!valid_robot_name("LWR 1"));
         assert!(!valid_robot_name(""));

@@ -402,13 +402,8 @@ pub trait Storage: Send + Sync + 'static {
     ) -> Result<()>;
     /// A job of the clinic (`NotFound(Missing::Execution)` for any other id).
     async fn get_robot_job(&self, clinic: Uuid, id: Uuid) -> Result<robot_jobs::RobotJob>;
-    /// The jobs of `robot` not in one of the `terminal` states, oldest first.
-    async fn robot_work(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-        terminal: &[&str],
-    ) -> Result<Vec<robot_jobs::RobotJob>>;
+    /// The jobs of `robot` not yet over ([`robot_jobs::JobState::is_terminal`]), oldest first.
+    async fn robot_work(&self, clinic: Uuid, robot: &str) -> Result<Vec<robot_jobs::RobotJob>>;
     /// Applies `patch` to job `id` if `check` accepts the job as it is (checked inside the
     /// write transaction, so two concurrent reports cannot both pass; a refusal is a
     /// `Conflict`). State changes are audited, progress is not. With `history`, the

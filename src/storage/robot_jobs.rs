@@ -1,6 +1,6 @@
 //! Work for a clinic's robots, as stored: executions (stream a plan on a named robot) and
-//! recordings (record a guided demonstration on it). Plain data; the states and their
-//! transitions are checked by the service (`crate::service::robots`).
+//! recordings (record a guided demonstration on it). Plain data; the transitions between
+//! states are checked by the service (`crate::service::robots`).
 
 use serde::{Deserialize, Serialize};
 use uuid::Uuid;
@@ -18,6 +18,73 @@ impl JobKind {
             JobKind::Execution => "execution",
             JobKind::Recording => "recording",
         }
+    }
+}
+
+/// Where a job is. Executions: `queued` -> `running` -> `succeeded` | `aborted` | `cancelled`
+/// | `failed` (a queued one can also end directly). Recordings: `requested` -> `recording` ->
+/// `uploaded` | `failed`. Stored and sent as the lower-case name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JobState {
+    Queued,
+    Running,
+    Succeeded,
+    Aborted,
+    Cancelled,
+    Failed,
+    Requested,
+    Recording,
+    Uploaded,
+}
+
+impl JobState {
+    pub const ALL: [JobState; 9] = [
+        JobState::Queued,
+        JobState::Running,
+        JobState::Succeeded,
+        JobState::Aborted,
+        JobState::Cancelled,
+        JobState::Failed,
+        JobState::Requested,
+        JobState::Recording,
+        JobState::Uploaded,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Succeeded => "succeeded",
+            JobState::Aborted => "aborted",
+            JobState::Cancelled => "cancelled",
+            JobState::Failed => "failed",
+            JobState::Requested => "requested",
+            JobState::Recording => "recording",
+            JobState::Uploaded => "uploaded",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<JobState> {
+        JobState::ALL.into_iter().find(|j| j.as_str() == s)
+    }
+
+    /// Nothing follows: the job is over (what the robot's work list leaves out).
+    pub fn is_terminal(self) -> bool {
+        matches!(
+            self,
+            JobState::Succeeded
+                | JobState::Aborted
+                | JobState::Cancelled
+                | JobState::Failed
+                | JobState::Uploaded
+        )
+    }
+}
+
+impl std::fmt::Display for JobState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 
@@ -44,7 +111,7 @@ pub struct RobotJob {
     pub patient_id: Uuid,
     pub task: String,
     pub request: serde_json::Value,
-    pub state: String,
+    pub state: JobState,
     /// A clinician asked to cancel (execution) or stop (recording).
     pub stop_requested: bool,
     pub progress: f64,
@@ -72,7 +139,7 @@ pub struct RobotJob {
 /// A change to a job; `None` leaves a field as it is.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct JobPatch {
-    pub state: Option<String>,
+    pub state: Option<JobState>,
     pub stop_requested: Option<bool>,
     pub progress: Option<f64>,
     pub tracking_error: Option<f64>,
@@ -91,8 +158,8 @@ pub struct JobPatch {
 impl JobPatch {
     /// Change `j` as this patch says.
     pub fn apply(&self, j: &mut RobotJob) {
-        if let Some(v) = &self.state {
-            j.state.clone_from(v);
+        if let Some(v) = self.state {
+            j.state = v;
         }
         if let Some(v) = self.stop_requested {
             j.stop_requested = v;
@@ -130,5 +197,24 @@ impl JobPatch {
         if let Some(m) = &self.marks {
             j.marks.clone_from(m);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn job_states_read_back_by_name() {
+        for s in JobState::ALL {
+            assert_eq!(JobState::parse(s.as_str()), Some(s));
+            assert_eq!(serde_json::to_value(s).unwrap(), s.as_str());
+        }
+        assert_eq!(JobState::parse("paused"), None);
+        let over: Vec<_> = JobState::ALL
+            .into_iter()
+            .filter(|s| s.is_terminal())
+            .collect();
+        assert_eq!(over.len(), 5);
     }
 }

@@ -7,7 +7,7 @@
 //! the other, which `dmp-planner migrate` and the PostgreSQL export rely on.
 
 use crate::storage::records::PrimitiveRecord;
-use crate::storage::robot_jobs::{marks_from_column, marks_to_column, JobKind, RobotJob};
+use crate::storage::robot_jobs::{marks_from_column, marks_to_column, JobKind, JobState, RobotJob};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::{
     blob, ActivityRecord, AuditEntry, Clinic, Demonstration, DimensionModel, Execution, KeyRecord,
@@ -276,7 +276,7 @@ pub fn job(r: &impl StoredRow) -> Result<RobotJob> {
         task: r.text(4)?,
         request: r.json(5, "robot job (request)")?,
         created_at: r.text(6)?,
-        state: r.text(7)?,
+        state: JobState::parse(&r.text(7)?).ok_or_else(|| corrupt("robot job (state)"))?,
         stop_requested: r.flag(8)?,
         progress: r.real(9)?,
         tracking_error: r.opt_real(10)?,
@@ -297,7 +297,7 @@ pub fn job(r: &impl StoredRow) -> Result<RobotJob> {
 /// The values of [`JOB_UPDATE_COLUMNS`].
 pub fn job_update_values(j: &RobotJob) -> Result<Vec<Value<'_>>> {
     Ok(vec![
-        text(&j.state),
+        text(j.state.as_str()),
         Value::Flag(j.stop_requested),
         Value::Real(j.progress),
         Value::OptReal(j.tracking_error),

@@ -11,8 +11,8 @@ use crate::http::scope::TaskScope;
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
     execution_transition, recording_boundaries, recording_transition, seconds_since,
-    valid_robot_name, ExecutionReport, RecordingReport, StartExecution, StartRecording,
-    ALL_TERMINAL, EXECUTION_TERMINAL, MAX_RECORDING_S, MIN_MARK_INTERVAL_S, RECORDING_TERMINAL,
+    valid_robot_name, ExecutionReport, JobState, RecordingReport, StartExecution, StartRecording,
+    MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
 };
 use crate::service::{activities, upload, AppState};
 use crate::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
@@ -39,7 +39,7 @@ fn new_job(
     patient: Uuid,
     task: &str,
     request: serde_json::Value,
-    state: &str,
+    state: JobState,
 ) -> RobotJob {
     let at = now();
     RobotJob {
@@ -49,7 +49,7 @@ fn new_job(
         patient_id: patient,
         task: task.to_string(),
         request,
-        state: state.into(),
+        state,
         stop_requested: false,
         progress: 0.0,
         tracking_error: None,
@@ -220,7 +220,14 @@ pub async fn post_execution(
         .plan_compute(move || Ok(learning::plan(&model, &spec, max).map(|_| ())?))
         .await?;
     let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let job = new_job(JobKind::Execution, robot, pid, &task, request, "queued");
+    let job = new_job(
+        JobKind::Execution,
+        robot,
+        pid,
+        &task,
+        request,
+        JobState::Queued,
+    );
     queue_job(&state, &caller, clinic, job).await
 }
 
@@ -313,18 +320,18 @@ pub async fn cancel_execution(
         }
         other => other?,
     };
-    let queued = job.state == "queued";
+    let queued = job.state == JobState::Queued;
     let patch = JobPatch {
         stop_requested: Some(true),
-        state: queued.then(|| "cancelled".to_string()),
+        state: queued.then_some(JobState::Cancelled),
         reason: queued.then(|| "cancelled".to_string()),
         ..JobPatch::default()
     };
     let history = queued.then(|| (Outcome::Aborted, Some("cancelled before it started".into())));
     let check = move |j: &RobotJob| {
-        if EXECUTION_TERMINAL.contains(&j.state.as_str()) {
+        if j.state.is_terminal() {
             Err(format!("execution already {}", j.state))
-        } else if queued && j.state != "queued" {
+        } else if queued && j.state != JobState::Queued {
             Err("the bridge started it meanwhile; cancel again".into())
         } else {
             Ok(())
@@ -429,7 +436,14 @@ pub async fn post_recording(
     }
     state.storage.get_patient(clinic, pid).await?;
     let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let job = new_job(JobKind::Recording, robot, pid, &task, request, "requested");
+    let job = new_job(
+        JobKind::Recording,
+        robot,
+        pid,
+        &task,
+        request,
+        JobState::Requested,
+    );
     queue_job(&state, &caller, clinic, job).await
 }
 
@@ -477,9 +491,9 @@ pub async fn mark_recording(
 ) -> ApiResult<Json<RobotJob>> {
     let at = time::OffsetDateTime::now_utc();
     let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
-    if job.state != "recording" {
-        return Err(ApiError::Conflict(match job.state.as_str() {
-            "requested" => "The robot has not begun to record yet; marks are set while it records (state recording).".into(),
+    if job.state != JobState::Recording {
+        return Err(ApiError::Conflict(match job.state {
+            JobState::Requested => "The robot has not begun to record yet; marks are set while it records (state recording).".into(),
             s => format!("The recording is {s} already; marks are set while it records."),
         }));
     }
@@ -516,7 +530,7 @@ pub async fn mark_recording(
         ..JobPatch::default()
     };
     let check = move |j: &RobotJob| {
-        if j.state != "recording" {
+        if j.state != JobState::Recording {
             Err(format!("the recording is {} now", j.state))
         } else if j.marks != before {
             Err("another mark was set meanwhile; set this one again".into())
@@ -566,17 +580,17 @@ pub async fn stop_recording(
     ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
-    let not_begun = job.state == "requested";
+    let not_begun = job.state == JobState::Requested;
     let patch = JobPatch {
         stop_requested: Some(true),
-        state: not_begun.then(|| "failed".to_string()),
+        state: not_begun.then_some(JobState::Failed),
         reason: not_begun.then(|| "stopped_before_start".to_string()),
         ..JobPatch::default()
     };
     let check = move |j: &RobotJob| {
-        if RECORDING_TERMINAL.contains(&j.state.as_str()) {
+        if j.state.is_terminal() {
             Err(format!("recording already {}", j.state))
-        } else if not_begun && j.state != "requested" {
+        } else if not_begun && j.state != JobState::Requested {
             Err("the recording began meanwhile; stop again".into())
         } else {
             Ok(())
@@ -600,10 +614,7 @@ pub async fn work(
 ) -> ApiResult<Json<Work>> {
     let clinic = caller.clinic()?;
     let robot = robot_name(&robot)?;
-    let jobs = state
-        .storage
-        .robot_work(clinic, &robot, ALL_TERMINAL)
-        .await?;
+    let jobs = state.storage.robot_work(clinic, &robot).await?;
     let (executions, recordings) = jobs.into_iter().partition(|j| j.kind == JobKind::Execution);
     Ok(Json(Work {
         executions,
@@ -611,11 +622,11 @@ pub async fn work(
     }))
 }
 
-fn outcome_of(state: &str) -> Option<Outcome> {
+fn outcome_of(state: JobState) -> Option<Outcome> {
     match state {
-        "succeeded" => Some(Outcome::Succeeded),
-        "failed" => Some(Outcome::Failed),
-        "aborted" | "cancelled" => Some(Outcome::Aborted),
+        JobState::Succeeded => Some(Outcome::Succeeded),
+        JobState::Failed => Some(Outcome::Failed),
+        JobState::Aborted | JobState::Cancelled => Some(Outcome::Aborted),
         _ => None,
     }
 }
@@ -655,7 +666,7 @@ pub async fn report_execution(
             Some(serde_json::to_string(t).map_err(|e| ApiError::Internal(format!("trace: {e}")))?)
         }
     };
-    let history = outcome_of(&r.state).map(|o| {
+    let history = outcome_of(r.state).map(|o| {
         let notes = match (&r.reason, &r.detail) {
             (Some(a), Some(b)) => Some(format!("{a}: {b}")),
             (Some(a), None) => Some(a.clone()),
@@ -664,7 +675,7 @@ pub async fn report_execution(
         (o, notes)
     });
     let patch = JobPatch {
-        state: Some(r.state.clone()),
+        state: Some(r.state),
         progress: r.progress.map(|p| p.min(1.0)),
         tracking_error: r.tracking_error,
         tracking_error_max: r.tracking_error_max,
@@ -675,12 +686,12 @@ pub async fn report_execution(
         trace,
         ..JobPatch::default()
     };
-    let to = r.state.clone();
+    let to = r.state;
     let check = move |j: &RobotJob| {
         if j.kind != JobKind::Execution || j.robot != robot {
             return Err("no such execution for this robot".into());
         }
-        execution_transition(&j.state, &to)
+        execution_transition(j.state, to)
     };
     let updated = update_job(&state, &caller, clinic, jid, patch, check, history).await?;
     Ok(Json(updated))
@@ -706,16 +717,16 @@ pub async fn report_recording(
     if job.kind != JobKind::Recording || job.robot != robot {
         return Err(ApiError::not_found("recording"));
     }
-    recording_transition(&job.state, &r.state).map_err(ApiError::Conflict)?;
+    recording_transition(job.state, r.state).map_err(ApiError::Conflict)?;
     let mut patch = JobPatch {
-        state: Some(r.state.clone()),
+        state: Some(r.state),
         reason: r.reason.clone(),
         detail: r.detail.clone(),
         // The clock the clinician's marks are timed on.
-        began_at: (r.state == "recording" && job.began_at.is_none()).then(now),
+        began_at: (r.state == JobState::Recording && job.began_at.is_none()).then(now),
         ..JobPatch::default()
     };
-    if r.state == "uploaded" {
+    if r.state == JobState::Uploaded {
         let trial = r.trial.clone().ok_or_else(|| {
             ApiError::invalid("invalid_field", "An uploaded recording carries its trial.")
         })?;
@@ -730,12 +741,12 @@ pub async fn report_recording(
             }
             Err(e) => {
                 let failed = JobPatch {
-                    state: Some("failed".into()),
+                    state: Some(JobState::Failed),
                     reason: Some("learning_failed".into()),
                     detail: Some(e.to_string()),
                     ..JobPatch::default()
                 };
-                let to_check = |j: &RobotJob| recording_transition(&j.state, "failed");
+                let to_check = |j: &RobotJob| recording_transition(j.state, JobState::Failed);
                 state
                     .storage
                     .update_robot_job(&caller.actor(), clinic, jid, failed, &to_check, None)
@@ -744,8 +755,8 @@ pub async fn report_recording(
             }
         }
     }
-    let to = r.state.clone();
-    let check = move |j: &RobotJob| recording_transition(&j.state, &to);
+    let to = r.state;
+    let check = move |j: &RobotJob| recording_transition(j.state, to);
     let updated = update_job(&state, &caller, clinic, jid, patch, check, None).await?;
     Ok(Json(updated))
 }

@@ -834,14 +834,9 @@ impl Storage for PostgresStorage {
             .ok_or(StorageError::NotFound(Missing::Execution))
     }
 
-    async fn robot_work(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-        terminal: &[&str],
-    ) -> Result<Vec<RobotJob>> {
+    async fn robot_work(&self, clinic: Uuid, robot: &str) -> Result<Vec<RobotJob>> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
-        robot_jobs::active_for(&mut tx, clinic, robot, terminal).await
+        robot_jobs::active_for(&mut tx, clinic, robot).await
     }
 
     async fn update_robot_job(
@@ -867,7 +862,7 @@ impl Storage for PostgresStorage {
             .await?
             .ok_or(StorageError::NotFound(Missing::Execution))?;
         check(&job).map_err(StorageError::Conflict)?;
-        let before = job.state.clone();
+        let before = job.state;
         patch.apply(&mut job);
         job.updated_at = now();
         robot_jobs::update(&mut tx, clinic, &job).await?;

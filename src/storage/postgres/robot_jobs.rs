@@ -3,7 +3,7 @@
 //! transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
 use super::glue::{bind, params};
-use crate::storage::robot_jobs::RobotJob;
+use crate::storage::robot_jobs::{JobState, RobotJob};
 use crate::storage::rows::{self, JOB_COLUMNS, JOB_UPDATE_COLUMNS};
 use crate::storage::Missing;
 use crate::storage::{Result, StorageError};
@@ -60,20 +60,24 @@ pub async fn patient_of(conn: &mut PgConnection, clinic: Uuid, id: Uuid) -> Resu
     )
 }
 
-/// Jobs of `robot` whose state is not one of `terminal`, oldest first.
+/// Jobs of `robot` not yet over, oldest first.
 pub async fn active_for(
     conn: &mut PgConnection,
     clinic: Uuid,
     robot: &str,
-    terminal: &[&str],
 ) -> Result<Vec<RobotJob>> {
+    let terminal: Vec<&str> = JobState::ALL
+        .into_iter()
+        .filter(|s| s.is_terminal())
+        .map(JobState::as_str)
+        .collect();
     let found = sqlx::query(&format!(
         "SELECT {JOB_COLUMNS} FROM robot_jobs \
          WHERE clinic_id = $1 AND robot = $2 AND NOT (state = ANY($3)) ORDER BY created_at, ord"
     ))
     .bind(clinic)
     .bind(robot)
-    .bind(terminal)
+    .bind(&terminal)
     .fetch_all(conn)
     .await?;
     found.iter().map(rows::job).collect()

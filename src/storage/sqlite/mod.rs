@@ -823,10 +823,9 @@ impl Storage for SqliteStorage {
         &self,
         clinic: Uuid,
         robot: &str,
-        terminal: &[&str],
     ) -> Result<Vec<crate::storage::robot_jobs::RobotJob>> {
         let catalog = self.catalog(clinic).await?;
-        robot_jobs::active_for(&catalog.pool, robot, terminal).await
+        robot_jobs::active_for(&catalog.pool, robot).await
     }
 
     async fn update_robot_job(
@@ -848,7 +847,7 @@ impl Storage for SqliteStorage {
             .await?
             .ok_or(StorageError::NotFound(Missing::Execution))?;
         check(&job).map_err(StorageError::Conflict)?;
-        let before = job.state.clone();
+        let before = job.state;
         patch.apply(&mut job);
         job.updated_at = now();
         robot_jobs::update(&mut ctx.tx, &job).await?;

@@ -40,12 +40,8 @@ pub async fn get_in(conn: &mut SqliteConnection, id: Uuid) -> Result<Option<Robo
     row.as_ref().map(rows::job).transpose()
 }
 
-/// Jobs of `robot` whose state is not one of `terminal`, oldest first.
-pub async fn active_for(
-    pool: &SqlitePool,
-    robot: &str,
-    terminal: &[&str],
-) -> Result<Vec<RobotJob>> {
+/// Jobs of `robot` not yet over, oldest first.
+pub async fn active_for(pool: &SqlitePool, robot: &str) -> Result<Vec<RobotJob>> {
     let found = sqlx::query(&format!(
         "SELECT {JOB_COLUMNS} FROM robot_jobs WHERE robot = ? ORDER BY created_at, rowid"
     ))
@@ -55,7 +51,7 @@ pub async fn active_for(
     let mut out = Vec::new();
     for r in &found {
         let j = rows::job(r)?;
-        if !terminal.contains(&j.state.as_str()) {
+        if !j.state.is_terminal() {
             out.push(j);
         }
     }
