@@ -425,13 +425,20 @@ fn a_remembered_forcing_profile_gives_the_same_rollout_as_a_fresh_one() {
         goal: Some(vec![0.5, 0.6, 0.7]),
         ..Default::default()
     };
-    let first = p.rollout(&spec(0.01)).unwrap();
-    let other = p.rollout(&spec(0.004)).unwrap();
+    let memo = RolloutMemo::default();
+    let first = p.rollout_in(&spec(0.01), &memo).unwrap();
+    let other = p.rollout_in(&spec(0.004), &memo).unwrap();
     assert_ne!(first.times.len(), other.times.len());
-    // Same grid again: served from the memo; a clone starts with an empty memo.
+    // Same grid again: served from the memo, and what a rollout without one computes.
+    assert_eq!(p.rollout_in(&spec(0.01), &memo).unwrap(), first);
     assert_eq!(p.rollout(&spec(0.01)).unwrap(), first);
-    assert_eq!(p.clone().rollout(&spec(0.01)).unwrap(), first);
-    assert_eq!(p.clone().rollout(&spec(0.004)).unwrap(), other);
+    assert_eq!(p.rollout(&spec(0.004)).unwrap(), other);
+    // The memo is beside the primitive, not in it: the primitive is plain data, compared and
+    // cloned whole.
+    let mut changed = p.clone();
+    assert_eq!(changed, p);
+    changed.duration *= 2.0;
+    assert_ne!(changed, p);
 }
 
 /// A learned 7-dimensional reach and a start and goal moved by several times the demonstrated

@@ -235,6 +235,16 @@ pub fn link_values(l: &StoredLink) -> Vec<Value<'_>> {
     vec![text(&l.report), text(&l.reported_at)]
 }
 
+/// `a = excluded.a, b = excluded.b, ...` for `columns`: the `SET` of an upsert that replaces
+/// every one of them (the same SQL on SQLite and PostgreSQL).
+pub fn set_excluded(columns: &str) -> String {
+    columns
+        .split(',')
+        .map(|c| format!("{0} = excluded.{0}", c.trim()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 // --- robot jobs ------------------------------------------------------------------------------
 
 /// What may change of a job once it exists, in the order of [`job_update_values`].
@@ -581,4 +591,17 @@ pub fn execution_values(e: &Execution) -> Vec<Value<'_>> {
         opt_text(e.notes.as_deref()),
         text(&e.task),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_upsert_replaces_every_column_it_names() {
+        assert_eq!(
+            set_excluded(LINK_COLUMNS),
+            "report = excluded.report, reported_at = excluded.reported_at"
+        );
+    }
 }

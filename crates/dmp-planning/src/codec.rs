@@ -5,7 +5,8 @@
 use crate::error::PlanError;
 use crate::model::{DimensionModel, LearnedModel, Space, SpaceModel, StoredModel};
 use dmp_core::activities::ActivityBinding;
-use dmp_core::dmp::{CartesianPrimitive, DimensionReport, Primitive};
+use dmp_core::dmp::cartesian::CartesianMemo;
+use dmp_core::dmp::{CartesianPrimitive, DimensionReport, Primitive, RolloutMemo};
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::sync::Arc;
@@ -133,12 +134,16 @@ pub(super) fn split_cartesian(
     )
 }
 
-/// One subtask, rebuilt from storage for rolling out.
+/// One subtask, rebuilt from storage for rolling out, with the caches of its rollouts beside
+/// its primitives: a compiled model lives as long as it is cached, and every plan from it
+/// reuses what earlier plans on the same time grid computed.
 pub struct CompiledSubtask {
     pub t_start: f64,
     pub t_end: f64,
     pub joint: Option<Primitive>,
     pub cartesian: Option<CartesianPrimitive>,
+    pub joint_memo: RolloutMemo,
+    pub cartesian_memo: CartesianMemo,
 }
 
 /// A stored model rebuilt into the core's primitives (cached by primitive id).
@@ -219,6 +224,8 @@ pub fn compile(model: &LearnedModel) -> Result<Compiled, PlanError> {
             t_end: s.t_end,
             joint,
             cartesian,
+            joint_memo: RolloutMemo::default(),
+            cartesian_memo: CartesianMemo::default(),
         });
     }
     let binding = model

@@ -1,6 +1,7 @@
 //! The `robot_links` table (`migrations/postgres/0005_robot_links.sql`). Every function runs
 //! inside a clinic transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
+use super::glue::{bind, params};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, LINK_COLUMNS};
 use crate::storage::Result;
@@ -14,15 +15,16 @@ pub async fn put(
     robot: &str,
     link: &StoredLink,
 ) -> Result<()> {
-    sqlx::query(
-        "INSERT INTO robot_links (clinic_id, robot, report, reported_at) VALUES ($1, $2, $3, $4) \
-         ON CONFLICT (clinic_id, robot) DO UPDATE SET report = excluded.report, \
-         reported_at = excluded.reported_at",
+    let sql = format!(
+        "INSERT INTO robot_links (clinic_id, robot, {LINK_COLUMNS}) VALUES ($1, $2, {}) \
+         ON CONFLICT (clinic_id, robot) DO UPDATE SET {}",
+        params(3, 2),
+        rows::set_excluded(LINK_COLUMNS)
+    );
+    bind(
+        sqlx::query(&sql).bind(clinic).bind(robot),
+        rows::link_values(link),
     )
-    .bind(clinic)
-    .bind(robot)
-    .bind(&link.report)
-    .bind(&link.reported_at)
     .execute(conn)
     .await?;
     Ok(())

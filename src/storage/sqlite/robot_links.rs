@@ -1,5 +1,6 @@
 //! The `robot_links` table of a clinic catalog (`migrations/catalog/0005_robot_links.sql`).
 
+use super::glue::{bind, params};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, LINK_COLUMNS};
 use crate::storage::Result;
@@ -7,16 +8,15 @@ use sqlx::{SqliteConnection, SqlitePool};
 
 /// Replaces `robot`'s report.
 pub async fn put(conn: &mut SqliteConnection, robot: &str, link: &StoredLink) -> Result<()> {
-    sqlx::query(
-        "INSERT INTO robot_links (robot, report, reported_at) VALUES (?, ?, ?) \
-         ON CONFLICT (robot) DO UPDATE SET report = excluded.report, \
-         reported_at = excluded.reported_at",
-    )
-    .bind(robot)
-    .bind(&link.report)
-    .bind(&link.reported_at)
-    .execute(conn)
-    .await?;
+    let sql = format!(
+        "INSERT INTO robot_links (robot, {LINK_COLUMNS}) VALUES (?, {}) \
+         ON CONFLICT (robot) DO UPDATE SET {}",
+        params(2),
+        rows::set_excluded(LINK_COLUMNS)
+    );
+    bind(sqlx::query(&sql).bind(robot), rows::link_values(link))
+        .execute(conn)
+        .await?;
     Ok(())
 }
 

@@ -7,9 +7,10 @@ use serde::{Deserialize, Serialize};
 use super::generalisation::{add_rotation_offsets, GoalScaling};
 use super::landing::{settle, settle_orientation};
 use super::learn::{learn, DimensionReport, LearnOptions};
+use super::memo::RolloutMemo;
 use super::metrics::NdeKind;
 use super::primitive::{Primitive, RolloutSpec, TimeGrid};
-use super::quaternion::{learn_orientation, QuaternionPrimitive};
+use super::quaternion::{learn_orientation, OrientationMemo, QuaternionPrimitive};
 use super::trajectory::Trajectory;
 use super::DmpError;
 
@@ -25,6 +26,13 @@ pub struct Pose {
 pub struct CartesianDemo {
     pub times: Vec<f64>,
     pub poses: Vec<Pose>,
+}
+
+/// The caches of a [`CartesianPrimitive`]'s rollouts, kept beside it (see [`RolloutMemo`]).
+#[derive(Debug, Default)]
+pub struct CartesianMemo {
+    pub position: RolloutMemo,
+    pub orientation: OrientationMemo,
 }
 
 /// Position and orientation primitives learned together.
@@ -171,6 +179,27 @@ impl CartesianPrimitive {
         dt: Option<f64>,
         scaling: GoalScaling,
     ) -> Result<CartesianRollout, DmpError> {
+        self.rollout_with_in(
+            start,
+            goal,
+            duration,
+            dt,
+            scaling,
+            &CartesianMemo::default(),
+        )
+    }
+
+    /// [`CartesianPrimitive::rollout_with`], reusing what `memo` kept of earlier rollouts of
+    /// this primitive (see [`RolloutMemo`]).
+    pub fn rollout_with_in(
+        &self,
+        start: Option<Pose>,
+        goal: Option<Pose>,
+        duration: Option<f64>,
+        dt: Option<f64>,
+        scaling: GoalScaling,
+        memo: &CartesianMemo,
+    ) -> Result<CartesianRollout, DmpError> {
         let spec = RolloutSpec {
             start: start.map(|p| p.position.iter().cloned().collect()),
             goal: goal.map(|p| p.position.iter().cloned().collect()),
@@ -180,13 +209,15 @@ impl CartesianPrimitive {
             ..Default::default()
         };
         let (pos, progress) = match scaling {
-            GoalScaling::Paper => (self.position.rollout(&spec)?, None),
+            GoalScaling::Paper => (self.position.rollout_in(&spec, &memo.position)?, None),
             GoalScaling::Offset => {
-                let (r, p) = self.position.rollout_offset(&spec)?;
+                let (r, p) = self.position.rollout_offset_in(&spec, &memo.position)?;
                 (r, Some(p))
             }
             GoalScaling::Similarity => {
-                let (r, p) = self.position.rollout_similarity(&spec, Some(2))?;
+                let (r, p) = self
+                    .position
+                    .rollout_similarity_in(&spec, Some(2), &memo.position)?;
                 (r, Some(p))
             }
         };
@@ -195,13 +226,14 @@ impl CartesianPrimitive {
             GoalScaling::Paper => (start.map(|p| p.orientation), goal.map(|p| p.orientation)),
             GoalScaling::Offset | GoalScaling::Similarity => (None, None),
         };
-        let mut ori = self.orientation.rollout(
+        let mut ori = self.orientation.rollout_in(
             &self.options,
             self.position.duration,
             ori_start,
             ori_goal,
             &grid,
             self.position.euler_substeps(grid.steps),
+            &memo.orientation,
         );
         if let Some(progress) = progress {
             let d0 = start.map_or(UnitQuaternion::identity(), |p| {

@@ -188,7 +188,6 @@ pub fn fit_weights(demo: &Trajectory, opts: &LearnOptions) -> Result<Primitive, 
         system: opts.system,
         phase: opts.phase,
         dims,
-        memo: Default::default(),
     })
 }
 
@@ -255,7 +254,6 @@ pub fn learn_each(
             system: opts.system,
             phase: opts.phase,
             dims,
-            memo: Default::default(),
         },
         report,
     })

@@ -14,6 +14,7 @@
 //! | regression: LWR and least squares | [`regression`] | eq. 11-12 |
 //! | one learned dimension and its fit | [`dimension`] | eq. 10 |
 //! | multi-dimensional primitive, rollout | [`primitive`] | |
+//! | caches of rollouts kept beside a primitive | [`memo`] | |
 //! | a rollout as a sum of unit responses | [`superposition`] | eq. 1 |
 //! | generalisation to a new start and goal: eq. 2 or shape-kept offsets | [`generalisation`] | eq. 2 |
 //! | a rollout brought to rest at both ends, on its goal | [`landing`] | |
@@ -36,6 +37,7 @@ pub mod generalisation;
 pub mod landing;
 pub mod layout;
 pub mod learn;
+pub mod memo;
 pub mod metrics;
 pub mod phase;
 pub mod preprocess;
@@ -61,6 +63,7 @@ pub use layout::{LayoutKind, LayoutParams};
 pub use learn::{
     fit_weights, learn, learn_each, DimensionReport, KernelCount, LearnOptions, Learned,
 };
+pub use memo::RolloutMemo;
 pub use metrics::{Nde, NdeKind, Normaliser};
 pub use phase::PhaseSystem;
 pub use primitive::{Primitive, Rollout, RolloutSpec, TimeGrid};

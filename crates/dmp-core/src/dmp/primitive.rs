@@ -4,12 +4,13 @@
 use serde::{Deserialize, Serialize};
 
 use std::rc::Rc;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use super::basis::BasisRows;
 use super::dimension::DimensionPrimitive;
 use super::forcing::{phases, unit_grid};
 use super::generalisation::{add_offsets, extent, GoalScaling, Progress, Similarity};
+use super::memo::{remembered, RolloutMemo};
 use super::phase::PhaseSystem;
 use super::superposition::UnitResponses;
 use super::transformation::{Boundary, Integrator, States, TransformationSystem};
@@ -25,9 +26,6 @@ pub struct Primitive {
     pub system: TransformationSystem,
     pub phase: PhaseSystem,
     pub dims: Vec<DimensionPrimitive>,
-    /// The last forcing profile and unit responses a rollout computed (see [`RolloutMemo`]).
-    #[serde(skip)]
-    pub memo: RolloutMemo,
 }
 
 /// `x(s_k) * Sum_i phi_i(s_k) w_i` of every dimension on a uniform grid of normalised time: the
@@ -38,56 +36,6 @@ pub struct Primitive {
 pub struct ForcingProfile {
     pub samples: usize,
     pub dims: Vec<Vec<f64>>,
-}
-
-/// What a rollout on one grid computes that depends only on the primitive and the grid: the
-/// last [`ForcingProfile`]s and [`UnitResponses`] (up to [`REMEMBERED_GRIDS`] each). It is a
-/// cache, not data: clones start empty, comparisons ignore it, and it is never serialised.
-#[derive(Debug, Default)]
-pub struct RolloutMemo {
-    profile: Mutex<Vec<Arc<ForcingProfile>>>,
-    responses: Mutex<Vec<Arc<UnitResponses>>>,
-}
-
-/// Grids a memo keeps, the most recently used first: two, so that a plan slowed subtask by
-/// subtask, which rolls each slowed subtask out at the asked timing and then at the slowed one,
-/// finds both when it is asked for again.
-pub const REMEMBERED_GRIDS: usize = 2;
-
-/// The entry of `slot` that `fits`, else the one `make` gives, remembered (the oldest beyond
-/// [`REMEMBERED_GRIDS`] forgotten).
-pub(super) fn remembered<T>(
-    slot: &Mutex<Vec<Arc<T>>>,
-    fits: impl Fn(&T) -> bool,
-    make: impl FnOnce() -> T,
-) -> Arc<T> {
-    let lock = || slot.lock().unwrap_or_else(|e| e.into_inner());
-    {
-        let mut entries = lock();
-        if let Some(i) = entries.iter().position(|t| fits(t)) {
-            let hit = entries.remove(i);
-            entries.insert(0, hit.clone());
-            return hit;
-        }
-    }
-    // Computed outside the lock: other rollouts of the primitive keep going meanwhile.
-    let made = Arc::new(make());
-    let mut entries = lock();
-    entries.insert(0, made.clone());
-    entries.truncate(REMEMBERED_GRIDS);
-    made
-}
-
-impl Clone for RolloutMemo {
-    fn clone(&self) -> Self {
-        Self::default()
-    }
-}
-
-impl PartialEq for RolloutMemo {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
 }
 
 /// What a rollout should do; every field left out takes the demonstration's value.
@@ -171,11 +119,11 @@ impl Primitive {
         demo_steps.div_ceil(steps).max(1)
     }
 
-    /// The forcing profile on a uniform grid of `samples` samples, from the memo when the last
+    /// The forcing profile on a uniform grid of `samples` samples, from `memo` when a recent
     /// rollout used the same grid.
-    pub fn forcing_profile(&self, samples: usize) -> Arc<ForcingProfile> {
+    pub fn forcing_profile(&self, samples: usize, memo: &RolloutMemo) -> Arc<ForcingProfile> {
         remembered(
-            &self.memo.profile,
+            &memo.profile,
             |p| p.samples == samples,
             || {
                 let s = unit_grid(samples);
@@ -195,13 +143,18 @@ impl Primitive {
     }
 
     /// The unit responses on a uniform grid of `samples` samples keeping every `stride`-th,
-    /// from the memo when the last rollout used the same grid.
-    pub fn unit_responses(&self, samples: usize, stride: usize) -> Arc<UnitResponses> {
+    /// from `memo` when a recent rollout used the same grid.
+    pub fn unit_responses(
+        &self,
+        samples: usize,
+        stride: usize,
+        memo: &RolloutMemo,
+    ) -> Arc<UnitResponses> {
         remembered(
-            &self.memo.responses,
+            &memo.responses,
             |r| r.samples == samples && r.stride == stride,
             || {
-                let profile = self.forcing_profile(samples);
+                let profile = self.forcing_profile(samples, memo);
                 UnitResponses::integrate(&self.system, &profile.dims, samples, stride)
             },
         )
@@ -243,6 +196,12 @@ impl Primitive {
 
     /// Rolls the primitive out as `spec` asks.
     pub fn rollout(&self, spec: &RolloutSpec) -> Result<Rollout, DmpError> {
+        self.rollout_in(spec, &RolloutMemo::default())
+    }
+
+    /// [`Primitive::rollout`], reusing what `memo` kept of earlier rollouts of this primitive
+    /// on the same grid (a planner keeps one memo per primitive it plans from).
+    pub fn rollout_in(&self, spec: &RolloutSpec, memo: &RolloutMemo) -> Result<Rollout, DmpError> {
         let n = self.dims.len();
         let check = |what: &str, v: &Option<Vec<f64>>| -> Result<(), DmpError> {
             if let Some(v) = v {
@@ -265,8 +224,10 @@ impl Primitive {
         check("goal", &spec.goal)?;
         check("start velocity", &spec.start_velocity)?;
         match spec.generalisation {
-            GoalScaling::Offset => return self.rollout_offset(spec).map(|(r, _)| r),
-            GoalScaling::Similarity => return self.rollout_similarity(spec, None).map(|(r, _)| r),
+            GoalScaling::Offset => return self.rollout_offset_in(spec, memo).map(|(r, _)| r),
+            GoalScaling::Similarity => {
+                return self.rollout_similarity_in(spec, None, memo).map(|(r, _)| r)
+            }
             GoalScaling::Paper => {}
         }
         let duration = spec.duration.unwrap_or(self.duration);
@@ -302,13 +263,13 @@ impl Primitive {
                 // demonstration's, on which learning made the scheme exact; only every m-th
                 // state is kept.
                 let m = self.euler_substeps(grid.steps);
-                let responses = self.unit_responses(grid.steps * m + 1, m);
+                let responses = self.unit_responses(grid.steps * m + 1, m, memo);
                 (0..n)
                     .map(|i| responses.states(i, boundaries[i], amplitudes[i], duration))
                     .collect()
             }
             Integrator::Rk4 => {
-                let profile = self.forcing_profile(2 * grid.steps + 1);
+                let profile = self.forcing_profile(2 * grid.steps + 1, memo);
                 (0..n)
                     .map(|i| {
                         let f: Vec<f64> =
@@ -350,14 +311,26 @@ impl Primitive {
     /// The progress the offsets followed is returned with it (a Cartesian rollout gives it to
     /// the orientation).
     pub fn rollout_offset(&self, spec: &RolloutSpec) -> Result<(Rollout, Progress), DmpError> {
+        self.rollout_offset_in(spec, &RolloutMemo::default())
+    }
+
+    /// [`Primitive::rollout_offset`] with a memo (see [`Primitive::rollout_in`]).
+    pub fn rollout_offset_in(
+        &self,
+        spec: &RolloutSpec,
+        memo: &RolloutMemo,
+    ) -> Result<(Rollout, Progress), DmpError> {
         let demo_start = self.start();
         let demo_goal = self.goal();
-        let mut out = self.rollout(&RolloutSpec {
-            start: None,
-            goal: None,
-            generalisation: GoalScaling::Paper,
-            ..spec.clone()
-        })?;
+        let mut out = self.rollout_in(
+            &RolloutSpec {
+                start: None,
+                goal: None,
+                generalisation: GoalScaling::Paper,
+                ..spec.clone()
+            },
+            memo,
+        )?;
         let last = out.times.len() - 1;
         let progress = Progress::min_jerk(&out.times, out.times[last]);
         for i in 0..self.dims.len() {
@@ -388,6 +361,16 @@ impl Primitive {
         spec: &RolloutSpec,
         up: Option<usize>,
     ) -> Result<(Rollout, Progress), DmpError> {
+        self.rollout_similarity_in(spec, up, &RolloutMemo::default())
+    }
+
+    /// [`Primitive::rollout_similarity`] with a memo (see [`Primitive::rollout_in`]).
+    pub fn rollout_similarity_in(
+        &self,
+        spec: &RolloutSpec,
+        up: Option<usize>,
+        memo: &RolloutMemo,
+    ) -> Result<(Rollout, Progress), DmpError> {
         let demo_start = self.start();
         let demo_goal = self.goal();
         let new_start = spec.start.clone().unwrap_or_else(|| demo_start.clone());
@@ -395,11 +378,14 @@ impl Primitive {
         // The demonstrated movement landing exactly on its own goal (the offset way with no
         // offsets), then moved as a whole, or by its offsets where a similarity is
         // ill-conditioned.
-        let (mut out, progress) = self.rollout_offset(&RolloutSpec {
-            start: None,
-            goal: None,
-            ..spec.clone()
-        })?;
+        let (mut out, progress) = self.rollout_offset_in(
+            &RolloutSpec {
+                start: None,
+                goal: None,
+                ..spec.clone()
+            },
+            memo,
+        )?;
         let similarity = Similarity::between(
             &demo_start,
             &demo_goal,

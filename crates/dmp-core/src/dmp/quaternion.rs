@@ -22,8 +22,9 @@ use super::critical_points::critical_points;
 use super::forcing::{phases, ForcingTerm};
 use super::layout::{kernels, LayoutKind};
 use super::learn::{max_kernels_for, KernelCount, LearnOptions, MIN_KERNELS};
+use super::memo::remembered;
 use super::metrics::{Nde, Normaliser};
-use super::primitive::{remembered, TimeGrid};
+use super::primitive::TimeGrid;
 use super::regression;
 use super::search::{search, SearchOptions};
 use super::DmpError;
@@ -38,9 +39,6 @@ pub struct QuaternionPrimitive {
     pub layout: LayoutKind,
     /// Forcing terms of the x, y and z axes of `eta'`.
     pub axes: Vec<ForcingTerm>,
-    /// The last rollouts (see [`OrientationMemo`]).
-    #[serde(skip)]
-    pub memo: OrientationMemo,
 }
 
 /// What [`QuaternionPrimitive::rollout`] was last asked for.
@@ -63,23 +61,10 @@ struct RolloutKey {
 /// depends only on the time grid: a planner asking again at a duration it planned at before,
 /// or slowing some subtasks of a plan and not the others, integrates it once (the
 /// semi-implicit Euler steps at the demonstration's rate, the costly part of a Cartesian
-/// rollout). A cache, not data, like the position's
-/// [`RolloutMemo`](super::primitive::RolloutMemo): clones start empty, comparisons ignore it,
-/// it is never serialised.
+/// rollout). A cache kept beside the primitive, like the position's
+/// [`RolloutMemo`](super::memo::RolloutMemo), not part of it.
 #[derive(Debug, Default)]
 pub struct OrientationMemo(Mutex<Vec<Arc<(RolloutKey, OrientationStates)>>>);
-
-impl Clone for OrientationMemo {
-    fn clone(&self) -> Self {
-        Self::default()
-    }
-}
-
-impl PartialEq for OrientationMemo {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
-}
 
 /// A rolled-out orientation.
 #[derive(Debug, Clone, PartialEq)]
@@ -161,7 +146,6 @@ impl QuaternionPrimitive {
 
     /// Rollout on a uniform grid for a new start, goal and duration; `substeps` Euler steps per
     /// output step (see [`super::Primitive::euler_substeps`]).
-    #[allow(clippy::too_many_arguments)]
     pub fn rollout(
         &self,
         opts: &LearnOptions,
@@ -170,6 +154,21 @@ impl QuaternionPrimitive {
         goal: Option<UnitQuaternion<f64>>,
         grid: &TimeGrid,
         substeps: usize,
+    ) -> OrientationStates {
+        self.integrate_on(opts, demo_duration, start, goal, grid, substeps)
+    }
+
+    /// [`QuaternionPrimitive::rollout`], from `memo` when a recent rollout asked the same.
+    #[allow(clippy::too_many_arguments)]
+    pub fn rollout_in(
+        &self,
+        opts: &LearnOptions,
+        demo_duration: f64,
+        start: Option<UnitQuaternion<f64>>,
+        goal: Option<UnitQuaternion<f64>>,
+        grid: &TimeGrid,
+        substeps: usize,
+        memo: &OrientationMemo,
     ) -> OrientationStates {
         let key = RolloutKey {
             opts: *opts,
@@ -180,7 +179,7 @@ impl QuaternionPrimitive {
             substeps,
         };
         remembered(
-            &self.memo.0,
+            &memo.0,
             |m| m.0 == key,
             || {
                 let states = self.integrate_on(opts, demo_duration, start, goal, grid, substeps);
@@ -320,7 +319,6 @@ pub fn learn_orientation(
             start_angular_velocity: omega[0],
             layout: opts.layout,
             axes,
-            memo: OrientationMemo::default(),
         };
         let states = prim.integrate(opts, tau, start, goal, omega[0], times);
         let errors: Vec<f64> = q
@@ -417,9 +415,10 @@ mod tests {
             ),
             (None, None, TimeGrid::new(1.5, 0.01).unwrap(), 4),
         ];
+        let memo = OrientationMemo::default();
         for (start, goal, grid, m) in cases {
             assert_eq!(
-                p.rollout(&opts, 1.0, start, goal, &grid, m),
+                p.rollout_in(&opts, 1.0, start, goal, &grid, m, &memo),
                 p.integrate_on(&opts, 1.0, start, goal, &grid, m),
                 "{start:?} {grid:?} {m}"
             );

@@ -100,14 +100,17 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, PlanError> {
             Space::Joint => {
                 let p = sub.joint.as_ref().expect("checked by the request");
                 let mut r = p
-                    .rollout(&RolloutSpec {
-                        start: start.clone(),
-                        goal: chain.goals[i].clone(),
-                        duration: Some(d),
-                        dt: Some(chain.dt),
-                        generalisation: chain.generalisation,
-                        ..Default::default()
-                    })
+                    .rollout_in(
+                        &RolloutSpec {
+                            start: start.clone(),
+                            goal: chain.goals[i].clone(),
+                            duration: Some(d),
+                            dt: Some(chain.dt),
+                            generalisation: chain.generalisation,
+                            ..Default::default()
+                        },
+                        &sub.joint_memo,
+                    )
                     .map_err(plan_failed)?;
                 let goal = chain.goals[i].clone().unwrap_or_else(|| p.goal());
                 settle(
@@ -132,7 +135,14 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, PlanError> {
                     .map(|v| pose_of("goal", v))
                     .transpose()?;
                 let mut r = p
-                    .rollout_with(s, g, Some(d), Some(chain.dt), chain.generalisation)
+                    .rollout_with_in(
+                        s,
+                        g,
+                        Some(d),
+                        Some(chain.dt),
+                        chain.generalisation,
+                        &sub.cartesian_memo,
+                    )
                     .map_err(plan_failed)?;
                 r.settle(g.unwrap_or_else(|| p.goal()));
                 let mut position = (0..7)
