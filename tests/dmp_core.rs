@@ -4,7 +4,7 @@ mod support;
 
 use dmp_planner::dmp::forcing::{phases, unit_grid, ForcingTerm};
 use dmp_planner::dmp::layout::kernels;
-use dmp_planner::dmp::quaternion::learn_orientation;
+use dmp_planner::dmp::quaternion::{self, learn_orientation};
 use dmp_planner::dmp::regression::fit;
 use dmp_planner::dmp::*;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -222,9 +222,15 @@ fn orientation_stays_on_the_unit_sphere_and_reaches_a_new_goal() {
     assert!(learned.nde.max < 0.01, "angular NDE {}", learned.nde.max);
     let goal = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.6, 0.9));
     let grid = TimeGrid::new(2.0, 0.002).unwrap();
-    let r = learned
-        .primitive
-        .rollout(&o, duration, None, Some(goal), &grid, 1);
+    let r = learned.primitive.rollout_in(
+        &o,
+        duration,
+        None,
+        Some(goal),
+        &grid,
+        1,
+        &quaternion::OrientationMemo::default(),
+    );
     for qk in &r.orientation {
         assert!((qk.into_inner().norm() - 1.0).abs() < 1e-12);
     }

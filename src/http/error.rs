@@ -4,7 +4,7 @@
 //! ([`ServiceError`]) become a status here and nowhere else.
 
 use crate::service::error::{not_found_code, BodyFormat, ServiceError};
-use crate::service::learning::{PoorFit, RefusalFields};
+use crate::service::learning::{PlanError, PoorFit, RefusalFields};
 use crate::storage::StorageError;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -24,12 +24,11 @@ pub enum ApiError {
     /// A query or path parameter that cannot be parsed.
     #[error("{0}")]
     InvalidParameter(String),
-    /// What the service refused as unusable: data it cannot use, a plan the robot must not
-    /// execute, a poor fit (422; a refusal's subtask, what is exceeded and by how much, or a
-    /// poor fit's threshold and dimensions, as extension members). Built through
-    /// `From<ServiceError>`, which sends every other kind to the variants above and below.
+    /// What the planner cannot use: data it cannot learn, a plan the robot must not execute,
+    /// a poor fit (422; a refusal's subtask, what is exceeded and by how much, or a poor fit's
+    /// threshold and dimensions, as extension members).
     #[error("{0}")]
-    Service(ServiceError),
+    Unusable(PlanError),
     #[error("{0}")]
     Unauthorized(String),
     #[error("{0}")]
@@ -74,7 +73,7 @@ impl ApiError {
     }
 
     pub fn invalid(code: &'static str, detail: impl Into<String>) -> ApiError {
-        ApiError::Service(ServiceError::invalid(code, detail))
+        ApiError::Unusable(PlanError::invalid(code, detail))
     }
 
     /// Status, stable code and title.
@@ -89,7 +88,7 @@ impl ApiError {
                 "invalid_parameter",
                 "Invalid parameter",
             ),
-            Service(e) => service_parts(e),
+            Unusable(e) => unusable_parts(e),
             Unauthorized(_) => (StatusCode::UNAUTHORIZED, "unauthorized", "Unauthorized"),
             Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden", "Forbidden"),
             NotFound { what, .. } => (StatusCode::NOT_FOUND, not_found_code(what), "Not found"),
@@ -153,7 +152,7 @@ impl ApiError {
             ApiError::PayloadTooLarge { limit } => format!(
                 "The body is larger than this deployment accepts ({limit} bytes). Upload fewer trials at once, or downsample them."
             ),
-            ApiError::Internal(_) => {
+            ApiError::Internal(_) | ApiError::Unusable(PlanError::Internal(_)) => {
                 "Something went wrong on our side; nothing was changed. Quote the x-request-id header when reporting it.".into()
             }
             other => other.to_string(),
@@ -175,29 +174,35 @@ impl From<ServiceError> for ApiError {
             ServiceError::Conflict(m) => ApiError::Conflict(m),
             ServiceError::Unavailable(m) => ApiError::Unavailable(m),
             ServiceError::Internal(m) => ApiError::Internal(m),
-            e @ (ServiceError::Invalid { .. }
-            | ServiceError::Refused(_)
-            | ServiceError::PoorFit(_)) => ApiError::Service(e),
+            ServiceError::Unusable(e) => ApiError::Unusable(e),
         }
     }
 }
 
-/// Status, code and title of what the service refused as unusable (the rest of
-/// [`ServiceError`] becomes the HTTP layer's own variants).
-fn service_parts(e: &ServiceError) -> (StatusCode, &'static str, &'static str) {
-    let unprocessable = StatusCode::UNPROCESSABLE_ENTITY;
-    match e {
-        ServiceError::Invalid { .. } => (unprocessable, e.code(), "Unusable data"),
-        ServiceError::Refused(_) => (unprocessable, e.code(), "Plan refused"),
-        ServiceError::PoorFit(_) => (unprocessable, e.code(), "Learned too poorly"),
-        // `From<ServiceError>` turns every other variant into the HTTP layer's own; one built
-        // by hand around them is a bug on this side.
-        _ => (
-            StatusCode::INTERNAL_SERVER_ERROR,
-            "internal",
-            "Internal error",
-        ),
-    }
+/// Status, code and title of what the planner cannot use.
+fn unusable_parts(e: &PlanError) -> (StatusCode, &'static str, &'static str) {
+    let title = match e {
+        PlanError::Invalid { .. } => "Unusable data",
+        PlanError::Refused(_) => "Plan refused",
+        PlanError::PoorFit(_) => "Learned too poorly",
+        // `From<PlanError>` sends these to the service's own kinds; built by hand, they are
+        // what they say.
+        PlanError::Unavailable(_) => {
+            return (
+                StatusCode::SERVICE_UNAVAILABLE,
+                e.code(),
+                "Service unavailable",
+            )
+        }
+        PlanError::Internal(_) => {
+            return (
+                StatusCode::INTERNAL_SERVER_ERROR,
+                e.code(),
+                "Internal error",
+            )
+        }
+    };
+    (StatusCode::UNPROCESSABLE_ENTITY, e.code(), title)
 }
 
 /// Errors of the modules below the service that handlers meet directly: each goes through
@@ -236,11 +241,11 @@ impl IntoResponse for ApiError {
             code,
             detail: self.detail(),
             refusal: match &self {
-                ApiError::Service(ServiceError::Refused(r)) => Some(r.fields()),
+                ApiError::Unusable(PlanError::Refused(r)) => Some(r.fields()),
                 _ => None,
             },
             poor_fit: match &self {
-                ApiError::Service(ServiceError::PoorFit(p)) => Some(p),
+                ApiError::Unusable(PlanError::PoorFit(p)) => Some(p),
                 _ => None,
             },
         };

@@ -11,20 +11,13 @@ use axum::extract::{FromRequestParts, RawPathParams};
 use axum::http::request::Parts;
 use uuid::Uuid;
 
-/// The patient a route is about, in the caller's clinic.
-pub struct PatientScope {
-    pub caller: Caller,
-    pub clinic: Uuid,
-    pub patient: Uuid,
-}
+/// The patient a route is about, in the caller's clinic: (caller, clinic, patient), so that a
+/// handler names them in one line (`PatientScope(caller, clinic, pid): PatientScope`).
+pub struct PatientScope(pub Caller, pub Uuid, pub Uuid);
 
-/// The task of a patient a route is about, in the caller's clinic.
-pub struct TaskScope {
-    pub caller: Caller,
-    pub clinic: Uuid,
-    pub patient: Uuid,
-    pub task: String,
-}
+/// The task of a patient a route is about, in the caller's clinic: (caller, clinic, patient,
+/// task), named in one line as `TaskScope(caller, clinic, pid, task): TaskScope`.
+pub struct TaskScope(pub Caller, pub Uuid, pub Uuid, pub String);
 
 /// The path parameter `name`, as the router matched it.
 async fn path_param<S: Send + Sync>(
@@ -54,11 +47,7 @@ impl<S: Send + Sync> FromRequestParts<S> for PatientScope {
         let caller = Caller::from_request_parts(parts, state).await?;
         let clinic = caller.clinic()?;
         let patient = id(&path_param(parts, state, "patient_id").await?, "patient")?;
-        Ok(PatientScope {
-            caller,
-            clinic,
-            patient,
-        })
+        Ok(PatientScope(caller, clinic, patient))
     }
 }
 
@@ -66,17 +55,9 @@ impl<S: Send + Sync> FromRequestParts<S> for TaskScope {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
-        let PatientScope {
-            caller,
-            clinic,
-            patient,
-        } = PatientScope::from_request_parts(parts, state).await?;
+        let PatientScope(caller, clinic, patient) =
+            PatientScope::from_request_parts(parts, state).await?;
         let task = task_name(&path_param(parts, state, "task").await?)?;
-        Ok(TaskScope {
-            caller,
-            clinic,
-            patient,
-            task,
-        })
+        Ok(TaskScope(caller, clinic, patient, task))
     }
 }

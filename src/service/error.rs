@@ -6,7 +6,7 @@
 
 use crate::activities::{BindError, GridError, TemplateError};
 use crate::plots::PlotError;
-use crate::service::learning::{PlanError, PoorFit, Refusal};
+use crate::service::learning::{PlanError, Refusal};
 use crate::storage::StorageError;
 
 /// The stable codes of problems about the data itself, shared with the planner.
@@ -30,16 +30,10 @@ pub enum ServiceError {
     /// A parameter that cannot be parsed.
     #[error("{0}")]
     InvalidParameter(String),
-    /// Well-formed input whose content cannot be used; `code` is one of [`code`].
-    #[error("{detail}")]
-    Invalid { code: &'static str, detail: String },
-    /// A well-formed plan the robot cannot or must not execute (with the subtask, what is
-    /// exceeded and by how much).
+    /// What the planner cannot use (data it cannot learn, a plan the robot must not execute,
+    /// a learn above its threshold): the planner's own error, whole.
     #[error("{0}")]
-    Refused(Box<Refusal>),
-    /// A learn that reproduces its demonstration worse than its own threshold.
-    #[error("{0}")]
-    PoorFit(Box<PoorFit>),
+    Unusable(PlanError),
     /// `what` is `patient`, `task`, `clinic`, `key`, `demonstration`, ...
     #[error("{what} not found")]
     NotFound { what: &'static str, detail: String },
@@ -71,10 +65,7 @@ impl ServiceError {
     }
 
     pub fn invalid(code: &'static str, detail: impl Into<String>) -> ServiceError {
-        ServiceError::Invalid {
-            code,
-            detail: detail.into(),
-        }
+        ServiceError::Unusable(PlanError::invalid(code, detail))
     }
 
     pub fn malformed(format: BodyFormat, detail: impl Into<String>) -> ServiceError {
@@ -93,21 +84,11 @@ impl ServiceError {
                 BodyFormat::Other => "malformed_body",
             },
             ServiceError::InvalidParameter(_) => "invalid_parameter",
-            ServiceError::Invalid { code, .. } => code,
-            ServiceError::Refused(r) => r.code(),
-            ServiceError::PoorFit(_) => code::FIT_ABOVE_THRESHOLD,
+            ServiceError::Unusable(e) => e.code(),
             ServiceError::NotFound { what, .. } => not_found_code(what),
             ServiceError::Conflict(_) => "conflict",
             ServiceError::Unavailable(_) => "unavailable",
             ServiceError::Internal(_) => "internal",
-        }
-    }
-
-    /// The refusal, if this is one (callers that retry or report a refusal by its kind).
-    pub fn refusal(&self) -> Option<&Refusal> {
-        match self {
-            ServiceError::Refused(r) => Some(r),
-            _ => None,
         }
     }
 }
@@ -159,11 +140,9 @@ impl From<PlotError> for ServiceError {
 impl From<PlanError> for ServiceError {
     fn from(e: PlanError) -> Self {
         match e {
-            PlanError::Invalid { code, detail } => ServiceError::Invalid { code, detail },
-            PlanError::Refused(r) => ServiceError::Refused(r),
-            PlanError::PoorFit(p) => ServiceError::PoorFit(p),
             PlanError::Unavailable(m) => ServiceError::Unavailable(m),
             PlanError::Internal(m) => ServiceError::Internal(m),
+            unusable => ServiceError::Unusable(unusable),
         }
     }
 }

@@ -58,17 +58,15 @@ pub fn view(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dmp_fri::Quality;
 
+    /// A report as a bridge in command mode sends it.
     fn live() -> LinkReport {
-        LinkReport {
-            state: LinkState::Command,
-            quality: Some(Quality::Perfect),
-            krc: Some("192.168.0.20:49938".into()),
-            cycle_s: Some(0.001),
-            report_every_s: 1.0,
-            counters: LinkStats::default(),
-        }
+        let counters = serde_json::to_value(LinkStats::default()).unwrap();
+        serde_json::from_value(serde_json::json!({
+            "state": "command", "quality": "perfect", "krc": "192.168.0.20:49938",
+            "cycle_s": 0.001, "report_every_s": 1.0, "counters": counters,
+        }))
+        .unwrap()
     }
 
     #[test]

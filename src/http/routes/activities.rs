@@ -121,12 +121,7 @@ pub async fn put(
 /// the task (an empty body checks the default 5 x 5 grid in joint space).
 pub async fn generalisation(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     body: Body,
 ) -> ApiResult<Json<CheckReport>> {
     let spec: CheckSpec = if body.bytes.is_empty() {

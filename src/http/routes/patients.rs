@@ -79,11 +79,7 @@ pub struct PatientDetail {
 
 pub async fn show(
     State(state): State<AppState>,
-    PatientScope {
-        caller,
-        clinic,
-        patient: pid,
-    }: PatientScope,
+    PatientScope(caller, clinic, pid): PatientScope,
 ) -> ApiResult<Json<PatientDetail>> {
     let patient = state.storage.get_patient(clinic, pid).await?;
     let tasks = state.storage.list_tasks(clinic, pid).await?;
@@ -99,11 +95,7 @@ pub async fn show(
 
 pub async fn erase(
     State(state): State<AppState>,
-    PatientScope {
-        caller,
-        clinic,
-        patient: pid,
-    }: PatientScope,
+    PatientScope(caller, clinic, pid): PatientScope,
 ) -> ApiResult<StatusCode> {
     state
         .write({
@@ -122,11 +114,7 @@ pub async fn erase(
 /// The patient's SQLite database, as a consistent snapshot (`VACUUM INTO`).
 pub async fn export(
     State(state): State<AppState>,
-    PatientScope {
-        caller,
-        clinic,
-        patient: pid,
-    }: PatientScope,
+    PatientScope(caller, clinic, pid): PatientScope,
 ) -> ApiResult<Response> {
     let path = state
         .storage

@@ -106,12 +106,7 @@ pub struct SpaceQuery {
 /// Demonstration against learned primitive, per dimension, the error between them shaded.
 pub async fn reproduction(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
     let space = space(q.space.as_deref())?;
@@ -128,12 +123,7 @@ pub async fn reproduction(
 /// The reproduction error over normalised time.
 pub async fn error(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
     let space = space(q.space.as_deref())?;
@@ -158,12 +148,7 @@ pub struct KernelQuery {
 /// beside the other one with the same count.
 pub async fn kernels(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiQuery(q): ApiQuery<KernelQuery>,
 ) -> ApiResult<Response> {
     let space = space(q.space.as_deref())?;
@@ -186,12 +171,7 @@ pub async fn kernels(
 /// the demonstration recorded nearest to them, as the plan route chooses.
 pub async fn plan(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiQuery(q): ApiQuery<PlanQuery>,
 ) -> ApiResult<Response> {
     let spec = q.into_spec()?;
@@ -232,12 +212,7 @@ pub struct FanQuery {
 /// Plans of the task for a grid of object positions (an activity) or of final positions.
 pub async fn fan(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiQuery(q): ApiQuery<FanQuery>,
 ) -> ApiResult<Response> {
     let grid = figures::FanGrid {
@@ -264,12 +239,7 @@ pub async fn fan(
 /// What an execution commanded against what the robot measured, per joint.
 pub async fn tracking(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
     let job = match job_of(

@@ -191,12 +191,7 @@ pub async fn post_execution(
         }
         ExecutionBody::Start(start) => start,
     };
-    let TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    } = scope;
+    let TaskScope(caller, clinic, pid, task) = scope;
     let robot = robot_name(&start.robot)?;
     // The plan must be possible before a robot is told about it: plan once, as the bridge
     // will ask for it, from the requested start (the robot's joints) or the recorded one.
@@ -254,12 +249,7 @@ pub(super) async fn recorded_execution(
 /// outcome only, the recorded execution (every id the list shows can be fetched).
 pub async fn get_execution(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
     let (eid, body) = match job_of(
@@ -294,12 +284,7 @@ pub async fn get_execution(
 /// its next poll, holds position and reports it `cancelled`.
 pub async fn cancel_execution(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let job = match job_of(
@@ -389,12 +374,7 @@ fn recording_list(
 
 pub async fn post_recording(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiJson(mut start): ApiJson<StartRecording>,
 ) -> ApiResult<Response> {
     let robot = robot_name(&start.robot)?;
@@ -544,12 +524,7 @@ pub async fn mark_recording(
 
 pub async fn get_recording(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let job = job_of(

@@ -34,11 +34,7 @@ pub struct Tasks {
 
 pub async fn list(
     State(state): State<AppState>,
-    PatientScope {
-        caller,
-        clinic,
-        patient: pid,
-    }: PatientScope,
+    PatientScope(caller, clinic, pid): PatientScope,
 ) -> ApiResult<Json<Tasks>> {
     let tasks = state.storage.list_tasks(clinic, pid).await?;
     audited(
@@ -161,12 +157,7 @@ pub async fn summary_get(
 
 pub async fn summary(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
 ) -> ApiResult<Json<TaskSummary>> {
     Ok(Json(
         summary_get(&state, &caller, clinic, pid, &task).await?,
@@ -292,12 +283,7 @@ async fn learn_and_store(
 /// and the job only ever reports what learning found.
 pub async fn upload(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiQuery(query): ApiQuery<UploadQuery>,
     headers: HeaderMap,
     body: Body,
@@ -365,12 +351,7 @@ pub async fn upload(
 /// A background learn's progress, and its summary or problem once it has finished.
 pub async fn learn_job(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, job_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<crate::service::learn_jobs::JobView>> {
     let jid = id(&job_id, "learn job")?;
@@ -400,12 +381,7 @@ pub struct RelearnBody {
 /// Learn the newest demonstration of the task again with other settings.
 pub async fn relearn(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     body: Body,
 ) -> ApiResult<(StatusCode, Json<TaskSummary>)> {
     let body: RelearnBody = if body.bytes.is_empty() {
@@ -567,12 +543,7 @@ pub const MAX_NOTES: usize = 2000;
 /// .../executions` without `robot`).
 pub(super) async fn record_execution(
     state: &AppState,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     body: NewExecution,
 ) -> ApiResult<(StatusCode, Json<Execution>)> {
     fields::optional(body.notes.as_deref(), fields::text, "notes", MAX_NOTES)?;
@@ -604,12 +575,7 @@ pub struct Executions {
 
 pub async fn list_executions(
     State(state): State<AppState>,
-    TaskScope {
-        caller,
-        clinic,
-        patient: pid,
-        task,
-    }: TaskScope,
+    TaskScope(caller, clinic, pid, task): TaskScope,
 ) -> ApiResult<Json<Executions>> {
     let executions = state.storage.list_executions(clinic, pid, &task).await?;
     audited(

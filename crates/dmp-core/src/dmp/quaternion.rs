@@ -145,20 +145,8 @@ impl QuaternionPrimitive {
     }
 
     /// Rollout on a uniform grid for a new start, goal and duration; `substeps` Euler steps per
-    /// output step (see [`super::Primitive::euler_substeps`]).
-    pub fn rollout(
-        &self,
-        opts: &LearnOptions,
-        demo_duration: f64,
-        start: Option<UnitQuaternion<f64>>,
-        goal: Option<UnitQuaternion<f64>>,
-        grid: &TimeGrid,
-        substeps: usize,
-    ) -> OrientationStates {
-        self.integrate_on(opts, demo_duration, start, goal, grid, substeps)
-    }
-
-    /// [`QuaternionPrimitive::rollout`], from `memo` when a recent rollout asked the same.
+    /// output step (see [`super::Primitive::euler_substeps`]); from `memo` when a recent
+    /// rollout asked the same (a fresh `OrientationMemo::default()` for a rollout alone).
     #[allow(clippy::too_many_arguments)]
     pub fn rollout_in(
         &self,
@@ -190,7 +178,7 @@ impl QuaternionPrimitive {
         .clone()
     }
 
-    /// [`QuaternionPrimitive::rollout`] without the memo.
+    /// [`QuaternionPrimitive::rollout_in`] without the memo.
     #[allow(clippy::too_many_arguments)]
     fn integrate_on(
         &self,
