@@ -132,6 +132,26 @@ pub struct ActivityRecord {
     pub updated_at: String,
 }
 
+impl ActivityRecord {
+    /// What a write at `at` leaves: a new record, or the one that `existed` since then,
+    /// updated; with whether it was created.
+    pub fn written(
+        name: &str,
+        definition: &serde_json::Value,
+        existed: Option<String>,
+        at: String,
+    ) -> (ActivityRecord, bool) {
+        let created = existed.is_none();
+        let record = ActivityRecord {
+            name: name.to_string(),
+            definition: definition.clone(),
+            created_at: existed.unwrap_or_else(|| at.clone()),
+            updated_at: at,
+        };
+        (record, created)
+    }
+}
+
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum Outcome {
@@ -267,22 +287,38 @@ impl From<std::io::Error> for StorageError {
 
 pub type Result<T> = std::result::Result<T, StorageError>;
 
-/// Everything the service stores. Every method that changes something also appends the
-/// audit row for it; methods that read patient data take the actor so the read is audited.
-/// Clinic-scoped methods take the caller's clinic: an id from another clinic is `NotFound`.
+/// Everything the service stores, as one object: the traits by concern below, plus readiness
+/// and closing. Every method that changes something also appends the audit row for it;
+/// methods that read patient data take the actor so the read is audited. Clinic-scoped
+/// methods take the caller's clinic: an id from another clinic is `NotFound`. Callers name
+/// the concerns they use (`use crate::storage::prelude::*` names them all).
 #[async_trait]
-pub trait Storage: Send + Sync + 'static {
+pub trait Storage:
+    Operators + Patients + Demonstrations + Activities + Executions + RobotJobs + RobotLinks
+{
     /// Can the deployment database answer a query?
     async fn ready(&self) -> Result<()>;
 
-    // --- operators -------------------------------------------------------------------------
+    /// Finish writes in flight and close every database.
+    async fn close(&self);
+}
+
+/// What operators manage: admin keys, clinics, clinic keys, the clinic audit log.
+#[async_trait]
+pub trait Operators: Send + Sync + 'static {
     async fn admin_key_count(&self) -> Result<u64>;
+
     /// Insert an admin key unless one with this id exists (bootstrap is idempotent).
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool>;
+
     async fn find_admin_key(&self, key_id: &str) -> Result<Option<StoredKey>>;
+
     async fn create_clinic(&self, actor: &Actor, name: &str) -> Result<Clinic>;
+
     async fn list_clinics(&self) -> Result<Vec<Clinic>>;
+
     async fn clinic_exists(&self, clinic: Uuid) -> Result<bool>;
+
     async fn create_key(
         &self,
         actor: &Actor,
@@ -292,24 +328,39 @@ pub trait Storage: Send + Sync + 'static {
         role: Role,
         label: &str,
     ) -> Result<KeyRecord>;
-    async fn list_keys(&self, clinic: Uuid) -> Result<Vec<KeyRecord>>;
-    async fn revoke_key(&self, actor: &Actor, clinic: Uuid, key_id: &str) -> Result<()>;
-    async fn find_clinic_key(&self, clinic: Uuid, key_id: &str) -> Result<Option<StoredKey>>;
-    async fn list_audit(&self, clinic: Uuid, after: i64, limit: u32) -> Result<Vec<AuditEntry>>;
 
-    // --- patients --------------------------------------------------------------------------
+    async fn list_keys(&self, clinic: Uuid) -> Result<Vec<KeyRecord>>;
+
+    async fn revoke_key(&self, actor: &Actor, clinic: Uuid, key_id: &str) -> Result<()>;
+
+    async fn find_clinic_key(&self, clinic: Uuid, key_id: &str) -> Result<Option<StoredKey>>;
+
+    async fn list_audit(&self, clinic: Uuid, after: i64, limit: u32) -> Result<Vec<AuditEntry>>;
+}
+
+/// A clinic's patients, each with a database (or schema rows) of its own: create, list, erase, export.
+#[async_trait]
+pub trait Patients: Send + Sync + 'static {
     async fn create_patient(&self, actor: &Actor, clinic: Uuid, label: &str) -> Result<Patient>;
+
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>>;
+
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient>;
+
     /// Size of the patient's database file in bytes.
     async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64>;
+
     /// Erasure: delete the patient's database file and catalog row.
     async fn delete_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<()>;
+
     /// A consistent snapshot of the patient's database file, written to a temporary file
     /// whose path is returned (the caller streams and removes it).
     async fn export_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<PathBuf>;
+}
 
-    // --- demonstrations and primitives -------------------------------------------------------
+/// Demonstrations and the primitives learned from them.
+#[async_trait]
+pub trait Demonstrations: Send + Sync + 'static {
     /// Store the raw trials and the model learned from them, in one transaction.
     async fn store_demonstration(
         &self,
@@ -319,6 +370,7 @@ pub trait Storage: Send + Sync + 'static {
         demo: &Demonstration,
         model: &LearnedModel,
     ) -> Result<StoredModel>;
+
     /// Store a model relearned from an existing demonstration.
     async fn store_relearned(
         &self,
@@ -329,6 +381,7 @@ pub trait Storage: Send + Sync + 'static {
         task: &str,
         model: &LearnedModel,
     ) -> Result<StoredModel>;
+
     /// The newest demonstration of a task, with its trials.
     async fn latest_demonstration(
         &self,
@@ -336,7 +389,9 @@ pub trait Storage: Send + Sync + 'static {
         patient: Uuid,
         task: &str,
     ) -> Result<Demonstration>;
+
     async fn list_tasks(&self, clinic: Uuid, patient: Uuid) -> Result<Vec<TaskListing>>;
+
     /// The current model of a task (served from memory after the first read).
     async fn current_model(
         &self,
@@ -344,6 +399,7 @@ pub trait Storage: Send + Sync + 'static {
         patient: Uuid,
         task: &str,
     ) -> Result<std::sync::Arc<StoredModel>>;
+
     /// The newest model of every demonstration of a task, newest first: the lookup table of
     /// demonstrations recorded at several object positions (served from memory after the
     /// first read). `NotFound(Missing::Task)` when the task has none.
@@ -353,8 +409,11 @@ pub trait Storage: Send + Sync + 'static {
         patient: Uuid,
         task: &str,
     ) -> Result<std::sync::Arc<Vec<std::sync::Arc<StoredModel>>>>;
+}
 
-    // --- the clinic's own activities ----------------------------------------------------------
+/// The clinic's own activity definitions.
+#[async_trait]
+pub trait Activities: Send + Sync + 'static {
     /// Create or replace an activity definition (audited); `true` when it was created.
     async fn put_activity(
         &self,
@@ -363,11 +422,16 @@ pub trait Storage: Send + Sync + 'static {
         name: &str,
         definition: &serde_json::Value,
     ) -> Result<(ActivityRecord, bool)>;
+
     /// One activity definition; `NotFound(Missing::Activity)` if the clinic has none by that name.
     async fn get_activity(&self, clinic: Uuid, name: &str) -> Result<ActivityRecord>;
-    async fn list_activities(&self, clinic: Uuid) -> Result<Vec<ActivityRecord>>;
 
-    // --- audit of reads, executions ----------------------------------------------------------
+    async fn list_activities(&self, clinic: Uuid) -> Result<Vec<ActivityRecord>>;
+}
+
+/// Audited reads, and executions recorded by their outcome.
+#[async_trait]
+pub trait Executions: Send + Sync + 'static {
     /// Record that patient data was read (plans, summaries).
     async fn audit_read(
         &self,
@@ -376,6 +440,7 @@ pub trait Storage: Send + Sync + 'static {
         action: &str,
         resource: &str,
     ) -> Result<()>;
+
     async fn record_execution(
         &self,
         actor: &Actor,
@@ -385,14 +450,18 @@ pub trait Storage: Send + Sync + 'static {
         outcome: Outcome,
         notes: Option<&str>,
     ) -> Result<Execution>;
+
     async fn list_executions(
         &self,
         clinic: Uuid,
         patient: Uuid,
         task: &str,
     ) -> Result<Vec<Execution>>;
+}
 
-    // --- robot jobs (executions on a named robot, recordings) ------------------------------
+/// Work for a clinic's robots: executions on a named robot and recordings.
+#[async_trait]
+pub trait RobotJobs: Send + Sync + 'static {
     /// Store a new job (and its audit row).
     async fn create_robot_job(
         &self,
@@ -400,10 +469,13 @@ pub trait Storage: Send + Sync + 'static {
         clinic: Uuid,
         job: &robot_jobs::RobotJob,
     ) -> Result<()>;
+
     /// A job of the clinic (`NotFound(Missing::Execution)` for any other id).
     async fn get_robot_job(&self, clinic: Uuid, id: Uuid) -> Result<robot_jobs::RobotJob>;
+
     /// The jobs of `robot` not yet over ([`robot_jobs::JobState::is_terminal`]), oldest first.
     async fn robot_work(&self, clinic: Uuid, robot: &str) -> Result<Vec<robot_jobs::RobotJob>>;
+
     /// Applies `patch` to job `id` if `check` accepts the job as it is (checked inside the
     /// write transaction, so two concurrent reports cannot both pass; a refusal is a
     /// `Conflict`). State changes are audited, progress is not. With `history`, the
@@ -419,8 +491,11 @@ pub trait Storage: Send + Sync + 'static {
               + Sync),
         history: Option<(Outcome, Option<String>)>,
     ) -> Result<robot_jobs::RobotJob>;
+}
 
-    // --- robot links (each robot's FRI link, as its bridge last reported it) ---------------
+/// Each robot's FRI link, as its bridge last reported it.
+#[async_trait]
+pub trait RobotLinks: Send + Sync + 'static {
     /// Replaces robot `robot`'s link report. Telemetry of a device: not audited.
     async fn put_robot_link(
         &self,
@@ -428,15 +503,20 @@ pub trait Storage: Send + Sync + 'static {
         robot: &str,
         link: &robot_links::StoredLink,
     ) -> Result<()>;
+
     /// The newest report of `robot`'s link, if its bridge ever sent one.
     async fn get_robot_link(
         &self,
         clinic: Uuid,
         robot: &str,
     ) -> Result<Option<robot_links::StoredLink>>;
+}
 
-    /// Finish writes in flight and close every database.
-    async fn close(&self);
+/// Every storage trait, for callers that use several.
+pub mod prelude {
+    pub use super::{
+        Activities, Demonstrations, Executions, Operators, Patients, RobotJobs, RobotLinks, Storage,
+    };
 }
 
 /// RFC 3339 timestamp of now, UTC.

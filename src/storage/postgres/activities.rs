@@ -65,15 +65,7 @@ pub async fn put(
         None,
     )
     .await?;
-    Ok((
-        ActivityRecord {
-            name: name.to_string(),
-            definition: definition.clone(),
-            created_at: existed.unwrap_or_else(|| at.clone()),
-            updated_at: at,
-        },
-        created,
-    ))
+    Ok(ActivityRecord::written(name, definition, existed, at))
 }
 
 pub async fn get(conn: &mut PgConnection, clinic: Uuid, name: &str) -> Result<ActivityRecord> {

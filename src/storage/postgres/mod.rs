@@ -35,6 +35,7 @@ mod robot_links;
 pub mod tx;
 
 use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
+use crate::storage::prelude::*;
 use crate::storage::read_audit::ReadAudit;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::robot_jobs::{JobPatch, RobotJob};
@@ -304,6 +305,16 @@ impl Storage for PostgresStorage {
         Ok(())
     }
 
+    async fn close(&self) {
+        self.closed.store(true, Ordering::Release);
+        self.changes.close().await;
+        self.reads.close().await;
+        self.pool.close().await;
+    }
+}
+
+#[async_trait]
+impl Operators for PostgresStorage {
     async fn admin_key_count(&self) -> Result<u64> {
         let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM admin_keys WHERE revoked_at IS NULL")
             .fetch_one(&self.pool)
@@ -506,7 +517,10 @@ impl Storage for PostgresStorage {
         Self::clinic_known(&mut tx, clinic).await?;
         audit::list(&mut tx, Log::Clinic(clinic), after, limit).await
     }
+}
 
+#[async_trait]
+impl Patients for PostgresStorage {
     async fn create_patient(&self, actor: &Actor, clinic: Uuid, label: &str) -> Result<Patient> {
         let p = Patient {
             id: Uuid::new_v4(),
@@ -619,7 +633,10 @@ impl Storage for PostgresStorage {
         }
         Ok(path)
     }
+}
 
+#[async_trait]
+impl Demonstrations for PostgresStorage {
     async fn store_demonstration(
         &self,
         actor: &Actor,
@@ -722,7 +739,10 @@ impl Storage for PostgresStorage {
             .await?
             .ok_or(StorageError::NotFound(Missing::Task))
     }
+}
 
+#[async_trait]
+impl Activities for PostgresStorage {
     async fn put_activity(
         &self,
         actor: &Actor,
@@ -745,7 +765,10 @@ impl Storage for PostgresStorage {
         let mut tx = self.begin(clinic, Mode::Read).await?;
         activities::list(&mut tx, clinic).await
     }
+}
 
+#[async_trait]
+impl Executions for PostgresStorage {
     async fn audit_read(
         &self,
         actor: &Actor,
@@ -805,7 +828,10 @@ impl Storage for PostgresStorage {
         }
         patient::list_executions(&mut tx, s, task).await
     }
+}
 
+#[async_trait]
+impl RobotJobs for PostgresStorage {
     async fn create_robot_job(&self, actor: &Actor, clinic: Uuid, job: &RobotJob) -> Result<()> {
         let mut tx = self.begin(clinic, Mode::Write).await?;
         robot_jobs::insert(&mut tx, clinic, job).await?;
@@ -905,7 +931,10 @@ impl Storage for PostgresStorage {
         tx.commit().await?;
         Ok(job)
     }
+}
 
+#[async_trait]
+impl RobotLinks for PostgresStorage {
     async fn put_robot_link(
         &self,
         clinic: Uuid,
@@ -924,12 +953,5 @@ impl Storage for PostgresStorage {
     ) -> Result<Option<crate::storage::robot_links::StoredLink>> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
         robot_links::get(&mut tx, clinic, robot).await
-    }
-
-    async fn close(&self) {
-        self.closed.store(true, Ordering::Release);
-        self.changes.close().await;
-        self.reads.close().await;
-        self.pool.close().await;
     }
 }

@@ -40,15 +40,7 @@ pub async fn put(
     )
     .await?;
     tx.commit().await?;
-    Ok((
-        ActivityRecord {
-            name: name.to_string(),
-            definition: definition.clone(),
-            created_at: existed.unwrap_or_else(|| at.clone()),
-            updated_at: at,
-        },
-        created,
-    ))
+    Ok(ActivityRecord::written(name, definition, existed, at))
 }
 
 pub async fn get(catalog: &Db, name: &str) -> Result<ActivityRecord> {

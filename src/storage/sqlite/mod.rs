@@ -27,6 +27,7 @@ mod robot_jobs;
 mod robot_links;
 
 use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
+use crate::storage::prelude::*;
 use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
 use crate::storage::Missing;
 use crate::storage::{
@@ -301,6 +302,21 @@ impl Storage for SqliteStorage {
         Ok(())
     }
 
+    async fn close(&self) {
+        self.closed.store(true, Ordering::Release);
+        let patients: Vec<_> = self.patients.lock().await.drain().map(|(_, h)| h).collect();
+        for h in patients {
+            let _alive = h.alive.write().await;
+            h.db.close().await;
+        }
+        self.reads.close().await;
+        self.catalogs.close().await;
+        self.deployment.close().await;
+    }
+}
+
+#[async_trait]
+impl Operators for SqliteStorage {
     async fn admin_key_count(&self) -> Result<u64> {
         let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM admin_keys WHERE revoked_at IS NULL")
             .fetch_one(&self.deployment.pool)
@@ -477,7 +493,10 @@ impl Storage for SqliteStorage {
         self.reads.flush().await?;
         audit::list(&catalog.pool, after, limit).await
     }
+}
 
+#[async_trait]
+impl Patients for SqliteStorage {
     async fn create_patient(&self, actor: &Actor, clinic: Uuid, label: &str) -> Result<Patient> {
         let catalog = self.catalog(clinic).await?;
         let p = Patient {
@@ -605,7 +624,10 @@ impl Storage for SqliteStorage {
         }
         Ok(tmp)
     }
+}
 
+#[async_trait]
+impl Demonstrations for SqliteStorage {
     async fn store_demonstration(
         &self,
         actor: &Actor,
@@ -699,7 +721,10 @@ impl Storage for SqliteStorage {
             .await?
             .ok_or(StorageError::NotFound(Missing::Task))
     }
+}
 
+#[async_trait]
+impl Activities for SqliteStorage {
     async fn put_activity(
         &self,
         actor: &Actor,
@@ -720,7 +745,10 @@ impl Storage for SqliteStorage {
         let catalog = self.catalog(clinic).await?;
         activities::list(&catalog).await
     }
+}
 
+#[async_trait]
+impl Executions for SqliteStorage {
     async fn audit_read(
         &self,
         actor: &Actor,
@@ -783,7 +811,10 @@ impl Storage for SqliteStorage {
         let h = self.live_patient(clinic, patient).await?;
         patient::list_executions(&h.db.pool, task).await
     }
+}
 
+#[async_trait]
+impl RobotJobs for SqliteStorage {
     async fn create_robot_job(
         &self,
         actor: &Actor,
@@ -896,7 +927,10 @@ impl Storage for SqliteStorage {
         }
         Ok(job)
     }
+}
 
+#[async_trait]
+impl RobotLinks for SqliteStorage {
     async fn put_robot_link(
         &self,
         clinic: Uuid,
@@ -916,18 +950,6 @@ impl Storage for SqliteStorage {
     ) -> Result<Option<crate::storage::robot_links::StoredLink>> {
         let catalog = self.catalog(clinic).await?;
         robot_links::get(&catalog.pool, robot).await
-    }
-
-    async fn close(&self) {
-        self.closed.store(true, Ordering::Release);
-        let patients: Vec<_> = self.patients.lock().await.drain().map(|(_, h)| h).collect();
-        for h in patients {
-            let _alive = h.alive.write().await;
-            h.db.close().await;
-        }
-        self.reads.close().await;
-        self.catalogs.close().await;
-        self.deployment.close().await;
     }
 }
 
