@@ -21,10 +21,11 @@ mod with_postgres {
     use dmp_planner::server::migrate::{migrate, MigrateArgs};
     use dmp_planner::service::learning::{learn, LearnSettings};
     use dmp_planner::storage::postgres::PostgresStorage;
-    use dmp_planner::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
+    use dmp_planner::storage::prelude::*;
+    use dmp_planner::storage::robot_jobs::{JobKind, JobPatch, JobState, RobotJob};
     use dmp_planner::storage::sqlite::records::DataDir;
     use dmp_planner::storage::sqlite::{SqliteConfig, SqliteStorage};
-    use dmp_planner::storage::{now, Actor, Demonstration, Outcome, RawTrial, Role, Storage};
+    use dmp_planner::storage::{now, Actor, Demonstration, Outcome, RawTrial, Role};
     use std::collections::BTreeMap;
     use uuid::Uuid;
 
@@ -114,8 +115,8 @@ mod with_postgres {
             task: task.into(),
             request: serde_json::json!({ "robot": robot, "duration": 4.5 }),
             state: match kind {
-                JobKind::Execution => "queued".into(),
-                JobKind::Recording => "requested".into(),
+                JobKind::Execution => JobState::Queued,
+                JobKind::Recording => JobState::Requested,
             },
             stop_requested: false,
             progress: 0.0,
@@ -267,7 +268,7 @@ mod with_postgres {
                     .await
                     .unwrap();
                 let running = JobPatch {
-                    state: Some("running".into()),
+                    state: Some(JobState::Running),
                     progress: Some(0.25 + 0.01 * i as f64),
                     tracking_error: Some(1e-3 * i as f64),
                     tracking_error_max: Some(2e-3 * i as f64),
@@ -278,7 +279,7 @@ mod with_postgres {
                 report(&sqlite, *clinic, e.id, running, None).await;
                 if i % 6 == 0 {
                     let done = JobPatch {
-                        state: Some("succeeded".into()),
+                        state: Some(JobState::Succeeded),
                         progress: Some(1.0),
                         ..JobPatch::default()
                     };
@@ -299,7 +300,7 @@ mod with_postgres {
                     .await
                     .unwrap();
                 let uploaded = JobPatch {
-                    state: Some("uploaded".into()),
+                    state: Some(JobState::Uploaded),
                     stop_requested: Some(true),
                     reason: Some("stopped".into()),
                     detail: Some("stopped by the clinician".into()),
@@ -317,10 +318,7 @@ mod with_postgres {
         let mut work = BTreeMap::new();
         for (clinic, _) in &patients {
             for robot in ["lwr-1", "lwr-2", "lwr-erased"] {
-                let jobs = sqlite
-                    .robot_work(*clinic, robot, &["succeeded", "uploaded"])
-                    .await
-                    .unwrap();
+                let jobs = sqlite.robot_work(*clinic, robot).await.unwrap();
                 work.insert((*clinic, robot), jobs);
             }
         }
@@ -443,10 +441,7 @@ mod with_postgres {
             assert_eq!(*m, *model, "{patient}/{task}");
         }
         for ((clinic, robot), jobs) in &work {
-            let after = pg
-                .robot_work(*clinic, robot, &["succeeded", "uploaded"])
-                .await
-                .unwrap();
+            let after = pg.robot_work(*clinic, robot).await.unwrap();
             assert_eq!(&after, jobs, "work of {robot} in clinic {clinic}");
         }
         for (clinic, id, hash) in &key_hashes {
