@@ -13,6 +13,13 @@
 //! either side, kept inside its subtask so every subtask still starts and ends where it should
 //! (a grazing close to the subtask's start or end gets a bump shorter on that side: the start
 //! and end themselves are reachable, they are the goals).
+//! The clearance itself tapers off toward a subtask's ends (along the minimum-jerk ramp over
+//! [`HALF_WIDTH_S`]): a goal the inverse kinematics found within the clearance of the limit is
+//! approached within it too, and pushing the samples next to it out to the full clearance
+//! while the goal stays would move the hand by up to the clearance within one sample, at the
+//! goal: a jump of the joints there that no slowing removes (the planner then followed every
+//! subtask in joint space, losing their speed profiles). Only where the wrist is truly inside
+//! the limit next to a goal is it pushed there, by that shortfall.
 //! The bump's own speed is the push over a few tenths of a second: millimetres per second,
 //! against a hand that moves at tenths of a metre per second, so the speed profile the shape
 //! measure compares hardly changes. A shortfall over [`MAX_PUSH_M`], or one that a bump inside
@@ -21,6 +28,7 @@
 
 use super::setpoints::pose_at;
 use super::Plan;
+use crate::dmp::generalisation::ramp;
 use crate::kinematics::{shoulder_position, wrist_centre, wrist_range, JointLimits};
 use nalgebra::Vector3;
 
@@ -48,13 +56,21 @@ pub fn keep_wrist_in_reach(plan: &mut Plan, margin_rad: f64) -> f64 {
         return 0.0;
     }
     let (min_m, _) = wrist_range(&JointLimits::default(), margin_rad);
-    let wanted = min_m + CLEARANCE_M;
     let shoulder = shoulder_position();
     let half = ((HALF_WIDTH_S / plan.dt).round() as usize).max(1);
+    // The clearance tapers off toward each subtask's ends (see the module).
+    let wanted: Vec<f64> = (0..n)
+        .map(|k| {
+            let i = plan.subtask_of(k);
+            let (a, b) = (plan.subtask_starts[i], plan.subtask_end(i));
+            let from_end = (plan.times[k] - plan.times[a]).min(plan.times[b] - plan.times[k]);
+            min_m + CLEARANCE_M * ramp((from_end / HALF_WIDTH_S).clamp(0.0, 1.0)).0
+        })
+        .collect();
     let mut largest = 0.0f64;
     for _ in 0..ROUNDS {
         let mut shortfall: Vec<f64> = (0..n)
-            .map(|k| wanted - (wrist(plan, k) - shoulder).norm())
+            .map(|k| wanted[k] - (wrist(plan, k) - shoulder).norm())
             .collect();
         // The subtasks' ends are their goals, which stay where they are (inverse kinematics
         // found them reachable, possibly within the clearance): a stretch short of the range
@@ -205,6 +221,26 @@ mod tests {
                 let fd =
                     (plan.position[axis][k + 1] - plan.position[axis][k - 1]) / (2.0 * plan.dt);
                 assert!((fd - plan.velocity[axis][k]).abs() < 2e-3, "{k} {axis}");
+            }
+        }
+    }
+
+    /// A subtask boundary (a goal) on a stretch that passes within the clearance but outside
+    /// the limit: the samples next to the goal are not pushed out while the goal stays, which
+    /// would be a step of the hand within one sample.
+    #[test]
+    fn a_goal_within_the_clearance_is_approached_without_a_step() {
+        let mut plan = pass(-0.5 * CLEARANCE_M);
+        plan.subtask_starts = vec![0, 150];
+        let margin = 5f64.to_radians();
+        keep_wrist_in_reach(&mut plan, margin);
+        // The pass is a straight line at a steady speed: its second differences are nil, a
+        // step of a fraction of a millimetre would show as a tenth of a millimetre or more.
+        for k in 1..plan.times.len() - 1 {
+            for axis in 0..3 {
+                let c = &plan.position[axis];
+                let d2 = c[k + 1] - 2.0 * c[k] + c[k - 1];
+                assert!(d2.abs() < 1e-5, "sample {k}, axis {axis}: {d2}");
             }
         }
     }
