@@ -337,6 +337,24 @@ fn one_position_of_each_generator_is_judged() {
     }
 }
 
+/// Near-row positions of the second generator whose hand path passes inside the elbow's inner
+/// limit, deeper than the bend reaches (pouring seed 1 "put the bottle back", eating seed 5
+/// "take the food to the mouth", at (-0.2, 0.0)): followed in joint space within the joint
+/// ranges, they are planned and judged a success (both were refused `path_unreachable`).
+#[test]
+fn near_row_positions_past_the_elbow_are_planned() {
+    for (activity, seed) in [("pouring", 1), ("eating", 5)] {
+        let case = kinesthetic_case(activity, seed, Boundaries::PerTrial);
+        let row = evaluate(&case, Some(2)).unwrap();
+        assert_eq!(
+            (row.reachable, row.succeeded),
+            (1, 1),
+            "{activity} {seed}: {:?}",
+            row.wrong
+        );
+    }
+}
+
 /// Where a subtask's hand-speed profile is lost: its correlation with the demonstration's (the
 /// generator's truth) for the averaged demonstration the service learns from, the learned
 /// rollout at the demonstrated goal as it is and held at rest on its goal, and the plan for the

@@ -219,6 +219,13 @@ pub fn solve(
                                 c.push(p[j][m] + offset[j] * (1.0 - r));
                             }
                         }
+                        keep_within_limits(
+                            &plan.times,
+                            &mut position,
+                            (a, b),
+                            &limits,
+                            ik.limit_margin_rad,
+                        );
                         retime_along_hand(plan, &mut position, a, b);
                         prev = std::array::from_fn(|j| position[j][b]);
                         joint_space_subtasks.push(i);
@@ -244,6 +251,71 @@ pub fn solve(
         acceleration,
         joint_space_subtasks,
     })
+}
+
+/// Keeps samples `a..=b` of `position` (a subtask followed in joint space) inside the joint
+/// ranges less `margin_rad`: for each joint that leaves them, its excursion from the
+/// minimum-jerk ramp between its two ends (the ramp [`solve`] fades the previous subtask's
+/// offset along) is scaled down, over the whole subtask, just enough that its farthest sample
+/// is on the bound. A bound that an end itself lies beyond (a recorded joint inside the margin)
+/// is moved out to that end; a joint whose end lies beyond the mechanical limit is left alone
+/// (the limit check refuses it).
+///
+/// **Why:** the joint plan of the same goals (the demonstrated joint path carried to the new
+/// goals) is what a subtask falls back to where the arm cannot follow the hand's path, and
+/// that happens at the near row of the grid, where the elbow is folded toward its limit: there
+/// the carried joint path can fold it a few degrees further than its ends (on the held-out
+/// generator, joint 4 up to 0.6 deg past its mechanical limit), and the whole plan was refused
+/// although both ends are inside the margin. Scaled, the joint keeps its path's form and stays
+/// smooth (the scale is one number per joint and subtask, the ramp is smooth and at rest at
+/// both ends, as the joint plan is); the hand's path changes a little, and is retimed, checked
+/// and slowed as any subtask followed in joint space. Limits are not loosened: the bound is the
+/// inverse kinematics' own margin-reduced range.
+fn keep_within_limits(
+    times: &[f64],
+    position: &mut [Vec<f64>],
+    (a, b): (usize, usize),
+    limits: &JointLimits,
+    margin_rad: f64,
+) {
+    if b < a + 2 || position.iter().any(|c| c.len() <= b) {
+        return;
+    }
+    let span = times[b] - times[a];
+    if span.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        return;
+    }
+    for (j, c) in position
+        .iter_mut()
+        .enumerate()
+        .take(limits.position_rad.len())
+    {
+        let (qa, qb) = (c[a], c[b]);
+        let hi = limits.upper(j, margin_rad).max(qa).max(qb);
+        let lo = limits.lower(j, margin_rad).min(qa).min(qb);
+        if hi > limits.upper(j, 0.0) || lo < limits.lower(j, 0.0) {
+            continue;
+        }
+        let line = |k: usize| qa + (qb - qa) * ramp((times[k] - times[a]) / span).0;
+        // The largest share of each sample's excursion that stays within the bounds.
+        let mut scale = 1.0f64;
+        for (k, &q) in c.iter().enumerate().take(b + 1).skip(a + 1) {
+            let l = line(k);
+            let d = q - l;
+            if q > hi && d > 0.0 {
+                scale = scale.min((hi - l) / d);
+            } else if q < lo && d < 0.0 {
+                scale = scale.min((lo - l) / d);
+            }
+        }
+        if scale < 1.0 {
+            let scale = scale.max(0.0);
+            for (k, q) in c.iter_mut().enumerate().take(b).skip(a + 1) {
+                let l = line(k);
+                *q = l + scale * (*q - l);
+            }
+        }
+    }
 }
 
 /// Weight of the joints' own motion in the progress along a joint-space subtask's path, m/rad
@@ -301,18 +373,78 @@ fn retime_along_hand(plan: &Plan, position: &mut [Vec<f64>], a: usize, b: usize)
         return;
     }
     let old: Vec<[f64; 7]> = (a..=b).map(joints).collect();
-    for m in 1..hand.len() - 1 {
-        let u = wanted[m] / total_wanted * total;
-        let i = along.partition_point(|x| *x <= u).clamp(1, along.len() - 1);
-        let span = along[i] - along[i - 1];
-        let f = if span > 0.0 {
-            ((u - along[i - 1]) / span).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
+    // Where along the old samples (a fractional index) each sample is to be.
+    let last = hand.len() - 1;
+    let mut at: Vec<f64> = (0..=last)
+        .map(|m| {
+            let u = wanted[m] / total_wanted * total;
+            let i = along.partition_point(|x| *x <= u).clamp(1, last);
+            let span = along[i] - along[i - 1];
+            let f = if span > 0.0 {
+                ((u - along[i - 1]) / span).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            (i - 1) as f64 + f
+        })
+        .collect();
+    at[0] = 0.0;
+    at[last] = last as f64;
+    smooth_timing(&mut at);
+    for m in 1..last {
+        let i = (at[m].floor() as usize).min(last - 1);
+        let f = (at[m] - i as f64).clamp(0.0, 1.0);
         for (j, c) in position.iter_mut().enumerate() {
-            c[a + m] = old[i - 1][j] + f * (old[i][j] - old[i - 1][j]);
+            c[a + m] = old[i][j] + f * (old[i + 1][j] - old[i][j]);
         }
+    }
+}
+
+/// Half width of each of the three moving averages that smooth a retimed subtask's timing, as
+/// a fraction of the subtask's samples (see [`smooth_timing`]).
+const TIMING_SMOOTHING: f64 = 0.01;
+
+/// Smooths `at` (increasing, from 0 to its last index: where along the old samples each
+/// sample of a retimed subtask is) by three moving averages, each [`TIMING_SMOOTHING`] of the
+/// subtask wide on either side, the ends reflected through themselves so they stay where they
+/// are and keep their slope.
+///
+/// **Why:** where the hand along the joint path nearly stops while the planned hand moves on
+/// (the joint path's hand turning back), matching the two hands' progress makes the joints
+/// rush through that stretch in a sample or two: a jump in the joints' speed, whose
+/// acceleration does not fall as the subtask is slowed (a jump is a jump at any pace), so the
+/// plan was refused as too fast at every duration. Averaged over a fixed share of the
+/// subtask, the rush becomes a smooth speeding up, the same shape at every pace, which slowing
+/// brings within the limits like any other; an average of increasing values still increases,
+/// so the joints never go back along their path.
+fn smooth_timing(at: &mut [f64]) {
+    let n = at.len();
+    if n < 5 {
+        return;
+    }
+    let h = ((TIMING_SMOOTHING * n as f64).round() as usize).clamp(1, (n - 1) / 2);
+    let last = (n - 1) as f64;
+    for _ in 0..3 {
+        // Odd reflection through each end: at(-i) = -at(i), at(n-1+i) = 2 last - at(n-1-i).
+        let value = |i: isize| -> f64 {
+            if i < 0 {
+                -at[(-i) as usize]
+            } else if i as usize >= n {
+                2.0 * last - at[2 * (n - 1) - i as usize]
+            } else {
+                at[i as usize]
+            }
+        };
+        let mut sum: f64 = (-(h as isize)..=h as isize).map(value).sum();
+        let width = (2 * h + 1) as f64;
+        let mut out = Vec::with_capacity(n);
+        for m in 0..n as isize {
+            out.push(sum / width);
+            sum += value(m + h as isize + 1) - value(m - h as isize);
+        }
+        at.copy_from_slice(&out);
+        at[0] = 0.0;
+        at[n - 1] = last;
     }
 }
 
@@ -455,4 +587,156 @@ pub fn derivative(t: &[f64], y: &[f64]) -> Vec<f64> {
             k => (y[k + 1] - y[k - 1]) / (t[k + 1] - t[k - 1]),
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::storage::Space;
+
+    /// A one-subtask Cartesian plan whose hand follows `hand` (flange poses), sampled every
+    /// 10 ms.
+    fn plan_along(hand: &[Isometry3<f64>]) -> Plan {
+        let dt = 0.01;
+        let n = hand.len();
+        let mut position: Vec<Vec<f64>> = (0..7).map(|_| Vec::with_capacity(n)).collect();
+        for h in hand {
+            let (p, q) = (h.translation.vector, h.rotation);
+            for (c, v) in position.iter_mut().zip([p.x, p.y, p.z, q.w, q.i, q.j, q.k]) {
+                c.push(v);
+            }
+        }
+        let times: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+        let velocity = (0..6)
+            .map(|i| {
+                if i < 3 {
+                    derivative(&times, &position[i])
+                } else {
+                    vec![0.0; n]
+                }
+            })
+            .collect();
+        Plan {
+            space: Space::Cartesian,
+            dt,
+            times,
+            names: Vec::new(),
+            position,
+            velocity_names: Vec::new(),
+            velocity,
+            acceleration_names: Vec::new(),
+            acceleration: Vec::new(),
+            subtask_starts: vec![0],
+            setpoints: None,
+            activity: None,
+            selection: None,
+            path_bend_m: None,
+            time_scale: Vec::new(),
+            joint_space_subtasks: Vec::new(),
+        }
+    }
+
+    fn subtask(i: usize) -> SubtaskRef {
+        SubtaskRef {
+            index: i,
+            name: format!("subtask {i}"),
+        }
+    }
+
+    /// Column-major joints of `n` samples, joint `j` at sample `k` being `f(j, s)` with `s`
+    /// running from 0 to 1.
+    fn joints(n: usize, f: impl Fn(usize, f64) -> f64) -> Vec<Vec<f64>> {
+        (0..7)
+            .map(|j| (0..n).map(|k| f(j, k as f64 / (n - 1) as f64)).collect())
+            .collect()
+    }
+
+    /// A posture whose elbow (joint 4) folds, mid-way, past its mechanical limit (120 deg)
+    /// while both ends are well inside the margin, and a hand path that leaves the arm's reach
+    /// in the middle: the subtask is followed in joint space, and its elbow kept in range.
+    #[test]
+    fn a_subtask_followed_in_joint_space_keeps_its_joints_in_range() {
+        let n = 201;
+        let base = [0.0, 0.4, 0.0, 1.9, 0.0, 0.6, 0.0];
+        let posture = joints(n, |j, s| match j {
+            0 => 0.5 * ramp(s).0,
+            3 => base[3] + 0.22 * (std::f64::consts::PI * s).sin().powi(2),
+            _ => base[j],
+        });
+        let limits = JointLimits::default();
+        assert!(posture[3].iter().any(|q| *q > limits.upper(3, 0.0)));
+        let hand: Vec<Isometry3<f64>> = (0..n)
+            .map(|k| {
+                let q: [f64; 7] = std::array::from_fn(|j| posture[j][k]);
+                let mut h = forward(&q);
+                if (80..120).contains(&k) {
+                    h.translation.vector.z += 2.0;
+                }
+                h
+            })
+            .collect();
+        let plan = plan_along(&hand);
+        let seed: [f64; 7] = std::array::from_fn(|j| posture[j][0]);
+        let ik = IkConfig::default();
+        let s = solve(
+            &plan,
+            &seed,
+            Some(&posture),
+            &ik,
+            &InJoints {
+                where_unreachable: true,
+                subtasks: &[],
+            },
+            subtask,
+        )
+        .unwrap();
+        assert_eq!(s.joint_space_subtasks, vec![0]);
+        for k in 0..n {
+            limits
+                .check_position(&s.at(k), ik.limit_margin_rad - 1e-9)
+                .unwrap_or_else(|e| panic!("sample {k}: {e}"));
+        }
+        // The subtask ends where the joint plan does, the elbow folded as far as the margin
+        // allows.
+        for (c, p) in s.position.iter().zip(&posture) {
+            assert!((c[n - 1] - p[n - 1]).abs() < 1e-12);
+        }
+        let last = |j: usize| s.position[j].iter().cloned().fold(f64::MIN, f64::max);
+        assert!((last(3) - limits.upper(3, ik.limit_margin_rad)).abs() < 1e-6);
+    }
+
+    /// The hand along a joint path that turns back (the upper arm swinging out and in) while
+    /// the planned hand moves on: retimed, the joints reverse smoothly, so slowing the subtask
+    /// by two divides their accelerations by about four (a reversal in one sample would be a
+    /// jump of the speed, whose acceleration only halves).
+    #[test]
+    fn a_retimed_subtask_turns_back_smoothly_and_slows_down_as_a_movement_does() {
+        let peak = |n: usize| {
+            let mut position = joints(n, |j, s| match j {
+                1 => 0.2 + 0.3 * (std::f64::consts::PI * s).sin(),
+                3 => 1.2,
+                5 => 0.5,
+                _ => 0.0,
+            });
+            let start = forward(&[0.0, 0.2, 0.0, 1.2, 0.0, 0.5, 0.0]);
+            let hand: Vec<Isometry3<f64>> = (0..n)
+                .map(|k| {
+                    let mut h = start;
+                    h.translation.vector.y += 0.3 * ramp(k as f64 / (n - 1) as f64).0;
+                    h
+                })
+                .collect();
+            let plan = plan_along(&hand);
+            retime_along_hand(&plan, &mut position, 0, n - 1);
+            // The path is the same: the swing still peaks at its own value, the ends stay.
+            let top = position[1].iter().cloned().fold(f64::MIN, f64::max);
+            assert!((top - 0.5).abs() < 1e-3, "{top}");
+            assert!((position[1][n - 1] - 0.2).abs() < 1e-12);
+            second_difference(&plan.times, &position[1])
+                .iter()
+                .fold(0.0f64, |m, a| m.max(a.abs()))
+        };
+        let (fast, slow) = (peak(201), peak(401));
+        assert!(fast / slow > 3.0, "{fast} {slow}");
+    }
 }
