@@ -76,9 +76,10 @@ pub struct InJoints<'a> {
 /// wrist cannot go, though both its ends are reachable), and `posture` is given (the joint plan
 /// of the same goals), that subtask's setpoints are the joint plan's, with the difference
 /// between where the previous subtask left the joints and where the joint plan starts faded out
-/// along the minimum-jerk ramp; the next subtask is tracked on from the joint plan's end (the
-/// joints of its goal). The hand then reaches the same goal along the path the joint
-/// interpolation gives; the subtask is listed in `joint_space_subtasks`. Without `posture`, or
+/// along the minimum-jerk ramp, and the joint plan's end moved likewise onto the inverse
+/// kinematics of the plan's own pose there; the next subtask is tracked on from those joints.
+/// The hand then reaches the same goal along the path the joint interpolation gives; the
+/// subtask is listed in `joint_space_subtasks`. Without `posture`, or
 /// unless `in_joints.where_unreachable`, the plan is refused there. The subtasks in
 /// `in_joints.subtasks` are followed in joint space from the start (the planner asks for it
 /// where the tracked setpoints jump).
@@ -212,11 +213,23 @@ pub fn solve(
                             c.truncate(a + 1);
                         }
                         let offset: [f64; 7] = std::array::from_fn(|j| position[j][a] - p[j][a]);
+                        // The joint plan ends on the joints of the goal, whose hand can be a
+                        // millimetre from the plan's own pose there (a recorded goal's pose is
+                        // the mean of the trials' end poses, its joints the mean of their
+                        // joints): the end is the inverse kinematics of that pose from there,
+                        // faded in like the start's offset.
+                        let planned_end: [f64; 7] = std::array::from_fn(|j| p[j][b]);
+                        let end =
+                            inverse(&pose_at(plan, b), &planned_end, &planned_end, &limits, ik)
+                                .ok()
+                                .filter(|q| near(q, &planned_end))
+                                .unwrap_or(planned_end);
+                        let arrive: [f64; 7] = std::array::from_fn(|j| end[j] - planned_end[j]);
                         let span = plan.times[b] - plan.times[a];
                         for (m, t) in plan.times.iter().enumerate().take(b + 1).skip(a + 1) {
                             let (r, _, _) = ramp((t - plan.times[a]) / span);
                             for (j, c) in position.iter_mut().enumerate() {
-                                c.push(p[j][m] + offset[j] * (1.0 - r));
+                                c.push(p[j][m] + offset[j] * (1.0 - r) + arrive[j] * r);
                             }
                         }
                         keep_within_limits(
@@ -592,6 +605,7 @@ pub fn derivative(t: &[f64], y: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::pose_error;
     use crate::storage::Space;
 
     /// A one-subtask Cartesian plan whose hand follows `hand` (flange poses), sampled every
@@ -703,6 +717,58 @@ mod tests {
         }
         let last = |j: usize| s.position[j].iter().cloned().fold(f64::MIN, f64::max);
         assert!((last(3) - limits.upper(3, ik.limit_margin_rad)).abs() < 1e-6);
+    }
+
+    /// A goal whose recorded joints put the hand a millimetre from the plan's own goal pose
+    /// (the mean of the trials' end poses is not the pose of their mean joints): a subtask
+    /// followed in joint space still ends on the plan's pose, where the next one starts.
+    #[test]
+    fn a_subtask_followed_in_joint_space_ends_on_the_planned_pose() {
+        let n = 201;
+        let posture = joints(n, |j, s| match j {
+            0 => 0.5 * ramp(s).0,
+            1 => 0.4,
+            3 => 1.6,
+            5 => 0.6,
+            _ => 0.0,
+        });
+        let hand: Vec<Isometry3<f64>> = (0..n)
+            .map(|k| {
+                let q: [f64; 7] = std::array::from_fn(|j| posture[j][k]);
+                let mut h = forward(&q);
+                h.translation.vector.x += 0.001 * ramp(k as f64 / (n - 1) as f64).0;
+                if (80..120).contains(&k) {
+                    h.translation.vector.z += 2.0;
+                }
+                h
+            })
+            .collect();
+        let plan = plan_along(&hand);
+        let seed: [f64; 7] = std::array::from_fn(|j| posture[j][0]);
+        let ik = IkConfig::default();
+        let s = solve(
+            &plan,
+            &seed,
+            Some(&posture),
+            &ik,
+            &InJoints {
+                where_unreachable: true,
+                subtasks: &[],
+            },
+            subtask,
+        )
+        .unwrap();
+        assert_eq!(s.joint_space_subtasks, vec![0]);
+        let end = forward(&s.at(n - 1));
+        let e = pose_error(&pose_at(&plan, n - 1), &end);
+        assert!(
+            e.fixed_rows::<3>(0).norm() < 2.0 * ik.position_tolerance_m,
+            "{e}"
+        );
+        assert!(
+            e.fixed_rows::<3>(3).norm() < 2.0 * ik.orientation_tolerance_rad,
+            "{e}"
+        );
     }
 
     /// The hand along a joint path that turns back (the upper arm swinging out and in) while
