@@ -59,6 +59,19 @@ pub fn pose_at(plan: &Plan, k: usize) -> Isometry3<f64> {
     )
 }
 
+/// Smallest null-space step at which tracking stops once a sample's pose is met, rad.
+///
+/// **Why 0.3 mrad:** where the posture pulls hard (a joint crossing over to the posture of the
+/// new goal), each sample stops short of it by anything up to this step, so consecutive
+/// setpoints jitter by up to it: 1 mrad of jitter at 100 Hz reads as up to 10 rad/s² of
+/// acceleration (at 1 mrad, joint 3 of the second generator's pouring seed 1 at (+0.2, -0.2)
+/// reached 1440 deg/s² in single samples), which no slowing removes. The planner slowed such
+/// subtasks for nothing, or followed them in joint space and lost their speed profile. At
+/// 0.3 mrad that position is tracked and planned with its shape (0.97), and fewer positions
+/// of the second generator's seeds 1-5 are slowed (249 of 339, from 260); 0.1 mrad (the
+/// solver's own) planned no more of them and made the table's run 13 % slower.
+const TRACKING_NULLSPACE_RAD: f64 = 3e-4;
+
 /// Which subtasks of a Cartesian plan [`solve`] follows in joint space.
 pub struct InJoints<'a> {
     /// Those whose hand path the arm cannot follow.
@@ -94,12 +107,13 @@ pub fn solve(
     let limits = JointLimits::default();
     let n = plan.times.len();
     // Tracking stays local: a restart could land on another branch and make the arm jump. Once
-    // the pose is met, the null-space pull toward the posture stops at 1 mrad steps rather
-    // than 0.1 mrad: the next sample, seeded here, carries on pulling, so the posture is still
-    // followed along the path, at a fraction of the iterations.
+    // the pose is met, the null-space pull toward the posture stops at TRACKING_NULLSPACE_RAD
+    // steps rather than the solver's 0.1 mrad: the next sample, seeded here, carries on
+    // pulling, so the posture is still followed along the path, at a fraction of the
+    // iterations.
     let tracking = IkConfig {
         restarts: 0,
-        nullspace_tolerance_rad: ik.nullspace_tolerance_rad.max(1e-3),
+        nullspace_tolerance_rad: ik.nullspace_tolerance_rad.max(TRACKING_NULLSPACE_RAD),
         ..*ik
     };
     // Where the solver cannot meet its tolerance (at the edge of what the margin-reduced joint
@@ -769,6 +783,41 @@ mod tests {
             e.fixed_rows::<3>(3).norm() < 2.0 * ik.orientation_tolerance_rad,
             "{e}"
         );
+    }
+
+    /// The hand held still while the posture swings the elbow round (a joint crossing over to
+    /// the posture of a new goal): the tracked setpoints follow it without jitter, their second
+    /// differences within a quarter of the acceleration limits (0.46 of them with the 1 mrad
+    /// steps tracking stopped at before).
+    #[test]
+    fn tracking_a_posture_that_pulls_hard_does_not_jitter() {
+        let n = 151;
+        let q0 = [0.2, 0.6, 0.0, 1.4, 0.0, 0.8, 0.0];
+        let hand = vec![forward(&q0); n];
+        let posture = joints(n, |j, s| q0[j] + if j == 2 { 0.8 * s } else { 0.0 });
+        let plan = plan_along(&hand);
+        let s = solve(
+            &plan,
+            &q0,
+            Some(&posture),
+            &IkConfig::default(),
+            &InJoints {
+                where_unreachable: false,
+                subtasks: &[],
+            },
+            subtask,
+        )
+        .unwrap();
+        let limits = JointLimits::default();
+        // Once the pull has taken up the posture's pace, and before the plan's last window,
+        // where it fades out.
+        let worst = (20..n - 40)
+            .map(|k| {
+                let a: [f64; 7] = std::array::from_fn(|j| s.acceleration[j][k]);
+                limits.acceleration_ratio(&a)
+            })
+            .fold(0.0f64, f64::max);
+        assert!(worst < 0.25, "{worst}");
     }
 
     /// The hand along a joint path that turns back (the upper arm swinging out and in) while
