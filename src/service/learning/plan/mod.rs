@@ -448,11 +448,17 @@ impl<'a> Planner<'a> {
     /// The rollout with each subtask lasting `durations`, with its joint setpoints if it is a
     /// Cartesian plan.
     fn roll(&self, durations: &[f64]) -> Result<Plan, ApiError> {
-        self.roll_with(durations, &[])
+        self.roll_with(durations, &[], &[])
     }
 
-    /// [`Planner::roll`] with the Cartesian plan's subtasks `in_joints` followed in joint space.
-    fn roll_with(&self, durations: &[f64], in_joints: &[usize]) -> Result<Plan, ApiError> {
+    /// [`Planner::roll`] with the Cartesian plan's subtasks `in_joints` followed in joint space,
+    /// and those in `tight` tracked to a tighter null-space stop.
+    fn roll_with(
+        &self,
+        durations: &[f64],
+        in_joints: &[usize],
+        tight: &[usize],
+    ) -> Result<Plan, ApiError> {
         let r = self.request;
         let mut plan = chain::roll(
             self.model,
@@ -470,7 +476,7 @@ impl<'a> Planner<'a> {
                 &mut plan,
                 self.ik.limit_margin_rad,
             ));
-            let setpoints = self.setpoints(&plan, durations, in_joints)?;
+            let setpoints = self.setpoints(&plan, durations, in_joints, tight)?;
             plan.joint_space_subtasks = setpoints.joint_space_subtasks.clone();
             for &i in &setpoints.joint_space_subtasks {
                 setpoints::hand_along(&mut plan, &setpoints, i);
@@ -487,6 +493,7 @@ impl<'a> Planner<'a> {
         plan: &Plan,
         durations: &[f64],
         in_joints: &[usize],
+        tight: &[usize],
     ) -> Result<JointSetpoints, ApiError> {
         let r = self.request;
         let learned_joints = self.model.subtasks.iter().all(|s| s.joint.is_some());
@@ -535,6 +542,7 @@ impl<'a> Planner<'a> {
             &setpoints::InJoints {
                 where_unreachable: self.joint_fallback,
                 subtasks: in_joints,
+                tight,
             },
             subtask_of,
         )
@@ -584,9 +592,13 @@ impl<'a> Planner<'a> {
         let asked = self.shares(self.request.duration);
         let mut durations = asked.clone();
         let mut in_joints: Vec<usize> = Vec::new();
+        let mut tight: Vec<usize> = Vec::new();
+        let mut tightened: Vec<usize> = Vec::new();
         let mut plan = self.roll(&durations)?;
         let mut last_ratios: Option<Vec<f64>> = None;
-        for round in 0..=SLOWING_ROUNDS {
+        // A subtask tracked tight gets its round back: tightening is not slowing.
+        let mut round = 0;
+        while round <= SLOWING_ROUNDS + tight.len() {
             let track = plan
                 .joint_track()
                 .expect("joint plans and setpoints have joints");
@@ -595,19 +607,25 @@ impl<'a> Planner<'a> {
             };
             let ratios = track.subtask_ratios(&limits, &plan.subtask_starts);
             // A Cartesian subtask slowed last round by a factor k whose ratio did not fall by
-            // even sqrt(k) (slowing divides it by k) is not too fast: its setpoints jump (the
-            // inverse kinematics turning the elbow abruptly at a joint's bound), and a jump does
-            // not slow down. It is followed in joint space instead, where slowing divides every
-            // speed and acceleration as it should.
+            // even sqrt(k) (slowing divides it by k) is not too fast: its setpoints jump, and a
+            // jump does not slow down. Either the tracking's null-space pull stopped short of
+            // the posture by a varying step where the posture pulls hard (the setpoints
+            // jitter): it is tracked tight (`setpoints::InJoints::tight`) from the next round
+            // on, not slowed for it, and given the round back, since tightening costs
+            // iterations and is done only there; or, if it still jumps, the
+            // inverse kinematics turns the elbow abruptly at a joint's bound: it is followed in
+            // joint space instead, where slowing divides every speed and acceleration as it
+            // should.
             if let (Some(last), Space::Cartesian) = (&last_ratios, self.request.space) {
                 for (i, (r, before)) in ratios.iter().zip(last).enumerate() {
                     let k = before * SLOWING_MARGIN;
-                    if *before > 1.0
-                        && *r > 1.0
-                        && *r > before / k.sqrt()
-                        && !in_joints.contains(&i)
-                    {
-                        in_joints.push(i);
+                    if *before > 1.0 && *r > 1.0 && *r > before / k.sqrt() {
+                        if !tight.contains(&i) {
+                            tight.push(i);
+                            tightened.push(i);
+                        } else if !in_joints.contains(&i) {
+                            in_joints.push(i);
+                        }
                     }
                 }
             }
@@ -616,15 +634,17 @@ impl<'a> Planner<'a> {
                 LimitViolation::Velocity { .. } | LimitViolation::Acceleration { .. }
             );
             let slow = too_fast && self.request.on_too_fast == OnTooFast::Slow;
-            if !slow || round == SLOWING_ROUNDS {
+            if !slow || round >= SLOWING_ROUNDS + tight.len() {
                 let ratio = track.pace_ratio(&limits);
                 return Err(self.refusal(&plan, violation, ratio).into());
             }
-            for (d, r) in durations.iter_mut().zip(&ratios) {
-                if *r > 1.0 {
+            for (i, (d, r)) in durations.iter_mut().zip(&ratios).enumerate() {
+                // A subtask tracked tight from the next round is not slowed for its jitter.
+                if *r > 1.0 && !tightened.contains(&i) {
                     *d *= r * SLOWING_MARGIN;
                 }
             }
+            tightened.clear();
             if durations.iter().sum::<f64>() > MAX_DURATION_S {
                 let ratio = track.pace_ratio(&limits);
                 return Err(self.refusal(&plan, violation, ratio).into());
@@ -640,7 +660,8 @@ impl<'a> Planner<'a> {
                 ));
             }
             last_ratios = Some(ratios);
-            plan = self.roll_with(&durations, &in_joints)?;
+            plan = self.roll_with(&durations, &in_joints, &tight)?;
+            round += 1;
         }
         plan.time_scale = durations.iter().zip(&asked).map(|(d, a)| d / a).collect();
         if self.request.joint_setpoints == Some(false) {

@@ -59,18 +59,21 @@ pub fn pose_at(plan: &Plan, k: usize) -> Isometry3<f64> {
     )
 }
 
-/// Smallest null-space step at which tracking stops once a sample's pose is met, rad.
+/// Smallest null-space step at which tracking stops once a sample's pose is met, rad, except
+/// in the subtasks [`InJoints::tight`] names ([`TIGHT_NULLSPACE_RAD`]).
 ///
-/// **Why 0.3 mrad:** where the posture pulls hard (a joint crossing over to the posture of the
-/// new goal), each sample stops short of it by anything up to this step, so consecutive
-/// setpoints jitter by up to it: 1 mrad of jitter at 100 Hz reads as up to 10 rad/s² of
-/// acceleration (at 1 mrad, joint 3 of the second generator's pouring seed 1 at (+0.2, -0.2)
-/// reached 1440 deg/s² in single samples), which no slowing removes. The planner slowed such
-/// subtasks for nothing, or followed them in joint space and lost their speed profile. At
-/// 0.3 mrad that position is tracked and planned with its shape (0.97), and fewer positions
-/// of the second generator's seeds 1-5 are slowed (249 of 339, from 260); 0.1 mrad (the
-/// solver's own) planned no more of them and made the table's run 13 % slower.
-const TRACKING_NULLSPACE_RAD: f64 = 3e-4;
+/// **Why 1 mrad, and 0.3 mrad where asked:** each sample stops short of the posture by
+/// anything up to this step, so where the posture pulls hard (a joint crossing over to the
+/// posture of a new goal) consecutive setpoints jitter by up to it: 1 mrad of jitter at 100 Hz
+/// reads as up to 10 rad/s² of acceleration (joint 3 of the second generator's pouring seed 1
+/// at (+0.2, -0.2) reached 1440 deg/s² in single samples), which no slowing removes. Tracking
+/// every subtask at 0.3 mrad removed that but cost the bench's drinking plans 40-50 % more CPU
+/// (0.1 mrad planned no more positions); the planner instead asks for the tight stop in the
+/// subtasks whose setpoints did not slow down (see `plan_paced`), the others keep the cheaper
+/// one.
+const TRACKING_NULLSPACE_RAD: f64 = 1e-3;
+/// The step tracking stops at in the subtasks [`InJoints::tight`] names, rad.
+const TIGHT_NULLSPACE_RAD: f64 = 3e-4;
 
 /// Which subtasks of a Cartesian plan [`solve`] follows in joint space.
 pub struct InJoints<'a> {
@@ -78,6 +81,9 @@ pub struct InJoints<'a> {
     pub where_unreachable: bool,
     /// These, from their start.
     pub subtasks: &'a [usize],
+    /// These are tracked to the solver's own null-space tolerance rather than
+    /// [`TRACKING_NULLSPACE_RAD`] (the planner asks for it where the tracked setpoints jitter).
+    pub tight: &'a [usize],
 }
 
 /// Solves `plan` (Cartesian) from `seed` (joints near its first pose); `posture`, column-major
@@ -116,6 +122,10 @@ pub fn solve(
         nullspace_tolerance_rad: ik.nullspace_tolerance_rad.max(TRACKING_NULLSPACE_RAD),
         ..*ik
     };
+    let tight = IkConfig {
+        nullspace_tolerance_rad: ik.nullspace_tolerance_rad.max(TIGHT_NULLSPACE_RAD),
+        ..tracking
+    };
     // Where the solver cannot meet its tolerance (at the edge of what the margin-reduced joint
     // ranges allow, damped least squares crawls the last micrometres), the hand may be up to
     // half a millimetre off the planned path, but not within a window of a subtask's end, where
@@ -149,10 +159,16 @@ pub fn solve(
         // still takes one null-space step, which at the held last pose would be a joint
         // creeping at a fraction of a degree per second.
         let fade = ramp(((end - plan.times[k]) / WINDOW_S).clamp(0.0, 1.0)).0;
+        let here = plan.subtask_of(k);
+        let base = if in_joints.tight.contains(&here) {
+            &tight
+        } else {
+            &tracking
+        };
         let settling = IkConfig {
-            posture_gain: tracking.posture_gain * fade,
-            limit_gain: tracking.limit_gain * fade,
-            ..tracking
+            posture_gain: base.posture_gain * fade,
+            limit_gain: base.limit_gain * fade,
+            ..*base
         };
         // And the pose tolerance tightens toward a hundredth of the solver's: a solution kept
         // while the slowing hand stays within 10 µm of it, then corrected at once, would make
@@ -170,7 +186,6 @@ pub fn solve(
             &settling
         };
         // A subtask's first sample is the previous one's last: solved as the goal it is.
-        let here = plan.subtask_of(k);
         let asked = k > plan.subtask_starts[here] && in_joints.subtasks.contains(&here);
         let solved = if asked {
             Err(IkError::InvalidInput("followed in joint space".into()))
@@ -714,6 +729,7 @@ mod tests {
             &InJoints {
                 where_unreachable: true,
                 subtasks: &[],
+                tight: &[],
             },
             subtask,
         )
@@ -768,6 +784,7 @@ mod tests {
             &InJoints {
                 where_unreachable: true,
                 subtasks: &[],
+                tight: &[],
             },
             subtask,
         )
@@ -786,9 +803,9 @@ mod tests {
     }
 
     /// The hand held still while the posture swings the elbow round (a joint crossing over to
-    /// the posture of a new goal): the tracked setpoints follow it without jitter, their second
-    /// differences within a quarter of the acceleration limits (0.46 of them with the 1 mrad
-    /// steps tracking stopped at before).
+    /// the posture of a new goal): tracked tight, the setpoints follow it without jitter, their
+    /// second differences within a quarter of the acceleration limits (0.46 of them at the
+    /// 1 mrad steps ordinary tracking stops at).
     #[test]
     fn tracking_a_posture_that_pulls_hard_does_not_jitter() {
         let n = 151;
@@ -804,6 +821,7 @@ mod tests {
             &InJoints {
                 where_unreachable: false,
                 subtasks: &[],
+                tight: &[0],
             },
             subtask,
         )
