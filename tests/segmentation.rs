@@ -4,7 +4,7 @@
 //! measured beside them, to show what per-trial cutting fixes.
 //!
 //! The segmentation's constants were chosen on the service's own generator
-//! (`src/activities/synthetic/`, the first test); the second test holds the same claims on the
+//! (`crates/dmp-core/src/activities/synthetic/`, the first test); the second test holds the same claims on the
 //! independent generator of `tests/support/kinesthetic/` (LASA-bent paths, skewed and
 //! two-peaked speed profiles, pauses of 0.2-0.9 s, tremor), which they were not tuned on.
 

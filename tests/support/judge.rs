@@ -483,7 +483,7 @@ impl Planned {
     }
 }
 
-/// The truth of a demonstration of the service's own generator (`src/activities/synthetic`).
+/// The truth of a demonstration of the service's own generator (`crates/dmp-core/src/activities/synthetic`).
 pub fn truth_of_synthetic(
     activity: &ActivityTemplate,
     scene: &dmp_planner::activities::Scene,

@@ -1,8 +1,8 @@
 //! A second generator of kinesthetic demonstrations of drinking, eating and pouring,
-//! independent of the service's own (`src/activities/synthetic/`), so that the planner can be
+//! independent of the service's own (`crates/dmp-core/src/activities/synthetic/`), so that the planner can be
 //! judged on demonstrations it was not tuned on. Where the two differ:
 //!
-//! | | `src/activities/synthetic/` | this generator |
+//! | | `crates/dmp-core/src/activities/synthetic/` | this generator |
 //! |---|---|---|
 //! | scene | one, fixed | drawn per seed ([`scene`]): the table 0.24-0.36 m below the base, the object 0.35-0.65 m from it on either side, grasps pitched 30-50 deg (the spoon 52-65) and turned up to 20 deg off the line from the base, the mouth, the places and the rest posture varied |
 //! | hand path | via points (lift, arch, approach) on a Catmull-Rom spline | the chord bent like a LASA handwriting shape, 3-12 cm deep, in a plane turned about the chord ([`shapes`]) |
