@@ -953,8 +953,9 @@ paths:
       summary: The bridge reports an execution
       description: |
         Role: bridge. States follow queued -> running -> succeeded | aborted | cancelled |
-        failed; anything else, or a report after the end, is 409. A final state also writes
-        the execution to the patient's database.
+        failed. A state not in the schema's list is 400 malformed_json; a job state out of
+        that order (queued, a recording's state), or a report after the end, is 409. A final
+        state also writes the execution to the patient's database.
       operationId: reportExecution
       requestBody:
         required: true
@@ -978,7 +979,9 @@ paths:
       description: |
         Role: bridge. `recording` once it has begun, `failed` with a reason, or `uploaded`
         with the trial, which is validated and learned like an upload; a trial that cannot
-        be learned fails the recording (422 with the problem).
+        be learned fails the recording (422 with the problem). A state not in the schema's
+        list is 400 malformed_json; a job state out of order, or a report after the end, is
+        409.
       operationId: reportRecording
       requestBody:
         required: true

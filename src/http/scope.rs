@@ -19,12 +19,15 @@ pub struct PatientScope(pub Caller, pub Uuid, pub Uuid);
 /// task), named in one line as `TaskScope(caller, clinic, pid, task): TaskScope`.
 pub struct TaskScope(pub Caller, pub Uuid, pub Uuid, pub String);
 
-/// The path parameter `name`, as the router matched it.
-async fn path_param<S: Send + Sync>(
+/// The caller, its clinic, the patient and (with `with_task`) the task, checked in that order,
+/// reading the matched path once.
+async fn read<S: Send + Sync>(
     parts: &mut Parts,
     state: &S,
-    name: &str,
-) -> Result<String, ApiError> {
+    with_task: bool,
+) -> Result<(Caller, Uuid, Uuid, Option<String>), ApiError> {
+    let caller = Caller::from_request_parts(parts, state).await?;
+    let clinic = caller.clinic()?;
     let params = RawPathParams::from_request_parts(parts, state)
         .await
         .map_err(|e| {
@@ -33,20 +36,27 @@ async fn path_param<S: Send + Sync>(
                 e.body_text()
             ))
         })?;
-    params
-        .iter()
-        .find(|(k, _)| *k == name)
-        .map(|(_, v)| v.to_string())
-        .ok_or_else(|| ApiError::Internal(format!("route has no {{{name}}} parameter")))
+    let param = |name: &str| {
+        params
+            .iter()
+            .find(|(k, _)| *k == name)
+            .map(|(_, v)| v)
+            .ok_or_else(|| ApiError::Internal(format!("route has no {{{name}}} parameter")))
+    };
+    let patient = id(param("patient_id")?, "patient")?;
+    let task = if with_task {
+        Some(task_name(param("task")?)?)
+    } else {
+        None
+    };
+    Ok((caller, clinic, patient, task))
 }
 
 impl<S: Send + Sync> FromRequestParts<S> for PatientScope {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
-        let caller = Caller::from_request_parts(parts, state).await?;
-        let clinic = caller.clinic()?;
-        let patient = id(&path_param(parts, state, "patient_id").await?, "patient")?;
+        let (caller, clinic, patient, _) = read(parts, state, false).await?;
         Ok(PatientScope(caller, clinic, patient))
     }
 }
@@ -55,9 +65,8 @@ impl<S: Send + Sync> FromRequestParts<S> for TaskScope {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
-        let PatientScope(caller, clinic, patient) =
-            PatientScope::from_request_parts(parts, state).await?;
-        let task = task_name(&path_param(parts, state, "task").await?)?;
+        let (caller, clinic, patient, task) = read(parts, state, true).await?;
+        let task = task.ok_or_else(|| ApiError::Internal("task scope without a task".into()))?;
         Ok(TaskScope(caller, clinic, patient, task))
     }
 }

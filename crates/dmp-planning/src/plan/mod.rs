@@ -182,6 +182,35 @@ pub struct Selection {
 }
 
 impl Plan {
+    /// A Cartesian plan of one subtask with only its positions and velocities, as the unit
+    /// tests of the plan's stages build them.
+    #[cfg(test)]
+    pub(crate) fn one_cartesian_subtask(
+        dt: f64,
+        times: Vec<f64>,
+        position: Vec<Vec<f64>>,
+        velocity: Vec<Vec<f64>>,
+    ) -> Plan {
+        Plan {
+            space: Space::Cartesian,
+            dt,
+            times,
+            names: Vec::new(),
+            position,
+            velocity_names: Vec::new(),
+            velocity,
+            acceleration_names: Vec::new(),
+            acceleration: Vec::new(),
+            subtask_starts: vec![0],
+            setpoints: None,
+            activity: None,
+            selection: None,
+            path_bend_m: None,
+            time_scale: Vec::new(),
+            joint_space_subtasks: Vec::new(),
+        }
+    }
+
     /// The subtask that sample `k` belongs to (a boundary sample starts the next one).
     pub fn subtask_of(&self, k: usize) -> usize {
         self.subtask_starts

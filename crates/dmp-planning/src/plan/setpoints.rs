@@ -634,8 +634,26 @@ pub fn derivative(t: &[f64], y: &[f64]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Space;
     use dmp_core::kinematics::pose_error;
+
+    /// The setpoints of `plan` seeded at and pulled toward `posture`, every unreachable stretch
+    /// followed in joint space.
+    fn solve_pulled_to(plan: &Plan, posture: &[Vec<f64>], ik: &IkConfig) -> JointSetpoints {
+        let seed: [f64; 7] = std::array::from_fn(|j| posture[j][0]);
+        solve(
+            plan,
+            &seed,
+            Some(posture),
+            ik,
+            &InJoints {
+                where_unreachable: true,
+                subtasks: &[],
+                tight: &[],
+            },
+            subtask,
+        )
+        .unwrap()
+    }
 
     /// A one-subtask Cartesian plan whose hand follows `hand` (flange poses), sampled every
     /// 10 ms.
@@ -659,24 +677,7 @@ mod tests {
                 }
             })
             .collect();
-        Plan {
-            space: Space::Cartesian,
-            dt,
-            times,
-            names: Vec::new(),
-            position,
-            velocity_names: Vec::new(),
-            velocity,
-            acceleration_names: Vec::new(),
-            acceleration: Vec::new(),
-            subtask_starts: vec![0],
-            setpoints: None,
-            activity: None,
-            selection: None,
-            path_bend_m: None,
-            time_scale: Vec::new(),
-            joint_space_subtasks: Vec::new(),
-        }
+        Plan::one_cartesian_subtask(dt, times, position, velocity)
     }
 
     fn subtask(i: usize) -> SubtaskRef {
@@ -719,21 +720,8 @@ mod tests {
             })
             .collect();
         let plan = plan_along(&hand);
-        let seed: [f64; 7] = std::array::from_fn(|j| posture[j][0]);
         let ik = IkConfig::default();
-        let s = solve(
-            &plan,
-            &seed,
-            Some(&posture),
-            &ik,
-            &InJoints {
-                where_unreachable: true,
-                subtasks: &[],
-                tight: &[],
-            },
-            subtask,
-        )
-        .unwrap();
+        let s = solve_pulled_to(&plan, &posture, &ik);
         assert_eq!(s.joint_space_subtasks, vec![0]);
         for k in 0..n {
             limits
@@ -774,21 +762,8 @@ mod tests {
             })
             .collect();
         let plan = plan_along(&hand);
-        let seed: [f64; 7] = std::array::from_fn(|j| posture[j][0]);
         let ik = IkConfig::default();
-        let s = solve(
-            &plan,
-            &seed,
-            Some(&posture),
-            &ik,
-            &InJoints {
-                where_unreachable: true,
-                subtasks: &[],
-                tight: &[],
-            },
-            subtask,
-        )
-        .unwrap();
+        let s = solve_pulled_to(&plan, &posture, &ik);
         assert_eq!(s.joint_space_subtasks, vec![0]);
         let end = forward(&s.at(n - 1));
         let e = pose_error(&pose_at(&plan, n - 1), &end);

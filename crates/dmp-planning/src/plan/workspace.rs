@@ -144,7 +144,6 @@ fn bump(plan: &mut Plan, centre: usize, reach: (usize, usize), by: Vector3<f64>)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Space;
     use dmp_core::kinematics::FLANGE_M;
     use nalgebra::UnitQuaternion;
 
@@ -178,24 +177,8 @@ mod tests {
                 c.push(0.0);
             }
         }
-        Plan {
-            space: Space::Cartesian,
-            dt,
-            times: (0..n).map(|k| k as f64 * dt).collect(),
-            names: Vec::new(),
-            position,
-            velocity_names: Vec::new(),
-            velocity,
-            acceleration_names: Vec::new(),
-            acceleration: Vec::new(),
-            subtask_starts: vec![0],
-            setpoints: None,
-            activity: None,
-            selection: None,
-            path_bend_m: None,
-            time_scale: Vec::new(),
-            joint_space_subtasks: Vec::new(),
-        }
+        let times = (0..n).map(|k| k as f64 * dt).collect();
+        Plan::one_cartesian_subtask(dt, times, position, velocity)
     }
 
     #[test]
