@@ -11,6 +11,7 @@ pub mod audit_chain;
 pub mod blob;
 pub mod cache;
 pub mod migrate;
+pub mod migrations;
 pub mod postgres;
 pub mod read_audit;
 pub mod records;

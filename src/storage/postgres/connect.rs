@@ -4,12 +4,11 @@
 
 use super::PostgresConfig;
 use crate::storage::{Result, StorageError};
-use sqlx::migrate::Migrator;
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use sqlx::{Connection, Executor, PgConnection, PgPool, Row};
 use std::time::Duration;
 
-pub static MIGRATOR: Migrator = sqlx::migrate!("./migrations/postgres");
+pub use crate::storage::migrations::POSTGRES as MIGRATOR;
 
 /// The role the service's queries run as (created by the first migration).
 pub const APP_ROLE: &str = "dmp_app";

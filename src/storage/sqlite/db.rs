@@ -12,9 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 use tokio::sync::{Mutex, MutexGuard};
 
-pub static DEPLOYMENT: Migrator = sqlx::migrate!("./migrations/deployment");
-pub static CATALOG: Migrator = sqlx::migrate!("./migrations/catalog");
-pub static PATIENT: Migrator = sqlx::migrate!("./migrations/patient");
+pub use crate::storage::migrations::{CATALOG, DEPLOYMENT, PATIENT};
 
 pub struct Db {
     pub pool: SqlitePool,
