@@ -7,8 +7,9 @@
 # be refused with a 4xx.
 #
 # With DMP_TEST_POSTGRES_URL (a PostgreSQL superuser's URL, as for the tests) the same run
-# follows on PostgreSQL: a scratch database owned by an ordinary role that applies the schema
-# (`dmp-planner schema`), served by a login that is only a member of dmp_app (needs psql).
+# goes on at the same time on PostgreSQL: a scratch database owned by an ordinary role that
+# applies the schema (`dmp-planner schema`), served by a login that is only a member of
+# dmp_app (needs psql).
 #
 #   .ci/schemathesis.sh                 # builds and uses the debug binary
 #   DMP_BIN=target/release/dmp-planner .ci/schemathesis.sh
@@ -67,10 +68,12 @@ SQL
   pgurl="postgres://dmp_st_service:dmp-st-service@$hostport/$pgdb"
 }
 
-# The whole run against one backend: `fuzz <name> [serve options]`; a failed check sets
-# status (the set-up failing stops the script).
+# The whole run against one backend: `fuzz <name> [serve options]`; a failed check makes it
+# return 1 (the set-up failing ends it at once).
 fuzz() {
 local backend=$1; shift
+local work="$work/$backend"
+mkdir -p "$work"
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
 base="http://127.0.0.1:$port"
 admin="st-admin-$(python3 -c 'import secrets; print(secrets.token_hex(24))')"
@@ -137,21 +140,39 @@ run "$clinician" --exclude-tag operators --exclude-operation-id erasePatient || 
 echo "== schemathesis ($backend): clinician key, erasure last"
 run "$clinician" --include-operation-id erasePatient || failed=1
 if [ $failed -ne 0 ]; then
-  status=1
   echo "--- server log ($backend, tail)"
   tail -n 50 "$work/server.log"
 fi
 kill "$server" 2>/dev/null || true
 wait "$server" 2>/dev/null || true
 server=
+return $failed
 }
 
-status=0
-for backend in $(echo "${ST_BACKENDS:-sqlite${DMP_TEST_POSTGRES_URL:+,postgres}}" | tr ',' ' '); do
+# The backends are fuzzed side by side (each its own server, data and log, printed in order
+# afterwards): schemathesis and the service each keep about one core busy.
+backends=$(echo "${ST_BACKENDS:-sqlite${DMP_TEST_POSTGRES_URL:+,postgres}}" | tr ',' ' ')
+pids=()
+for backend in $backends; do
   case $backend in
-    sqlite) fuzz sqlite ;;
-    postgres) postgres_database; fuzz postgres --database-url "$pgurl" --no-migrate ;;
+    sqlite) ;;
+    postgres) postgres_database ;;
     *) echo "ST_BACKENDS: unknown backend $backend (sqlite, postgres)" >&2; exit 2 ;;
   esac
+  (
+    trap 'kill "$server" 2>/dev/null || true' EXIT
+    case $backend in
+      sqlite) fuzz sqlite ;;
+      postgres) fuzz postgres --database-url "$pgurl" --no-migrate ;;
+    esac
+  ) >"$work/$backend.log" 2>&1 &
+  pids+=($!)
+done
+status=0
+i=0
+for backend in $backends; do
+  wait "${pids[$i]}" || status=1
+  cat "$work/$backend.log"
+  i=$((i + 1))
 done
 exit $status
