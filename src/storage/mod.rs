@@ -10,14 +10,17 @@
 pub mod audit_chain;
 pub mod blob;
 pub mod cache;
+pub mod dialect;
 pub mod migrate;
 pub mod postgres;
 pub mod read_audit;
 pub mod records;
+pub mod resources;
 pub mod robot_jobs;
 pub mod robot_links;
 pub mod rows;
 pub mod sqlite;
+pub mod statements;
 
 use async_trait::async_trait;
 use serde::{Deserialize, Serialize};
@@ -62,11 +65,38 @@ pub struct Actor {
     pub request_id: Option<String>,
 }
 
+impl Actor {
+    /// The service itself, creating the first admin key at start (no request, no key yet).
+    pub fn bootstrap() -> Actor {
+        Actor {
+            key_id: "bootstrap".into(),
+            role: Role::Admin,
+            request_id: None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Clinic {
     pub id: Uuid,
     pub name: String,
     pub created_at: String,
+}
+
+impl Clinic {
+    /// A new clinic, with a new id, created now.
+    pub fn new(name: &str) -> Clinic {
+        Clinic {
+            id: Uuid::new_v4(),
+            name: name.to_string(),
+            created_at: now(),
+        }
+    }
+
+    /// Why a clinic cannot be named `name`: names are unique.
+    pub fn name_taken(name: &str) -> StorageError {
+        StorageError::Conflict(format!("a clinic named {name:?} already exists"))
+    }
 }
 
 /// A key as listed (never its secret or hash).
@@ -86,11 +116,38 @@ pub struct StoredKey {
     pub hash: Vec<u8>,
 }
 
+impl StoredKey {
+    /// A new key, created now and not revoked.
+    pub fn new(id: &str, role: Role, label: &str, hash: &[u8]) -> StoredKey {
+        StoredKey {
+            record: KeyRecord {
+                id: id.to_string(),
+                role,
+                label: label.to_string(),
+                created_at: now(),
+                revoked_at: None,
+            },
+            hash: hash.to_vec(),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Patient {
     pub id: Uuid,
     pub label: String,
     pub created_at: String,
+}
+
+impl Patient {
+    /// A new patient, with a new id, created now.
+    pub fn new(label: &str) -> Patient {
+        Patient {
+            id: Uuid::new_v4(),
+            label: label.to_string(),
+            created_at: now(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -112,6 +169,75 @@ pub use dmp_planning::model::{
     Boundaries, Demonstration, DimensionModel, LearnedModel, RawTrial, Space, SpaceModel,
     StoredModel, SubtaskModel,
 };
+
+/// What a model to store was learned from.
+#[derive(Debug, Clone, Copy)]
+pub enum LearnedFrom<'a> {
+    /// A demonstration uploaded with it, stored in the same write.
+    Upload(&'a Demonstration),
+    /// A demonstration stored before, of the same task (a relearn).
+    Stored(Uuid),
+}
+
+/// A model to store as the newest primitive of `task` ([`Demonstrations`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ModelWrite<'a> {
+    pub task: &'a str,
+    pub from: LearnedFrom<'a>,
+    pub model: &'a LearnedModel,
+}
+
+impl<'a> ModelWrite<'a> {
+    pub fn upload(demo: &'a Demonstration, model: &'a LearnedModel) -> ModelWrite<'a> {
+        ModelWrite {
+            task: &demo.task,
+            from: LearnedFrom::Upload(demo),
+            model,
+        }
+    }
+
+    pub fn relearn(task: &'a str, demonstration: Uuid, model: &'a LearnedModel) -> ModelWrite<'a> {
+        ModelWrite {
+            task,
+            from: LearnedFrom::Stored(demonstration),
+            model,
+        }
+    }
+
+    pub fn demonstration_id(&self) -> Uuid {
+        match self.from {
+            LearnedFrom::Upload(d) => d.id,
+            LearnedFrom::Stored(id) => id,
+        }
+    }
+
+    /// The audit row's action: `create` for an upload, `relearn` for a relearn.
+    pub fn action(&self) -> &'static str {
+        match self.from {
+            LearnedFrom::Upload(_) => "create",
+            LearnedFrom::Stored(_) => "relearn",
+        }
+    }
+
+    /// The audit row's resource and detail once the model is primitive `primitive` of
+    /// patient `patient`.
+    pub fn audited(&self, patient: Uuid, primitive: Uuid) -> (String, String) {
+        let detail = resources::model_detail(primitive, self.demonstration_id(), self.model);
+        (resources::task(patient, self.task), detail)
+    }
+
+    /// The model as stored, primitive `primitive_id` created at `created_at`.
+    pub fn stored(&self, primitive_id: Uuid, created_at: String) -> StoredModel {
+        StoredModel {
+            primitive_id,
+            demonstration_id: self.demonstration_id(),
+            task: self.task.to_string(),
+            created_at,
+            model: self.model.clone(),
+            derived: Default::default(),
+        }
+    }
+}
 
 #[derive(Debug, Clone, Serialize)]
 pub struct TaskListing {
@@ -187,6 +313,27 @@ pub struct Execution {
     pub created_at: String,
     pub outcome: Outcome,
     pub notes: Option<String>,
+}
+
+impl Execution {
+    /// Execution `id` of `task` with `primitive_id` (the task's current primitive, if it has
+    /// one), reported now.
+    pub fn new(
+        id: Uuid,
+        task: &str,
+        primitive_id: Option<Uuid>,
+        outcome: Outcome,
+        notes: Option<String>,
+    ) -> Execution {
+        Execution {
+            id,
+            task: task.to_string(),
+            primitive_id,
+            created_at: now(),
+            outcome,
+            notes,
+        }
+    }
 }
 
 /// What a lookup did not find.
@@ -486,9 +633,7 @@ pub trait RobotJobs: Send + Sync + 'static {
         clinic: Uuid,
         id: Uuid,
         patch: robot_jobs::JobPatch,
-        check: &(dyn for<'j> Fn(&'j robot_jobs::RobotJob) -> std::result::Result<(), String>
-              + Send
-              + Sync),
+        check: &robot_jobs::JobCheck,
         history: Option<(Outcome, Option<String>)>,
     ) -> Result<robot_jobs::RobotJob>;
 }

@@ -136,6 +136,9 @@ pub struct RobotJob {
     pub marks: Vec<f64>,
 }
 
+/// What decides whether a job may change as it is: `Err` with the reason it may not.
+pub type JobCheck = dyn for<'j> Fn(&'j RobotJob) -> std::result::Result<(), String> + Send + Sync;
+
 /// A change to a job; `None` leaves a field as it is.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct JobPatch {
@@ -156,6 +159,21 @@ pub struct JobPatch {
 }
 
 impl JobPatch {
+    /// Change `j` as this patch says if `check` accepts it as it is (a refusal is a
+    /// `Conflict`), stamped as updated now. Returns the audit detail of the change of state
+    /// (`before -> after`), `None` if the state stayed (progress is not audited).
+    pub fn apply_checked(
+        &self,
+        j: &mut RobotJob,
+        check: &JobCheck,
+    ) -> crate::storage::Result<Option<String>> {
+        check(j).map_err(crate::storage::StorageError::Conflict)?;
+        let before = j.state;
+        self.apply(j);
+        j.updated_at = crate::storage::now();
+        Ok((j.state != before).then(|| format!("{before} -> {}", j.state)))
+    }
+
     /// Change `j` as this patch says.
     pub fn apply(&self, j: &mut RobotJob) {
         if let Some(v) = self.state {

@@ -1,10 +1,11 @@
 //! How each stored type is laid out in columns, once for both backends: which columns a row
 //! has, in which order, and how a value becomes column values and back. The backends keep
-//! only their SQL (tables, keys, placeholders, order) and the driver glue: reading a column
-//! of a row ([`StoredRow`]) and binding a [`Value`]. Both hold the same columns; they differ in
-//! how a column is typed (an id is TEXT on SQLite, `uuid` on PostgreSQL; a flag an INTEGER or
-//! a `boolean`), which the glue absorbs. So a row written by one backend reads the same from
-//! the other, which `dmp-planner migrate` and the PostgreSQL export rely on.
+//! only their SQL (tables, keys, placeholders, order); reading a column of a row
+//! ([`StoredRow`]) and binding a [`Value`] is [`crate::storage::dialect`]'s, also once. Both
+//! hold the same columns; they differ in how a column is typed (an id is TEXT on SQLite,
+//! `uuid` on PostgreSQL; a flag an INTEGER or a `boolean`), which the dialect absorbs. So a
+//! row written by one backend reads the same from the other, which `dmp-planner migrate` and
+//! the PostgreSQL export rely on.
 
 use crate::storage::records::PrimitiveRecord;
 use crate::storage::robot_jobs::{marks_from_column, marks_to_column, JobKind, JobState, RobotJob};
@@ -64,8 +65,8 @@ fn count(n: u64, what: &str) -> Result<Value<'static>> {
         .map_err(|_| StorageError::Invalid(format!("{what} {n} is out of range")))
 }
 
-/// Reading the columns of a fetched row, by position. A backend implements the `opt_*`
-/// readers for its driver; a NULL where the schema has none is a malformed row.
+/// Reading the columns of a fetched row, by position. The `opt_*` readers are the driver's
+/// ([`crate::storage::dialect`]); a NULL where the schema has none is a malformed row.
 pub trait StoredRow {
     fn opt_text(&self, i: usize) -> Result<Option<String>>;
     fn opt_int(&self, i: usize) -> Result<Option<i64>>;

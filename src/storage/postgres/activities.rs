@@ -2,19 +2,16 @@
 //! function runs inside a clinic transaction ([`super::tx`]) and names the clinic as well.
 
 use super::audit::{self, Log};
-use super::glue::{bind, params};
+use super::glue::{self, bind};
 use crate::storage::rows::{self, ACTIVITY_COLUMNS};
-use crate::storage::Missing;
 use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
+use crate::storage::{resources, Missing};
 use sqlx::PgConnection;
 use uuid::Uuid;
 
 /// Insert a definition as it was, times included (for `dmp-planner migrate`).
 pub async fn insert(conn: &mut PgConnection, clinic: Uuid, a: &ActivityRecord) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO activities (clinic_id, {ACTIVITY_COLUMNS}) VALUES ($1, {})",
-        params(2, 4)
-    );
+    let sql = glue::insert("activities", &format!("clinic_id, {ACTIVITY_COLUMNS}"));
     bind(sqlx::query(&sql).bind(clinic), rows::activity_values(a))
         .execute(conn)
         .await?;
@@ -29,7 +26,6 @@ pub async fn put(
     name: &str,
     definition: &serde_json::Value,
 ) -> Result<(ActivityRecord, bool)> {
-    let at = now();
     let existed: Option<String> = sqlx::query_scalar(
         "SELECT created_at FROM activities WHERE clinic_id = $1 AND name = $2 FOR UPDATE",
     )
@@ -37,16 +33,16 @@ pub async fn put(
     .bind(name)
     .fetch_optional(&mut *conn)
     .await?;
-    let written = sqlx::query(
-        "INSERT INTO activities (clinic_id, name, definition, created_at, updated_at) \
-         VALUES ($1, $2, $3, $4, $4) \
-         ON CONFLICT (clinic_id, name) DO UPDATE SET definition = excluded.definition, \
-         updated_at = excluded.updated_at",
+    let (record, created) = ActivityRecord::written(name, definition, existed, now());
+    let sql = format!(
+        "{} ON CONFLICT (clinic_id, name) DO UPDATE SET {}",
+        glue::insert("activities", &format!("clinic_id, {ACTIVITY_COLUMNS}")),
+        rows::set_excluded("definition, updated_at")
+    );
+    let written = bind(
+        sqlx::query(&sql).bind(clinic),
+        rows::activity_values(&record),
     )
-    .bind(clinic)
-    .bind(name)
-    .bind(definition.to_string())
-    .bind(&at)
     .execute(&mut *conn)
     .await;
     match written {
@@ -55,17 +51,10 @@ pub async fn put(
         }
         other => other?,
     };
-    let created = existed.is_none();
-    audit::append(
-        conn,
-        Log::Clinic(clinic),
-        actor,
-        if created { "create" } else { "update" },
-        &format!("activities/{name}"),
-        None,
-    )
-    .await?;
-    Ok(ActivityRecord::written(name, definition, existed, at))
+    let action = if created { "create" } else { "update" };
+    let (log, resource) = (Log::Clinic(clinic), resources::activity(name));
+    audit::append(conn, log, actor, action, &resource, None).await?;
+    Ok((record, created))
 }
 
 pub async fn get(conn: &mut PgConnection, clinic: Uuid, name: &str) -> Result<ActivityRecord> {

@@ -1,6 +1,6 @@
 //! Key rows: admin keys (deployment) and clinic keys (under row-level security).
 
-use super::glue::{bind, params};
+use super::glue::{bind, insert};
 use crate::storage::rows::{self, ADMIN_KEY_COLUMNS, KEY_COLUMNS};
 use crate::storage::{Result, StoredKey};
 use sqlx::PgConnection;
@@ -10,17 +10,6 @@ pub async fn find_admin(conn: &mut PgConnection, id: &str) -> Result<Option<Stor
     let sql = format!("SELECT {ADMIN_KEY_COLUMNS} FROM admin_keys WHERE id = $1");
     let row = sqlx::query(&sql).bind(id).fetch_optional(conn).await?;
     row.as_ref().map(rows::admin_key).transpose()
-}
-
-pub async fn insert_admin(conn: &mut PgConnection, key: &StoredKey) -> Result<bool> {
-    let sql = format!(
-        "INSERT INTO admin_keys ({ADMIN_KEY_COLUMNS}) VALUES ({}) ON CONFLICT (id) DO NOTHING",
-        params(1, 5)
-    );
-    let done = bind(sqlx::query(&sql), rows::admin_key_values(key))
-        .execute(conn)
-        .await?;
-    Ok(done.rows_affected() == 1)
 }
 
 pub async fn all_admin(conn: &mut PgConnection) -> Result<Vec<StoredKey>> {
@@ -44,10 +33,7 @@ pub async fn find_clinic(
 }
 
 pub async fn insert_clinic(conn: &mut PgConnection, clinic: Uuid, key: &StoredKey) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO keys (clinic_id, {KEY_COLUMNS}) VALUES ($1, {})",
-        params(2, 6)
-    );
+    let sql = insert("keys", &format!("clinic_id, {KEY_COLUMNS}"));
     bind(sqlx::query(&sql).bind(clinic), rows::key_values(key))
         .execute(conn)
         .await?;

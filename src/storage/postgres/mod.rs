@@ -35,18 +35,15 @@ mod robot_links;
 pub mod tx;
 
 use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
-use crate::storage::prelude::*;
 use crate::storage::read_audit::ReadAudit;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
-use crate::storage::robot_jobs::{JobPatch, RobotJob};
+use crate::storage::resources;
+use crate::storage::robot_jobs::{JobCheck, JobPatch, RobotJob};
+use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
 use crate::storage::sqlite::records::write_patient_file;
-use crate::storage::Missing;
-use crate::storage::{
-    now, ActivityRecord, Actor, AuditEntry, Clinic, Demonstration, Execution, KeyRecord,
-    LearnedModel, Outcome, Patient, Result, Role, Storage, StorageError, StoredKey, StoredModel,
-    TaskListing,
-};
+use crate::storage::statements::insert_admin_key;
+use crate::storage::*;
 use async_trait::async_trait;
 use audit::Log;
 use changes::{Change, Changes, Invalidate};
@@ -201,70 +198,47 @@ impl PostgresStorage {
             .ok_or(StorageError::NotFound(Missing::Clinic))
     }
 
-    async fn append_clinic_audit(
-        &self,
-        clinic: Uuid,
-        actor: &Actor,
-        action: &str,
-        resource: &str,
-    ) -> Result<()> {
-        let mut tx = self.begin(clinic, Mode::Write).await?;
-        audit::append(&mut tx, Log::Clinic(clinic), actor, action, resource, None).await?;
+    /// The audit row of an export of patient `s`.
+    async fn audit_export(&self, actor: &Actor, s: Scope) -> Result<()> {
+        let mut tx = self.begin(s.clinic, Mode::Write).await?;
+        let resource = resources::patient(s.patient);
+        audit::append(
+            &mut tx,
+            Log::Clinic(s.clinic),
+            actor,
+            "export",
+            &resource,
+            None,
+        )
+        .await?;
         Ok(tx.commit().await?)
     }
 
     /// Store a model (and, for an upload, its demonstration) with its audit row, under the
     /// patient's write lock.
-    #[allow(clippy::too_many_arguments)] // private; each argument is one fact of the write
-    async fn store_model(
-        &self,
-        actor: &Actor,
-        s: Scope,
-        task: &str,
-        new_demo: Option<&Demonstration>,
-        demonstration: Uuid,
-        model: &LearnedModel,
-        action: &str,
-    ) -> Result<StoredModel> {
+    async fn store_model(&self, actor: &Actor, s: Scope, w: ModelWrite<'_>) -> Result<StoredModel> {
         let (mut tx, pending) = self.begin_change(s.clinic).await?;
         patient::lock(&mut tx, s).await?;
-        match new_demo {
-            Some(d) => patient::insert_demonstration(&mut tx, s, d).await?,
-            None => match patient::demonstration_task(&mut tx, s, demonstration).await? {
-                Some(t) if t == task => {}
+        match w.from {
+            LearnedFrom::Upload(d) => patient::insert_demonstration(&mut tx, s, d).await?,
+            LearnedFrom::Stored(id) => match patient::demonstration_task(&mut tx, s, id).await? {
+                Some(t) if t == w.task => {}
                 _ => return Err(StorageError::NotFound(Missing::Demonstration)),
             },
         }
         let (primitive_id, created_at) =
-            patient::insert_model(&mut tx, s, task, demonstration, model).await?;
-        let detail = format!(
-            "{{\"primitive\":\"{primitive_id}\",\"demonstration\":\"{demonstration}\",\"parameter_bytes\":{}}}",
-            model.parameter_bytes()
-        );
-        audit::append(
-            &mut tx,
-            Log::Clinic(s.clinic),
-            actor,
-            action,
-            &format!("patients/{}/tasks/{task}", s.patient),
-            Some(&detail),
-        )
-        .await?;
+            patient::insert_model(&mut tx, s, w.task, w.demonstration_id(), w.model).await?;
+        let (resource, detail) = w.audited(s.patient, primitive_id);
+        let log = Log::Clinic(s.clinic);
+        audit::append(&mut tx, log, actor, w.action(), &resource, Some(&detail)).await?;
         tx.commit().await?;
         let change = Change::Model {
             clinic: s.clinic,
             patient: s.patient,
-            task: task.to_string(),
+            task: w.task.to_string(),
         };
         self.changed(pending, change).await;
-        Ok(StoredModel {
-            primitive_id,
-            demonstration_id: demonstration,
-            task: task.to_string(),
-            created_at,
-            model: model.clone(),
-            derived: Default::default(),
-        })
+        Ok(w.stored(primitive_id, created_at))
     }
 
     // --- whole records, for `dmp-planner migrate` and its checks --------------------------
@@ -324,32 +298,11 @@ impl Operators for PostgresStorage {
 
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool> {
         let mut tx = tx::begin_deployment(&self.pool).await?;
-        let key = StoredKey {
-            record: KeyRecord {
-                id: key_id.to_string(),
-                role: Role::Admin,
-                label: label.to_string(),
-                created_at: now(),
-                revoked_at: None,
-            },
-            hash: hash.to_vec(),
-        };
-        let inserted = keys::insert_admin(&mut tx, &key).await?;
+        let key = StoredKey::new(key_id, Role::Admin, label, hash);
+        let inserted = insert_admin_key(&mut *tx, &key).await?;
         if inserted {
-            let system = Actor {
-                key_id: "bootstrap".into(),
-                role: Role::Admin,
-                request_id: None,
-            };
-            audit::append(
-                &mut tx,
-                Log::Operators,
-                &system,
-                "create",
-                &format!("admin-keys/{key_id}"),
-                None,
-            )
-            .await?;
+            let (system, resource) = (Actor::bootstrap(), resources::admin_key(key_id));
+            audit::append(&mut tx, Log::Operators, &system, "create", &resource, None).await?;
         }
         tx.commit().await?;
         Ok(inserted)
@@ -370,33 +323,25 @@ impl Operators for PostgresStorage {
 
     async fn create_clinic(&self, actor: &Actor, name: &str) -> Result<Clinic> {
         self.check_open()?;
-        let clinic = Clinic {
-            id: Uuid::new_v4(),
-            name: name.to_string(),
-            created_at: now(),
-        };
+        let clinic = Clinic::new(name);
         let mut tx = tx::begin_deployment(&self.pool).await?;
-        let inserted =
-            sqlx::query("INSERT INTO clinics (id, name, created_at) VALUES ($1, $2, $3)")
-                .bind(clinic.id)
-                .bind(&clinic.name)
-                .bind(&clinic.created_at)
-                .execute(&mut *tx)
-                .await;
+        let sql = glue::insert("clinics", CLINIC_COLUMNS);
+        let inserted = glue::bind(sqlx::query(&sql), rows::clinic_values(&clinic))
+            .execute(&mut *tx)
+            .await;
         match inserted {
             Err(sqlx::Error::Database(d)) if d.is_unique_violation() => {
-                return Err(StorageError::Conflict(format!(
-                    "a clinic named {name:?} already exists"
-                )))
+                return Err(Clinic::name_taken(name))
             }
             other => other?,
         };
+        let resource = resources::clinic(clinic.id);
         audit::append(
             &mut tx,
             Log::Operators,
             actor,
             "create",
-            &format!("clinics/{}", clinic.id),
+            &resource,
             Some(name),
         )
         .await?;
@@ -430,25 +375,17 @@ impl Operators for PostgresStorage {
         role: Role,
         label: &str,
     ) -> Result<KeyRecord> {
-        let key = StoredKey {
-            record: KeyRecord {
-                id: key_id.to_string(),
-                role,
-                label: label.to_string(),
-                created_at: now(),
-                revoked_at: None,
-            },
-            hash: hash.to_vec(),
-        };
+        let key = StoredKey::new(key_id, role, label, hash);
         let mut tx = self.begin(clinic, Mode::Write).await?;
         Self::clinic_known(&mut tx, clinic).await?;
         keys::insert_clinic(&mut tx, clinic, &key).await?;
+        let (log, resource) = (Log::Clinic(clinic), resources::key(key_id));
         audit::append(
             &mut tx,
-            Log::Clinic(clinic),
+            log,
             actor,
             "create",
-            &format!("keys/{key_id}"),
+            &resource,
             Some(role.as_str()),
         )
         .await?;
@@ -480,15 +417,8 @@ impl Operators for PostgresStorage {
         if done.rows_affected() == 0 {
             return Err(StorageError::NotFound(Missing::Key));
         }
-        audit::append(
-            &mut tx,
-            Log::Clinic(clinic),
-            actor,
-            "revoke",
-            &format!("keys/{key_id}"),
-            None,
-        )
-        .await?;
+        let (log, resource) = (Log::Clinic(clinic), resources::key(key_id));
+        audit::append(&mut tx, log, actor, "revoke", &resource, None).await?;
         tx.commit().await?;
         let change = Change::Key {
             clinic: Some(clinic),
@@ -522,16 +452,9 @@ impl Operators for PostgresStorage {
 #[async_trait]
 impl Patients for PostgresStorage {
     async fn create_patient(&self, actor: &Actor, clinic: Uuid, label: &str) -> Result<Patient> {
-        let p = Patient {
-            id: Uuid::new_v4(),
-            label: label.to_string(),
-            created_at: now(),
-        };
+        let p = Patient::new(label);
         let mut tx = self.begin(clinic, Mode::Write).await?;
-        let sql = format!(
-            "INSERT INTO patients (clinic_id, {PATIENT_COLUMNS}) VALUES ($1, {})",
-            glue::params(2, 3)
-        );
+        let sql = glue::insert("patients", &format!("clinic_id, {PATIENT_COLUMNS}"));
         let inserted = glue::bind(sqlx::query(&sql).bind(clinic), rows::patient_values(&p))
             .execute(&mut *tx)
             .await;
@@ -541,15 +464,8 @@ impl Patients for PostgresStorage {
             }
             other => other?,
         };
-        audit::append(
-            &mut tx,
-            Log::Clinic(clinic),
-            actor,
-            "create",
-            &format!("patients/{}", p.id),
-            None,
-        )
-        .await?;
+        let (log, resource) = (Log::Clinic(clinic), resources::patient(p.id));
+        audit::append(&mut tx, log, actor, "create", &resource, None).await?;
         tx.commit().await?;
         Ok(p)
     }
@@ -597,15 +513,8 @@ impl Patients for PostgresStorage {
         if done.rows_affected() == 0 {
             return Err(StorageError::NotFound(Missing::Patient));
         }
-        audit::append(
-            &mut tx,
-            Log::Clinic(clinic),
-            actor,
-            "erase",
-            &format!("patients/{patient}"),
-            None,
-        )
-        .await?;
+        let (log, resource) = (Log::Clinic(clinic), resources::patient(patient));
+        audit::append(&mut tx, log, actor, "erase", &resource, None).await?;
         tx.commit().await?;
         self.changed(pending, Change::Patient { clinic, patient })
             .await;
@@ -624,10 +533,7 @@ impl Patients for PostgresStorage {
         };
         let path = self.export_dir.join(format!("{}.db", Uuid::new_v4()));
         write_patient_file(&path, &records).await?;
-        let audited = self
-            .append_clinic_audit(clinic, actor, "export", &format!("patients/{patient}"))
-            .await;
-        if let Err(e) = audited {
+        if let Err(e) = self.audit_export(actor, s).await {
             let _ = tokio::fs::remove_file(&path).await;
             return Err(e);
         }
@@ -645,16 +551,8 @@ impl Demonstrations for PostgresStorage {
         demo: &Demonstration,
         model: &LearnedModel,
     ) -> Result<StoredModel> {
-        self.store_model(
-            actor,
-            scope(clinic, patient),
-            &demo.task,
-            Some(demo),
-            demo.id,
-            model,
-            "create",
-        )
-        .await
+        let w = ModelWrite::upload(demo, model);
+        self.store_model(actor, scope(clinic, patient), w).await
     }
 
     async fn store_relearned(
@@ -666,16 +564,8 @@ impl Demonstrations for PostgresStorage {
         task: &str,
         model: &LearnedModel,
     ) -> Result<StoredModel> {
-        self.store_model(
-            actor,
-            scope(clinic, patient),
-            task,
-            None,
-            demonstration,
-            model,
-            "relearn",
-        )
-        .await
+        let w = ModelWrite::relearn(task, demonstration, model);
+        self.store_model(actor, scope(clinic, patient), w).await
     }
 
     async fn latest_demonstration(
@@ -793,21 +683,19 @@ impl Executions for PostgresStorage {
         let mut tx = self.begin(clinic, Mode::Write).await?;
         patient::lock(&mut tx, s).await?;
         let primitive_id = patient::current_primitive_id(&mut tx, s, task).await?;
-        let e = Execution {
-            id: Uuid::new_v4(),
-            task: task.to_string(),
-            primitive_id: Some(primitive_id),
-            created_at: now(),
-            outcome,
-            notes: notes.map(str::to_string),
-        };
+        let notes = notes.map(str::to_string);
+        let e = Execution::new(Uuid::new_v4(), task, Some(primitive_id), outcome, notes);
         patient::insert_execution(&mut tx, s, &e).await?;
+        let (log, resource) = (
+            Log::Clinic(clinic),
+            resources::execution(patient, task, e.id),
+        );
         audit::append(
             &mut tx,
-            Log::Clinic(clinic),
+            log,
             actor,
             "create",
-            &format!("patients/{patient}/tasks/{task}/executions/{}", e.id),
+            &resource,
             Some(outcome.as_str()),
         )
         .await?;
@@ -835,21 +723,9 @@ impl RobotJobs for PostgresStorage {
     async fn create_robot_job(&self, actor: &Actor, clinic: Uuid, job: &RobotJob) -> Result<()> {
         let mut tx = self.begin(clinic, Mode::Write).await?;
         robot_jobs::insert(&mut tx, clinic, job).await?;
-        audit::append(
-            &mut tx,
-            Log::Clinic(clinic),
-            actor,
-            "create",
-            &format!(
-                "patients/{}/tasks/{}/{}s/{}",
-                job.patient_id,
-                job.task,
-                job.kind.as_str(),
-                job.id
-            ),
-            Some(&format!("robot {}", job.robot)),
-        )
-        .await?;
+        let (resource, detail) = (resources::robot_job(job), resources::robot_job_detail(job));
+        let log = Log::Clinic(clinic);
+        audit::append(&mut tx, log, actor, "create", &resource, Some(&detail)).await?;
         Ok(tx.commit().await?)
     }
 
@@ -871,7 +747,7 @@ impl RobotJobs for PostgresStorage {
         clinic: Uuid,
         id: Uuid,
         patch: JobPatch,
-        check: &(dyn for<'j> Fn(&'j RobotJob) -> std::result::Result<(), String> + Send + Sync),
+        check: &JobCheck,
         history: Option<(Outcome, Option<String>)>,
     ) -> Result<RobotJob> {
         let mut tx = self.begin(clinic, Mode::Write).await?;
@@ -887,29 +763,11 @@ impl RobotJobs for PostgresStorage {
         let mut job = robot_jobs::get(&mut tx, clinic, id, true)
             .await?
             .ok_or(StorageError::NotFound(Missing::Execution))?;
-        check(&job).map_err(StorageError::Conflict)?;
-        let before = job.state;
-        patch.apply(&mut job);
-        job.updated_at = now();
+        let change = patch.apply_checked(&mut job, check)?;
         robot_jobs::update(&mut tx, clinic, &job).await?;
-        let resource = format!(
-            "patients/{}/tasks/{}/{}s/{}",
-            job.patient_id,
-            job.task,
-            job.kind.as_str(),
-            id
-        );
-        if job.state != before {
-            let change = format!("{before} -> {}", job.state);
-            audit::append(
-                &mut tx,
-                Log::Clinic(clinic),
-                actor,
-                "update",
-                &resource,
-                Some(&change),
-            )
-            .await?;
+        if let Some(change) = change {
+            let (log, resource) = (Log::Clinic(clinic), resources::robot_job(&job));
+            audit::append(&mut tx, log, actor, "update", &resource, Some(&change)).await?;
         }
         if let Some((outcome, notes)) = history {
             let s = scope(clinic, job.patient_id);
@@ -918,14 +776,7 @@ impl RobotJobs for PostgresStorage {
                 Err(StorageError::NotFound(_)) => None,
                 Err(e) => return Err(e),
             };
-            let e = Execution {
-                id,
-                task: job.task.clone(),
-                primitive_id,
-                created_at: now(),
-                outcome,
-                notes,
-            };
+            let e = Execution::new(id, &job.task, primitive_id, outcome, notes);
             patient::insert_execution(&mut tx, s, &e).await?;
         }
         tx.commit().await?;
@@ -935,22 +786,13 @@ impl RobotJobs for PostgresStorage {
 
 #[async_trait]
 impl RobotLinks for PostgresStorage {
-    async fn put_robot_link(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-        link: &crate::storage::robot_links::StoredLink,
-    ) -> Result<()> {
+    async fn put_robot_link(&self, clinic: Uuid, robot: &str, link: &StoredLink) -> Result<()> {
         let mut tx = self.begin(clinic, Mode::Write).await?;
         robot_links::put(&mut tx, clinic, robot, link).await?;
         Ok(tx.commit().await?)
     }
 
-    async fn get_robot_link(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-    ) -> Result<Option<crate::storage::robot_links::StoredLink>> {
+    async fn get_robot_link(&self, clinic: Uuid, robot: &str) -> Result<Option<StoredLink>> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
         robot_links::get(&mut tx, clinic, robot).await
     }

@@ -3,7 +3,7 @@
 //! SQLite patient file, each keyed by (clinic, patient) first. Every function runs inside a
 //! clinic transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
-use super::glue::{bind, params};
+use super::glue::{self, bind};
 use crate::storage::blob;
 use crate::storage::records::PrimitiveRecord;
 use crate::storage::rows::{self, StoredRow};
@@ -21,6 +21,12 @@ use uuid::Uuid;
 pub struct Scope {
     pub clinic: Uuid,
     pub patient: Uuid,
+}
+
+/// The INSERT of a row of one of the patient's tables: its clinic and patient first (bound
+/// first), then `columns`.
+fn insert_sql(table: &str, columns: &str) -> String {
+    glue::insert(table, &format!("clinic_id, patient_id, {columns}"))
 }
 
 /// Does the patient exist? Read inside the caller's transaction.
@@ -64,20 +70,12 @@ pub async fn insert_demonstration(
     s: Scope,
     demo: &Demonstration,
 ) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO demonstrations (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
-        rows::DEMONSTRATION_INSERT_COLUMNS,
-        params(3, 6)
-    );
+    let sql = insert_sql("demonstrations", rows::DEMONSTRATION_INSERT_COLUMNS);
     let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
     bind(q, rows::demonstration_values(demo)?)
         .execute(&mut *conn)
         .await?;
-    let sql = format!(
-        "INSERT INTO trials (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
-        rows::TRIAL_INSERT_COLUMNS,
-        params(3, 7)
-    );
+    let sql = insert_sql("trials", rows::TRIAL_INSERT_COLUMNS);
     for (idx, t) in demo.trials.iter().enumerate() {
         let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
         bind(q, rows::trial_values(demo.id, idx, t)?)
@@ -132,11 +130,7 @@ pub async fn insert_primitive(
     head: &PrimitiveHead<'_>,
     model: &LearnedModel,
 ) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO primitives (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
-        rows::PRIMITIVE_COLUMNS,
-        params(3, 7)
-    );
+    let sql = insert_sql("primitives", rows::PRIMITIVE_COLUMNS);
     let values = rows::primitive_values(
         head.id,
         head.task,
@@ -147,16 +141,8 @@ pub async fn insert_primitive(
     );
     let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
     bind(q, values).execute(&mut *conn).await?;
-    let subtask_sql = format!(
-        "INSERT INTO subtasks (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
-        rows::SUBTASK_INSERT_COLUMNS,
-        params(3, 4)
-    );
-    let space_sql = format!(
-        "INSERT INTO spaces (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
-        rows::SPACE_INSERT_COLUMNS,
-        params(3, 4)
-    );
+    let subtask_sql = insert_sql("subtasks", rows::SUBTASK_INSERT_COLUMNS);
+    let space_sql = insert_sql("spaces", rows::SPACE_INSERT_COLUMNS);
     for (s_idx, sub) in model.subtasks.iter().enumerate() {
         let q = sqlx::query(&subtask_sql).bind(s.clinic).bind(s.patient);
         bind(q, rows::subtask_values(head.id, s_idx, sub)?)
@@ -413,11 +399,7 @@ pub async fn list_tasks(conn: &mut PgConnection, s: Scope) -> Result<Vec<TaskLis
 }
 
 pub async fn insert_execution(conn: &mut PgConnection, s: Scope, e: &Execution) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO executions (clinic_id, patient_id, {}) VALUES ($1, $2, {})",
-        rows::EXECUTION_COLUMNS,
-        params(3, 6)
-    );
+    let sql = insert_sql("executions", rows::EXECUTION_COLUMNS);
     let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
     bind(q, rows::execution_values(e)).execute(conn).await?;
     Ok(())

@@ -5,12 +5,13 @@
 
 use super::activities;
 use super::audit::{self, Event, Log};
-use super::glue::{bind, params};
+use super::glue::{bind, insert};
 use super::keys;
 use super::patient::{self, PrimitiveHead, Scope};
 use super::robot_jobs;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
+use crate::storage::statements::insert_admin_key;
 use crate::storage::Missing;
 use crate::storage::{Actor, AuditEntry, Result, Role, StorageError};
 use sqlx::PgConnection;
@@ -48,7 +49,7 @@ pub async fn read_operators(conn: &mut PgConnection) -> Result<OperatorRecords> 
 /// Admin keys already present are kept as they are; the audit rows are appended.
 pub async fn write_operators(conn: &mut PgConnection, records: &OperatorRecords) -> Result<()> {
     for k in &records.admin_keys {
-        keys::insert_admin(conn, k).await?;
+        insert_admin_key(conn, k).await?;
     }
     append_all(conn, Log::Operators, &records.audit).await
 }
@@ -80,10 +81,7 @@ pub async fn read_clinic(conn: &mut PgConnection, clinic: Uuid) -> Result<Clinic
 /// is a conflict.
 pub async fn write_clinic(conn: &mut PgConnection, records: &ClinicRecords) -> Result<()> {
     let c = &records.clinic;
-    let sql = format!(
-        "INSERT INTO clinics ({CLINIC_COLUMNS}) VALUES ({})",
-        params(1, 3)
-    );
+    let sql = insert("clinics", CLINIC_COLUMNS);
     let inserted = bind(sqlx::query(&sql), rows::clinic_values(c))
         .execute(&mut *conn)
         .await;
@@ -99,10 +97,7 @@ pub async fn write_clinic(conn: &mut PgConnection, records: &ClinicRecords) -> R
     for k in &records.keys {
         keys::insert_clinic(conn, c.id, k).await?;
     }
-    let sql = format!(
-        "INSERT INTO patients (clinic_id, {PATIENT_COLUMNS}) VALUES ($1, {})",
-        params(2, 3)
-    );
+    let sql = insert("patients", &format!("clinic_id, {PATIENT_COLUMNS}"));
     for p in &records.patients {
         bind(sqlx::query(&sql).bind(c.id), rows::patient_values(p))
             .execute(&mut *conn)

@@ -2,7 +2,7 @@
 //! (`migrations/postgres/0002_robot_jobs.sql`). Every function runs inside a clinic
 //! transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
-use super::glue::{bind, params};
+use super::glue::{self, bind};
 use crate::storage::robot_jobs::{JobState, RobotJob};
 use crate::storage::rows::{self, JOB_COLUMNS, JOB_UPDATE_COLUMNS};
 use crate::storage::Missing;
@@ -12,10 +12,7 @@ use uuid::Uuid;
 
 /// Insert a job of `clinic`. A patient that is not (or no longer) there is `NotFound`.
 pub async fn insert(conn: &mut PgConnection, clinic: Uuid, j: &RobotJob) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO robot_jobs (clinic_id, {JOB_COLUMNS}) VALUES ($1, {})",
-        params(2, 21)
-    );
+    let sql = glue::insert("robot_jobs", &format!("clinic_id, {JOB_COLUMNS}"));
     let inserted = bind(sqlx::query(&sql).bind(clinic), rows::job_values(j)?)
         .execute(conn)
         .await;

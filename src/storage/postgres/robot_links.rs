@@ -1,7 +1,7 @@
 //! The `robot_links` table (`migrations/postgres/0005_robot_links.sql`). Every function runs
 //! inside a clinic transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
-use super::glue::{bind, params};
+use super::glue::{bind, insert};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, LINK_COLUMNS};
 use crate::storage::Result;
@@ -16,9 +16,8 @@ pub async fn put(
     link: &StoredLink,
 ) -> Result<()> {
     let sql = format!(
-        "INSERT INTO robot_links (clinic_id, robot, {LINK_COLUMNS}) VALUES ($1, $2, {}) \
-         ON CONFLICT (clinic_id, robot) DO UPDATE SET {}",
-        params(3, 2),
+        "{} ON CONFLICT (clinic_id, robot) DO UPDATE SET {}",
+        insert("robot_links", &format!("clinic_id, robot, {LINK_COLUMNS}")),
         rows::set_excluded(LINK_COLUMNS)
     );
     bind(

@@ -2,9 +2,10 @@
 
 use super::audit;
 use super::db::Db;
+use super::glue::{bind, insert};
 use crate::storage::rows::{self, ACTIVITY_COLUMNS};
-use crate::storage::Missing;
 use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
+use crate::storage::{resources, Missing};
 
 /// Create or replace `name` and append its audit row, in one transaction.
 pub async fn put(
@@ -14,33 +15,24 @@ pub async fn put(
     definition: &serde_json::Value,
 ) -> Result<(ActivityRecord, bool)> {
     let mut tx = catalog.begin_write().await?;
-    let at = now();
     let existed: Option<String> =
         sqlx::query_scalar("SELECT created_at FROM activities WHERE name = ?")
             .bind(name)
             .fetch_optional(&mut *tx.tx)
             .await?;
-    sqlx::query(
-        "INSERT INTO activities (name, definition, created_at, updated_at) VALUES (?, ?, ?, ?) \
-         ON CONFLICT (name) DO UPDATE SET definition = excluded.definition, updated_at = excluded.updated_at",
-    )
-    .bind(name)
-    .bind(definition.to_string())
-    .bind(&at)
-    .bind(&at)
-    .execute(&mut *tx.tx)
-    .await?;
-    let created = existed.is_none();
-    audit::append(
-        &mut tx.tx,
-        actor,
-        if created { "create" } else { "update" },
-        &format!("activities/{name}"),
-        None,
-    )
-    .await?;
+    let (record, created) = ActivityRecord::written(name, definition, existed, now());
+    let sql = format!(
+        "{} ON CONFLICT (name) DO UPDATE SET {}",
+        insert("activities", ACTIVITY_COLUMNS),
+        rows::set_excluded("definition, updated_at")
+    );
+    bind(sqlx::query(&sql), rows::activity_values(&record))
+        .execute(&mut *tx.tx)
+        .await?;
+    let action = if created { "create" } else { "update" };
+    audit::append(&mut tx.tx, actor, action, &resources::activity(name), None).await?;
     tx.commit().await?;
-    Ok(ActivityRecord::written(name, definition, existed, at))
+    Ok((record, created))
 }
 
 pub async fn get(catalog: &Db, name: &str) -> Result<ActivityRecord> {

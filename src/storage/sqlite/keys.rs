@@ -1,8 +1,17 @@
 //! Key rows (admin keys in the deployment database, clinic keys in each catalog).
 
+use super::glue::{bind, insert};
 use crate::storage::rows::{self, ADMIN_KEY_COLUMNS, KEY_COLUMNS};
 use crate::storage::{KeyRecord, Result, StoredKey};
-use sqlx::SqlitePool;
+use sqlx::{SqliteConnection, SqlitePool};
+
+pub async fn insert_clinic(conn: &mut SqliteConnection, key: &StoredKey) -> Result<()> {
+    let sql = insert("keys", KEY_COLUMNS);
+    bind(sqlx::query(&sql), rows::key_values(key))
+        .execute(conn)
+        .await?;
+    Ok(())
+}
 
 pub async fn find_admin(pool: &SqlitePool, id: &str) -> Result<Option<StoredKey>> {
     let sql = format!("SELECT {ADMIN_KEY_COLUMNS} FROM admin_keys WHERE id = ?");

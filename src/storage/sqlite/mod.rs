@@ -27,14 +27,12 @@ mod robot_jobs;
 mod robot_links;
 
 use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
-use crate::storage::prelude::*;
+use crate::storage::resources;
+use crate::storage::robot_jobs::{JobCheck, JobPatch, RobotJob};
+use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
-use crate::storage::Missing;
-use crate::storage::{
-    now, ActivityRecord, Actor, AuditEntry, Clinic, Demonstration, Execution, KeyRecord,
-    LearnedModel, Outcome, Patient, Result, Role, Storage, StorageError, StoredKey, StoredModel,
-    TaskListing,
-};
+use crate::storage::statements::insert_admin_key;
+use crate::storage::*;
 use async_trait::async_trait;
 use catalogs::Catalogs;
 use db::{Db, DEPLOYMENT, PATIENT};
@@ -213,66 +211,39 @@ impl SqliteStorage {
         }
     }
 
-    async fn append_clinic_audit(
-        &self,
-        clinic: Uuid,
-        actor: &Actor,
-        action: &str,
-        resource: &str,
-        detail: Option<&str>,
-    ) -> Result<()> {
+    /// The audit row of an export of `patient`, in the clinic's catalog.
+    async fn audit_export(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<()> {
         let catalog = self.catalog(clinic).await?;
         let mut tx = catalog.begin_write().await?;
-        audit::append(&mut tx.tx, actor, action, resource, detail).await?;
+        let resource = resources::patient(patient);
+        audit::append(&mut tx.tx, actor, "export", &resource, None).await?;
         tx.commit().await
     }
 
-    /// Run `change` on the patient's database and append the audit row to the catalog,
-    /// committing catalog first, then the patient file (see the module docs).
-    #[allow(clippy::too_many_arguments)] // private; each argument is one fact of the write
+    /// Write the model (and, for an upload, its demonstration) to the patient's database and
+    /// append the audit row to the catalog, committing catalog first, then the patient file
+    /// (see the module docs).
     async fn store_model(
         &self,
         actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-        new_demo: Option<&Demonstration>,
-        demonstration: Uuid,
-        model: &LearnedModel,
-        action: &str,
+        (clinic, patient): (Uuid, Uuid),
+        w: ModelWrite<'_>,
     ) -> Result<StoredModel> {
         let catalog = self.catalog(clinic).await?;
         let h = self.live_patient(clinic, patient).await?;
         let mut ptx = h.db.begin_write().await?;
-        if let Some(d) = new_demo {
+        if let LearnedFrom::Upload(d) = w.from {
             patient::insert_demonstration(&mut ptx.tx, d).await?;
         }
         let (primitive_id, created_at) =
-            patient::insert_model(&mut ptx.tx, task, demonstration, model).await?;
+            patient::insert_model(&mut ptx.tx, w.task, w.demonstration_id(), w.model).await?;
         let mut ctx = catalog.begin_write().await?;
-        let detail = format!(
-            "{{\"primitive\":\"{primitive_id}\",\"demonstration\":\"{demonstration}\",\"parameter_bytes\":{}}}",
-            model.parameter_bytes()
-        );
-        audit::append(
-            &mut ctx.tx,
-            actor,
-            action,
-            &format!("patients/{patient}/tasks/{task}"),
-            Some(&detail),
-        )
-        .await?;
+        let (resource, detail) = w.audited(patient, primitive_id);
+        audit::append(&mut ctx.tx, actor, w.action(), &resource, Some(&detail)).await?;
         ctx.commit().await?;
         ptx.commit().await?;
-        let stored = StoredModel {
-            primitive_id,
-            demonstration_id: demonstration,
-            task: task.to_string(),
-            created_at,
-            model: model.clone(),
-            derived: Default::default(),
-        };
-        let key = (clinic, patient, task.to_string());
+        let stored = w.stored(primitive_id, created_at);
+        let key = (clinic, patient, w.task.to_string());
         self.models
             .task_changed(&key, Some(Arc::new(stored.clone())));
         Ok(stored)
@@ -326,30 +297,11 @@ impl Operators for SqliteStorage {
 
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool> {
         let mut tx = self.deployment.begin_write().await?;
-        let done = sqlx::query(
-            "INSERT INTO admin_keys (id, hash, label, created_at) VALUES (?, ?, ?, ?) ON CONFLICT (id) DO NOTHING",
-        )
-        .bind(key_id)
-        .bind(hash)
-        .bind(label)
-        .bind(now())
-        .execute(&mut *tx.tx)
-        .await?;
-        let inserted = done.rows_affected() == 1;
+        let key = StoredKey::new(key_id, Role::Admin, label, hash);
+        let inserted = insert_admin_key(&mut *tx.tx, &key).await?;
         if inserted {
-            let system = Actor {
-                key_id: "bootstrap".into(),
-                role: Role::Admin,
-                request_id: None,
-            };
-            audit::append(
-                &mut tx.tx,
-                &system,
-                "create",
-                &format!("admin-keys/{key_id}"),
-                None,
-            )
-            .await?;
+            let (system, resource) = (Actor::bootstrap(), resources::admin_key(key_id));
+            audit::append(&mut tx.tx, &system, "create", &resource, None).await?;
         }
         tx.commit().await?;
         Ok(inserted)
@@ -365,34 +317,18 @@ impl Operators for SqliteStorage {
 
     async fn create_clinic(&self, actor: &Actor, name: &str) -> Result<Clinic> {
         self.check_open()?;
-        let clinic = Clinic {
-            id: Uuid::new_v4(),
-            name: name.to_string(),
-            created_at: now(),
-        };
+        let clinic = Clinic::new(name);
         let mut tx = self.deployment.begin_write().await?;
-        let inserted = sqlx::query("INSERT INTO clinics (id, name, created_at) VALUES (?, ?, ?)")
-            .bind(clinic.id.to_string())
-            .bind(&clinic.name)
-            .bind(&clinic.created_at)
+        let sql = glue::insert("clinics", CLINIC_COLUMNS);
+        let inserted = glue::bind(sqlx::query(&sql), rows::clinic_values(&clinic))
             .execute(&mut *tx.tx)
             .await;
         match inserted {
-            Err(e) if unique_violation(&e) => {
-                return Err(StorageError::Conflict(format!(
-                    "a clinic named {name:?} already exists"
-                )))
-            }
+            Err(e) if unique_violation(&e) => return Err(Clinic::name_taken(name)),
             other => other?,
         };
-        audit::append(
-            &mut tx.tx,
-            actor,
-            "create",
-            &format!("clinics/{}", clinic.id),
-            Some(name),
-        )
-        .await?;
+        let resource = resources::clinic(clinic.id);
+        audit::append(&mut tx.tx, actor, "create", &resource, Some(name)).await?;
         // Create the catalog before the clinic becomes visible, so a half-made clinic never is.
         self.catalogs.add(clinic.id);
         if let Err(e) = self.catalog(clinic.id).await {
@@ -424,32 +360,13 @@ impl Operators for SqliteStorage {
         label: &str,
     ) -> Result<KeyRecord> {
         let catalog = self.catalog(clinic).await?;
-        let record = KeyRecord {
-            id: key_id.to_string(),
-            role,
-            label: label.to_string(),
-            created_at: now(),
-            revoked_at: None,
-        };
+        let key = StoredKey::new(key_id, role, label, hash);
         let mut tx = catalog.begin_write().await?;
-        sqlx::query("INSERT INTO keys (id, hash, role, label, created_at) VALUES (?, ?, ?, ?, ?)")
-            .bind(key_id)
-            .bind(hash)
-            .bind(role.as_str())
-            .bind(label)
-            .bind(&record.created_at)
-            .execute(&mut *tx.tx)
-            .await?;
-        audit::append(
-            &mut tx.tx,
-            actor,
-            "create",
-            &format!("keys/{key_id}"),
-            Some(role.as_str()),
-        )
-        .await?;
+        keys::insert_clinic(&mut tx.tx, &key).await?;
+        let resource = resources::key(key_id);
+        audit::append(&mut tx.tx, actor, "create", &resource, Some(role.as_str())).await?;
         tx.commit().await?;
-        Ok(record)
+        Ok(key.record)
     }
 
     async fn list_keys(&self, clinic: Uuid) -> Result<Vec<KeyRecord>> {
@@ -469,7 +386,7 @@ impl Operators for SqliteStorage {
         if done.rows_affected() == 0 {
             return Err(StorageError::NotFound(Missing::Key));
         }
-        audit::append(&mut tx.tx, actor, "revoke", &format!("keys/{key_id}"), None).await?;
+        audit::append(&mut tx.tx, actor, "revoke", &resources::key(key_id), None).await?;
         tx.commit().await?;
         self.keys.remove(&(Some(clinic), key_id.to_string()));
         Ok(())
@@ -499,31 +416,18 @@ impl Operators for SqliteStorage {
 impl Patients for SqliteStorage {
     async fn create_patient(&self, actor: &Actor, clinic: Uuid, label: &str) -> Result<Patient> {
         let catalog = self.catalog(clinic).await?;
-        let p = Patient {
-            id: Uuid::new_v4(),
-            label: label.to_string(),
-            created_at: now(),
-        };
+        let p = Patient::new(label);
         let path = self.patient_path(clinic, p.id);
         // The file first (migrated), then the catalog row that makes it visible.
         let db = Db::open(&path, true, &PATIENT, 4).await?;
         let result = async {
             let mut tx = catalog.begin_write().await?;
-            let sql = format!(
-                "INSERT INTO patients ({PATIENT_COLUMNS}) VALUES ({})",
-                glue::params(3)
-            );
+            let sql = glue::insert("patients", PATIENT_COLUMNS);
             glue::bind(sqlx::query(&sql), rows::patient_values(&p))
                 .execute(&mut *tx.tx)
                 .await?;
-            audit::append(
-                &mut tx.tx,
-                actor,
-                "create",
-                &format!("patients/{}", p.id),
-                None,
-            )
-            .await?;
+            let resource = resources::patient(p.id);
+            audit::append(&mut tx.tx, actor, "create", &resource, None).await?;
             tx.commit().await
         }
         .await;
@@ -585,7 +489,7 @@ impl Patients for SqliteStorage {
             &mut tx.tx,
             actor,
             "erase",
-            &format!("patients/{patient}"),
+            &resources::patient(patient),
             None,
         )
         .await?;
@@ -609,16 +513,7 @@ impl Patients for SqliteStorage {
             .bind(tmp_str)
             .execute(&h.db.pool)
             .await?;
-        if let Err(e) = self
-            .append_clinic_audit(
-                clinic,
-                actor,
-                "export",
-                &format!("patients/{patient}"),
-                None,
-            )
-            .await
-        {
+        if let Err(e) = self.audit_export(actor, clinic, patient).await {
             let _ = tokio::fs::remove_file(&tmp).await;
             return Err(e);
         }
@@ -636,17 +531,8 @@ impl Demonstrations for SqliteStorage {
         demo: &Demonstration,
         model: &LearnedModel,
     ) -> Result<StoredModel> {
-        self.store_model(
-            actor,
-            clinic,
-            patient,
-            &demo.task,
-            Some(demo),
-            demo.id,
-            model,
-            "create",
-        )
-        .await
+        let w = ModelWrite::upload(demo, model);
+        self.store_model(actor, (clinic, patient), w).await
     }
 
     async fn store_relearned(
@@ -665,17 +551,8 @@ impl Demonstrations for SqliteStorage {
                 _ => return Err(StorageError::NotFound(Missing::Demonstration)),
             }
         }
-        self.store_model(
-            actor,
-            clinic,
-            patient,
-            task,
-            None,
-            demonstration,
-            model,
-            "relearn",
-        )
-        .await
+        let w = ModelWrite::relearn(task, demonstration, model);
+        self.store_model(actor, (clinic, patient), w).await
     }
 
     async fn latest_demonstration(
@@ -778,22 +655,17 @@ impl Executions for SqliteStorage {
             .primitive_id;
         let catalog = self.catalog(clinic).await?;
         let h = self.live_patient(clinic, patient).await?;
-        let e = Execution {
-            id: Uuid::new_v4(),
-            task: task.to_string(),
-            primitive_id: Some(primitive_id),
-            created_at: now(),
-            outcome,
-            notes: notes.map(str::to_string),
-        };
+        let notes = notes.map(str::to_string);
+        let e = Execution::new(Uuid::new_v4(), task, Some(primitive_id), outcome, notes);
         let mut ptx = h.db.begin_write().await?;
         patient::insert_execution(&mut ptx.tx, &e).await?;
         let mut ctx = catalog.begin_write().await?;
+        let resource = resources::execution(patient, task, e.id);
         audit::append(
             &mut ctx.tx,
             actor,
             "create",
-            &format!("patients/{patient}/tasks/{task}/executions/{}", e.id),
+            &resource,
             Some(outcome.as_str()),
         )
         .await?;
@@ -815,46 +687,21 @@ impl Executions for SqliteStorage {
 
 #[async_trait]
 impl RobotJobs for SqliteStorage {
-    async fn create_robot_job(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        job: &crate::storage::robot_jobs::RobotJob,
-    ) -> Result<()> {
+    async fn create_robot_job(&self, actor: &Actor, clinic: Uuid, job: &RobotJob) -> Result<()> {
         let catalog = self.catalog(clinic).await?;
         let mut tx = catalog.begin_write().await?;
         robot_jobs::insert(&mut tx.tx, job).await?;
-        audit::append(
-            &mut tx.tx,
-            actor,
-            "create",
-            &format!(
-                "patients/{}/tasks/{}/{}s/{}",
-                job.patient_id,
-                job.task,
-                job.kind.as_str(),
-                job.id
-            ),
-            Some(&format!("robot {}", job.robot)),
-        )
-        .await?;
+        let (resource, detail) = (resources::robot_job(job), resources::robot_job_detail(job));
+        audit::append(&mut tx.tx, actor, "create", &resource, Some(&detail)).await?;
         tx.commit().await
     }
 
-    async fn get_robot_job(
-        &self,
-        clinic: Uuid,
-        id: Uuid,
-    ) -> Result<crate::storage::robot_jobs::RobotJob> {
+    async fn get_robot_job(&self, clinic: Uuid, id: Uuid) -> Result<RobotJob> {
         let catalog = self.catalog(clinic).await?;
         robot_jobs::get(&catalog.pool, id).await
     }
 
-    async fn robot_work(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-    ) -> Result<Vec<crate::storage::robot_jobs::RobotJob>> {
+    async fn robot_work(&self, clinic: Uuid, robot: &str) -> Result<Vec<RobotJob>> {
         let catalog = self.catalog(clinic).await?;
         robot_jobs::active_for(&catalog.pool, robot).await
     }
@@ -864,39 +711,20 @@ impl RobotJobs for SqliteStorage {
         actor: &Actor,
         clinic: Uuid,
         id: Uuid,
-        patch: crate::storage::robot_jobs::JobPatch,
-        check: &(dyn for<'j> Fn(
-            &'j crate::storage::robot_jobs::RobotJob,
-        ) -> std::result::Result<(), String>
-              + Send
-              + Sync),
+        patch: JobPatch,
+        check: &JobCheck,
         history: Option<(Outcome, Option<String>)>,
-    ) -> Result<crate::storage::robot_jobs::RobotJob> {
+    ) -> Result<RobotJob> {
         let catalog = self.catalog(clinic).await?;
         let mut ctx = catalog.begin_write().await?;
         let mut job = robot_jobs::get_in(&mut ctx.tx, id)
             .await?
             .ok_or(StorageError::NotFound(Missing::Execution))?;
-        check(&job).map_err(StorageError::Conflict)?;
-        let before = job.state;
-        patch.apply(&mut job);
-        job.updated_at = now();
+        let change = patch.apply_checked(&mut job, check)?;
         robot_jobs::update(&mut ctx.tx, &job).await?;
-        if job.state != before {
-            audit::append(
-                &mut ctx.tx,
-                actor,
-                "update",
-                &format!(
-                    "patients/{}/tasks/{}/{}s/{}",
-                    job.patient_id,
-                    job.task,
-                    job.kind.as_str(),
-                    id
-                ),
-                Some(&format!("{before} -> {}", job.state)),
-            )
-            .await?;
+        if let Some(change) = change {
+            let resource = resources::robot_job(&job);
+            audit::append(&mut ctx.tx, actor, "update", &resource, Some(&change)).await?;
         }
         match history {
             None => ctx.commit().await?,
@@ -911,14 +739,7 @@ impl RobotJobs for SqliteStorage {
                 if !*alive {
                     return Err(StorageError::NotFound(Missing::Patient));
                 }
-                let e = Execution {
-                    id,
-                    task: job.task.clone(),
-                    primitive_id,
-                    created_at: now(),
-                    outcome,
-                    notes,
-                };
+                let e = Execution::new(id, &job.task, primitive_id, outcome, notes);
                 let mut ptx = h.db.begin_write().await?;
                 patient::insert_execution(&mut ptx.tx, &e).await?;
                 ctx.commit().await?;
@@ -931,23 +752,14 @@ impl RobotJobs for SqliteStorage {
 
 #[async_trait]
 impl RobotLinks for SqliteStorage {
-    async fn put_robot_link(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-        link: &crate::storage::robot_links::StoredLink,
-    ) -> Result<()> {
+    async fn put_robot_link(&self, clinic: Uuid, robot: &str, link: &StoredLink) -> Result<()> {
         let catalog = self.catalog(clinic).await?;
         let mut tx = catalog.begin_write().await?;
         robot_links::put(&mut tx.tx, robot, link).await?;
         tx.commit().await
     }
 
-    async fn get_robot_link(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-    ) -> Result<Option<crate::storage::robot_links::StoredLink>> {
+    async fn get_robot_link(&self, clinic: Uuid, robot: &str) -> Result<Option<StoredLink>> {
         let catalog = self.catalog(clinic).await?;
         robot_links::get(&catalog.pool, robot).await
     }

@@ -3,7 +3,7 @@
 //! `all_*` readers and [`insert_primitive`] keep ids, times and order as stored, for copies
 //! between backends ([`crate::storage::records`]).
 
-use super::glue::{bind, params};
+use super::glue::{bind, insert};
 use crate::storage::records::PrimitiveRecord;
 use crate::storage::rows::{self, StoredRow};
 use crate::storage::Missing;
@@ -15,19 +15,11 @@ use sqlx::{SqliteConnection, SqlitePool};
 use uuid::Uuid;
 
 pub async fn insert_demonstration(conn: &mut SqliteConnection, demo: &Demonstration) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO demonstrations ({}) VALUES ({})",
-        rows::DEMONSTRATION_INSERT_COLUMNS,
-        params(6)
-    );
+    let sql = insert("demonstrations", rows::DEMONSTRATION_INSERT_COLUMNS);
     bind(sqlx::query(&sql), rows::demonstration_values(demo)?)
         .execute(&mut *conn)
         .await?;
-    let sql = format!(
-        "INSERT INTO trials ({}) VALUES ({})",
-        rows::TRIAL_INSERT_COLUMNS,
-        params(7)
-    );
+    let sql = insert("trials", rows::TRIAL_INSERT_COLUMNS);
     for (idx, t) in demo.trials.iter().enumerate() {
         bind(sqlx::query(&sql), rows::trial_values(demo.id, idx, t)?)
             .execute(&mut *conn)
@@ -62,27 +54,14 @@ pub async fn insert_primitive(
     seq: i64,
     model: &LearnedModel,
 ) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO primitives ({}) VALUES ({})",
-        rows::PRIMITIVE_COLUMNS,
-        params(7)
-    );
+    let sql = insert("primitives", rows::PRIMITIVE_COLUMNS);
     let head = rows::primitive_values(id, task, demonstration, created_at, seq, model);
     bind(sqlx::query(&sql), head).execute(&mut *conn).await?;
-    let subtask_sql = format!(
-        "INSERT INTO subtasks ({}) VALUES ({})",
-        rows::SUBTASK_INSERT_COLUMNS,
-        params(4)
-    );
-    let space_sql = format!(
-        "INSERT INTO spaces ({}) VALUES ({})",
-        rows::SPACE_INSERT_COLUMNS,
-        params(4)
-    );
-    let dimension_sql = format!(
-        "INSERT INTO dimensions (primitive_id, {}) VALUES ({})",
-        rows::DIMENSION_COLUMNS,
-        params(12)
+    let subtask_sql = insert("subtasks", rows::SUBTASK_INSERT_COLUMNS);
+    let space_sql = insert("spaces", rows::SPACE_INSERT_COLUMNS);
+    let dimension_sql = insert(
+        "dimensions",
+        &format!("primitive_id, {}", rows::DIMENSION_COLUMNS),
     );
     for (s_idx, s) in model.subtasks.iter().enumerate() {
         bind(
@@ -244,11 +223,7 @@ pub async fn list_tasks(pool: &SqlitePool) -> Result<Vec<TaskListing>> {
 }
 
 pub async fn insert_execution(conn: &mut SqliteConnection, e: &Execution) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO executions ({}) VALUES ({})",
-        rows::EXECUTION_COLUMNS,
-        params(6)
-    );
+    let sql = insert("executions", rows::EXECUTION_COLUMNS);
     bind(sqlx::query(&sql), rows::execution_values(e))
         .execute(conn)
         .await?;

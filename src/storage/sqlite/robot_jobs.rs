@@ -1,6 +1,6 @@
 //! The `robot_jobs` table of a clinic catalog.
 
-use super::glue::{bind, params};
+use super::glue::{self, bind};
 use crate::storage::robot_jobs::RobotJob;
 use crate::storage::rows::{self, JOB_COLUMNS, JOB_UPDATE_COLUMNS};
 use crate::storage::Missing;
@@ -9,10 +9,7 @@ use sqlx::{SqliteConnection, SqlitePool};
 use uuid::Uuid;
 
 pub async fn insert(conn: &mut SqliteConnection, j: &RobotJob) -> Result<()> {
-    let sql = format!(
-        "INSERT INTO robot_jobs ({JOB_COLUMNS}) VALUES ({})",
-        params(21)
-    );
+    let sql = glue::insert("robot_jobs", JOB_COLUMNS);
     bind(sqlx::query(&sql), rows::job_values(j)?)
         .execute(conn)
         .await?;
@@ -20,16 +17,12 @@ pub async fn insert(conn: &mut SqliteConnection, j: &RobotJob) -> Result<()> {
 }
 
 pub async fn get(pool: &SqlitePool, id: Uuid) -> Result<RobotJob> {
-    let row = sqlx::query(&format!(
-        "SELECT {JOB_COLUMNS} FROM robot_jobs WHERE id = ?"
-    ))
-    .bind(id.to_string())
-    .fetch_optional(pool)
-    .await?
-    .ok_or(StorageError::NotFound(Missing::Execution))?;
-    rows::job(&row)
+    get_in(&mut *pool.acquire().await?, id)
+        .await?
+        .ok_or(StorageError::NotFound(Missing::Execution))
 }
 
+/// The job `id`, read on `conn` (inside a write transaction: as it is until the commit).
 pub async fn get_in(conn: &mut SqliteConnection, id: Uuid) -> Result<Option<RobotJob>> {
     let row = sqlx::query(&format!(
         "SELECT {JOB_COLUMNS} FROM robot_jobs WHERE id = ?"

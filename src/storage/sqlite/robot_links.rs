@@ -1,6 +1,6 @@
 //! The `robot_links` table of a clinic catalog (`migrations/catalog/0005_robot_links.sql`).
 
-use super::glue::{bind, params};
+use super::glue::{bind, insert};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, LINK_COLUMNS};
 use crate::storage::Result;
@@ -9,9 +9,8 @@ use sqlx::{SqliteConnection, SqlitePool};
 /// Replaces `robot`'s report.
 pub async fn put(conn: &mut SqliteConnection, robot: &str, link: &StoredLink) -> Result<()> {
     let sql = format!(
-        "INSERT INTO robot_links (robot, {LINK_COLUMNS}) VALUES (?, {}) \
-         ON CONFLICT (robot) DO UPDATE SET {}",
-        params(2),
+        "{} ON CONFLICT (robot) DO UPDATE SET {}",
+        insert("robot_links", &format!("robot, {LINK_COLUMNS}")),
         rows::set_excluded(LINK_COLUMNS)
     );
     bind(sqlx::query(&sql).bind(robot), rows::link_values(link))
