@@ -201,13 +201,12 @@ impl PostgresStorage {
     /// The audit row of an export of patient `s`.
     async fn audit_export(&self, actor: &Actor, s: Scope) -> Result<()> {
         let mut tx = self.begin(s.clinic, Mode::Write).await?;
-        let resource = resources::patient(s.patient);
         audit::append(
             &mut tx,
             Log::Clinic(s.clinic),
             actor,
             "export",
-            &resource,
+            &resources::patient(s.patient),
             None,
         )
         .await?;
@@ -335,13 +334,12 @@ impl Operators for PostgresStorage {
             }
             other => other?,
         };
-        let resource = resources::clinic(clinic.id);
         audit::append(
             &mut tx,
             Log::Operators,
             actor,
             "create",
-            &resource,
+            &resources::clinic(clinic.id),
             Some(name),
         )
         .await?;
@@ -379,13 +377,12 @@ impl Operators for PostgresStorage {
         let mut tx = self.begin(clinic, Mode::Write).await?;
         Self::clinic_known(&mut tx, clinic).await?;
         keys::insert_clinic(&mut tx, clinic, &key).await?;
-        let (log, resource) = (Log::Clinic(clinic), resources::key(key_id));
         audit::append(
             &mut tx,
-            log,
+            Log::Clinic(clinic),
             actor,
             "create",
-            &resource,
+            &resources::key(key_id),
             Some(role.as_str()),
         )
         .await?;
@@ -686,16 +683,12 @@ impl Executions for PostgresStorage {
         let notes = notes.map(str::to_string);
         let e = Execution::new(Uuid::new_v4(), task, Some(primitive_id), outcome, notes);
         patient::insert_execution(&mut tx, s, &e).await?;
-        let (log, resource) = (
-            Log::Clinic(clinic),
-            resources::execution(patient, task, e.id),
-        );
         audit::append(
             &mut tx,
-            log,
+            Log::Clinic(clinic),
             actor,
             "create",
-            &resource,
+            &resources::execution(patient, task, e.id),
             Some(outcome.as_str()),
         )
         .await?;

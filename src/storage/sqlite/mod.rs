@@ -660,12 +660,11 @@ impl Executions for SqliteStorage {
         let mut ptx = h.db.begin_write().await?;
         patient::insert_execution(&mut ptx.tx, &e).await?;
         let mut ctx = catalog.begin_write().await?;
-        let resource = resources::execution(patient, task, e.id);
         audit::append(
             &mut ctx.tx,
             actor,
             "create",
-            &resource,
+            &resources::execution(patient, task, e.id),
             Some(outcome.as_str()),
         )
         .await?;
