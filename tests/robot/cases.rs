@@ -6,6 +6,7 @@
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
 use crate::support;
+use crate::support::Expect;
 use dmp_planner::activities::{builtin, generate_trial, Scene, SyntheticConfig};
 use dmp_planner::bridge::client::ServiceLink;
 use dmp_planner::bridge::{Bridge, RemoteConfig};
@@ -103,12 +104,9 @@ async fn playback_ended(sim: &KrcSim) {
 
 /// Stops the recording at `rec_path` and waits until the bridge has uploaded it (or failed).
 async fn stop_and_wait(app: &TestApp, key: &str, rec_path: &str) -> Value {
-    let res = app
-        .post(&format!("{rec_path}/stop"), key)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    app.post(&format!("{rec_path}/stop"), key)
+        .expect_status(200)
+        .await;
     until(app, key, rec_path, 60.0, |v| {
         v["state"] == "uploaded" || v["state"] == "failed"
     })
@@ -179,17 +177,14 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
         bridge,
         sim,
     } = cell(FaultConfig::default()).await;
-    let task = format!("/v1/patients/{}/tasks/reach", s.patient);
+    let task = s.task("reach");
 
     // The therapist starts a recording; the bridge begins once it sees the KRC in MON.
-    let res = app
+    let rec = app
         .post(&format!("{task}/recordings"), &s.clinician)
         .json(&json!({ "robot": ROBOT, "max_seconds": 20, "options": { "spaces": ["joint"] } }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let rec: Value = res.json().await.unwrap();
+        .expect_json(201)
+        .await;
     let rec_path = format!("{task}/recordings/{}", rec["id"].as_str().unwrap());
     until(&app, &s.clinician, &rec_path, 10.0, |v| {
         v["state"] == "recording"
@@ -211,14 +206,11 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
 
     // Execute for an object moved by (4, -3, 2) cm.
     let (goal, target) = moved_object_goal();
-    let res = app
+    let exec = app
         .post(&format!("{task}/executions"), &s.clinician)
         .json(&json!({ "robot": ROBOT, "goal": goal }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let exec: Value = res.json().await.unwrap();
+        .expect_json(201)
+        .await;
     assert_eq!(exec["state"], "queued");
     let exec_path = format!("{task}/executions/{}", exec["id"].as_str().unwrap());
     sim.handle().request_start(); // KRL friStart
@@ -234,10 +226,8 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
     // has both, per joint (and a legend key each).
     let res = app
         .get(&format!("{exec_path}/tracking.svg"), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+        .expect_status(200)
+        .await;
     assert_eq!(
         res.headers()["content-type"],
         "image/svg+xml; charset=utf-8"
@@ -275,14 +265,7 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
     assert_eq!(stats.rejected.total(), 0);
 
     // The patient's own history has it.
-    let list: Value = app
-        .get(&format!("{task}/executions"), &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list = app.json(&format!("{task}/executions"), &s.clinician).await;
     let ids: Vec<&str> = list["executions"]
         .as_array()
         .unwrap()
@@ -334,7 +317,7 @@ async fn a_recording_with_objects_and_marks_plans_for_a_moved_glass() {
         bridge,
         sim,
     } = cell_at(FaultConfig::default(), guided.joints[0]).await;
-    let task = format!("/v1/patients/{}/tasks/drinking", s.patient);
+    let task = s.task("drinking");
     let glass = scene.objects["glass"];
 
     // Objects for a task that is no activity, objects without the activity's own, and
@@ -357,13 +340,14 @@ async fn a_recording_with_objects_and_marks_plans_for_a_moved_glass() {
             "invalid_boundaries",
         ),
     ] {
-        let res = app
-            .post(&path, &s.clinician)
-            .json(&body)
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(support::problem(res, 422).await, code, "{body}");
+        assert_eq!(
+            app.post(&path, &s.clinician)
+                .json(&body)
+                .problem_code(422)
+                .await,
+            code,
+            "{body}"
+        );
     }
     let work = get_json(&app, &s.bridge, &format!("/v1/robots/{ROBOT}/work")).await;
     assert_eq!(
@@ -371,15 +355,12 @@ async fn a_recording_with_objects_and_marks_plans_for_a_moved_glass() {
         json!([]),
         "a refused recording was queued"
     );
-    let res = app
+    let rec = app
         .post(&format!("{task}/recordings"), &s.clinician)
         .json(&json!({ "robot": ROBOT, "max_seconds": 40,
                        "objects": { "glass": [glass.x, glass.y, glass.z] } }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let rec: Value = res.json().await.unwrap();
+        .expect_json(201)
+        .await;
     let rec_path = format!("{task}/recordings/{}", rec["id"].as_str().unwrap());
     let mark = || async {
         app.post(&format!("{rec_path}/marks"), &s.clinician)
@@ -491,24 +472,18 @@ async fn a_recording_with_objects_and_marks_plans_for_a_moved_glass() {
 
 /// Uploads the support demonstration (reach and return from HOME) and starts it.
 async fn execute_uploaded(c: &Cell, duration: f64) -> String {
-    let task = format!("/v1/patients/{}/tasks/drinking", c.s.patient);
-    let res = c
-        .app
+    let task = c.s.task("drinking");
+    c.app
         .post(&format!("{task}/demonstrations"), &c.s.clinician)
         .json(&upload_json(1))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let res = c
+        .expect_status(201)
+        .await;
+    let exec = c
         .app
         .post(&format!("{task}/executions"), &c.s.clinician)
         .json(&json!({ "robot": ROBOT, "duration": duration }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    let exec: Value = res.json().await.unwrap();
+        .expect_json(201)
+        .await;
     c.sim.handle().request_start();
     format!("{task}/executions/{}", exec["id"].as_str().unwrap())
 }
@@ -594,12 +569,9 @@ async fn dropping_to_mon_mid_motion_aborts_cleanly() {
     }
     assert_safe(&r);
     // A cancel after the end is a conflict.
-    let res = app
-        .post(&format!("{path}/cancel"), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 409).await, "conflict");
+    app.post(&format!("{path}/cancel"), &s.clinician)
+        .expect_problem(409, "conflict")
+        .await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -611,13 +583,10 @@ async fn a_running_execution_is_cancelled_and_holds_position() {
         v["progress"].as_f64().unwrap_or(0.0) > 0.1
     })
     .await;
-    let res = c
-        .app
+    c.app
         .post(&format!("{path}/cancel"), &c.s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+        .expect_status(200)
+        .await;
     let done = finished(&c, &path).await;
     assert_eq!(done["state"], "cancelled", "{done}");
     let Cell { sim, bridge, .. } = c;
@@ -637,75 +606,50 @@ async fn robot_routes_check_roles_and_ids() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Roles").await;
     // The bridge's routes refuse a clinician key, and the clinician's recording route a bridge key.
-    let res = app
-        .get(&format!("/v1/robots/{ROBOT}/work"), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 403).await, "forbidden");
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/reach/recordings", s.patient),
-            &s.bridge,
-        )
-        .json(&json!({ "robot": ROBOT }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 403).await, "forbidden");
+    app.get(&format!("/v1/robots/{ROBOT}/work"), &s.clinician)
+        .expect_problem(403, "forbidden")
+        .await;
+    app.post(
+        &format!("/v1/patients/{}/tasks/reach/recordings", s.patient),
+        &s.bridge,
+    )
+    .json(&json!({ "robot": ROBOT }))
+    .expect_problem(403, "forbidden")
+    .await;
     // Unknown ids are the right 404s; a bad robot name is a 400.
-    let res = app
-        .get(
-            &format!(
-                "/v1/patients/{}/tasks/reach/executions/{}",
-                s.patient,
-                uuid::Uuid::new_v4()
-            ),
-            &s.clinician,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 404).await, "unknown_execution");
-    let res = app
-        .get("/v1/robots/LWR%201/work", &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 400).await, "invalid_parameter");
+    app.get(
+        &format!(
+            "/v1/patients/{}/tasks/reach/executions/{}",
+            s.patient,
+            uuid::Uuid::new_v4()
+        ),
+        &s.clinician,
+    )
+    .expect_problem(404, "unknown_execution")
+    .await;
+    app.get("/v1/robots/LWR%201/work", &s.bridge)
+        .expect_problem(400, "invalid_parameter")
+        .await;
     // An execution of a task that was never learned is refused before any robot hears of it.
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/reach/executions", s.patient),
-            &s.clinician,
-        )
-        .json(&json!({ "robot": ROBOT }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 404).await, "unknown_task");
-    let work: Value = app
-        .get(&format!("/v1/robots/{ROBOT}/work"), &s.bridge)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    app.post(
+        &format!("/v1/patients/{}/tasks/reach/executions", s.patient),
+        &s.clinician,
+    )
+    .json(&json!({ "robot": ROBOT }))
+    .expect_problem(404, "unknown_task")
+    .await;
+    let work = app
+        .json(&format!("/v1/robots/{ROBOT}/work"), &s.bridge)
+        .await;
     assert_eq!(work, json!({ "executions": [], "recordings": [] }));
     // A report for an execution that does not exist.
-    let res = app
-        .client
-        .put(app.url(&format!(
-            "/v1/robots/{ROBOT}/executions/{}",
-            uuid::Uuid::new_v4()
-        )))
-        .bearer_auth(&s.bridge)
-        .json(&json!({ "state": "running" }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 404).await, "unknown_execution");
+    app.put(
+        &format!("/v1/robots/{ROBOT}/executions/{}", uuid::Uuid::new_v4()),
+        &s.bridge,
+    )
+    .json(&json!({ "state": "running" }))
+    .expect_problem(404, "unknown_execution")
+    .await;
 }
 
 /// The bridge reports its link to the service as it is: monitor, then command with the
@@ -754,81 +698,64 @@ async fn marks_cut_a_recording_where_they_can_and_are_refused_where_they_cannot(
     let _real_time = serial();
     let app = spawn_app().await;
     let s = app.clinic_setup("Marks").await;
-    let task = format!("/v1/patients/{}/tasks/reach", s.patient);
+    let task = s.task("reach");
     let start = |body: Value| {
         app.post(&format!("{task}/recordings"), &s.clinician)
             .json(&body)
-            .send()
     };
     let report = |id: &str, body: Value| {
-        app.client
-            .put(app.url(&format!("/v1/robots/{ROBOT}/recordings/{id}")))
-            .bearer_auth(&s.bridge)
+        app.put(&format!("/v1/robots/{ROBOT}/recordings/{id}"), &s.bridge)
             .json(&body)
-            .send()
     };
-    let mark = |id: &str, key: &str| {
-        app.post(&format!("{task}/recordings/{id}/marks"), key)
-            .send()
-    };
+    let mark = |id: &str, key: &str| app.post(&format!("{task}/recordings/{id}/marks"), key);
 
     // A recording started with `body`, as the clinician sees it, and as the bridge reports
     // that it began.
     let started = |body: Value| async {
-        let rec: Value = start(body).await.unwrap().json().await.unwrap();
+        let rec = start(body).expect_json(201).await;
         let id = rec["id"].as_str().unwrap().to_string();
         (rec, id)
     };
     let began = |id: String| async move {
-        let res = report(&id, json!({ "state": "recording" })).await.unwrap();
-        assert_eq!(res.status(), 200);
+        report(&id, json!({ "state": "recording" }))
+            .expect_status(200)
+            .await;
     };
     // Started with its boundaries: no marks.
     let (rec, id) = started(json!({ "robot": ROBOT, "boundaries": [[0.5]] })).await;
     assert_eq!(rec["request"]["boundaries"], json!([0.5]), "{rec}");
     began(id.clone()).await;
-    assert_eq!(
-        support::problem(mark(&id, &s.clinician).await.unwrap(), 409).await,
-        "conflict"
-    );
-    let res = report(&id, json!({ "state": "failed", "reason": "test" }))
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    mark(&id, &s.clinician)
+        .expect_problem(409, "conflict")
+        .await;
+    report(&id, json!({ "state": "failed", "reason": "test" }))
+        .expect_status(200)
+        .await;
     // Two lists for the one trial of a recording.
-    let res = start(json!({ "robot": ROBOT, "boundaries": [[0.5], [0.6]] }))
-        .await
-        .unwrap();
-    assert_eq!(support::problem(res, 422).await, "invalid_boundaries");
+    start(json!({ "robot": ROBOT, "boundaries": [[0.5], [0.6]] }))
+        .expect_problem(422, "invalid_boundaries")
+        .await;
 
     let (_, id) = started(json!({ "robot": ROBOT })).await;
     // Not recording yet; and the bridge's key may not mark.
-    assert_eq!(
-        support::problem(mark(&id, &s.clinician).await.unwrap(), 409).await,
-        "conflict"
-    );
+    mark(&id, &s.clinician)
+        .expect_problem(409, "conflict")
+        .await;
     began(id.clone()).await;
-    assert_eq!(
-        support::problem(mark(&id, &s.bridge).await.unwrap(), 403).await,
-        "forbidden"
-    );
+    mark(&id, &s.bridge).expect_problem(403, "forbidden").await;
     tokio::time::sleep(Duration::from_millis(400)).await;
-    let res = mark(&id, &s.clinician).await.unwrap();
-    assert_eq!(res.status(), 200);
-    let rec: Value = res.json().await.unwrap();
+    let rec = mark(&id, &s.clinician).expect_json(200).await;
     let first = rec["marks"][0].as_f64().unwrap();
     assert!((0.4..0.55).contains(&first), "{rec}");
     assert!(rec["began_at"].is_string());
     tokio::time::sleep(Duration::from_millis(400)).await;
-    assert_eq!(mark(&id, &s.clinician).await.unwrap().status(), 200);
+    mark(&id, &s.clinician).expect_status(200).await;
     // The trial the bridge uploads lasts 0.7 s: the second mark (at 0.8 s or later) is left out.
     let (t, q) = support::trial(100.0, 0.0);
     let trial = json!({ "t": t[..71], "joints": q[..71] });
-    let res = report(&id, json!({ "state": "uploaded", "trial": trial }))
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200, "{}", res.text().await.unwrap());
-    let rec: Value = res.json().await.unwrap();
+    let rec = report(&id, json!({ "state": "uploaded", "trial": trial }))
+        .expect_json(200)
+        .await;
     assert_eq!(rec["state"], "uploaded");
     assert!(rec["detail"].as_str().unwrap().contains("1 mark"), "{rec}");
     let summary = get_json(&app, &s.clinician, &task).await;
@@ -838,8 +765,7 @@ async fn marks_cut_a_recording_where_they_can_and_are_refused_where_they_cannot(
         "{summary}"
     );
     assert_eq!(summary["subtasks"].as_array().unwrap().len(), 2);
-    assert_eq!(
-        support::problem(mark(&id, &s.clinician).await.unwrap(), 409).await,
-        "conflict"
-    );
+    mark(&id, &s.clinician)
+        .expect_problem(409, "conflict")
+        .await;
 }

@@ -1,25 +1,20 @@
 //! Roles, keys and clinic scoping.
 
-use crate::support::{problem, spawn_app, TestApp, ADMIN_KEY};
+use crate::support::{spawn_app, Expect, TestApp, ADMIN_KEY};
 use serde_json::{json, Value};
 
 #[tokio::test]
 async fn missing_wrong_and_revoked_keys_are_401() {
     let app = spawn_app().await;
-    let res = app.anonymous("/v1/patients").send().await.unwrap();
-    assert_eq!(problem(res, 401).await, "unauthorized");
-    let res = app
-        .get("/v1/patients", "dmpk_nonsense")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 401).await, "unauthorized");
-    let res = app
-        .get("/v1/clinics", "not-the-admin-key-but-long-enough-xxxxx")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 401).await, "unauthorized");
+    app.anonymous("/v1/patients")
+        .expect_problem(401, "unauthorized")
+        .await;
+    app.get("/v1/patients", "dmpk_nonsense")
+        .expect_problem(401, "unauthorized")
+        .await;
+    app.get("/v1/clinics", "not-the-admin-key-but-long-enough-xxxxx")
+        .expect_problem(401, "unauthorized")
+        .await;
 
     let clinic = app.create_clinic("Revoke").await;
     let key = app.create_key(&clinic, "clinician").await;
@@ -27,27 +22,20 @@ async fn missing_wrong_and_revoked_keys_are_401() {
         app.get("/v1/patients", &key).send().await.unwrap().status(),
         200
     );
-    let keys: Value = app
-        .get(&format!("/v1/clinics/{clinic}/keys"), ADMIN_KEY)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let keys = app
+        .json(&format!("/v1/clinics/{clinic}/keys"), ADMIN_KEY)
+        .await;
     let id = keys["keys"][0]["id"].as_str().unwrap().to_string();
     assert!(
         !keys.to_string().contains(&key),
         "a listing never shows the secret"
     );
-    let res = app
-        .delete(&format!("/v1/clinics/{clinic}/keys/{id}"), ADMIN_KEY)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 204);
-    let res = app.get("/v1/patients", &key).send().await.unwrap();
-    assert_eq!(problem(res, 401).await, "unauthorized");
+    app.delete(&format!("/v1/clinics/{clinic}/keys/{id}"), ADMIN_KEY)
+        .expect_status(204)
+        .await;
+    app.get("/v1/patients", &key)
+        .expect_problem(401, "unauthorized")
+        .await;
 }
 
 #[tokio::test]
@@ -55,41 +43,31 @@ async fn roles_are_enforced() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Roles").await;
     // The bridge plans and reports executions, nothing else.
-    let res = app.get("/v1/patients", &s.bridge).send().await.unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
-    let res = app
-        .post("/v1/patients", &s.bridge)
+    app.get("/v1/patients", &s.bridge)
+        .expect_problem(403, "forbidden")
+        .await;
+    app.post("/v1/patients", &s.bridge)
         .json(&json!({}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
-    let res = app
-        .get(&format!("/v1/patients/{}/export", s.patient), &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
+        .expect_problem(403, "forbidden")
+        .await;
+    app.get(&format!("/v1/patients/{}/export", s.patient), &s.bridge)
+        .expect_problem(403, "forbidden")
+        .await;
     // Clinicians cannot operate the deployment.
-    let res = app
-        .post("/v1/clinics", &s.clinician)
+    app.post("/v1/clinics", &s.clinician)
         .json(&json!({"name": "x"}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
+        .expect_problem(403, "forbidden")
+        .await;
     // Operators do not see patient data.
-    let res = app.get("/v1/patients", ADMIN_KEY).send().await.unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
-    let res = app
-        .get(
-            &format!("/v1/patients/{}/tasks/drinking/plan", s.patient),
-            ADMIN_KEY,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
+    app.get("/v1/patients", ADMIN_KEY)
+        .expect_problem(403, "forbidden")
+        .await;
+    app.get(
+        &format!("/v1/patients/{}/tasks/drinking/plan", s.patient),
+        ADMIN_KEY,
+    )
+    .expect_problem(403, "forbidden")
+    .await;
 }
 
 #[tokio::test]
@@ -98,85 +76,60 @@ async fn another_clinics_patient_is_404() {
     let a = app.clinic_setup("A").await;
     let b = app.clinic_setup("B").await;
     for path in [
-        format!("/v1/patients/{}", a.patient),
+        a.patient_path(),
         format!("/v1/patients/{}/export", a.patient),
         format!("/v1/patients/{}/tasks", a.patient),
     ] {
-        let res = app.get(&path, &b.clinician).send().await.unwrap();
-        assert_eq!(problem(res, 404).await, "unknown_patient", "{path}");
+        assert_eq!(
+            app.get(&path, &b.clinician).problem_code(404).await,
+            "unknown_patient",
+            "{path}"
+        );
     }
-    let res = app
-        .get(
-            &format!("/v1/patients/{}/tasks/drinking/plan", a.patient),
-            &b.bridge,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
-    let res = app
-        .delete(&format!("/v1/patients/{}", a.patient), &b.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/demonstrations", a.patient),
-            &b.clinician,
-        )
-        .json(&crate::support::upload_json(1))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
+    app.get(
+        &format!("/v1/patients/{}/tasks/drinking/plan", a.patient),
+        &b.bridge,
+    )
+    .expect_problem(404, "unknown_patient")
+    .await;
+    app.delete(&a.patient_path(), &b.clinician)
+        .expect_problem(404, "unknown_patient")
+        .await;
+    app.post(
+        &format!("/v1/patients/{}/tasks/drinking/demonstrations", a.patient),
+        &b.clinician,
+    )
+    .json(&crate::support::upload_json(1))
+    .expect_problem(404, "unknown_patient")
+    .await;
     // A's patient is intact and B's list does not show it.
-    let list: Value = app
-        .get("/v1/patients", &b.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list = app.json("/v1/patients", &b.clinician).await;
     assert!(!list.to_string().contains(&a.patient));
-    let res = app
-        .get(&format!("/v1/patients/{}", a.patient), &a.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    app.get(&a.patient_path(), &a.clinician)
+        .expect_status(200)
+        .await;
 }
 
 #[tokio::test]
 async fn clinic_names_are_unique_and_keys_need_a_known_clinic() {
     let app = spawn_app().await;
     app.create_clinic("Same").await;
-    let res = app
-        .post("/v1/clinics", ADMIN_KEY)
+    app.post("/v1/clinics", ADMIN_KEY)
         .json(&json!({"name": "Same"}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 409).await, "conflict");
-    let res = app
-        .post(
-            "/v1/clinics/00000000-0000-4000-8000-000000000000/keys",
-            ADMIN_KEY,
-        )
-        .json(&json!({"role": "clinician"}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_clinic");
+        .expect_problem(409, "conflict")
+        .await;
+    app.post(
+        "/v1/clinics/00000000-0000-4000-8000-000000000000/keys",
+        ADMIN_KEY,
+    )
+    .json(&json!({"role": "clinician"}))
+    .expect_problem(404, "unknown_clinic")
+    .await;
     let clinic = app.create_clinic("Roles2").await;
-    let res = app
-        .post(&format!("/v1/clinics/{clinic}/keys"), ADMIN_KEY)
+    app.post(&format!("/v1/clinics/{clinic}/keys"), ADMIN_KEY)
         .json(&json!({"role": "admin"}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 400).await, "malformed_json");
+        .expect_problem(400, "malformed_json")
+        .await;
 }
 
 /// Reads are audited in batches, identical reads of a batch as one row whose detail lists each
@@ -186,7 +139,7 @@ async fn clinic_names_are_unique_and_keys_need_a_known_clinic() {
 async fn every_read_of_a_burst_is_audited_once() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Burst").await;
-    let url = format!("/v1/patients/{}", s.patient);
+    let url = s.patient_path();
     audit_burst(&app, &s.clinician, &[url], 300).await;
 }
 
@@ -196,10 +149,7 @@ async fn every_read_of_a_mixed_burst_is_audited_once() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Mixed burst").await;
     let other = app.create_patient(&s.clinician).await;
-    let urls = [
-        format!("/v1/patients/{}", s.patient),
-        format!("/v1/patients/{other}"),
-    ];
+    let urls = [s.patient_path(), format!("/v1/patients/{other}")];
     audit_burst(&app, &s.clinician, &urls, 150).await;
 }
 
@@ -220,14 +170,7 @@ async fn audit_burst(app: &TestApp, clinician: &str, urls: &[String], reads: usi
         assert!(res.status().is_success());
         answered[u].insert(res.headers()["x-request-id"].to_str().unwrap().to_string());
     }
-    let audit: Value = app
-        .get("/v1/audit?limit=1000", clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let audit = app.json("/v1/audit?limit=1000", clinician).await;
     for (url, answered) in urls.iter().zip(answered) {
         let rows: Vec<&Value> = audit["entries"]
             .as_array()
@@ -282,18 +225,11 @@ async fn audit_burst(app: &TestApp, clinician: &str, urls: &[String], reads: usi
 async fn audit_log_records_who_did_what() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Audit").await;
-    app.get(&format!("/v1/patients/{}", s.patient), &s.clinician)
+    app.get(&s.patient_path(), &s.clinician)
         .send()
         .await
         .unwrap();
-    let audit: Value = app
-        .get("/v1/audit", &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let audit = app.json("/v1/audit", &s.clinician).await;
     let actions: Vec<(String, String)> = audit["entries"]
         .as_array()
         .unwrap()
@@ -316,13 +252,8 @@ async fn audit_log_records_who_did_what() {
     assert!(actions
         .iter()
         .any(|(a, r)| a == "create" && r.starts_with("keys/")));
-    let same: Value = app
-        .get(&format!("/v1/clinics/{}/audit", s.clinic), ADMIN_KEY)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let same = app
+        .json(&format!("/v1/clinics/{}/audit", s.clinic), ADMIN_KEY)
+        .await;
     assert_eq!(same["entries"], audit["entries"]);
 }

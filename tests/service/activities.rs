@@ -6,7 +6,7 @@
 //! the nearest recorded set, refusals, and the clinic's own activity definitions with their
 //! roles. (`tests/generalisation.rs` judges both generators' demonstrations independently.)
 
-use crate::support::{post_plan, problem, spawn_app, Setup, TestApp};
+use crate::support::{plan_request, problem, spawn_app, Expect, Setup, TestApp};
 use dmp_planner::activities::shape::{correlation, speed_profile};
 use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
 use dmp_planner::cli::adl::upload_json;
@@ -37,24 +37,6 @@ fn demonstration(activity: &str, scene: &Scene, seed: u64) -> Value {
         .collect();
     upload["boundaries"] = json!(mean);
     upload
-}
-
-async fn upload(app: &TestApp, s: &Setup, task: &str, body: &Value) -> Value {
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/{task}/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(body)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    res.json().await.unwrap()
-}
-
-async fn plan(app: &TestApp, s: &Setup, task: &str, body: &Value) -> reqwest::Response {
-    post_plan(app, s, task, body).await
 }
 
 fn xyz(v: &Value) -> Vector3<f64> {
@@ -89,17 +71,13 @@ fn assert_refusal(body: &Value) {
 }
 
 async fn check(app: &TestApp, s: &Setup, activity: &str, body: &Value) -> Value {
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/{activity}/generalisation", s.patient),
-            &s.clinician,
-        )
-        .json(body)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
-    res.json().await.unwrap()
+    app.post(
+        &format!("/v1/patients/{}/tasks/{activity}/generalisation", s.patient),
+        &s.clinician,
+    )
+    .json(body)
+    .expect_json(200)
+    .await
 }
 
 /// Every successful position meets every criterion, subtask by subtask.
@@ -133,7 +111,9 @@ async fn every_grid_position_succeeds_for_every_activity_and_the_check_judges_th
         ("eating", "plate"),
         ("pouring", "bottle"),
     ] {
-        let summary = upload(&app, &s, activity, &demonstration(activity, &scene, 1)).await;
+        let summary = app
+            .upload(&s, activity, &demonstration(activity, &scene, 1))
+            .await;
         let n_sub = builtin(activity).unwrap().subtasks.len();
         assert_eq!(summary["subtasks"].as_array().unwrap().len(), n_sub);
         let recorded = scene.objects[object];
@@ -162,13 +142,15 @@ async fn every_grid_position_succeeds_for_every_activity_and_the_check_judges_th
         // the check judged (duration, pace, bend, grasps), with its joint setpoints.
         for (d, r) in displacements.into_iter().zip(results) {
             let at = recorded + d;
-            let res = plan(
+            let res = plan_request(
                 &app,
                 &s,
                 activity,
                 &json!({ "objects": { object: [at.x, at.y, at.z] } }),
             )
-            .await;
+            .send()
+            .await
+            .unwrap();
             if let Some(why) = r["refused"].as_str() {
                 let code = problem(res, 422).await;
                 assert!(
@@ -243,13 +225,17 @@ async fn joint_plans_for_moved_objects_are_planned_or_refused_with_reasons() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic joint ADL").await;
     let scene = Scene::default();
-    upload(&app, &s, "drinking", &demonstration("drinking", &scene, 2)).await;
+    app.upload(&s, "drinking", &demonstration("drinking", &scene, 2))
+        .await;
     let recorded = scene.objects["glass"];
     let mut planned = 0;
     for d in Grid::default().displacements() {
         let at = recorded + d;
         let request = json!({ "objects": { "glass": [at.x, at.y, at.z] }, "space": "joint" });
-        let res = plan(&app, &s, "drinking", &request).await;
+        let res = plan_request(&app, &s, "drinking", &request)
+            .send()
+            .await
+            .unwrap();
         let status = res.status().as_u16();
         let body: Value = res.json().await.unwrap();
         if status == 422 {
@@ -313,24 +299,23 @@ async fn a_plan_too_fast_is_slowed_subtask_by_subtask_keeping_its_shape_and_says
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic pace").await;
     let scene = Scene::default();
-    upload(&app, &s, "drinking", &demonstration("drinking", &scene, 1)).await;
+    app.upload(&s, "drinking", &demonstration("drinking", &scene, 1))
+        .await;
     let g = scene.objects["glass"];
     let objects = json!({ "glass": [g.x, g.y, g.z] });
-    let at_pace: Value = plan(&app, &s, "drinking", &json!({ "objects": objects }))
-        .await
-        .json()
-        .await
-        .unwrap();
+    let at_pace = plan_request(&app, &s, "drinking", &json!({ "objects": objects }))
+        .expect_json(200)
+        .await;
     // Asked to take 1 s, a quarter of what the joints allow: slowed, each subtask by its own
     // factor, to within every limit.
-    let res = plan(
+    let res = plan_request(
         &app,
         &s,
         "drinking",
         &json!({ "objects": objects, "duration": 1.0 }),
     )
+    .expect_status(200)
     .await;
-    assert_eq!(res.status(), 200);
     let header = res.headers()["x-time-scale"].to_str().unwrap().to_string();
     let fast: Value = res.json().await.unwrap();
     let scale: Vec<f64> = fast["time_scale"]
@@ -372,14 +357,14 @@ async fn a_plan_too_fast_is_slowed_subtask_by_subtask_keeping_its_shape_and_says
         assert!(r > 0.98, "subtask {i}: {r}");
     }
     // Asked to refuse instead, it is refused; the check judges the same plans either way.
-    let res = plan(
+    plan_request(
         &app,
         &s,
         "drinking",
         &json!({ "objects": objects, "duration": 1.0, "on_too_fast": "refuse" }),
     )
+    .expect_problem(422, "plan_too_fast")
     .await;
-    assert_eq!(problem(res, 422).await, "plan_too_fast");
     let grid = json!({ "size": 3, "spacing_m": 0.05 });
     let slowed = check(
         &app,
@@ -412,20 +397,15 @@ async fn another_grasp_is_found_before_a_refusal_names_the_constraint_that_stand
     let s = app.clinic_setup("Clinic grasp").await;
     let scene = Scene::default();
     let demo = demonstration("eating", &scene, 1);
-    upload(&app, &s, "eating", &demo).await;
+    app.upload(&s, "eating", &demo).await;
     // The same demonstration as a clinic's activity that allows only the demonstrated grasp.
     let mut strict = json!({ "subtasks": builtin("eating").unwrap().subtasks });
     strict["subtasks"][1]["goal"]["grasp"] = json!({ "tilt_deg": 0, "turn_deg": 0 });
-    let res = app
-        .client
-        .put(app.url("/v1/activities/eating-strict"))
-        .bearer_auth(&s.clinician)
+    app.put("/v1/activities/eating-strict", &s.clinician)
         .json(&strict)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    upload(&app, &s, "eating-strict", &demo).await;
+        .expect_status(201)
+        .await;
+    app.upload(&s, "eating-strict", &demo).await;
     // Beyond the grid's far edge, the first position where the demonstrated grasp (the spoon
     // pitched 60 deg) cannot reach the plate but another allowed one can.
     let mut found = None;
@@ -433,7 +413,10 @@ async fn another_grasp_is_found_before_a_refusal_names_the_constraint_that_stand
         for dy in [0.0, 0.1, -0.1, 0.2, -0.2] {
             let p = scene.objects["plate"] + Vector3::new(dx, dy, 0.0);
             let request = json!({ "objects": { "plate": [p.x, p.y, p.z] } });
-            let res = plan(&app, &s, "eating", &request).await;
+            let res = plan_request(&app, &s, "eating", &request)
+                .send()
+                .await
+                .unwrap();
             if res.status() != 200 {
                 continue;
             }
@@ -443,7 +426,10 @@ async fn another_grasp_is_found_before_a_refusal_names_the_constraint_that_stand
             // Another grasp can also be chosen where the demonstrated one reaches the plate
             // but the path to it cannot be followed; the position wanted is one where the
             // demonstrated grasp itself is out of reach.
-            let strict = plan(&app, &s, "eating-strict", &request).await;
+            let strict = plan_request(&app, &s, "eating-strict", &request)
+                .send()
+                .await
+                .unwrap();
             if other_grasp && strict.status() == 422 {
                 found = Some((p, request, body));
                 break 'search;
@@ -465,19 +451,17 @@ async fn another_grasp_is_found_before_a_refusal_names_the_constraint_that_stand
     // the demonstrated grasp turned and tilted about the plate's centre.
     let target = &body["activity"]["subtasks"][1]["target"];
     let tp = xyz(target);
-    let recorded: Value = plan(&app, &s, "eating", &json!({}))
-        .await
-        .json()
-        .await
-        .unwrap();
+    let recorded = plan_request(&app, &s, "eating", &json!({}))
+        .expect_json(200)
+        .await;
     let demonstrated = xyz(&recorded["activity"]["subtasks"][1]["target"]);
     let offset = demonstrated - scene.objects["plate"];
     assert!(((tp - p).norm() - offset.norm()).abs() < 1e-6, "{target}");
     // Allowed only the demonstrated grasp, the same request is refused, and the refusal says
     // which constraint stands in the way and by how much.
-    let res = plan(&app, &s, "eating-strict", &request).await;
-    assert_eq!(res.status(), 422);
-    let body: Value = res.json().await.unwrap();
+    let body = plan_request(&app, &s, "eating-strict", &request)
+        .expect_json(422)
+        .await;
     assert_refusal(&body);
     assert_eq!(body["code"], "object_unreachable");
     assert_eq!(body["subtask"], 1);
@@ -494,17 +478,22 @@ async fn the_nearest_recorded_set_is_used_and_named() {
     let s = app.clinic_setup("Clinic lookup").await;
     let scene = Scene::default();
     let by = Vector3::new(-0.1, 0.0, 0.0);
-    let first = upload(&app, &s, "drinking", &demonstration("drinking", &scene, 1)).await;
+    let first = app
+        .upload(&s, "drinking", &demonstration("drinking", &scene, 1))
+        .await;
     let moved = scene.displaced(&["glass"], by);
-    let second = upload(&app, &s, "drinking", &demonstration("drinking", &moved, 7)).await;
+    let second = app
+        .upload(&s, "drinking", &demonstration("drinking", &moved, 7))
+        .await;
     for (near, expected) in [
         (scene.objects["glass"], &first),
         (moved.objects["glass"], &second),
     ] {
         let at = near + Vector3::new(0.01, -0.01, 0.0);
         let request = json!({ "objects": { "glass": [at.x, at.y, at.z] } });
-        let res = plan(&app, &s, "drinking", &request).await;
-        let body: Value = res.json().await.unwrap();
+        let body = plan_request(&app, &s, "drinking", &request)
+            .expect_json(200)
+            .await;
         let sel = if body["selection"].is_object() {
             body["selection"].clone()
         } else {
@@ -518,9 +507,9 @@ async fn the_nearest_recorded_set_is_used_and_named() {
         );
     }
     // Without objects the newest demonstration plans, as for any task.
-    let res = plan(&app, &s, "drinking", &json!({})).await;
-    assert_eq!(res.status(), 200);
-    let body: Value = res.json().await.unwrap();
+    let body = plan_request(&app, &s, "drinking", &json!({}))
+        .expect_json(200)
+        .await;
     assert_eq!(
         body["selection"]["demonstration_id"],
         second["demonstration_id"]
@@ -532,17 +521,17 @@ async fn refusals_say_which_subtask_which_constraint_by_how_much_and_what_durati
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic refusals").await;
     let scene = Scene::default();
-    upload(&app, &s, "drinking", &demonstration("drinking", &scene, 1)).await;
+    app.upload(&s, "drinking", &demonstration("drinking", &scene, 1))
+        .await;
     // A glass out of reach.
-    let res = plan(
+    let body = plan_request(
         &app,
         &s,
         "drinking",
         &json!({ "objects": { "glass": [1.5, 0.0, -0.24] } }),
     )
+    .expect_json(422)
     .await;
-    assert_eq!(res.status(), 422);
-    let body: Value = res.json().await.unwrap();
     assert_eq!(body["code"], "object_unreachable", "{body}");
     assert_refusal(&body);
     assert_eq!(body["subtask"], 0);
@@ -555,112 +544,77 @@ async fn refusals_say_which_subtask_which_constraint_by_how_much_and_what_durati
     // Far too fast, asked to be refused: refused with the joint, its excess and a feasible
     // duration, which plans as asked.
     let g = scene.objects["glass"];
-    let res = plan(
+    let body = plan_request(
         &app,
         &s,
         "drinking",
         &json!({ "objects": { "glass": [g.x, g.y, g.z] }, "duration": 1.0, "on_too_fast": "refuse" }),
-    )
-    .await;
-    assert_eq!(res.status(), 422);
-    let body: Value = res.json().await.unwrap();
+    ).expect_json(422).await;
     assert_eq!(body["code"], "plan_too_fast", "{body}");
     assert_refusal(&body);
     assert!(["deg/s", "deg/s^2"].contains(&body["excess_unit"].as_str().unwrap()));
     assert!(body["excess"].as_f64().unwrap() > 0.0);
     let feasible = body["feasible_duration_s"].as_f64().unwrap();
     assert!(feasible > 1.0, "{body}");
-    let res = plan(
+    let body = plan_request(
         &app,
         &s,
         "drinking",
         &json!({ "objects": { "glass": [g.x, g.y, g.z] }, "duration": feasible, "on_too_fast": "refuse" }),
-    )
-    .await;
-    assert_eq!(res.status(), 200);
-    let body: Value = res.json().await.unwrap();
+    ).expect_json(200).await;
     assert!(body["time_scale"]
         .as_array()
         .unwrap()
         .iter()
         .all(|k| k == 1.0));
     // Malformed object positions are a 422 with a stable code; objects with goals are refused.
-    let res = plan(
+    plan_request(
         &app,
         &s,
         "drinking",
         &json!({ "objects": { "glass": [0.5, 0.0] } }),
     )
+    .expect_problem(422, "invalid_objects")
     .await;
-    assert_eq!(problem(res, 422).await, "invalid_objects");
-    let res = plan(
+    plan_request(
         &app,
         &s,
         "drinking",
         &json!({ "objects": { "plate": [0.5, 0.0, -0.28] } }),
     )
+    .expect_problem(422, "invalid_objects")
     .await;
-    assert_eq!(problem(res, 422).await, "invalid_objects");
     // A task uploaded without objects has no goals to move.
     let plain = json!({ "trials": demonstration("drinking", &scene, 3)["trials"] });
-    upload(&app, &s, "plain", &plain).await;
-    let res = plan(
+    app.upload(&s, "plain", &plain).await;
+    plan_request(
         &app,
         &s,
         "plain",
         &json!({ "objects": { "glass": [0.5, 0.0, -0.24] } }),
     )
+    .expect_problem(422, "not_an_activity")
     .await;
-    assert_eq!(problem(res, 422).await, "not_an_activity");
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/plain/generalisation", s.patient),
-            &s.clinician,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "not_an_activity");
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/generalisation", s.patient),
-            &s.clinician,
-        )
+    app.post(&format!("{}/generalisation", s.task("plain")), &s.clinician)
+        .expect_problem(422, "not_an_activity")
+        .await;
+    let check_drinking = format!("{}/generalisation", s.task("drinking"));
+    app.post(&check_drinking, &s.clinician)
         .json(&json!({ "grid": { "size": 4 } }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_grid");
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/generalisation", s.patient),
-            &s.clinician,
-        )
+        .expect_problem(422, "invalid_grid")
+        .await;
+    app.post(&check_drinking, &s.clinician)
         .json(&json!({ "dt": 5.0 }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_plan_request");
+        .expect_problem(422, "invalid_plan_request")
+        .await;
     // The check is the clinician's; another clinic's patient is not found.
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/generalisation", s.patient),
-            &s.bridge,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
+    app.post(&check_drinking, &s.bridge)
+        .expect_problem(403, "forbidden")
+        .await;
     let other = app.clinic_setup("Clinic other").await;
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/generalisation", s.patient),
-            &other.clinician,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
+    app.post(&check_drinking, &other.clinician)
+        .expect_problem(404, "unknown_patient")
+        .await;
 }
 
 #[tokio::test]
@@ -673,53 +627,42 @@ async fn clinics_define_their_own_activities() {
         { "name": "return to rest", "goal": { "kind": "fixed", "place": "rest" } }
     ] });
     let put = |key: &str, name: &str, body: &Value| {
-        app.client
-            .put(app.url(&format!("/v1/activities/{name}")))
-            .bearer_auth(key)
-            .json(body)
-            .send()
+        app.put(&format!("/v1/activities/{name}"), key).json(body)
     };
-    let res = put(&s.clinician, "wiping", &wiping).await.unwrap();
-    assert_eq!(res.status(), 201);
-    let a: Value = res.json().await.unwrap();
+    let a = put(&s.clinician, "wiping", &wiping).expect_json(201).await;
     assert_eq!(a["builtin"], false);
     assert_eq!(a["objects"], json!(["sponge"]));
-    let res = put(&s.clinician, "wiping", &wiping).await.unwrap();
-    assert_eq!(res.status(), 200);
-    let res = put(&s.clinician, "drinking", &wiping).await.unwrap();
-    assert_eq!(problem(res, 409).await, "conflict");
-    let res = put(&s.clinician, "empty", &json!({ "subtasks": [] }))
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_activity");
-    let res = put(&s.clinician, "odd", &json!({ "steps": [] }))
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 400).await, "malformed_json");
+    put(&s.clinician, "wiping", &wiping)
+        .expect_status(200)
+        .await;
+    put(&s.clinician, "drinking", &wiping)
+        .expect_problem(409, "conflict")
+        .await;
+    put(&s.clinician, "empty", &json!({ "subtasks": [] }))
+        .expect_problem(422, "invalid_activity")
+        .await;
+    put(&s.clinician, "odd", &json!({ "steps": [] }))
+        .expect_problem(400, "malformed_json")
+        .await;
     // How an object may be grasped is the activity's to say, within bounds; a definition that
     // does not say gets the defaults, which the activity then states.
     let mut lax = wiping.clone();
     lax["subtasks"][0]["goal"]["grasp"] = json!({ "tilt_deg": 60, "turn_deg": 0 });
-    let res = put(&s.clinician, "lax", &lax).await.unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_activity");
+    put(&s.clinician, "lax", &lax)
+        .expect_problem(422, "invalid_activity")
+        .await;
     lax["subtasks"][0]["goal"]["grasp"] = json!({ "tilt_deg": 5, "spin": 0 });
-    let res = put(&s.clinician, "lax", &lax).await.unwrap();
+    let res = put(&s.clinician, "lax", &lax).send().await.unwrap();
     assert_eq!(res.status().as_u16() / 100, 4);
     assert_eq!(
         a["subtasks"][0]["goal"]["grasp"],
         json!({ "tilt_deg": 10.0, "turn_deg": 60.0 })
     );
-    let res = put(&s.bridge, "wiping", &wiping).await.unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
+    put(&s.bridge, "wiping", &wiping)
+        .expect_problem(403, "forbidden")
+        .await;
 
-    let list: Value = app
-        .get("/v1/activities", &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list = app.json("/v1/activities", &s.clinician).await;
     let names: Vec<&str> = list["activities"]
         .as_array()
         .unwrap()
@@ -727,59 +670,37 @@ async fn clinics_define_their_own_activities() {
         .map(|a| a["name"].as_str().unwrap())
         .collect();
     assert_eq!(names, ["drinking", "eating", "pouring", "wiping"]);
-    let drinking: Value = app
-        .get("/v1/activities/drinking", &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let drinking = app.json("/v1/activities/drinking", &s.clinician).await;
     assert_eq!(drinking["subtasks"].as_array().unwrap().len(), 4);
     assert_eq!(drinking["builtin"], true);
     // Another clinic does not see it.
     let other = app.clinic_setup("Clinic other").await;
-    let res = app
-        .get("/v1/activities/wiping", &other.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_activity");
+    app.get("/v1/activities/wiping", &other.clinician)
+        .expect_problem(404, "unknown_activity")
+        .await;
     // A demonstration of the clinic's activity binds to it: its object must be given, and
     // the number of subtasks must match the segmentation.
     let scene = Scene::default();
     let mut demo = demonstration("drinking", &scene, 1);
     demo["objects"] = json!({ "sponge": [0.5, 0.0, -0.24] });
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/wiping/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(&demo)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_boundaries");
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/stirring/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(&demo)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "not_an_activity");
+    app.post(
+        &format!("/v1/patients/{}/tasks/wiping/demonstrations", s.patient),
+        &s.clinician,
+    )
+    .json(&demo)
+    .expect_problem(422, "invalid_boundaries")
+    .await;
+    app.post(
+        &format!("/v1/patients/{}/tasks/stirring/demonstrations", s.patient),
+        &s.clinician,
+    )
+    .json(&demo)
+    .expect_problem(422, "not_an_activity")
+    .await;
     // Nothing was stored by the refused uploads.
-    let res = app
-        .get(
-            &format!("/v1/patients/{}/tasks/wiping", s.patient),
-            &s.clinician,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_task");
+    app.get(&s.task("wiping"), &s.clinician)
+        .expect_problem(404, "unknown_task")
+        .await;
 }
 
 /// Boundaries may be one list per trial (JSON, CSV with a `trial` column, relearning), the
@@ -794,7 +715,7 @@ async fn boundaries_per_trial_over_http() {
     let lists: Vec<Vec<f64>> = trials.iter().map(|t| t.boundaries.clone()).collect();
     let mut body = upload_json(&trials);
     body["boundaries"] = json!(lists);
-    let summary = upload(&app, &s, "drinking", &body).await;
+    let summary = app.upload(&s, "drinking", &body).await;
     assert_eq!(summary["options"]["boundaries"], json!(lists));
     // Where each trial was cut: per trial, per subtask, [start, end] s from its first sample.
     let segments = summary["options"]["segments"].as_array().unwrap();
@@ -811,23 +732,19 @@ async fn boundaries_per_trial_over_http() {
         assert!((last - t.times[t.times.len() - 1]).abs() < 1e-9);
     }
     // Relearned with one list for all (the first form), then with lists per trial again.
+    let relearn_path = format!("{}/relearn", s.task("drinking"));
     let relearn = |b: Value| {
-        app.post(
-            &format!("/v1/patients/{}/tasks/drinking/relearn", s.patient),
-            &s.clinician,
-        )
-        .json(&json!({ "boundaries": b }))
-        .send()
+        app.post(&relearn_path, &s.clinician)
+            .json(&json!({ "boundaries": b }))
     };
     let shared: Vec<f64> = (0..3)
         .map(|k| lists.iter().map(|l| l[k]).sum::<f64>() / 3.0)
         .collect();
-    let res = relearn(json!(shared)).await.unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    let res = relearn(json!([lists[0], lists[1]])).await.unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_boundaries");
-    let res = relearn(json!(lists)).await.unwrap();
-    assert_eq!(res.status(), 201);
+    relearn(json!(shared)).expect_status(201).await;
+    relearn(json!([lists[0], lists[1]]))
+        .expect_problem(422, "invalid_boundaries")
+        .await;
+    relearn(json!(lists)).expect_status(201).await;
     // CSV: the trials in a `trial` column, their lists separated by ';'.
     let mut csv = String::from("trial,t,j1,j2,j3,j4,j5,j6,j7\n");
     for (i, t) in trials.iter().enumerate().take(2) {
@@ -849,16 +766,15 @@ async fn boundaries_per_trial_over_http() {
         })
         .collect();
     let res = app
-        .post(
+        .post_csv(
             &format!(
                 "/v1/patients/{}/tasks/plain/demonstrations?spaces=joint&boundaries={}",
                 s.patient,
                 query.join(";")
             ),
             &s.clinician,
+            csv,
         )
-        .header("content-type", "text/csv")
-        .body(csv)
         .send()
         .await
         .unwrap();

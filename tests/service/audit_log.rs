@@ -4,7 +4,7 @@
 //! replaced, deleted or re-inserted behind the service's back (triggers dropped first) are
 //! named by `dmp-planner audit verify`.
 
-use crate::support::{spawn_app, upload_json, TestApp};
+use crate::support::{spawn_app, upload_json, Expect, TestApp};
 use dmp_planner::storage::audit_chain::{self, Fields};
 use serde_json::Value;
 use sqlx::{Connection, Executor};
@@ -13,7 +13,7 @@ use std::path::Path;
 /// A clinic with a patient, a learned task, reads and a refused plan: a log of some rows.
 async fn busy_clinic(app: &TestApp) -> crate::support::Setup {
     let s = app.learned_setup("Audited").await;
-    let p = format!("/v1/patients/{}", s.patient);
+    let p = s.patient_path();
     for url in [
         format!("{p}/tasks"),
         format!("{p}/tasks/drinking"),
@@ -24,15 +24,12 @@ async fn busy_clinic(app: &TestApp) -> crate::support::Setup {
     }
     // Too fast by far, and asked to be refused rather than slowed: refused, and audited as
     // such.
-    let res = app
-        .get(
-            &format!("{p}/tasks/drinking/plan?duration=0.05&on_too_fast=refuse"),
-            &s.bridge,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 422);
+    app.get(
+        &format!("{p}/tasks/drinking/plan?duration=0.05&on_too_fast=refuse"),
+        &s.bridge,
+    )
+    .expect_status(422)
+    .await;
     s
 }
 
@@ -90,13 +87,10 @@ async fn reads_of_every_kind_and_refused_plans_are_listed_with_their_links() {
         )
         .header("prefer", "respond-async")
         .json(&upload_json(1))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 202);
+        .expect_status(202)
+        .await;
     let location = res.headers()["location"].to_str().unwrap().to_string();
-    let res = app.get(&location, &s.clinician).send().await.unwrap();
-    assert_eq!(res.status(), 200);
+    app.get(&location, &s.clinician).expect_status(200).await;
     let log = entries(&app, &s.clinician).await;
     assert!(
         log.iter()

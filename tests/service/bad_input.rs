@@ -1,25 +1,36 @@
 //! Each kind of bad input is a 4xx problem with a stable code, and nothing is written.
 
-use crate::support::{problem, spawn_app, spawn_app_with, trial, trial_csv, upload_json, TestApp};
+use crate::support::{
+    spawn_app, spawn_app_with, trial, trial_csv, upload_json, Expect, Setup, TestApp,
+};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 
-async fn upload_raw(
+/// An upload of `body` as `ct` to the patient's `drinking`.
+fn upload_raw(
     app: &TestApp,
     key: &str,
     patient: &str,
     ct: &str,
     body: impl Into<reqwest::Body>,
-) -> reqwest::Response {
+) -> reqwest::RequestBuilder {
     app.post(
         &format!("/v1/patients/{patient}/tasks/drinking/demonstrations"),
         key,
     )
     .header("content-type", ct)
     .body(body)
-    .send()
-    .await
-    .unwrap()
+}
+
+/// The CSV `lines` with the last cell of row `row` replaced by `cell`, or left out (`None`).
+fn with_last_cell(lines: &[String], row: usize, cell: Option<&str>) -> String {
+    let mut l = lines.to_vec();
+    let kept = l[row].rsplit_once(',').unwrap().0;
+    l[row] = match cell {
+        Some(cell) => format!("{kept},{cell}"),
+        None => kept.to_string(),
+    };
+    l.join("\n")
 }
 
 fn one_trial_with(edit: impl FnOnce(&mut Vec<f64>, &mut Vec<Vec<f64>>)) -> Value {
@@ -29,20 +40,10 @@ fn one_trial_with(edit: impl FnOnce(&mut Vec<f64>, &mut Vec<Vec<f64>>)) -> Value
     json!({ "trials": [ { "t": t, "joints": q } ] })
 }
 
-async fn nothing_written(app: &TestApp, key: &str, patient: &str) {
-    let tasks: Value = app
-        .get(&format!("/v1/patients/{patient}/tasks"), key)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    assert_eq!(
-        tasks["tasks"],
-        json!([]),
-        "a refused upload left a task behind"
-    );
+/// A refused upload leaves no task behind.
+async fn nothing_written(app: &TestApp, s: &Setup) {
+    let tasks = app.tasks(s).await;
+    assert_eq!(tasks, json!([]), "a refused upload left a task behind");
 }
 
 #[tokio::test]
@@ -258,21 +259,16 @@ async fn every_kind_of_bad_upload_is_a_4xx_problem_and_writes_nothing() {
         ),
     ]);
     for (what, body, status, code) in cases {
-        let res = upload_raw(&app, k, p, "application/json", body.to_string()).await;
-        assert_eq!(problem(res, status).await, code, "{what}");
+        let res = upload_raw(&app, k, p, "application/json", body.to_string());
+        assert_eq!(res.problem_code(status).await, code, "{what}");
     }
 
-    let res = app
-        .post(
-            &format!("/v1/patients/{p}/tasks/drinking/demonstrations?kernels=5"),
-            k,
-        )
-        .json(&upload_json(1))
-        .send()
-        .await
-        .unwrap();
+    let upload = format!("/v1/patients/{p}/tasks/drinking/demonstrations");
     assert_eq!(
-        problem(res, 400).await,
+        app.post(&format!("{upload}?kernels=5"), k)
+            .json(&upload_json(1))
+            .problem_code(400)
+            .await,
         "invalid_parameter",
         "JSON upload with query options"
     );
@@ -293,82 +289,88 @@ async fn every_kind_of_bad_upload_is_a_4xx_problem_and_writes_nothing() {
         ("1.75;9", 422, "invalid_boundaries"),
         ("1.75;x", 400, "invalid_parameter"),
     ] {
-        let res = app
-            .post(
-                &format!("/v1/patients/{p}/tasks/drinking/demonstrations?boundaries={query}"),
-                k,
-            )
-            .header("content-type", "text/csv")
-            .body(two_trials.clone())
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(problem(res, status).await, code, "CSV boundaries {query}");
-    }
-    let res = app
-        .post(
-            &format!("/v1/patients/{p}/tasks/drinking/demonstrations?colour=red"),
+        let res = app.post_csv(
+            &format!("{upload}?boundaries={query}"),
             k,
-        )
-        .header("content-type", "text/csv")
-        .body(trial_csv(100.0))
-        .send()
-        .await
-        .unwrap();
+            two_trials.clone(),
+        );
+        assert_eq!(
+            res.problem_code(status).await,
+            code,
+            "CSV boundaries {query}"
+        );
+    }
     assert_eq!(
-        problem(res, 400).await,
+        app.post_csv(&format!("{upload}?colour=red"), k, trial_csv(100.0))
+            .problem_code(400)
+            .await,
         "invalid_parameter",
         "unknown query parameter"
     );
 
-    // JSON has no NaN; an overflowing literal is infinite.
-    let mut text = upload_json(1).to_string();
-    text = text.replacen("0.3,", "1e999,", 1);
-    let res = upload_raw(&app, k, p, "application/json", text).await;
-    assert_eq!(
-        problem(res, 400).await,
-        "malformed_json",
-        "infinite JSON number"
-    );
-    let res = upload_raw(&app, k, p, "application/json", "{\"trials\": [".to_string()).await;
-    assert_eq!(problem(res, 400).await, "malformed_json", "truncated JSON");
-    let res = upload_raw(&app, k, p, "application/xml", "<trials/>".to_string()).await;
-    assert_eq!(problem(res, 415).await, "unsupported_media_type");
-
-    // CSV: NaN and inf parse as numbers and are refused as such; text is malformed.
+    // JSON has no NaN; an overflowing literal is infinite. CSV: NaN and inf parse as numbers
+    // and are refused as such; text is malformed.
+    let infinite = upload_json(1).to_string().replacen("0.3,", "1e999,", 1);
     let csv = trial_csv(100.0);
     let mut lines: Vec<String> = csv.lines().map(str::to_string).collect();
-    let nan = {
-        let mut l = lines.clone();
-        l[10] = format!("{},NaN", l[10].rsplit_once(',').unwrap().0);
-        l.join("\n")
-    };
-    let res = upload_raw(&app, k, p, "text/csv", nan).await;
-    assert_eq!(problem(res, 422).await, "not_finite", "NaN in CSV");
-    let inf = {
-        let mut l = lines.clone();
-        l[12] = format!("{},inf", l[12].rsplit_once(',').unwrap().0);
-        l.join("\n")
-    };
-    let res = upload_raw(&app, k, p, "text/csv", inf).await;
-    assert_eq!(problem(res, 422).await, "not_finite", "inf in CSV");
-    let word = {
-        let mut l = lines.clone();
-        l[12] = format!("{},abc", l[12].rsplit_once(',').unwrap().0);
-        l.join("\n")
-    };
-    let res = upload_raw(&app, k, p, "text/csv", word).await;
-    assert_eq!(problem(res, 400).await, "malformed_csv", "a word in CSV");
-    let ragged = {
-        let mut l = lines.clone();
-        l[12] = l[12].rsplit_once(',').unwrap().0.to_string();
-        l.join("\n")
-    };
-    let res = upload_raw(&app, k, p, "text/csv", ragged).await;
-    assert_eq!(problem(res, 422).await, "ragged_array", "short CSV row");
-    let no_t = lines[1..].join("\n");
-    let res = upload_raw(&app, k, p, "text/csv", format!("a,b,c,d,e,f,g,h\n{no_t}")).await;
-    assert_eq!(problem(res, 400).await, "malformed_csv", "no time column");
+    let no_t = format!("a,b,c,d,e,f,g,h\n{}", lines[1..].join("\n"));
+    let json = "application/json";
+    let raw_cases = [
+        (
+            "infinite JSON number",
+            json,
+            infinite,
+            400,
+            "malformed_json",
+        ),
+        (
+            "truncated JSON",
+            json,
+            "{\"trials\": [".into(),
+            400,
+            "malformed_json",
+        ),
+        (
+            "XML",
+            "application/xml",
+            "<trials/>".into(),
+            415,
+            "unsupported_media_type",
+        ),
+        (
+            "NaN in CSV",
+            "text/csv",
+            with_last_cell(&lines, 10, Some("NaN")),
+            422,
+            "not_finite",
+        ),
+        (
+            "inf in CSV",
+            "text/csv",
+            with_last_cell(&lines, 12, Some("inf")),
+            422,
+            "not_finite",
+        ),
+        (
+            "a word in CSV",
+            "text/csv",
+            with_last_cell(&lines, 12, Some("abc")),
+            400,
+            "malformed_csv",
+        ),
+        (
+            "short CSV row",
+            "text/csv",
+            with_last_cell(&lines, 12, None),
+            422,
+            "ragged_array",
+        ),
+        ("no time column", "text/csv", no_t, 400, "malformed_csv"),
+    ];
+    for (what, ct, body, status, code) in raw_cases {
+        let res = upload_raw(&app, k, p, ct, body);
+        assert_eq!(res.problem_code(status).await, code, "{what}");
+    }
     lines[0] = "t,j1,j2,j3,j4,j5,j6".into();
     let six: String = lines
         .iter()
@@ -382,14 +384,11 @@ async fn every_kind_of_bad_upload_is_a_4xx_problem_and_writes_nothing() {
         })
         .collect::<Vec<_>>()
         .join("\n");
-    let res = upload_raw(&app, k, p, "text/csv", six).await;
-    assert_eq!(
-        problem(res, 422).await,
-        "wrong_joint_count",
-        "six CSV joints"
-    );
+    upload_raw(&app, k, p, "text/csv", six)
+        .expect_problem(422, "wrong_joint_count")
+        .await;
 
-    nothing_written(&app, k, p).await;
+    nothing_written(&app, &s).await;
 }
 
 #[tokio::test]
@@ -397,50 +396,32 @@ async fn unknown_patient_task_and_bad_ids() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Unknown").await;
     let ghost = "00000000-0000-4000-8000-00000000abcd";
-    let res = app
-        .post(
-            &format!("/v1/patients/{ghost}/tasks/drinking/demonstrations"),
-            &s.clinician,
-        )
-        .json(&upload_json(1))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
-    let res = app
-        .get("/v1/patients/not-a-uuid", &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
-    let res = app
-        .get(
-            &format!("/v1/patients/{}/tasks/drinking", s.patient),
-            &s.clinician,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_task");
-    let res = app
-        .get(
-            &format!("/v1/patients/{}/tasks/drinking/plan", s.patient),
-            &s.bridge,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_task");
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/Bad%20Name/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(&upload_json(1))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 400).await, "invalid_parameter");
+    app.post(
+        &format!("/v1/patients/{ghost}/tasks/drinking/demonstrations"),
+        &s.clinician,
+    )
+    .json(&upload_json(1))
+    .expect_problem(404, "unknown_patient")
+    .await;
+    app.get("/v1/patients/not-a-uuid", &s.clinician)
+        .expect_problem(404, "unknown_patient")
+        .await;
+    app.get(&s.task("drinking"), &s.clinician)
+        .expect_problem(404, "unknown_task")
+        .await;
+    app.get(
+        &format!("/v1/patients/{}/tasks/drinking/plan", s.patient),
+        &s.bridge,
+    )
+    .expect_problem(404, "unknown_task")
+    .await;
+    app.post(
+        &format!("/v1/patients/{}/tasks/Bad%20Name/demonstrations", s.patient),
+        &s.clinician,
+    )
+    .json(&upload_json(1))
+    .expect_problem(400, "invalid_parameter")
+    .await;
 }
 
 #[tokio::test]
@@ -453,16 +434,13 @@ async fn bodies_over_the_limit_are_413() {
     let s = app.clinic_setup("Limit").await;
     let body = upload_json(3).to_string();
     assert!(body.len() > 64 * 1024);
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .header("content-type", "application/json")
-        .body(body)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 413).await, "body_too_large");
-    nothing_written(&app, &s.clinician, &s.patient).await;
+    app.post(
+        &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
+        &s.clinician,
+    )
+    .header("content-type", "application/json")
+    .body(body)
+    .expect_problem(413, "body_too_large")
+    .await;
+    nothing_written(&app, &s).await;
 }

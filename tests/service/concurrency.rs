@@ -2,7 +2,7 @@
 //! (`DMP_SOAK_SECS`, default 3 s; the required figure is 10): no 5xx, no "database is locked",
 //! and every acknowledged upload is readable afterwards, also after a restart.
 
-use crate::support::{spawn_app, spawn_in, trial_json, TestApp};
+use crate::support::{spawn_app, spawn_in, trial_json, Expect, TestApp};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 use std::sync::Arc;
@@ -117,16 +117,13 @@ async fn thirty_two_clients_upload_and_plan_at_once() {
         patients.push(app.create_patient(&s.clinician).await);
     }
     for p in &patients {
-        let res = app
-            .post(
-                &format!("/v1/patients/{p}/tasks/drinking/demonstrations"),
-                &s.clinician,
-            )
-            .json(&small_upload(0))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 201);
+        app.post(
+            &format!("/v1/patients/{p}/tasks/drinking/demonstrations"),
+            &s.clinician,
+        )
+        .json(&small_upload(0))
+        .expect_status(201)
+        .await;
     }
     let app = Arc::new(app);
     let patients = Arc::new(patients);
@@ -244,13 +241,7 @@ async fn shutdown_finishes_the_upload_in_flight() {
     assert!(response.starts_with("HTTP/1.1 201"), "{response}");
     let dir = stopping.await.unwrap();
     let app = spawn_in(dir, ServiceConfig::default()).await;
-    let res = app
-        .get(
-            &format!("/v1/patients/{}/tasks/eating", s.patient),
-            &s.clinician,
-        )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    app.get(&s.task("eating"), &s.clinician)
+        .expect_status(200)
+        .await;
 }

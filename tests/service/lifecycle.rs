@@ -2,7 +2,7 @@
 //! One test per stage, each on its own server, so that the first failure does not hide the
 //! rest.
 
-use crate::support::{problem, spawn_app, trial_csv, upload_json, Setup, TestApp};
+use crate::support::{f32_rows, spawn_app, trial_csv, upload_json, Expect, Setup, TestApp};
 use serde_json::{json, Value};
 
 /// A new start and goal for the patient's drinking, inside the joint limits.
@@ -14,7 +14,7 @@ const GOAL: [f64; 7] = [0.1, 0.25, 0.05, -1.25, -0.05, 0.65, -0.05];
 async fn uploaded(clinic: &str) -> (TestApp, Setup, String, Value) {
     let app = spawn_app().await;
     let s = app.clinic_setup(clinic).await;
-    let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
+    let base = s.task("drinking");
     let created = app
         .post_json(
             &format!("{base}/demonstrations"),
@@ -37,10 +37,8 @@ async fn relearn_joints(app: &TestApp, s: &Setup, base: &str) -> Value {
 async fn export(app: &TestApp, s: &Setup) -> Vec<u8> {
     let res = app
         .get(&format!("/v1/patients/{}/export", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+        .expect_status(200)
+        .await;
     assert_eq!(res.headers()["content-type"], "application/vnd.sqlite3");
     res.bytes().await.unwrap().to_vec()
 }
@@ -82,15 +80,11 @@ async fn an_upload_is_learned_and_read_back() {
 async fn a_plan_to_a_new_goal_is_the_same_in_json_csv_and_f32() {
     let (app, s, base, _) = uploaded("Lifecycle plan").await;
     // Plan from a new start to a new goal (the bridge's key).
-    let res = app
+    let plan = app
         .post(&format!("{base}/plan"), &s.bridge)
         .json(&json!({ "start": START, "goal": GOAL, "dt": 0.01 }))
-        .send()
-        .await
-        .unwrap();
-    let status = res.status();
-    let plan: Value = res.json().await.unwrap();
-    assert_eq!(status, 200, "{plan}");
+        .expect_json(200)
+        .await;
     let pos = plan["position"].as_array().unwrap();
     let first: Vec<f64> = serde_json::from_value(pos[0].clone()).unwrap();
     let last: Vec<f64> = serde_json::from_value(pos[pos.len() - 1].clone()).unwrap();
@@ -121,10 +115,8 @@ async fn a_plan_to_a_new_goal_is_the_same_in_json_csv_and_f32() {
     let res = app
         .get(&q, &s.bridge)
         .header("accept", "text/csv")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+        .expect_status(200)
+        .await;
     assert_eq!(res.headers()["x-time-step"], "0.01");
     let columns = res.headers()["x-columns"].to_str().unwrap().to_string();
     assert!(columns.starts_with("t,j1,j2"), "{columns}");
@@ -134,10 +126,8 @@ async fn a_plan_to_a_new_goal_is_the_same_in_json_csv_and_f32() {
     let res = app
         .get(&q, &s.bridge)
         .header("accept", "application/octet-stream")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+        .expect_status(200)
+        .await;
     let ncol = res.headers()["x-columns"]
         .to_str()
         .unwrap()
@@ -158,42 +148,31 @@ async fn a_plan_to_a_new_goal_is_the_same_in_json_csv_and_f32() {
         let got = f32::from_le_bytes(bytes.try_into().unwrap());
         assert_eq!(got, *v as f32, "row {} column {}", i / ncol, i % ncol);
     }
-    let res = app
-        .get(&q, &s.bridge)
+    app.get(&q, &s.bridge)
         .header("accept", "image/png")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 406).await, "not_acceptable");
+        .expect_problem(406, "not_acceptable")
+        .await;
 }
 
 #[tokio::test]
 async fn cartesian_plans_start_where_asked_and_bad_starts_are_refused() {
     let (app, s, base, _) = uploaded("Lifecycle cartesian").await;
     // Cartesian plan from the recorded start.
-    let res = app
+    let cart = app
         .get(&format!("{base}/plan?space=cartesian"), &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    let status = res.status();
-    let cart: Value = res.json().await.unwrap();
-    assert_eq!(status, 200, "{cart}");
+        .expect_json(200)
+        .await;
     assert_eq!(
         cart["names"],
         json!(["x", "y", "z", "qw", "qx", "qy", "qz"])
     );
 
     // A Cartesian plan from the robot's current joints starts at their flange pose.
-    let res = app
+    let cart = app
         .post(&format!("{base}/plan"), &s.bridge)
         .json(&json!({ "space": "cartesian", "start_joints": START }))
-        .send()
-        .await
-        .unwrap();
-    let status = res.status();
-    let cart: Value = res.json().await.unwrap();
-    assert_eq!(status, 200, "{cart}");
+        .expect_json(200)
+        .await;
     let p0: Vec<f64> = serde_json::from_value(cart["position"][0].clone()).unwrap();
     let fk = dmp_planner::kinematics::forward::pose_from_joints(&START);
     assert!(
@@ -205,33 +184,24 @@ async fn cartesian_plans_start_where_asked_and_bad_starts_are_refused() {
     assert!(dot.abs() > 1.0 - 1e-9, "orientation {p0:?} vs {q:?}");
 
     // A start beyond the joint limits is refused, and so is one of the wrong length.
-    let res = app
-        .post(&format!("{base}/plan"), &s.bridge)
+    app.post(&format!("{base}/plan"), &s.bridge)
         .json(&json!({ "start": [0.0, 2.2, 0.0, 0.0, 0.0, 0.0, 0.0] }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "joint_limit_exceeded");
-    let res = app
-        .post(&format!("{base}/plan"), &s.bridge)
+        .expect_problem(422, "joint_limit_exceeded")
+        .await;
+    app.post(&format!("{base}/plan"), &s.bridge)
         .json(&json!({ "start": [0.0, 0.0] }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_plan_request");
+        .expect_problem(422, "invalid_plan_request")
+        .await;
 }
 
 #[tokio::test]
 async fn a_relearn_replaces_the_model_from_the_same_demonstration() {
     let (app, s, base, created) = uploaded("Lifecycle relearn").await;
     // The bridge reports an execution of the first model.
-    let res = app
-        .post(&format!("{base}/executions"), &s.bridge)
+    app.post(&format!("{base}/executions"), &s.bridge)
         .json(&json!({ "outcome": "succeeded" }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
+        .expect_status(201)
+        .await;
 
     let relearned = relearn_joints(&app, &s, &base).await;
     assert_ne!(relearned["primitive_id"], created["primitive_id"]);
@@ -243,12 +213,9 @@ async fn a_relearn_replaces_the_model_from_the_same_demonstration() {
         }
     }
     // Learned in the joint space only, it has no Cartesian plan.
-    let res = app
-        .get(&format!("{base}/plan?space=cartesian"), &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_plan_request");
+    app.get(&format!("{base}/plan?space=cartesian"), &s.bridge)
+        .expect_problem(422, "invalid_plan_request")
+        .await;
     let summary = app.json(&base, &s.clinician).await;
     assert_eq!(summary["primitive_id"], relearned["primitive_id"]);
 }
@@ -256,25 +223,17 @@ async fn a_relearn_replaces_the_model_from_the_same_demonstration() {
 #[tokio::test]
 async fn csv_and_f32_uploads_learn_other_tasks_and_bad_ones_are_refused() {
     let (app, s, _, _) = uploaded("Lifecycle formats").await;
-    let res = app
-        .post(
-            &format!(
-                "/v1/patients/{}/tasks/pouring/demonstrations?kernels=10&spaces=joint",
-                s.patient
-            ),
-            &s.clinician,
-        )
-        .header("content-type", "text/csv")
-        .body(trial_csv(200.0))
-        .send()
-        .await
-        .unwrap();
-    let status = res.status();
-    let body = res.text().await.unwrap();
-    assert_eq!(status, 201, "{body}");
-    let detail = app
-        .json(&format!("/v1/patients/{}", s.patient), &s.clinician)
-        .await;
+    app.post_csv(
+        &format!(
+            "/v1/patients/{}/tasks/pouring/demonstrations?kernels=10&spaces=joint",
+            s.patient
+        ),
+        &s.clinician,
+        trial_csv(200.0),
+    )
+    .expect_status(201)
+    .await;
+    let detail = app.json(&s.patient_path(), &s.clinician).await;
     let tasks: Vec<&str> = detail["tasks"]
         .as_array()
         .unwrap()
@@ -284,44 +243,28 @@ async fn csv_and_f32_uploads_learn_other_tasks_and_bad_ones_are_refused() {
     assert_eq!(tasks, ["drinking", "pouring"], "{detail}");
 
     // A raw little-endian f32 upload: rows of 7 joints, the time step in a header.
-    let (_, rows) = crate::support::trial(100.0, 0.0);
-    let raw: Vec<u8> = rows
-        .iter()
-        .flatten()
-        .flat_map(|v| (*v as f32).to_le_bytes())
-        .collect();
-    let eating = format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient);
-    let res = app
-        .post(&format!("{eating}?kernels=10&spaces=joint"), &s.clinician)
-        .header("content-type", "application/octet-stream")
-        .header("x-time-step", "0.01")
-        .body(raw.clone())
-        .send()
-        .await
-        .unwrap();
-    let status = res.status();
-    let body = res.text().await.unwrap();
-    assert_eq!(status, 201, "{body}");
-    let res = app
-        .post(&eating, &s.clinician)
-        .header("content-type", "application/octet-stream")
-        .body(raw[..raw.len() - 3].to_vec())
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 400).await, "malformed_body", "no x-time-step");
-    let res = app
-        .post(&eating, &s.clinician)
-        .header("content-type", "application/octet-stream")
-        .header("x-time-step", "0.01")
-        .body(raw[..raw.len() - 3].to_vec())
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "ragged_array", "a partial row");
-    let detail = app
-        .json(&format!("/v1/patients/{}", s.patient), &s.clinician)
+    let raw = f32_rows(&crate::support::trial(100.0, 0.0).1);
+    let partial = raw[..raw.len() - 3].to_vec();
+    let eating = format!("{}/demonstrations", s.task("eating"));
+    let learn = format!("{eating}?kernels=10&spaces=joint");
+    app.post_f32(&learn, &s.clinician, Some("0.01"), raw)
+        .expect_status(201)
         .await;
+    assert_eq!(
+        app.post_f32(&eating, &s.clinician, None, partial.clone())
+            .problem_code(400)
+            .await,
+        "malformed_body",
+        "no x-time-step"
+    );
+    assert_eq!(
+        app.post_f32(&eating, &s.clinician, Some("0.01"), partial)
+            .problem_code(422)
+            .await,
+        "ragged_array",
+        "a partial row"
+    );
+    let detail = app.json(&s.patient_path(), &s.clinician).await;
     assert_eq!(detail["tasks"].as_array().unwrap().len(), 3, "{detail}");
 }
 
@@ -363,34 +306,26 @@ async fn the_export_is_a_sqlite_file_with_f32_weights_and_the_raw_trials() {
 async fn erasure_removes_everything_and_the_audit_log_says_who() {
     let (app, s, base, _) = uploaded("Lifecycle erase").await;
     app.json(&base, &s.clinician).await;
-    let res = app
-        .get(&format!("{base}/plan"), &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    app.get(&format!("{base}/plan"), &s.bridge)
+        .expect_status(200)
+        .await;
     relearn_joints(&app, &s, &base).await;
     export(&app, &s).await;
 
     assert!(app.patient_data_exists(&s.clinic, &s.patient).await);
-    let res = app
-        .delete(&format!("/v1/patients/{}", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 204);
+    app.delete(&s.patient_path(), &s.clinician)
+        .expect_status(204)
+        .await;
     assert!(
         !app.patient_data_exists(&s.clinic, &s.patient).await,
         "erasure deletes the patient's file (SQLite) or every row of the patient (PostgreSQL)"
     );
-    let res = app.get(&base, &s.clinician).send().await.unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
-    let res = app
-        .get(&format!("{base}/plan"), &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
+    app.get(&base, &s.clinician)
+        .expect_problem(404, "unknown_patient")
+        .await;
+    app.get(&format!("{base}/plan"), &s.bridge)
+        .expect_problem(404, "unknown_patient")
+        .await;
     let audit = app.json("/v1/audit", &s.clinician).await;
     let actions: Vec<&str> = audit["entries"]
         .as_array()
@@ -424,20 +359,14 @@ async fn a_relearned_or_recreated_task_never_plans_from_a_cached_model() {
     );
 
     // Erased, then a patient made again and the same task uploaded again.
-    let res = app
-        .delete(&format!("/v1/patients/{}", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 204);
-    let res = app
-        .get(&format!("{base}/plan"), &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_patient");
+    app.delete(&s.patient_path(), &s.clinician)
+        .expect_status(204)
+        .await;
+    app.get(&format!("{base}/plan"), &s.bridge)
+        .expect_problem(404, "unknown_patient")
+        .await;
     s.patient = app.create_patient(&s.clinician).await;
-    let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
+    let base = s.task("drinking");
     let again = app
         .post_json(
             &format!("{base}/demonstrations"),

@@ -2,7 +2,7 @@
 //! by inverse kinematics) and on the samples a learn fits; and a learn that misses its own
 //! error threshold is refused with its figures unless the upload asks to keep it.
 
-use crate::support::{problem, spawn_app, spawn_app_with, trial, upload_json};
+use crate::support::{spawn_app, spawn_app_with, trial, upload_json, Expect};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 
@@ -10,31 +10,27 @@ use serde_json::{json, Value};
 async fn default_limits_refuse_the_plans_that_cost_seconds() {
     let app = spawn_app().await;
     let s = app.learned_setup("Costly").await;
-    let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
+    let plan = format!("{}/plan", s.task("drinking"));
     let start = "0,0.3,0,-1.2,0,0.6,0";
     // 200,000 samples solved one by one by inverse kinematics: refused to either role.
+    let ik = format!(
+        "{plan}?space=cartesian&joint_setpoints=true&start_joints={start}&duration=2000&dt=0.01"
+    );
     for key in [&s.bridge, &s.clinician] {
-        let res = app
-            .get(
-                &format!("{plan}?space=cartesian&joint_setpoints=true&start_joints={start}&duration=2000&dt=0.01"),
-                key,
-            )
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(problem(res, 422).await, "plan_too_large");
+        app.get(&ik, key)
+            .expect_problem(422, "plan_too_large")
+            .await;
     }
     // 100,000 plain samples: the bridge's limit is 60,000, the clinician's 200,000.
     let long = format!("{plan}?duration=1000&dt=0.01");
-    let res = app.get(&long, &s.bridge).send().await.unwrap();
-    assert_eq!(problem(res, 422).await, "plan_too_large");
+    app.get(&long, &s.bridge)
+        .expect_problem(422, "plan_too_large")
+        .await;
     let res = app
         .get(&long, &s.clinician)
         .header("accept", "application/octet-stream")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+        .expect_status(200)
+        .await;
     assert_eq!(res.headers()["x-rows"], "100001");
 }
 
@@ -51,57 +47,45 @@ async fn limits_are_per_role_and_configurable() {
     }
     let app = spawn_app_with(config).await;
     let s = app.learned_setup("Configured").await;
-    let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
-    let ask = |url: String, key: &str| app.get(&url, key).send();
+    let plan = format!("{}/plan", s.task("drinking"));
+    let ask = |url: String, key: &str| app.get(&url, key);
     // 600 samples: over the bridge's 500, under the clinician's 1000.
-    let res = ask(format!("{plan}?duration=6&dt=0.01"), &s.bridge)
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "plan_too_large");
-    let res = ask(format!("{plan}?duration=6&dt=0.01"), &s.clinician)
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200);
+    ask(format!("{plan}?duration=6&dt=0.01"), &s.bridge)
+        .expect_problem(422, "plan_too_large")
+        .await;
+    ask(format!("{plan}?duration=6&dt=0.01"), &s.clinician)
+        .expect_status(200)
+        .await;
     // 400 samples with inverse kinematics of each: over the clinician's 300.
     let ik = format!(
         "{plan}?space=cartesian&joint_setpoints=true&start_joints=0,0.3,0,-1.2,0,0.6,0&duration=4&dt=0.01"
     );
-    let res = ask(ik, &s.clinician).await.unwrap();
-    assert_eq!(problem(res, 422).await, "plan_too_large");
+    ask(ik, &s.clinician)
+        .expect_problem(422, "plan_too_large")
+        .await;
     // A Cartesian plan's joint setpoints are solved whether the response gives them or not.
     let without = format!(
         "{plan}?space=cartesian&joint_setpoints=false&start_joints=0,0.3,0,-1.2,0,0.6,0&duration=4&dt=0.01"
     );
-    let res = ask(without, &s.clinician).await.unwrap();
-    assert_eq!(problem(res, 422).await, "plan_too_large");
+    ask(without, &s.clinician)
+        .expect_problem(422, "plan_too_large")
+        .await;
     // 100 samples asked (0.3 s at 3 ms), but too fast for the robot: slowed to the pace its
     // limits allow (over a second), it would be more than the clinician's 300.
     let fast =
         format!("{plan}?space=cartesian&start_joints=0,0.3,0,-1.2,0,0.6,0&duration=0.3&dt=0.003");
-    let res = ask(fast.clone(), &s.clinician).await.unwrap();
-    let body: Value = res.json().await.unwrap();
+    let body = ask(fast.clone(), &s.clinician).expect_json(422).await;
     assert_eq!(body["code"], "plan_too_large", "{body}");
     assert!(
         body["detail"].as_str().unwrap().contains("Slowed"),
         "{body}"
     );
-    let res = ask(format!("{fast}&on_too_fast=refuse"), &s.clinician)
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "plan_too_fast");
+    ask(format!("{fast}&on_too_fast=refuse"), &s.clinician)
+        .expect_problem(422, "plan_too_fast")
+        .await;
 
     // The upload (two trials of 351 samples, two subtasks) was averaged onto 300 samples.
-    let summary: Value = app
-        .get(
-            &format!("/v1/patients/{}/tasks/drinking", s.patient),
-            &s.clinician,
-        )
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let summary = app.json(&s.task("drinking"), &s.clinician).await;
     let learned: u64 = summary["subtasks"]
         .as_array()
         .unwrap()
@@ -113,16 +97,13 @@ async fn limits_are_per_role_and_configurable() {
     // Asking for more samples than the limit is refused, naming it.
     let mut body = upload_json(1);
     body["options"] = json!({"samples": 200});
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(&body)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "over_cost_limit");
+    app.post(
+        &format!("{}/demonstrations", s.task("eating")),
+        &s.clinician,
+    )
+    .json(&body)
+    .expect_problem(422, "over_cost_limit")
+    .await;
 }
 
 /// A trial of its first `n` samples (at 100 Hz) as one subtask.
@@ -135,7 +116,7 @@ fn short_upload(n: usize) -> Value {
 async fn a_learn_that_misses_its_threshold_is_refused_with_its_figures() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Poor").await;
-    let url = format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient);
+    let url = format!("{}/demonstrations", s.task("drinking"));
     // 35 subtasks of 10 or 11 samples each.
     let (t, q) = trial(100.0, 0.0);
     let many_boundaries: Vec<f64> = (1..35).map(|k| k as f64 * 0.1).collect();
@@ -147,14 +128,11 @@ async fn a_learn_that_misses_its_threshold_is_refused_with_its_figures() {
         ),
     ];
     for (what, body) in &cases {
-        let res = app
+        let p = app
             .post(&url, &s.clinician)
             .json(body)
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 422, "{what}");
-        let p: Value = res.json().await.unwrap();
+            .expect_json(422)
+            .await;
         assert_eq!(p["code"], "fit_above_threshold", "{what}: {p}");
         assert_eq!(p["max_nde"], 0.05, "{what}");
         let dims = p["dimensions"].as_array().unwrap();
@@ -164,21 +142,15 @@ async fn a_learn_that_misses_its_threshold_is_refused_with_its_figures() {
             assert!(d["name"].is_string() && d["kernels"].is_u64(), "{d}");
         }
     }
-    let tasks = app
-        .json(&format!("/v1/patients/{}/tasks", s.patient), &s.clinician)
-        .await;
-    assert_eq!(tasks["tasks"], json!([]), "a refused learn was stored");
+    assert_eq!(app.tasks(&s).await, json!([]), "a refused learn was stored");
     // Asked to keep it, the same upload is stored, with the figures that say how poor it is.
     let mut keep = short_upload(10);
     keep["options"] = json!({"keep_poor_fit": true});
-    let res = app
+    let summary = app
         .post(&url, &s.clinician)
         .json(&keep)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let summary: Value = res.json().await.unwrap();
+        .expect_json(201)
+        .await;
     assert!(summary["subtasks"][0]["dimensions"]
         .as_array()
         .unwrap()

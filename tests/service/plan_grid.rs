@@ -8,7 +8,7 @@ use serde_json::Value;
 async fn every_sample_is_on_the_stated_grid() {
     let app = spawn_app().await;
     let s = app.learned_setup("Grid").await;
-    let task = format!("/v1/patients/{}/tasks/drinking", s.patient);
+    let task = s.task("drinking");
     for query in [
         "dt=0.01",
         "dt=0.01&duration=4.567",

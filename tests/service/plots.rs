@@ -1,7 +1,7 @@
 //! The figures over HTTP: valid SVG with the series they promise, scoped like the data, and
 //! the background learn with its progress; the page and its assets.
 
-use crate::support::{lasa_as_joints, problem, spawn_app, TestApp};
+use crate::support::{lasa_as_joints, spawn_app, Expect, Setup, TestApp};
 use serde_json::Value;
 use std::time::Duration;
 
@@ -80,19 +80,18 @@ struct Learned {
     summary: Value,
 }
 
+/// The LASA Snake (as joints) uploaded as the patient's `snake`, learned with the options in
+/// `query` (`""` or `?...`); the request, for the caller to send.
+fn upload_snake(app: &TestApp, s: &Setup, query: &str) -> reqwest::RequestBuilder {
+    let path = format!("{}/demonstrations{query}", s.task("snake"));
+    app.post_csv(&path, &s.clinician, lasa_as_joints("Snake"))
+}
+
 async fn learned_snake() -> Learned {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic A").await;
-    let base = format!("/v1/patients/{}/tasks/snake", s.patient);
-    let res = app
-        .post(&format!("{base}/demonstrations"), &s.clinician)
-        .header("content-type", "text/csv")
-        .body(lasa_as_joints("Snake"))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let summary: Value = res.json().await.unwrap();
+    let base = s.task("snake");
+    let summary = upload_snake(&app, &s, "").expect_json(201).await;
     Learned {
         app,
         key: s.clinician,
@@ -248,23 +247,17 @@ async fn kernels_show_both_layouts_with_the_stored_count_and_the_critical_points
     assert!(critical >= 2, "{critical}");
     assert_eq!(f.count("circle", "fill", VERMILLION), 2 * critical + 1);
 
-    let res = l
-        .app
+    l.app
         .get(
             &format!("{}/plots/kernels.svg?dimension=q9", l.base),
             &l.key,
         )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 400).await, "invalid_parameter");
-    let res = l
-        .app
+        .expect_problem(400, "invalid_parameter")
+        .await;
+    l.app
         .get(&format!("{}/plots/kernels.svg?subtask=3", l.base), &l.key)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 400).await, "invalid_parameter");
+        .expect_problem(400, "invalid_parameter")
+        .await;
 }
 
 #[tokio::test]
@@ -282,16 +275,13 @@ async fn a_plan_is_drawn_against_the_recording_and_refused_like_a_plan() {
     assert_eq!(f.polylines(BLACK, "3"), 8, "recorded, per joint and legend");
     assert_eq!(f.polylines(BLUE, "2"), 8, "planned, per joint and legend");
     assert!(f.has_text("planned (1)"));
-    let res = l
-        .app
+    l.app
         .get(
             &format!("{}/plots/plan.svg?goal=9,0,0,0,0,0,0", l.base),
             &l.key,
         )
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 422).await, "joint_limit_exceeded");
+        .expect_problem(422, "joint_limit_exceeded")
+        .await;
 }
 
 #[tokio::test]
@@ -311,13 +301,14 @@ async fn the_fan_of_a_task_without_objects_moves_its_final_position() {
     assert!(f.has_text("from above") && f.has_text("from the front"));
     assert!(f.has_text("x (mm)") && f.has_text("y (mm)") && f.has_text("z (mm)"));
     for bad in ["size=1", "size=4", "size=13", "spacing=0.9", "spacing=0"] {
-        let res = l
-            .app
-            .get(&format!("{}/plots/fan.svg?{bad}", l.base), &l.key)
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(problem(res, 422).await, "invalid_grid", "{bad}");
+        assert_eq!(
+            l.app
+                .get(&format!("{}/plots/fan.svg?{bad}", l.base), &l.key)
+                .problem_code(422)
+                .await,
+            "invalid_grid",
+            "{bad}"
+        );
     }
 }
 
@@ -334,14 +325,11 @@ async fn an_activity_is_drawn_per_subtask_and_its_fan_moves_the_object() {
         &SyntheticConfig::default(),
     )
     .unwrap();
-    let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
-    let res = app
-        .post(&format!("{base}/demonstrations"), &s.clinician)
+    let base = s.task("drinking");
+    app.post(&format!("{base}/demonstrations"), &s.clinician)
         .json(&dmp_planner::cli::adl::upload_json(&trials))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+        .expect_status(201)
+        .await;
 
     // Four subtasks chained on one time axis, three boundaries between them.
     let f = svg(
@@ -416,36 +404,39 @@ async fn figures_are_scoped_like_the_data() {
     let other = l.app.clinic_setup("Clinic B").await;
     for plot in ["reproduction", "error", "kernels", "plan", "fan"] {
         let path = format!("{}/plots/{plot}.svg", l.base);
-        let res = l.app.get(&path, &other.clinician).send().await.unwrap();
-        assert_eq!(problem(res, 404).await, "unknown_patient", "{plot}");
-        let res = l.app.get(&path, &other.bridge).send().await.unwrap();
-        assert_eq!(problem(res, 403).await, "forbidden", "{plot}");
-        let res = l.app.client.get(l.app.url(&path)).send().await.unwrap();
-        assert_eq!(problem(res, 401).await, "unauthorized", "{plot}");
+        assert_eq!(
+            l.app.get(&path, &other.clinician).problem_code(404).await,
+            "unknown_patient",
+            "{plot}"
+        );
+        assert_eq!(
+            l.app.get(&path, &other.bridge).problem_code(403).await,
+            "forbidden",
+            "{plot}"
+        );
+        assert_eq!(
+            l.app.client.get(l.app.url(&path)).problem_code(401).await,
+            "unauthorized",
+            "{plot}"
+        );
     }
     let path = format!("/v1/patients/{}/tasks/snake/plots/error.svg", other.patient);
-    let res = l.app.get(&path, &other.clinician).send().await.unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_task");
+    l.app
+        .get(&path, &other.clinician)
+        .expect_problem(404, "unknown_task")
+        .await;
 }
 
 #[tokio::test]
 async fn a_background_learn_reports_progress_then_the_summary() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic A").await;
-    let base = format!("/v1/patients/{}/tasks/snake", s.patient);
+    let base = s.task("snake");
     // A fixed, large search bound and the LWR regression: many fits per dimension.
-    let res = app
-        .post(
-            &format!("{base}/demonstrations?regression=lwr&max_nde=0.001&max_kernels=300"),
-            &s.clinician,
-        )
-        .header("content-type", "text/csv")
+    let res = upload_snake(&app, &s, "?regression=lwr&max_nde=0.001&max_kernels=300")
         .header("prefer", "respond-async")
-        .body(lasa_as_joints("Snake"))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 202);
+        .expect_status(202)
+        .await;
     assert_eq!(res.headers()["preference-applied"], "respond-async");
     let location = res.headers()["location"].to_str().unwrap().to_string();
     assert!(
@@ -474,44 +465,31 @@ async fn a_background_learn_reports_progress_then_the_summary() {
     );
     assert_eq!(job["summary"]["task"], "snake");
     // The learned task is the one the summary route shows.
-    let summary: Value = app
-        .get(&base, &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let summary = app.json(&base, &s.clinician).await;
     assert_eq!(summary["primitive_id"], job["summary"]["primitive_id"]);
 
     // Another clinic cannot read the job.
     let other = app.clinic_setup("Clinic B").await;
-    let res = app.get(&location, &other.clinician).send().await.unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_learn_job");
+    app.get(&location, &other.clinician)
+        .expect_problem(404, "unknown_learn_job")
+        .await;
     // A body that cannot be read is refused at once, as without the preference.
-    let res = app
-        .post(&format!("{base}/demonstrations"), &s.clinician)
-        .header("content-type", "text/csv")
+    let upload = format!("{base}/demonstrations");
+    let unreadable = "t,j1,j2,j3,j4,j5,j6,j7\n0,0,0,0,0,0,0,x\n";
+    app.post_csv(&upload, &s.clinician, unreadable)
         .header("prefer", "respond-async")
-        .body("t,j1,j2,j3,j4,j5,j6,j7\n0,0,0,0,0,0,0,x\n")
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 400).await, "malformed_csv");
+        .expect_problem(400, "malformed_csv")
+        .await;
     // A learn that fails (a recording in which nothing moves) reports its problem in the job.
     let still: String = std::iter::once("t,j1,j2,j3,j4,j5,j6,j7".to_string())
         .chain((0..50).map(|k| format!("{},0,0.3,0,-1.2,0,0.6,0", k as f64 / 100.0)))
         .collect::<Vec<_>>()
         .join("\n");
     let res = app
-        .post(&format!("{base}/demonstrations"), &s.clinician)
-        .header("content-type", "text/csv")
+        .post_csv(&upload, &s.clinician, still)
         .header("prefer", "respond-async")
-        .body(still)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 202);
+        .expect_status(202)
+        .await;
     let location = res.headers()["location"].to_str().unwrap().to_string();
     let job = app
         .json_until(&location, &s.clinician, LEARN_WITHIN, |job| {
@@ -565,43 +543,26 @@ async fn the_page_and_its_assets_are_served_from_the_binary() {
 async fn an_execution_shows_commanded_against_measured_once_the_bridge_reports_its_trace() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Clinic A").await;
-    let base = format!("/v1/patients/{}/tasks/snake", s.patient);
-    let res = app
-        .post(&format!("{base}/demonstrations?spaces=joint"), &s.clinician)
-        .header("content-type", "text/csv")
-        .body(lasa_as_joints("Snake"))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let res = app
+    let base = s.task("snake");
+    upload_snake(&app, &s, "?spaces=joint")
+        .expect_status(201)
+        .await;
+    let exec = app
         .post(&format!("{base}/executions"), &s.clinician)
         .json(&serde_json::json!({ "robot": "lwr-1" }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let exec: Value = res.json().await.unwrap();
+        .expect_json(201)
+        .await;
     let id = exec["id"].as_str().unwrap();
     let figure = format!("{base}/executions/{id}/tracking.svg");
-    let res = app.get(&figure, &s.clinician).send().await.unwrap();
-    assert_eq!(problem(res, 422).await, "figure_unavailable");
+    app.get(&figure, &s.clinician)
+        .expect_problem(422, "figure_unavailable")
+        .await;
 
     let report = format!("/v1/robots/lwr-1/executions/{id}");
-    let put = |body: Value| {
-        app.client
-            .put(app.url(&report))
-            .bearer_auth(&s.bridge)
-            .json(&body)
-            .send()
-    };
-    assert_eq!(
-        put(serde_json::json!({ "state": "running" }))
-            .await
-            .unwrap()
-            .status(),
-        200
-    );
+    let put = |body: Value| app.put(&report, &s.bridge).json(&body);
+    put(serde_json::json!({ "state": "running" }))
+        .expect_status(200)
+        .await;
     let n = 200;
     let t: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
     let commanded: Vec<[f64; 7]> = t
@@ -618,16 +579,13 @@ async fn an_execution_shows_commanded_against_measured_once_the_bridge_reports_i
         })
         .collect();
     let mut bad = serde_json::json!({ "state": "succeeded", "trace": { "t": t, "commanded": commanded, "measured": measured[..10] } });
-    let res = put(bad.take()).await.unwrap();
-    assert_eq!(problem(res, 422).await, "invalid_trace");
-    let res = put(serde_json::json!({
+    put(bad.take()).expect_problem(422, "invalid_trace").await;
+    let body = put(serde_json::json!({
         "state": "succeeded",
         "trace": { "t": t, "commanded": commanded, "measured": measured }
     }))
-    .await
-    .unwrap();
-    assert_eq!(res.status(), 200);
-    let body: Value = res.json().await.unwrap();
+    .expect_json(200)
+    .await;
     assert!(
         body.get("trace").is_none(),
         "the trace is not echoed in the job"
@@ -644,8 +602,10 @@ async fn an_execution_shows_commanded_against_measured_once_the_bridge_reports_i
     assert!(f.has_text("j1: largest gap 0.11 deg"), "{:?}", f.texts());
 
     let other = app.clinic_setup("Clinic B").await;
-    let res = app.get(&figure, &other.clinician).send().await.unwrap();
-    assert_eq!(res.status(), 404);
-    let res = app.get(&figure, &s.bridge).send().await.unwrap();
-    assert_eq!(problem(res, 403).await, "forbidden");
+    app.get(&figure, &other.clinician)
+        .expect_problem(404, "unknown_patient")
+        .await;
+    app.get(&figure, &s.bridge)
+        .expect_problem(403, "forbidden")
+        .await;
 }

@@ -1,7 +1,7 @@
 //! A robot's FRI link as its bridge reports it: who may report and read it, what is refused,
 //! and that one clinic never sees another's.
 
-use crate::support::{problem, spawn_app, TestApp};
+use crate::support::{spawn_app, Expect, TestApp};
 use serde_json::{json, Value};
 
 fn report(state: &str) -> Value {
@@ -21,37 +21,28 @@ fn report(state: &str) -> Value {
 
 /// The link of robot `lwr-1` as `key` reads it.
 async fn link(app: &TestApp, key: &str) -> Value {
-    let res = app.get("/v1/robots/lwr-1/link", key).send().await.unwrap();
-    assert_eq!(res.status(), 200);
-    res.json().await.unwrap()
+    app.get("/v1/robots/lwr-1/link", key).expect_json(200).await
 }
 
-async fn put(app: &TestApp, robot: &str, key: &str, body: &Value) -> reqwest::Response {
-    app.client
-        .put(app.url(&format!("/v1/robots/{robot}/link")))
-        .bearer_auth(key)
-        .json(body)
-        .send()
-        .await
-        .unwrap()
+/// A report of `robot`'s link, to send.
+fn put(app: &TestApp, robot: &str, key: &str, body: &Value) -> reqwest::RequestBuilder {
+    app.put(&format!("/v1/robots/{robot}/link"), key).json(body)
 }
 
 #[tokio::test]
 async fn the_bridge_reports_and_clinicians_read_the_newest() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Link").await;
-    let res = app
-        .get("/v1/robots/lwr-1/link", &s.clinician)
-        .send()
-        .await
-        .unwrap();
     assert_eq!(
-        problem(res, 404).await,
+        app.get("/v1/robots/lwr-1/link", &s.clinician)
+            .problem_code(404)
+            .await,
         "unknown_robot",
         "nothing reported yet"
     );
-    let res = put(&app, "lwr-1", &s.bridge, &report("command")).await;
-    assert_eq!(res.status(), 200);
+    put(&app, "lwr-1", &s.bridge, &report("command"))
+        .expect_status(200)
+        .await;
     let v = link(&app, &s.clinician).await;
     assert_eq!(v["robot"], "lwr-1");
     assert_eq!(
@@ -62,7 +53,9 @@ async fn the_bridge_reports_and_clinicians_read_the_newest() {
     assert_eq!(v["current"], true, "{v}");
     assert!(v["age_s"].as_f64().unwrap() < 5.0);
     // The next report replaces it; the bridge may read it too.
-    put(&app, "lwr-1", &s.bridge, &report("no_measurements")).await;
+    put(&app, "lwr-1", &s.bridge, &report("no_measurements"))
+        .expect_status(200)
+        .await;
     let v = link(&app, &s.bridge).await;
     assert_eq!(
         (v["state"].as_str(), v["quality"].is_null()),
@@ -76,8 +69,9 @@ async fn link_routes_check_roles_input_and_clinics() {
     let a = app.clinic_setup("A").await;
     let b = app.clinic_setup("B").await;
     // Only a bridge reports.
-    let res = put(&app, "lwr-1", &a.clinician, &report("monitor")).await;
-    assert_eq!(problem(res, 403).await, "forbidden");
+    put(&app, "lwr-1", &a.clinician, &report("monitor"))
+        .expect_problem(403, "forbidden")
+        .await;
     // Inconsistent, unknown or malformed reports are refused, and nothing is stored.
     let mut no_quality = report("command");
     no_quality["quality"] = Value::Null;
@@ -88,8 +82,11 @@ async fn link_routes_check_roles_input_and_clinics() {
     let mut slow = report("command");
     slow["cycle_s"] = json!(2.0);
     for body in [no_quality, quality_without_session, bad_krc, slow] {
-        let res = put(&app, "lwr-1", &a.bridge, &body).await;
-        assert_eq!(problem(res, 422).await, "invalid_field", "{body}");
+        assert_eq!(
+            put(&app, "lwr-1", &a.bridge, &body).problem_code(422).await,
+            "invalid_field",
+            "{body}"
+        );
     }
     let mut unknown = report("command");
     unknown["counters"]["extra"] = json!(1);
@@ -98,34 +95,25 @@ async fn link_routes_check_roles_input_and_clinics() {
     let mut state = report("command");
     state["state"] = json!("dancing");
     for body in [unknown, negative, state, json!({})] {
-        let res = put(&app, "lwr-1", &a.bridge, &body).await;
+        let res = put(&app, "lwr-1", &a.bridge, &body).send().await.unwrap();
         assert!(res.status().is_client_error(), "{body}: {}", res.status());
     }
-    let res = app
-        .get("/v1/robots/lwr-1/link", &a.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_robot");
-    let res = put(&app, "LWR 1", &a.bridge, &report("command")).await;
-    assert_eq!(problem(res, 400).await, "invalid_parameter");
+    app.get("/v1/robots/lwr-1/link", &a.clinician)
+        .expect_problem(404, "unknown_robot")
+        .await;
+    put(&app, "LWR 1", &a.bridge, &report("command"))
+        .expect_problem(400, "invalid_parameter")
+        .await;
     // One clinic's robot is not another's, even by the same name.
-    assert_eq!(
-        put(&app, "lwr-1", &a.bridge, &report("command"))
-            .await
-            .status(),
-        200
-    );
-    let res = app
-        .get("/v1/robots/lwr-1/link", &b.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 404).await, "unknown_robot");
-    assert_eq!(
-        put(&app, "lwr-1", &b.bridge, &report("off")).await.status(),
-        200
-    );
+    put(&app, "lwr-1", &a.bridge, &report("command"))
+        .expect_status(200)
+        .await;
+    app.get("/v1/robots/lwr-1/link", &b.clinician)
+        .expect_problem(404, "unknown_robot")
+        .await;
+    put(&app, "lwr-1", &b.bridge, &report("off"))
+        .expect_status(200)
+        .await;
     for (s, state) in [(&a, "command"), (&b, "off")] {
         assert_eq!(link(&app, &s.clinician).await["state"], state);
     }

@@ -4,7 +4,7 @@
 //! the hand far from the recorded path, and a Cartesian plan is checked against the joint limits
 //! whether or not it was asked for its joint setpoints.
 
-use crate::support::{lasa_as_joints, post_plan, problem, spawn_app, Setup, TestApp};
+use crate::support::{lasa_as_joints, plan_request, spawn_app, Expect, Setup, TestApp};
 use dmp_planner::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
 use dmp_planner::cli::adl::upload_json;
 use dmp_planner::kinematics::{forward, JointLimits};
@@ -74,7 +74,7 @@ fn pose(t: &[f64]) -> Isometry3<f64> {
 }
 
 async fn plan_ok(app: &TestApp, s: &Setup, task: &str, body: &Value) -> Value {
-    let res = post_plan(app, s, task, body).await;
+    let res = plan_request(app, s, task, body).send().await.unwrap();
     let status = res.status();
     let body: Value = res.json().await.unwrap();
     assert_eq!(status, 200, "{}", body["detail"]);
@@ -94,16 +94,13 @@ async fn an_activitys_chained_plan_has_no_seams_and_ends_on_its_goal_at_rest() {
         &SyntheticConfig::default(),
     )
     .unwrap();
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .json(&upload_json(&trials))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
+    app.post(
+        &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
+        &s.clinician,
+    )
+    .json(&upload_json(&trials))
+    .expect_status(201)
+    .await;
     let g = scene.objects["glass"] + Vector3::new(-0.1, 0.1, 0.0);
     for space in ["cartesian", "joint"] {
         let plan = plan_ok(
@@ -132,17 +129,13 @@ async fn an_activitys_chained_plan_has_no_seams_and_ends_on_its_goal_at_rest() {
 
 /// The LASA Snake as joints, uploaded as the task `snake` (no objects).
 async fn upload_snake(app: &TestApp, s: &Setup) {
-    let res = app
-        .post(
-            &format!("/v1/patients/{}/tasks/snake/demonstrations", s.patient),
-            &s.clinician,
-        )
-        .header("content-type", "text/csv")
-        .body(lasa_as_joints("Snake"))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
+    app.post_csv(
+        &format!("/v1/patients/{}/tasks/snake/demonstrations", s.patient),
+        &s.clinician,
+        lasa_as_joints("Snake"),
+    )
+    .expect_status(201)
+    .await;
 }
 
 #[tokio::test]
@@ -214,13 +207,15 @@ async fn a_cartesian_plan_of_a_task_without_objects_ends_on_a_moved_goal_near_th
             let mut goal = last.clone();
             goal[0] += d.x;
             goal[1] += d.y;
-            let res = post_plan(
+            let res = plan_request(
                 &app,
                 &s,
                 "snake",
                 &json!({ "space": "cartesian", "goal": goal }),
             )
-            .await;
+            .send()
+            .await
+            .unwrap();
             if res.status() == 422 {
                 continue;
             }
@@ -273,6 +268,7 @@ async fn a_cartesian_plan_is_checked_against_the_joint_limits_without_being_aske
     assert!(plan["duration_s"].as_f64().unwrap() > 0.2);
     let mut refuse = fast.clone();
     refuse["on_too_fast"] = json!("refuse");
-    let res = post_plan(&app, &s, "snake", &refuse).await;
-    assert_eq!(problem(res, 422).await, "plan_too_fast");
+    plan_request(&app, &s, "snake", &refuse)
+        .expect_problem(422, "plan_too_fast")
+        .await;
 }

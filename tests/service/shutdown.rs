@@ -1,7 +1,7 @@
 //! A shutdown is bounded: learns still running when its deadline passes are abandoned, and
 //! nothing of them is stored.
 
-use crate::support::{spawn_app_with, spawn_in};
+use crate::support::{spawn_app_with, spawn_in, Expect};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
@@ -45,10 +45,8 @@ async fn learns_running_at_the_deadline_are_abandoned_and_store_nothing() {
         .post(&format!("{tasks}/drinking/demonstrations"), &s.clinician)
         .header("prefer", "respond-async")
         .json(&slow_upload())
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 202);
+        .expect_status(202)
+        .await;
     let location = res.headers()["location"].to_str().unwrap().to_string();
     // Wait until the learn is under way, and far from done.
     let started = Instant::now();
@@ -81,10 +79,7 @@ async fn learns_running_at_the_deadline_are_abandoned_and_store_nothing() {
     let app = spawn_in(data, config).await;
     let listed = app.json(&tasks, &s.clinician).await;
     assert_eq!(listed["tasks"], json!([]), "an abandoned learn was stored");
-    let res = app
-        .get(&format!("{tasks}/drinking"), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 404);
+    app.get(&format!("{tasks}/drinking"), &s.clinician)
+        .expect_status(404)
+        .await;
 }

@@ -3,20 +3,14 @@
 //! the same whatever the upload's format, nulls and unknown members the schema does not allow
 //! are refused, and `q=0` in `Accept` means "not this".
 
-use crate::support::{problem, spawn_app, trial_csv, upload_json, Setup, TestApp};
+use crate::support::{f32_rows, problem, spawn_app, trial_csv, upload_json, Expect};
 use serde_json::{json, Value};
-
-async fn tasks_of(app: &TestApp, s: &Setup) -> Value {
-    app.json(&format!("/v1/patients/{}/tasks", s.patient), &s.clinician)
-        .await["tasks"]
-        .clone()
-}
 
 #[tokio::test]
 async fn a_list_with_an_empty_item_or_a_trailing_comma_is_refused() {
     let app = spawn_app().await;
     let s = app.learned_setup("Strict").await;
-    let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
+    let plan = format!("{}/plan", s.task("drinking"));
     // Eight items, one empty: joints 3-7 were planned shifted by one.
     for query in [
         "goal=0.1,0.3,,-1.2,0,0.6,0.5,0.2",
@@ -28,38 +22,35 @@ async fn a_list_with_an_empty_item_or_a_trailing_comma_is_refused() {
         "goal=0.1, 0.3,0,-1.2,0,0.6,0.5",
         "objects=glass:0.5,0,-0.24;",
     ] {
-        let res = app
-            .get(&format!("{plan}?{query}"), &s.bridge)
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(problem(res, 400).await, "invalid_parameter", "{query}");
+        assert_eq!(
+            app.get(&format!("{plan}?{query}"), &s.bridge)
+                .problem_code(400)
+                .await,
+            "invalid_parameter",
+            "{query}"
+        );
     }
     // The same list without the empty item plans.
-    let res = app
-        .get(&format!("{plan}?goal=0.1,0.3,0,-1.2,0,0.6,0.5"), &s.bridge)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200, "{}", res.text().await.unwrap());
+    app.get(&format!("{plan}?goal=0.1,0.3,0,-1.2,0,0.6,0.5"), &s.bridge)
+        .expect_status(200)
+        .await;
 
-    let upload = format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient);
+    let upload = format!("{}/demonstrations", s.task("eating"));
     for boundaries in ["1,,2", "", ",", "1.5,", "1.5,abc"] {
-        let res = app
-            .post(&format!("{upload}?boundaries={boundaries}"), &s.clinician)
-            .header("content-type", "text/csv")
-            .body(trial_csv(100.0))
-            .send()
-            .await
-            .unwrap();
         assert_eq!(
-            problem(res, 400).await,
+            app.post_csv(
+                &format!("{upload}?boundaries={boundaries}"),
+                &s.clinician,
+                trial_csv(100.0)
+            )
+            .problem_code(400)
+            .await,
             "invalid_parameter",
             "boundaries={boundaries:?}"
         );
     }
     assert_eq!(
-        tasks_of(&app, &s).await.as_array().unwrap().len(),
+        app.tasks(&s).await.as_array().unwrap().len(),
         1,
         "a refused upload was stored"
     );
@@ -122,13 +113,10 @@ async fn a_path_that_cannot_be_read_is_a_problem_on_every_route() {
 async fn learn_options_are_validated_alike_for_every_upload_format() {
     let app = spawn_app().await;
     let s = app.clinic_setup("Options").await;
-    let url = format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient);
+    let url = format!("{}/demonstrations", s.task("drinking"));
     let (t, q) = crate::support::trial(100.0, 0.0);
-    let f32_body: Vec<u8> = q
-        .iter()
-        .flat_map(|row| row.iter().flat_map(|v| (*v as f32).to_le_bytes()))
-        .collect();
-    let dt = t[1] - t[0];
+    let f32_body = f32_rows(&q);
+    let dt = (t[1] - t[0]).to_string();
     // (query, the same as JSON options; None where JSON cannot say it)
     let cases: Vec<(&str, Option<Value>)> = vec![
         ("cutoff_hz=-1", Some(json!({"cutoff_hz": -1}))),
@@ -141,46 +129,42 @@ async fn learn_options_are_validated_alike_for_every_upload_format() {
         ("samples=5", Some(json!({"samples": 5}))),
     ];
     for (query, options) in cases {
-        let csv = app
-            .post(&format!("{url}?{query}"), &s.clinician)
-            .header("content-type", "text/csv")
-            .body(trial_csv(100.0))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(problem(csv, 422).await, "invalid_options", "CSV {query}");
-        let raw = app
-            .post(&format!("{url}?{query}"), &s.clinician)
-            .header("content-type", "application/octet-stream")
-            .header("x-time-step", dt.to_string())
-            .body(f32_body.clone())
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(problem(raw, 422).await, "invalid_options", "f32 {query}");
+        let with_query = format!("{url}?{query}");
+        let csv = app.post_csv(&with_query, &s.clinician, trial_csv(100.0));
+        assert_eq!(
+            csv.problem_code(422).await,
+            "invalid_options",
+            "CSV {query}"
+        );
+        let raw = app.post_f32(&with_query, &s.clinician, Some(&dt), f32_body.clone());
+        assert_eq!(
+            raw.problem_code(422).await,
+            "invalid_options",
+            "f32 {query}"
+        );
         if let Some(options) = options {
             let mut body = upload_json(1);
             body["options"] = options;
-            let res = app
-                .post(&url, &s.clinician)
-                .json(&body)
-                .send()
-                .await
-                .unwrap();
-            assert_eq!(problem(res, 422).await, "invalid_options", "JSON {query}");
+            assert_eq!(
+                app.post(&url, &s.clinician)
+                    .json(&body)
+                    .problem_code(422)
+                    .await,
+                "invalid_options",
+                "JSON {query}"
+            );
         }
     }
-    assert_eq!(tasks_of(&app, &s).await, json!([]));
+    assert_eq!(app.tasks(&s).await, json!([]));
     // cutoff_hz=0 is the query's way of saying "no filter" (JSON's null): accepted.
-    let res = app
-        .post(&format!("{url}?cutoff_hz=0"), &s.clinician)
-        .header("content-type", "text/csv")
-        .body(trial_csv(100.0))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    let summary: Value = res.json().await.unwrap();
+    let summary = app
+        .post_csv(
+            &format!("{url}?cutoff_hz=0"),
+            &s.clinician,
+            trial_csv(100.0),
+        )
+        .expect_json(201)
+        .await;
     assert_eq!(summary["options"]["settings"]["cutoff_hz"], Value::Null);
 }
 
@@ -191,7 +175,7 @@ async fn nulls_and_unknown_members_the_schema_forbids_are_refused() {
     let app = spawn_app().await;
     let s = app.learned_setup("Strict").await;
     let admin = crate::support::ADMIN_KEY;
-    let patient = format!("/v1/patients/{}", s.patient);
+    let patient = s.patient_path();
     let cases: Vec<(&str, String, &str, Value)> = vec![
         (
             "patient label",
@@ -268,56 +252,34 @@ async fn nulls_and_unknown_members_the_schema_forbids_are_refused() {
         ),
     ];
     for (what, url, key, body) in cases {
-        let res = app.post(&url, key).json(&body).send().await.unwrap();
-        assert_eq!(problem(res, 400).await, "malformed_json", "{what}");
+        assert_eq!(
+            app.post(&url, key).json(&body).problem_code(400).await,
+            "malformed_json",
+            "{what}"
+        );
     }
-    let res = app
-        .client
-        .put(app.url("/v1/activities/wiping"))
-        .bearer_auth(&s.clinician)
-        .json(&json!({"subtasks": [
-            {"name": "reach", "goal": {"kind": "object", "object": "sponge", "colour": "red"}}
-        ]}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(
-        problem(res, 400).await,
-        "malformed_json",
-        "an unknown member in goal"
-    );
-    let res = app
-        .client
-        .put(app.url("/v1/activities/wiping"))
-        .bearer_auth(&s.clinician)
-        .json(&json!({"subtasks": [{"name": "reach", "goal": {"kind": "object", "object": "sponge"}, "speed": 1}]}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(
-        problem(res, 400).await,
-        "malformed_json",
-        "an unknown member in a subtask"
-    );
+    let unknown_in_goal = json!({"subtasks": [
+        {"name": "reach", "goal": {"kind": "object", "object": "sponge", "colour": "red"}}
+    ]});
+    let unknown_in_subtask = json!({"subtasks": [
+        {"name": "reach", "goal": {"kind": "object", "object": "sponge"}, "speed": 1}
+    ]});
+    for (what, body) in [
+        ("an unknown member in goal", unknown_in_goal),
+        ("an unknown member in a subtask", unknown_in_subtask),
+    ] {
+        let put = app.put("/v1/activities/wiping", &s.clinician).json(&body);
+        assert_eq!(put.problem_code(400).await, "malformed_json", "{what}");
+    }
     // Nothing was created by any of them.
-    let patients: Value = app
-        .get("/v1/patients", &s.clinician)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let patients = app.json("/v1/patients", &s.clinician).await;
     assert_eq!(patients["patients"].as_array().unwrap().len(), 1);
-    assert_eq!(tasks_of(&app, &s).await.as_array().unwrap().len(), 1);
+    assert_eq!(app.tasks(&s).await.as_array().unwrap().len(), 1);
     // Leaving the members out is what null used to mean.
-    let res = app
-        .post("/v1/patients", &s.clinician)
+    app.post("/v1/patients", &s.clinician)
         .json(&json!({}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
+        .expect_status(201)
+        .await;
 }
 
 /// `q=0` says "not this": a plan request weighing every format 0 is 406, not JSON.
@@ -325,17 +287,17 @@ async fn nulls_and_unknown_members_the_schema_forbids_are_refused() {
 async fn accept_weights_of_zero_are_refusals() {
     let app = spawn_app().await;
     let s = app.learned_setup("Strict").await;
-    let plan = format!("/v1/patients/{}/tasks/drinking/plan", s.patient);
-    let ask = |accept: &'static str| app.get(&plan, &s.bridge).header("accept", accept).send();
-    let res = ask("application/json;q=0, text/csv;q=0, application/octet-stream;q=0")
-        .await
-        .unwrap();
-    assert_eq!(problem(res, 406).await, "not_acceptable");
-    let res = ask("application/json;q=0, */*;q=0.5").await.unwrap();
-    assert_eq!(res.status(), 200);
+    let plan = format!("{}/plan", s.task("drinking"));
+    let ask = |accept: &'static str| app.get(&plan, &s.bridge).header("accept", accept);
+    ask("application/json;q=0, text/csv;q=0, application/octet-stream;q=0")
+        .expect_problem(406, "not_acceptable")
+        .await;
+    let res = ask("application/json;q=0, */*;q=0.5")
+        .expect_status(200)
+        .await;
     assert_eq!(res.headers()["content-type"], "text/csv");
     let res = ask("text/csv;q=0.3, application/octet-stream;q=0.9")
-        .await
-        .unwrap();
+        .expect_status(200)
+        .await;
     assert_eq!(res.headers()["content-type"], "application/octet-stream");
 }

@@ -109,6 +109,41 @@ impl TestApp {
         self.client.delete(self.url(path)).bearer_auth(key)
     }
 
+    pub fn put(&self, path: &str, key: &str) -> reqwest::RequestBuilder {
+        self.client.put(self.url(path)).bearer_auth(key)
+    }
+
+    /// A POST of `csv` to `path` as `text/csv` (an upload in the CSV format).
+    pub fn post_csv(
+        &self,
+        path: &str,
+        key: &str,
+        csv: impl Into<reqwest::Body>,
+    ) -> reqwest::RequestBuilder {
+        self.post(path, key)
+            .header("content-type", "text/csv")
+            .body(csv)
+    }
+
+    /// A POST of raw f32 rows to `path` (an upload in the raw format), with the time step
+    /// `dt` in its header, or without one (`None`).
+    pub fn post_f32(
+        &self,
+        path: &str,
+        key: &str,
+        dt: Option<&str>,
+        rows: Vec<u8>,
+    ) -> reqwest::RequestBuilder {
+        let req = self
+            .post(path, key)
+            .header("content-type", "application/octet-stream");
+        match dt {
+            Some(dt) => req.header("x-time-step", dt),
+            None => req,
+        }
+        .body(rows)
+    }
+
     /// A GET of `path` without a key.
     pub fn anonymous(&self, path: &str) -> reqwest::RequestBuilder {
         self.client.get(self.url(path))
@@ -122,61 +157,44 @@ impl TestApp {
     }
 
     pub async fn create_clinic(&self, name: &str) -> String {
-        let res = self
+        let clinic = self
             .post("/v1/clinics", ADMIN_KEY)
             .json(&json!({ "name": name }))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-        res.json::<Value>().await.unwrap()["id"]
-            .as_str()
-            .unwrap()
-            .to_string()
+            .expect_json(201)
+            .await;
+        text_of(&clinic["id"])
     }
 
     pub async fn create_key(&self, clinic: &str, role: &str) -> String {
-        let res = self
+        let key = self
             .post(&format!("/v1/clinics/{clinic}/keys"), ADMIN_KEY)
             .json(&json!({ "role": role }))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-        res.json::<Value>().await.unwrap()["key"]
-            .as_str()
-            .unwrap()
-            .to_string()
+            .expect_json(201)
+            .await;
+        text_of(&key["key"])
     }
 
     pub async fn create_patient(&self, key: &str) -> String {
-        let res = self
+        let patient = self
             .post("/v1/patients", key)
             .json(&json!({ "label": "P-001" }))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-        res.json::<Value>().await.unwrap()["id"]
-            .as_str()
-            .unwrap()
-            .to_string()
+            .expect_json(201)
+            .await;
+        text_of(&patient["id"])
     }
 
     /// The JSON body of a GET of `path` with `key`, which must succeed.
     pub async fn json(&self, path: &str, key: &str) -> Value {
-        let res = self.get(path, key).send().await.unwrap();
-        assert!(res.status().is_success(), "{path}: {}", res.status());
-        res.json().await.unwrap()
+        let (what, res) = send(self.get(path, key)).await;
+        let got = res.status();
+        let body = res.text().await.unwrap();
+        assert!(got.is_success(), "{what}: {got} {body}");
+        serde_json::from_str(&body).unwrap_or_else(|e| panic!("{what}: {e}: {body}"))
     }
 
     /// POSTs `body` as JSON to `path` with `key`; the answer must have `status`; its JSON body.
     pub async fn post_json(&self, path: &str, key: &str, body: &Value, status: u16) -> Value {
-        let res = self.post(path, key).json(body).send().await.unwrap();
-        let got = res.status();
-        let answer: Value = res.json().await.unwrap();
-        assert_eq!(got, status, "POST {path}: {answer}");
-        answer
+        self.post(path, key).json(body).expect_json(status).await
     }
 
     /// GETs `path` with `key` every 20 ms until `done` accepts the JSON body (of any status:
@@ -191,14 +209,8 @@ impl TestApp {
     ) -> Value {
         let deadline = tokio::time::Instant::now() + within;
         loop {
-            let v: Value = self
-                .get(path, key)
-                .send()
-                .await
-                .unwrap()
-                .json()
-                .await
-                .unwrap();
+            let res = self.get(path, key).send().await.unwrap();
+            let v: Value = res.json().await.unwrap();
             if done(&v) {
                 return v;
             }
@@ -213,17 +225,21 @@ impl TestApp {
     /// [`Self::clinic_setup`] with the patient's `drinking` learned from two trials.
     pub async fn learned_setup(&self, name: &str) -> Setup {
         let s = self.clinic_setup(name).await;
-        let res = self
-            .post(
-                &format!("/v1/patients/{}/tasks/drinking/demonstrations", s.patient),
-                &s.clinician,
-            )
-            .json(&upload_json(2))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+        self.upload(&s, "drinking", &upload_json(2)).await;
         s
+    }
+
+    /// The tasks of the setup's patient (its `tasks` list), as its clinician reads them.
+    pub async fn tasks(&self, s: &Setup) -> Value {
+        let path = format!("{}/tasks", s.patient_path());
+        self.json(&path, &s.clinician).await["tasks"].clone()
+    }
+
+    /// Uploads `body` (JSON) as the demonstration of the setup's patient's `task`, which must
+    /// be learned (201); the summary.
+    pub async fn upload(&self, s: &Setup, task: &str, body: &Value) -> Value {
+        let path = format!("{}/demonstrations", s.task(task));
+        self.post_json(&path, &s.clinician, body, 201).await
     }
 
     /// A clinic with a clinician key, a bridge key and one patient.
@@ -316,6 +332,25 @@ pub struct Setup {
     pub patient: String,
 }
 
+impl Setup {
+    /// The patient's resource, `/v1/patients/{id}`.
+    pub fn patient_path(&self) -> String {
+        format!("/v1/patients/{}", self.patient)
+    }
+
+    /// The patient's `task`, `/v1/patients/{id}/tasks/{task}`.
+    pub fn task(&self, task: &str) -> String {
+        format!("/v1/patients/{}/tasks/{task}", self.patient)
+    }
+}
+
+/// A JSON string member as a `String`; fails the test on anything else.
+pub fn text_of(v: &Value) -> String {
+    v.as_str()
+        .unwrap_or_else(|| panic!("not a string: {v}"))
+        .to_string()
+}
+
 /// Minimum-jerk blend from 0 to 1 over s in [0, 1].
 fn min_jerk(s: f64) -> f64 {
     let s = s.clamp(0.0, 1.0);
@@ -365,6 +400,14 @@ pub fn upload_json(trials: usize) -> Value {
     json!({ "trials": trials })
 }
 
+/// Joint rows as the raw upload format: little-endian f32, 7 to a row.
+pub fn f32_rows(rows: &[[f64; 7]]) -> Vec<u8> {
+    rows.iter()
+        .flatten()
+        .flat_map(|v| (*v as f32).to_le_bytes())
+        .collect()
+}
+
 pub fn trial_csv(hz: f64) -> String {
     let (t, q) = trial(hz, 0.0);
     let mut s = String::from("t,j1,j2,j3,j4,j5,j6,j7\n");
@@ -378,17 +421,81 @@ pub fn trial_csv(hz: f64) -> String {
     s
 }
 
+/// Sending a request and checking its answer in one step, so that a test says what it expects
+/// of the answer (a status, a problem's code) and the failure names the request.
+#[allow(async_fn_in_trait)] // implemented for reqwest's builder only, awaited in these tests
+pub trait Expect {
+    /// Sends the request; the answer must have `status`, else the test fails showing the
+    /// request and the body. The answer, for its headers or its body.
+    async fn expect_status(self, status: u16) -> reqwest::Response;
+
+    /// Sends the request; the answer must have `status`; its JSON body.
+    async fn expect_json(self, status: u16) -> Value;
+
+    /// Sends the request; the answer must be a problem ([`problem`]) with `status`; its code.
+    async fn problem_code(self, status: u16) -> String;
+
+    /// Sends the request; the answer must be a problem with `status` and `code`.
+    async fn expect_problem(self, status: u16, code: &str);
+}
+
+impl Expect for reqwest::RequestBuilder {
+    async fn expect_status(self, status: u16) -> reqwest::Response {
+        let (what, res) = send(self).await;
+        if res.status() != status {
+            let got = res.status();
+            panic!("{what}: {got}, not {status}: {}", res.text().await.unwrap());
+        }
+        res
+    }
+
+    async fn expect_json(self, status: u16) -> Value {
+        let (what, res) = send(self).await;
+        let got = res.status();
+        let body = res.text().await.unwrap();
+        assert_eq!(got, status, "{what}: {body}");
+        serde_json::from_str(&body).unwrap_or_else(|e| panic!("{what}: {e}: {body}"))
+    }
+
+    async fn problem_code(self, status: u16) -> String {
+        let (what, res) = send(self).await;
+        read_problem(res, status, &what).await
+    }
+
+    async fn expect_problem(self, status: u16, code: &str) {
+        let (what, res) = send(self).await;
+        assert_eq!(read_problem(res, status, &what).await, code, "{what}");
+    }
+}
+
+/// Sends `req`; its method and URL (for a failure's message) and the answer.
+async fn send(req: reqwest::RequestBuilder) -> (String, reqwest::Response) {
+    let (client, req) = req.build_split();
+    let req = req.expect("a well-formed request");
+    let what = format!("{} {}", req.method(), req.url());
+    (what, client.execute(req).await.unwrap())
+}
+
 /// The problem's `code`, asserting the response is problem+json with the given status.
 pub async fn problem(res: reqwest::Response, status: u16) -> String {
-    assert_eq!(
-        res.headers()
-            .get("content-type")
-            .map(|v| v.to_str().unwrap().to_string()),
-        Some("application/problem+json".to_string())
-    );
+    read_problem(res, status, "the answer").await
+}
+
+/// [`problem`], naming `what` was asked in a failure.
+async fn read_problem(res: reqwest::Response, status: u16, what: &str) -> String {
+    let content_type = res
+        .headers()
+        .get("content-type")
+        .map(|v| v.to_str().unwrap().to_string());
     let got = res.status().as_u16();
-    let body: Value = res.json().await.unwrap();
-    assert_eq!(got, status, "{body}");
+    let body = res.text().await.unwrap();
+    assert_eq!(
+        content_type.as_deref(),
+        Some("application/problem+json"),
+        "{what}: {got} {body}"
+    );
+    let body: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(got, status, "{what}: {body}");
     for field in ["type", "title", "status", "code", "detail"] {
         assert!(body.get(field).is_some(), "problem without {field}: {body}");
     }
@@ -416,14 +523,8 @@ pub fn lasa_as_joints(shape: &str) -> String {
     out
 }
 
-/// `POST .../tasks/{task}/plan` with `body`, as the bridge asks.
-pub async fn post_plan(app: &TestApp, s: &Setup, task: &str, body: &Value) -> reqwest::Response {
-    app.post(
-        &format!("/v1/patients/{}/tasks/{task}/plan", s.patient),
-        &s.bridge,
-    )
-    .json(body)
-    .send()
-    .await
-    .unwrap()
+/// `POST .../tasks/{task}/plan` with `body`, as the bridge asks; the request, to send.
+pub fn plan_request(app: &TestApp, s: &Setup, task: &str, body: &Value) -> reqwest::RequestBuilder {
+    app.post(&format!("{}/plan", s.task(task)), &s.bridge)
+        .json(body)
 }

@@ -1,7 +1,7 @@
 //! Clinics are isolated by the database itself: the row-level-security policies hold for any
 //! query the service's role could send, not only for the queries the handlers happen to send.
 
-use crate::support::{spawn_app, upload_json, Setup, TestApp};
+use crate::support::{spawn_app, upload_json, Expect, Setup, TestApp};
 // Every table holding clinic data (each has a `clinic_id` column; the tests check that no
 // other table has one).
 use dmp_planner::storage::postgres::connect::{APP_ROLE, CLINIC_TABLES};
@@ -29,58 +29,39 @@ async fn count(conn: &mut PgConnection, table: &str, clinic: Option<&str>) -> i6
 /// activity of its own and a robot's link report: a row in every clinic table.
 async fn populated(app: &TestApp, name: &str) -> Setup {
     let s = app.clinic_setup(name).await;
-    let base = format!("/v1/patients/{}/tasks/drinking", s.patient);
+    let base = s.task("drinking");
     let mut upload = upload_json(2);
     upload["options"] = serde_json::json!({ "kernels": 8 });
-    let res = app
-        .post(&format!("{base}/demonstrations"), &s.clinician)
+    app.post(&format!("{base}/demonstrations"), &s.clinician)
         .json(&upload)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    let res = app
-        .post(&format!("{base}/executions"), &s.bridge)
+        .expect_status(201)
+        .await;
+    app.post(&format!("{base}/executions"), &s.bridge)
         .json(&serde_json::json!({ "outcome": "succeeded" }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
-    let res = app
-        .post(&format!("{base}/executions"), &s.clinician)
+        .expect_status(201)
+        .await;
+    app.post(&format!("{base}/executions"), &s.clinician)
         .json(&serde_json::json!({ "robot": "lwr-1" }))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+        .expect_status(201)
+        .await;
     let wiping = serde_json::json!({ "subtasks": [
         { "name": "reach the sponge", "goal": { "kind": "object", "object": "sponge" } },
         { "name": "return to rest", "goal": { "kind": "fixed", "place": "rest" } }
     ] });
-    let res = app
-        .client
-        .put(app.url("/v1/activities/wiping"))
-        .bearer_auth(&s.clinician)
+    app.put("/v1/activities/wiping", &s.clinician)
         .json(&wiping)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+        .expect_status(201)
+        .await;
     let link = serde_json::json!({
         "state": "no_measurements", "report_every_s": 1.0,
         "counters": { "measurements": 0, "stale": 0, "missed": 0, "off_stream": 0,
             "implausible": 0, "foreign": 0, "rejected": 0, "sessions": 0, "resyncs": 0,
             "timeouts": 1 }
     });
-    let res = app
-        .client
-        .put(app.url("/v1/robots/lwr-1/link"))
-        .bearer_auth(&s.bridge)
+    app.put("/v1/robots/lwr-1/link", &s.bridge)
         .json(&link)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 200, "{}", res.text().await.unwrap());
+        .expect_status(200)
+        .await;
     s
 }
 
@@ -276,12 +257,9 @@ async fn erasure_takes_the_patients_robot_jobs() {
         1,
         "the queued execution"
     );
-    let res = app
-        .delete(&format!("/v1/patients/{}", s.patient), &s.clinician)
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 204);
+    app.delete(&s.patient_path(), &s.clinician)
+        .expect_status(204)
+        .await;
     assert_eq!(
         robot_jobs_of(&mut root, &s.patient).await,
         0,
