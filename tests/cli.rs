@@ -8,6 +8,17 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dmp-planner"))
 }
 
+/// Runs `command` and returns what it printed, failing with its stderr where it did not succeed.
+fn stdout_of_success(command: &mut Command) -> String {
+    let out = command.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
 #[test]
 fn fit_then_rollout_to_a_new_goal() {
     let dir = tempfile::tempdir().unwrap();
@@ -16,42 +27,31 @@ fn fit_then_rollout_to_a_new_goal() {
     let demos: Vec<_> = (1..=3)
         .map(|k| support::lasa_dir().join(format!("Angle/demo{k}.csv")))
         .collect();
-    let fit = bin()
-        .arg("fit")
-        .args(&demos)
-        .args([
-            "--layout",
-            "optimized",
-            "--regression",
-            "lwr",
-            "--kernels",
-            "30",
-            "-o",
-        ])
-        .arg(&params)
-        .output()
-        .unwrap();
-    assert!(
-        fit.status.success(),
-        "{}",
-        String::from_utf8_lossy(&fit.stderr)
+    let summary = stdout_of_success(
+        bin()
+            .arg("fit")
+            .args(&demos)
+            .args([
+                "--layout",
+                "optimized",
+                "--regression",
+                "lwr",
+                "--kernels",
+                "30",
+                "-o",
+            ])
+            .arg(&params),
     );
-    let summary = String::from_utf8(fit.stdout).unwrap();
     assert!(
         summary.contains("memory size (eq. 14): 240 bytes for 60 parameters"),
         "{summary}"
     );
-    let roll = bin()
-        .arg("rollout")
-        .arg(&params)
-        .args(["--goal", "-5,3", "--duration", "2", "--dt", "0.01", "-o"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        roll.status.success(),
-        "{}",
-        String::from_utf8_lossy(&roll.stderr)
+    stdout_of_success(
+        bin()
+            .arg("rollout")
+            .arg(&params)
+            .args(["--goal", "-5,3", "--duration", "2", "--dt", "0.01", "-o"])
+            .arg(&out),
     );
     let text = std::fs::read_to_string(&out).unwrap();
     let mut lines = text.lines();

@@ -19,6 +19,40 @@ fn opts(layout: LayoutKind, regression: RegressionKind, n: usize) -> LearnOption
     }
 }
 
+/// The primitive learned from `demo` with `n` equally spaced kernels by least squares.
+fn equal_ls_primitive(demo: &Trajectory, n: usize) -> Primitive {
+    learn(demo, &opts(LayoutKind::Equal, RegressionKind::Ls, n))
+        .unwrap()
+        .primitive
+}
+
+/// The default learning options with 40 kernels.
+fn forty_kernels() -> LearnOptions {
+    LearnOptions {
+        kernels: KernelCount::Fixed(40),
+        ..Default::default()
+    }
+}
+
+/// A Cartesian demonstration made of the 3-dimensional `reach` (its columns the position), the
+/// hand turned along it by `orientation` of the position.
+fn cartesian_reach(orientation: impl Fn(&Vector3<f64>) -> UnitQuaternion<f64>) -> CartesianDemo {
+    let demo = reach(500, 1.0, 3);
+    let poses = (0..demo.len())
+        .map(|k| {
+            let position = Vector3::new(demo.columns[0][k], demo.columns[1][k], demo.columns[2][k]);
+            Pose {
+                orientation: orientation(&position),
+                position,
+            }
+        })
+        .collect();
+    CartesianDemo {
+        times: demo.times,
+        poses,
+    }
+}
+
 #[test]
 fn least_squares_recovers_known_weights() {
     let phase = PhaseSystem::default();
@@ -111,15 +145,7 @@ fn a_new_goal_is_reached() {
             .enumerate()
             .map(|(i, g)| g + 0.2 + 0.05 * i as f64)
             .collect();
-        let r = p
-            .rollout(&RolloutSpec {
-                start: Some(start.clone()),
-                goal: Some(goal.clone()),
-                duration: Some(2.0),
-                dt: Some(0.001),
-                ..Default::default()
-            })
-            .unwrap();
+        let r = two_second_rollout(p, GoalScaling::Paper, Some(&start), Some(&goal));
         for d in 0..7 {
             let end = *r.position[d].last().unwrap();
             let movement = (goal[d] - start[d]).abs();
@@ -137,9 +163,7 @@ fn a_new_goal_is_reached() {
 #[test]
 fn temporal_scaling_keeps_the_path() {
     let demo = reach(500, 1.0, 2);
-    let p = learn(&demo, &opts(LayoutKind::Equal, RegressionKind::Ls, 30))
-        .unwrap()
-        .primitive;
+    let p = equal_ls_primitive(&demo, 30);
     let fast = p
         .rollout(&RolloutSpec {
             duration: Some(1.0),
@@ -214,10 +238,7 @@ fn orientation_stays_on_the_unit_sphere_and_reaches_a_new_goal() {
                 * UnitQuaternion::from_scaled_axis(axis_b * 0.4 * (std::f64::consts::PI * s).sin())
         })
         .collect();
-    let o = LearnOptions {
-        kernels: KernelCount::Fixed(40),
-        ..Default::default()
-    };
+    let o = forty_kernels();
     let learned = learn_orientation(&times, &q, &o).unwrap();
     assert!(learned.nde.max < 0.01, "angular NDE {}", learned.nde.max);
     let goal = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.6, 0.9));
@@ -244,25 +265,8 @@ fn orientation_stays_on_the_unit_sphere_and_reaches_a_new_goal() {
 
 #[test]
 fn cartesian_primitive_learns_and_plans_a_pose() {
-    let demo = reach(500, 1.0, 3);
-    let poses = (0..demo.len())
-        .map(|k| Pose {
-            position: Vector3::new(demo.columns[0][k], demo.columns[1][k], demo.columns[2][k]),
-            orientation: UnitQuaternion::from_euler_angles(
-                0.3 * demo.columns[0][k],
-                0.1,
-                -0.2 * demo.columns[2][k],
-            ),
-        })
-        .collect();
-    let cart = CartesianDemo {
-        times: demo.times.clone(),
-        poses,
-    };
-    let o = LearnOptions {
-        kernels: KernelCount::Fixed(40),
-        ..Default::default()
-    };
+    let cart = cartesian_reach(|p| UnitQuaternion::from_euler_angles(0.3 * p.x, 0.1, -0.2 * p.z));
+    let o = forty_kernels();
     let learned = learn_cartesian(&cart, &o).unwrap();
     assert_eq!(learned.report.len(), 4);
     assert!(
@@ -315,9 +319,7 @@ fn rk4_with_phase_one_step_ahead(p: &Primitive, steps: usize) -> Vec<f64> {
 #[test]
 fn rk4_reads_the_phase_at_every_stage_time() {
     let demo = reach(1000, 1.0, 1);
-    let p = learn(&demo, &opts(LayoutKind::Equal, RegressionKind::Ls, 30))
-        .unwrap()
-        .primitive;
+    let p = equal_ls_primitive(&demo, 30);
     let rk4 = |steps: usize| {
         p.rollout(&RolloutSpec {
             dt: Some(1.0 / steps as f64),
@@ -349,12 +351,7 @@ fn rk4_reads_the_phase_at_every_stage_time() {
 
 #[test]
 fn rollout_refuses_inconsistent_requests() {
-    let p = learn(
-        &reach(100, 1.0, 2),
-        &opts(LayoutKind::Equal, RegressionKind::Ls, 10),
-    )
-    .unwrap()
-    .primitive;
+    let p = equal_ls_primitive(&reach(100, 1.0, 2), 10);
     assert!(matches!(
         p.rollout(&RolloutSpec {
             goal: Some(vec![1.0]),
@@ -420,12 +417,7 @@ fn fitting_weights_alone_gives_the_primitive_learning_gives() {
 
 #[test]
 fn a_remembered_forcing_profile_gives_the_same_rollout_as_a_fresh_one() {
-    let p = learn(
-        &reach(500, 1.0, 3),
-        &opts(LayoutKind::Equal, RegressionKind::Ls, 25),
-    )
-    .unwrap()
-    .primitive;
+    let p = equal_ls_primitive(&reach(500, 1.0, 3), 25);
     let spec = |dt: f64| RolloutSpec {
         dt: Some(dt),
         goal: Some(vec![0.5, 0.6, 0.7]),
@@ -451,9 +443,7 @@ fn a_remembered_forcing_profile_gives_the_same_rollout_as_a_fresh_one() {
 /// displacement of some dimensions.
 fn moved_reach() -> (Primitive, Vec<f64>, Vec<f64>) {
     let demo = reach(1000, 1.5, 7);
-    let p = learn(&demo, &opts(LayoutKind::Equal, RegressionKind::Ls, 40))
-        .unwrap()
-        .primitive;
+    let p = equal_ls_primitive(&demo, 40);
     let start: Vec<f64> = p.start().iter().map(|v| v - 0.1).collect();
     let goal: Vec<f64> = p
         .goal()
@@ -464,29 +454,30 @@ fn moved_reach() -> (Primitive, Vec<f64>, Vec<f64>) {
     (p, start, goal)
 }
 
-fn offset_spec(start: Option<Vec<f64>>, goal: Option<Vec<f64>>) -> RolloutSpec {
-    RolloutSpec {
-        start,
-        goal,
+/// A 2 s rollout of `p` at 1 ms from `start` to `goal` (the demonstrated ones where `None`),
+/// generalised the `generalisation` way.
+fn two_second_rollout(
+    p: &Primitive,
+    generalisation: GoalScaling,
+    start: Option<&[f64]>,
+    goal: Option<&[f64]>,
+) -> Rollout {
+    p.rollout(&RolloutSpec {
+        start: start.map(<[f64]>::to_vec),
+        goal: goal.map(<[f64]>::to_vec),
         duration: Some(2.0),
         dt: Some(0.001),
-        generalisation: GoalScaling::Offset,
+        generalisation,
         ..Default::default()
-    }
+    })
+    .unwrap()
 }
 
 #[test]
 fn offset_generalisation_lands_on_the_goal_the_plain_rollout_only_approaches() {
     let (p, start, goal) = moved_reach();
-    let shifted = p
-        .rollout(&offset_spec(Some(start.clone()), Some(goal.clone())))
-        .unwrap();
-    let demo = p
-        .rollout(&RolloutSpec {
-            generalisation: GoalScaling::Paper,
-            ..offset_spec(None, None)
-        })
-        .unwrap();
+    let shifted = two_second_rollout(&p, GoalScaling::Offset, Some(&start), Some(&goal));
+    let demo = two_second_rollout(&p, GoalScaling::Paper, None, None);
     let last = demo.times.len() - 1;
     for d in 0..7 {
         assert!((shifted.position[d][0] - start[d]).abs() < 1e-12, "dim {d}");
@@ -511,15 +502,8 @@ fn offset_generalisation_lands_on_the_goal_the_plain_rollout_only_approaches() {
 #[test]
 fn a_zero_offset_reproduces_the_demonstration_in_both_ways() {
     let (p, _, _) = moved_reach();
-    let offset = p
-        .rollout(&offset_spec(Some(p.start()), Some(p.goal())))
-        .unwrap();
-    let paper = p
-        .rollout(&RolloutSpec {
-            generalisation: GoalScaling::Paper,
-            ..offset_spec(None, None)
-        })
-        .unwrap();
+    let offset = two_second_rollout(&p, GoalScaling::Offset, Some(&p.start()), Some(&p.goal()));
+    let paper = two_second_rollout(&p, GoalScaling::Paper, None, None);
     let last = paper.times.len() - 1;
     for d in 0..7 {
         // Up to the rollout's remainder at its end, faded in.
@@ -543,14 +527,8 @@ fn similarity_generalisation_lands_on_both_ends_and_keeps_the_speed_profile() {
         .enumerate()
         .map(|(i, (s, g))| s - 0.1 + (g - s) * 0.8 + if i == 2 { 0.3 } else { 0.0 })
         .collect();
-    let spec = |s, g| RolloutSpec {
-        generalisation: GoalScaling::Similarity,
-        ..offset_spec(s, g)
-    };
-    let moved = p
-        .rollout(&spec(Some(start.clone()), Some(goal.clone())))
-        .unwrap();
-    let demo = p.rollout(&spec(None, None)).unwrap();
+    let moved = two_second_rollout(&p, GoalScaling::Similarity, Some(&start), Some(&goal));
+    let demo = two_second_rollout(&p, GoalScaling::Similarity, None, None);
     let last = demo.times.len() - 1;
     let norm = |r: &Rollout, k: usize| (0..7).map(|d| r.velocity[d][k].powi(2)).sum::<f64>().sqrt();
     let length = |a: &[f64], b: &[f64]| {
@@ -576,7 +554,7 @@ fn similarity_generalisation_lands_on_both_ends_and_keeps_the_speed_profile() {
         );
     }
     // The offset way changes the speed profile for the same ends.
-    let offset = p.rollout(&offset_spec(Some(start), Some(goal))).unwrap();
+    let offset = two_second_rollout(&p, GoalScaling::Offset, Some(&start), Some(&goal));
     let worst = (0..=last)
         .map(|k| (norm(&offset, k) - scale * norm(&demo, k)).abs())
         .fold(0.0, f64::max);
@@ -594,16 +572,9 @@ fn offset_generalisation_keeps_the_swing_the_paper_s_scaling_stretches() {
             .map(|k| (r.position[d][k] - (a + (b - a) * k as f64 / n as f64)).abs())
             .fold(0.0, f64::max)
     };
-    let demo = p.rollout(&offset_spec(None, None)).unwrap();
-    let offset = p
-        .rollout(&offset_spec(Some(start.clone()), Some(goal.clone())))
-        .unwrap();
-    let paper = p
-        .rollout(&RolloutSpec {
-            generalisation: GoalScaling::Paper,
-            ..offset_spec(Some(start), Some(goal))
-        })
-        .unwrap();
+    let demo = two_second_rollout(&p, GoalScaling::Offset, None, None);
+    let offset = two_second_rollout(&p, GoalScaling::Offset, Some(&start), Some(&goal));
+    let paper = two_second_rollout(&p, GoalScaling::Paper, Some(&start), Some(&goal));
     // Dimension 0 moves 0.3 in the demonstration and 1.0 now: eq. 2 stretches its swing by that
     // ratio, the offset way adds only the ramp's departure from a straight line.
     let ramp_swing = {
@@ -622,7 +593,7 @@ fn offset_generalisation_keeps_the_swing_the_paper_s_scaling_stretches() {
 #[test]
 fn offset_velocity_and_acceleration_are_the_derivatives_of_the_position() {
     let (p, start, goal) = moved_reach();
-    let r = p.rollout(&offset_spec(Some(start), Some(goal))).unwrap();
+    let r = two_second_rollout(&p, GoalScaling::Offset, Some(&start), Some(&goal));
     let h = r.dt;
     for d in 0..7 {
         for k in 1..r.times.len() - 1 {
@@ -636,21 +607,8 @@ fn offset_velocity_and_acceleration_are_the_derivatives_of_the_position() {
 
 #[test]
 fn offset_orientation_stays_unit_and_reaches_the_moved_pose() {
-    let demo = reach(500, 1.0, 3);
-    let poses = (0..demo.len())
-        .map(|k| Pose {
-            position: Vector3::new(demo.columns[0][k], demo.columns[1][k], demo.columns[2][k]),
-            orientation: UnitQuaternion::from_euler_angles(0.8 * demo.columns[0][k], 0.1, -0.2),
-        })
-        .collect();
-    let cart = CartesianDemo {
-        times: demo.times.clone(),
-        poses,
-    };
-    let o = LearnOptions {
-        kernels: KernelCount::Fixed(40),
-        ..Default::default()
-    };
+    let cart = cartesian_reach(|p| UnitQuaternion::from_euler_angles(0.8 * p.x, 0.1, -0.2));
+    let o = forty_kernels();
     let p = learn_cartesian(&cart, &o).unwrap().primitive;
     let mut start = p.start();
     start.position.y -= 0.2;

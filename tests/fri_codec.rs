@@ -38,6 +38,42 @@ impl Sheet {
             self.f32(off + 4 * i, base + i as f32);
         }
     }
+    /// The header both datagrams begin with: sendSeqCount, reflSeqCount, packetSize and
+    /// datagramId.
+    fn header(&mut self, send: u16, refl: u16, packet_size: u16, datagram_id: u16) {
+        self.u16(0, send);
+        self.u16(2, refl);
+        self.u16(4, packet_size);
+        self.u16(6, datagram_id);
+    }
+    /// The KRL data both datagrams carry after the header: realData `real_base + i`, intData
+    /// `int(i)`, boolData and fill.
+    fn krl(&mut self, real_base: f32, int: impl Fn(i32) -> i32, bools: u16, fill: u16) {
+        self.f32s(8, 16, real_base);
+        for i in 0..16 {
+            self.i32(72 + 4 * i as usize, int(i));
+        }
+        self.u16(136, bools);
+        self.u16(138, fill);
+    }
+}
+
+/// `bytes` with the little-endian `v` written over at `off`.
+fn with_u16(bytes: &[u8], off: usize, v: u16) -> Vec<u8> {
+    let mut s = Sheet {
+        bytes: bytes.to_vec(),
+    };
+    s.u16(off, v);
+    s.bytes
+}
+
+/// `bytes` with the little-endian `v` written over at `off`.
+fn with_u32(bytes: &[u8], off: usize, v: u32) -> Vec<u8> {
+    let mut s = Sheet {
+        bytes: bytes.to_vec(),
+    };
+    s.u32(off, v);
+    s.bytes
 }
 
 fn seq(base: f32, n: usize) -> Vec<f32> {
@@ -47,16 +83,8 @@ fn seq(base: f32, n: usize) -> Vec<f32> {
 /// A measurement with a distinct value in every field, laid out from the fact sheet.
 fn measurement_sheet() -> Sheet {
     let mut s = Sheet::new(916);
-    s.u16(0, 0x1234); // sendSeqCount
-    s.u16(2, 0x5678); // reflSeqCount
-    s.u16(4, 916); // packetSize
-    s.u16(6, 0x2006); // datagramId
-    s.f32s(8, 16, 1000.0); // krl.realData
-    for i in 0..16 {
-        s.i32(72 + 4 * i, -100 - i as i32); // krl.intData
-    }
-    s.u16(136, 0b1010_0000_0000_0101); // krl.boolData
-    s.u16(138, 0xBEEF); // krl.fill
+    s.header(0x1234, 0x5678, 916, 0x2006);
+    s.krl(1000.0, |i| -100 - i, 0b1010_0000_0000_0101, 0xBEEF);
     s.f32(140, 12.5); // timestamp
     s.u16(144, 2); // state CMD
     s.u16(146, 3); // quality PERFECT
@@ -138,16 +166,8 @@ fn measurement_every_field_at_its_offset() {
 /// A command with a distinct value in every field, laid out from the fact sheet.
 fn command_sheet() -> Sheet {
     let mut s = Sheet::new(376);
-    s.u16(0, 41); // sendSeqCount
-    s.u16(2, 0xFFFF); // reflSeqCount
-    s.u16(4, 376); // packetSize
-    s.u16(6, 0x1005); // datagramId
-    s.f32s(8, 16, -50.0); // krl.realData
-    for i in 0..16 {
-        s.i32(72 + 4 * i, 10 * i as i32);
-    }
-    s.u16(136, 0x8000);
-    s.u16(138, 0);
+    s.header(41, 0xFFFF, 376, 0x1005);
+    s.krl(-50.0, |i| 10 * i, 0x8000, 0);
     s.u32(140, 0x0100 | 0x0400 | 0x1000 | 0x2000); // cmdFlags
     s.f32s(144, 7, 0.5); // jntPos
     s.f32s(172, 12, 1.5); // cartPos
@@ -238,33 +258,32 @@ fn truncated_oversized_and_wrong_id_are_refused_and_counted() {
         refuse(&command_sheet().bytes),
         DecodeError::WrongLength { got: 376, .. }
     ));
-    let mut wrong_id = good.clone();
-    wrong_id[6..8].copy_from_slice(&0x1005u16.to_le_bytes());
     assert_eq!(
-        refuse(&wrong_id),
+        refuse(&with_u16(&good, 6, 0x1005)),
         DecodeError::WrongId {
             expected: 0x2006,
             got: 0x1005
         }
     );
-    let mut wrong_size = good.clone();
-    wrong_size[4..6].copy_from_slice(&900u16.to_le_bytes());
     assert_eq!(
-        refuse(&wrong_size),
+        refuse(&with_u16(&good, 4, 900)),
         DecodeError::WrongPacketSize {
             expected: 916,
             got: 900
         }
     );
-    let mut bad_state = good.clone();
-    bad_state[144..146].copy_from_slice(&3u16.to_le_bytes());
-    assert_eq!(refuse(&bad_state), DecodeError::UnknownState(3));
-    let mut bad_quality = good.clone();
-    bad_quality[146..148].copy_from_slice(&4u16.to_le_bytes());
-    assert_eq!(refuse(&bad_quality), DecodeError::UnknownQuality(4));
-    let mut bad_control = good.clone();
-    bad_control[182..184].copy_from_slice(&9u16.to_le_bytes());
-    assert_eq!(refuse(&bad_control), DecodeError::UnknownControl(9));
+    assert_eq!(
+        refuse(&with_u16(&good, 144, 3)),
+        DecodeError::UnknownState(3)
+    );
+    assert_eq!(
+        refuse(&with_u16(&good, 146, 4)),
+        DecodeError::UnknownQuality(4)
+    );
+    assert_eq!(
+        refuse(&with_u16(&good, 182, 9)),
+        DecodeError::UnknownControl(9)
+    );
     assert_eq!(counts.wrong_length, 4);
     assert_eq!(counts.wrong_id, 1);
     assert_eq!(counts.wrong_packet_size, 1);
@@ -277,21 +296,18 @@ fn truncated_oversized_and_wrong_id_are_refused_and_counted() {
         Command::decode(&good[..375]),
         Err(DecodeError::WrongLength { got: 375, .. })
     ));
-    let mut id = good.clone();
-    id[6..8].copy_from_slice(&0x2006u16.to_le_bytes());
     assert!(matches!(
-        Command::decode(&id),
+        Command::decode(&with_u16(&good, 6, 0x2006)),
         Err(DecodeError::WrongId { .. })
     ));
-    let mut size = good.clone();
-    size[4..6].copy_from_slice(&916u16.to_le_bytes());
     assert!(matches!(
-        Command::decode(&size),
+        Command::decode(&with_u16(&good, 4, 916)),
         Err(DecodeError::WrongPacketSize { got: 916, .. })
     ));
-    let mut vel = good.clone();
-    vel[140..144].copy_from_slice(&0x0003u32.to_le_bytes());
-    assert_eq!(Command::decode(&vel), Err(DecodeError::UnsupportedFlags(3)));
+    assert_eq!(
+        Command::decode(&with_u32(&good, 140, 0x0003)),
+        Err(DecodeError::UnsupportedFlags(3))
+    );
 }
 
 #[test]
@@ -307,18 +323,14 @@ fn counters_wrap() {
 }
 
 /// A valid measurement header with the enumerated fields in range, payload random.
-fn valid_measurement_bytes(
-    mut payload: Vec<u8>,
-    state: u16,
-    quality: u16,
-    control: u16,
-) -> Vec<u8> {
-    payload[4..6].copy_from_slice(&916u16.to_le_bytes());
-    payload[6..8].copy_from_slice(&0x2006u16.to_le_bytes());
-    payload[144..146].copy_from_slice(&state.to_le_bytes());
-    payload[146..148].copy_from_slice(&quality.to_le_bytes());
-    payload[182..184].copy_from_slice(&control.to_le_bytes());
-    payload
+fn valid_measurement_bytes(payload: Vec<u8>, state: u16, quality: u16, control: u16) -> Vec<u8> {
+    let mut s = Sheet { bytes: payload };
+    s.u16(4, 916);
+    s.u16(6, 0x2006);
+    s.u16(144, state);
+    s.u16(146, quality);
+    s.u16(182, control);
+    s.bytes
 }
 
 proptest! {
@@ -348,10 +360,11 @@ proptest! {
 
     #[test]
     fn command_round_trips(payload in proptest::collection::vec(any::<u8>(), 376), flags in 0u32..0x4000) {
-        let mut bytes = payload;
-        bytes[4..6].copy_from_slice(&376u16.to_le_bytes());
-        bytes[6..8].copy_from_slice(&0x1005u16.to_le_bytes());
-        bytes[140..144].copy_from_slice(&flags.to_le_bytes());
+        let mut sheet = Sheet { bytes: payload };
+        sheet.u16(4, 376);
+        sheet.u16(6, 0x1005);
+        sheet.u32(140, flags);
+        let bytes = sheet.bytes;
         match Command::decode(&bytes) {
             Ok(c) => {
                 let mut out = [0u8; CMD_SIZE];

@@ -91,28 +91,35 @@ impl TinyRemote {
     }
 }
 
-fn sim(remote: &TinyRemote, cfg: SimConfig) -> KrcSim {
-    KrcSim::spawn(SimConfig {
+/// Takes the machine for real time, binds a remote and starts the simulator (2 ms cycles)
+/// talking to it. The guard comes first so that it is dropped last.
+fn start(cfg: SimConfig) -> (std::sync::MutexGuard<'static, ()>, TinyRemote, KrcSim) {
+    let real_time = serial();
+    let remote = TinyRemote::bind();
+    let sim = KrcSim::spawn(SimConfig {
         remote: remote.socket.local_addr().unwrap(),
         cycle_s: 0.002,
         ..cfg
     })
-    .unwrap()
+    .unwrap();
+    (real_time, remote, sim)
+}
+
+/// The default simulator with the operator's switch to CMD after 20 cycles.
+fn commanded_after_20_cycles() -> SimConfig {
+    SimConfig {
+        start_after_cycles: Some(20),
+        ..SimConfig::default()
+    }
 }
 
 #[test]
 fn walks_off_mon_cmd_and_follows_a_smooth_command_with_lag() {
-    let _real_time = serial();
-    let mut remote = TinyRemote::bind();
-    let s = sim(
-        &remote,
-        SimConfig {
-            start_after_cycles: Some(20),
-            initial_seq: 65530,
-            fri_offset: [0.01, -0.02, 0.0, 0.0, 0.0, 0.0, 0.03],
-            ..SimConfig::default()
-        },
-    );
+    let (_real_time, mut remote, s) = start(SimConfig {
+        initial_seq: 65530,
+        fri_offset: [0.01, -0.02, 0.0, 0.0, 0.0, 0.0, 0.03],
+        ..commanded_after_20_cycles()
+    });
     let first = remote.serve(1, |_, q| q);
     assert_eq!(first.state, FriState::Off);
     // Step joint 1 by 1 mrad per 2 ms (0.5 rad/s, well below 110 deg/s) up to +0.2 rad.
@@ -151,15 +158,7 @@ fn walks_off_mon_cmd_and_follows_a_smooth_command_with_lag() {
 
 #[test]
 fn a_jump_raises_the_interpolation_error_and_falls_back_to_mon() {
-    let _real_time = serial();
-    let mut remote = TinyRemote::bind();
-    let s = sim(
-        &remote,
-        SimConfig {
-            start_after_cycles: Some(20),
-            ..SimConfig::default()
-        },
-    );
+    let (_real_time, mut remote, s) = start(commanded_after_20_cycles());
     remote.serve(60, |_, q| q);
     // In CMD now (or soon): command a 0.05 rad jump.
     let mut jumped = false;
@@ -180,16 +179,10 @@ fn a_jump_raises_the_interpolation_error_and_falls_back_to_mon() {
 
 #[test]
 fn mirroring_without_the_offset_is_a_jump() {
-    let _real_time = serial();
-    let mut remote = TinyRemote::bind();
-    let s = sim(
-        &remote,
-        SimConfig {
-            start_after_cycles: Some(20),
-            fri_offset: [0.0, 0.0, 0.0, 0.0, 0.05, 0.0, 0.0],
-            ..SimConfig::default()
-        },
-    );
+    let (_real_time, mut remote, s) = start(SimConfig {
+        fri_offset: [0.0, 0.0, 0.0, 0.0, 0.05, 0.0, 0.0],
+        ..commanded_after_20_cycles()
+    });
     // This remote forgets the offset in CMD: it sends cmdJntPos only.
     remote.serve(80, |m, _| m.cmd_jnt_pos);
     let report = s.stop();
@@ -198,11 +191,9 @@ fn mirroring_without_the_offset_is_a_jump() {
 
 #[test]
 fn plays_back_in_monitor_mode_and_injects_garbage() {
-    let _real_time = serial();
-    let mut remote = TinyRemote::bind();
     let mut cfg = SimConfig::default();
     cfg.faults.garbage = 0.2;
-    let s = sim(&remote, cfg.clone());
+    let (_real_time, mut remote, s) = start(cfg.clone());
     remote.serve(10, |_, q| q);
     let start = cfg.initial_joints;
     let mut goal = start;
@@ -226,14 +217,9 @@ fn plays_back_in_monitor_mode_and_injects_garbage() {
 
 #[test]
 fn drops_to_mon_mid_motion_when_told() {
-    let _real_time = serial();
-    let mut remote = TinyRemote::bind();
-    let mut cfg = SimConfig {
-        start_after_cycles: Some(20),
-        ..SimConfig::default()
-    };
+    let mut cfg = commanded_after_20_cycles();
     cfg.faults.drop_to_mon_after_cmd_cycles = Some(30);
-    let s = sim(&remote, cfg);
+    let (_real_time, mut remote, s) = start(cfg);
     remote.serve(150, |_, mut q| {
         q[0] += 0.0005;
         q
