@@ -265,6 +265,16 @@ fn ik_reports_unreachable_instead_of_approximating() {
     }
 }
 
+/// The default solver with neither null-space term (posture, limits): what one term alone is
+/// compared with.
+fn without_nullspace_terms() -> IkConfig {
+    IkConfig {
+        posture_gain: 0.0,
+        limit_gain: 0.0,
+        ..IkConfig::default()
+    }
+}
+
 #[test]
 fn nullspace_term_pulls_toward_posture() {
     let limits = JointLimits::default();
@@ -272,10 +282,7 @@ fn nullspace_term_pulls_toward_posture() {
         limit_gain: 0.0,
         ..IkConfig::default()
     };
-    let without = IkConfig {
-        posture_gain: 0.0,
-        ..with
-    };
+    let without = without_nullspace_terms();
     let mut rng = Rng(99);
     let n = 40;
     let (mut d_with, mut d_without) = (Vec::new(), Vec::new());
@@ -445,10 +452,7 @@ fn limit_gain_keeps_solutions_away_from_limits() {
         posture_gain: 0.0,
         ..IkConfig::default()
     };
-    let without = IkConfig {
-        limit_gain: 0.0,
-        ..with
-    };
+    let without = without_nullspace_terms();
     let upper3 = limits.upper(2, with.limit_margin_rad);
     let q_true = [0.2, 0.8, upper3 - 0.02, -1.1, 0.3, 0.7, 0.0];
     let target = forward(&q_true);

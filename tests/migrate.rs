@@ -138,6 +138,13 @@ mod with_postgres {
         }
     }
 
+    /// Create `job` in `clinic` as a clinician does.
+    async fn create(s: &SqliteStorage, clinic: Uuid, job: &RobotJob) {
+        s.create_robot_job(&actor(Role::Clinician), clinic, job)
+            .await
+            .expect("job created");
+    }
+
     /// Report on a job as the bridge does, with no precondition.
     async fn report(
         s: &SqliteStorage,
@@ -217,10 +224,7 @@ mod with_postgres {
                     .unwrap();
                 if p == count {
                     let gone = job(JobKind::Execution, "lwr-erased", patient.id, "drinking");
-                    sqlite
-                        .create_robot_job(&clinician, clinic.id, &gone)
-                        .await
-                        .unwrap();
+                    create(&sqlite, clinic.id, &gone).await;
                     sqlite
                         .delete_patient(&clinician, clinic.id, patient.id)
                         .await
@@ -263,10 +267,7 @@ mod with_postgres {
             // and recordings that became a demonstration.
             if i % 3 == 0 {
                 let e = job(JobKind::Execution, "lwr-1", *patient, "drinking");
-                sqlite
-                    .create_robot_job(&clinician, *clinic, &e)
-                    .await
-                    .unwrap();
+                create(&sqlite, *clinic, &e).await;
                 let running = JobPatch {
                     state: Some(JobState::Running),
                     progress: Some(0.25 + 0.01 * i as f64),
@@ -295,10 +296,7 @@ mod with_postgres {
             }
             if i % 5 == 1 {
                 let r = job(JobKind::Recording, "lwr-2", *patient, "drinking");
-                sqlite
-                    .create_robot_job(&clinician, *clinic, &r)
-                    .await
-                    .unwrap();
+                create(&sqlite, *clinic, &r).await;
                 let uploaded = JobPatch {
                     state: Some(JobState::Uploaded),
                     stop_requested: Some(true),
