@@ -5,6 +5,8 @@
 
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
+mod support;
+
 use dmp_planner::bridge::realtime::RealtimeConfig;
 use dmp_planner::bridge::{
     resample, AbortReason, BridgeLoop, ControlStrategy, Event, JointPlan, LinkState, LoopStats,
@@ -120,23 +122,7 @@ fn assert_safe(r: &SimReport) {
 /// No command executed in CMD crossed a limit (with the guard's margin) or a step bound, and
 /// no interpolation error.
 fn assert_safe_commands(r: &SimReport) {
-    let safety = SafetyConfig::default();
-    let max_step = safety.max_step(CYCLE);
-    let mut prev: Option<[f32; 7]> = None;
-    for c in &r.seen {
-        if c.state != FriState::Cmd {
-            prev = None;
-            continue;
-        }
-        safety.check_position(&c.jnt_pos).unwrap();
-        if let Some(p) = prev {
-            for j in 0..7 {
-                let step = (f64::from(c.jnt_pos[j]) - f64::from(p[j])).abs();
-                assert!(step <= max_step[j] + 1e-6, "joint {j} step {step}");
-            }
-        }
-        prev = Some(c.jnt_pos);
-    }
+    support::assert_cmd_commands_within_the_guard(r, CYCLE);
     assert_eq!(r.interpolation_errors(), 0, "{:?}", r.events);
 }
 

@@ -5,12 +5,16 @@
 #![allow(clippy::await_holding_lock)]
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
+/// The helpers the single-file targets share (`tests/support/mod.rs`).
+#[path = "../support/mod.rs"]
+mod shared;
+
 use crate::support;
 use crate::support::Expect;
 use dmp_planner::activities::{builtin, generate_trial, Scene, SyntheticConfig};
 use dmp_planner::bridge::client::ServiceLink;
 use dmp_planner::bridge::{Bridge, RemoteConfig};
-use dmp_planner::fri::{FriState, SafetyConfig};
+use dmp_planner::fri::FriState;
 use dmp_planner::kinematics::{forward, inverse, IkConfig, JointLimits};
 use dmp_planner::krc_sim::{
     human_guided_reach, FaultConfig, KrcSim, Playback, SimConfig, SimReport,
@@ -121,25 +125,7 @@ async fn get_json(app: &TestApp, key: &str, path: &str) -> Value {
 /// No command executed in CMD crossed a limit or a step bound, no interpolation error, and
 /// every header the simulator saw was right.
 fn assert_safe(r: &SimReport) {
-    let safety = SafetyConfig::default();
-    let max_step = safety.max_step(CYCLE);
-    let mut prev: Option<[f32; 7]> = None;
-    let mut in_cmd = 0;
-    for c in &r.seen {
-        if c.state != FriState::Cmd {
-            prev = None;
-            continue;
-        }
-        in_cmd += 1;
-        safety.check_position(&c.jnt_pos).unwrap();
-        if let Some(p) = prev {
-            for j in 0..7 {
-                let step = (f64::from(c.jnt_pos[j]) - f64::from(p[j])).abs();
-                assert!(step <= max_step[j] + 1e-6, "joint {j} step {step}");
-            }
-        }
-        prev = Some(c.jnt_pos);
-    }
+    let in_cmd = shared::assert_cmd_commands_within_the_guard(r, CYCLE);
     assert!(in_cmd > 0, "nothing was commanded");
     assert_eq!(r.interpolation_errors(), 0, "{:?}", r.events);
     let errors = r.counter_errors();

@@ -40,3 +40,33 @@ pub fn reach(samples: usize, duration: f64, dims: usize) -> Trajectory {
 pub fn lasa_dir() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/lasa")
 }
+
+/// Checks every command the simulator executed in CMD against the bridge's guard: inside the
+/// joint limits (with the guard's margin), and no joint stepping further between two CMD cycles
+/// of `cycle_s` than the guard allows. Returns how many commands it checked.
+pub fn assert_cmd_commands_within_the_guard(
+    report: &dmp_planner::krc_sim::SimReport,
+    cycle_s: f64,
+) -> usize {
+    use dmp_planner::fri::{FriState, SafetyConfig};
+    let safety = SafetyConfig::default();
+    let max_step = safety.max_step(cycle_s);
+    let mut prev: Option<[f32; 7]> = None;
+    let mut checked = 0;
+    for c in &report.seen {
+        if c.state != FriState::Cmd {
+            prev = None;
+            continue;
+        }
+        checked += 1;
+        safety.check_position(&c.jnt_pos).unwrap();
+        if let Some(p) = prev {
+            for (j, (now, before)) in c.jnt_pos.iter().zip(p).enumerate() {
+                let step = (f64::from(*now) - f64::from(before)).abs();
+                assert!(step <= max_step[j] + 1e-6, "joint {j} step {step}");
+            }
+        }
+        prev = Some(c.jnt_pos);
+    }
+    checked
+}
