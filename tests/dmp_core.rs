@@ -10,6 +10,13 @@ use dmp_planner::dmp::*;
 use nalgebra::{UnitQuaternion, Vector3};
 use support::{min_jerk, reach};
 
+/// Two ways of learning that a test checks alike: equally spaced kernels fitted by least squares,
+/// and optimized kernels fitted by locally weighted regression.
+const EQUAL_LS_AND_OPTIMIZED_LWR: [(LayoutKind, RegressionKind); 2] = [
+    (LayoutKind::Equal, RegressionKind::Ls),
+    (LayoutKind::Optimized, RegressionKind::Lwr),
+];
+
 fn opts(layout: LayoutKind, regression: RegressionKind, n: usize) -> LearnOptions {
     LearnOptions {
         layout,
@@ -132,10 +139,7 @@ fn reproduction_on_the_demonstrations_own_samples_has_no_integration_error() {
 #[test]
 fn a_new_goal_is_reached() {
     let demo = reach(1000, 1.5, 7);
-    for (layout, regression) in [
-        (LayoutKind::Equal, RegressionKind::Ls),
-        (LayoutKind::Optimized, RegressionKind::Lwr),
-    ] {
+    for (layout, regression) in EQUAL_LS_AND_OPTIMIZED_LWR {
         let learned = learn(&demo, &opts(layout, regression, 40)).unwrap();
         let p = &learned.primitive;
         let start: Vec<f64> = p.start().iter().map(|v| v - 0.1).collect();
@@ -164,20 +168,16 @@ fn a_new_goal_is_reached() {
 fn temporal_scaling_keeps_the_path() {
     let demo = reach(500, 1.0, 2);
     let p = equal_ls_primitive(&demo, 30);
-    let fast = p
-        .rollout(&RolloutSpec {
-            duration: Some(1.0),
-            dt: Some(0.01),
+    // The same number of steps over three times the duration.
+    let over = |duration: f64, dt: f64| {
+        p.rollout(&RolloutSpec {
+            duration: Some(duration),
+            dt: Some(dt),
             ..Default::default()
         })
-        .unwrap();
-    let slow = p
-        .rollout(&RolloutSpec {
-            duration: Some(3.0),
-            dt: Some(0.03),
-            ..Default::default()
-        })
-        .unwrap();
+        .unwrap()
+    };
+    let (fast, slow) = (over(1.0, 0.01), over(3.0, 0.03));
     assert_eq!(fast.times.len(), slow.times.len());
     for d in 0..2 {
         for k in 0..fast.times.len() {
@@ -403,10 +403,7 @@ fn primitives_round_trip_through_json() {
 #[test]
 fn fitting_weights_alone_gives_the_primitive_learning_gives() {
     let demo = reach(400, 1.0, 3);
-    for (layout, regression) in [
-        (LayoutKind::Equal, RegressionKind::Ls),
-        (LayoutKind::Optimized, RegressionKind::Lwr),
-    ] {
+    for (layout, regression) in EQUAL_LS_AND_OPTIMIZED_LWR {
         let o = opts(layout, regression, 25);
         assert_eq!(
             fit_weights(&demo, &o).unwrap(),

@@ -265,24 +265,38 @@ fn ik_reports_unreachable_instead_of_approximating() {
     }
 }
 
-/// The default solver with neither null-space term (posture, limits): what one term alone is
-/// compared with.
-fn without_nullspace_terms() -> IkConfig {
-    IkConfig {
+/// The solver's null-space terms, each to be seen alone.
+enum NullspaceTerm {
+    Posture,
+    Limits,
+}
+
+/// The default solver with `term` alone in its null space, and the same solver with neither
+/// term: what the term does is the difference.
+fn with_and_without(term: NullspaceTerm) -> (IkConfig, IkConfig) {
+    let default = IkConfig::default();
+    let without = IkConfig {
         posture_gain: 0.0,
         limit_gain: 0.0,
-        ..IkConfig::default()
-    }
+        ..default
+    };
+    let with = match term {
+        NullspaceTerm::Posture => IkConfig {
+            posture_gain: default.posture_gain,
+            ..without
+        },
+        NullspaceTerm::Limits => IkConfig {
+            limit_gain: default.limit_gain,
+            ..without
+        },
+    };
+    (with, without)
 }
 
 #[test]
 fn nullspace_term_pulls_toward_posture() {
     let limits = JointLimits::default();
-    let with = IkConfig {
-        limit_gain: 0.0,
-        ..IkConfig::default()
-    };
-    let without = without_nullspace_terms();
+    let (with, without) = with_and_without(NullspaceTerm::Posture);
     let mut rng = Rng(99);
     let n = 40;
     let (mut d_with, mut d_without) = (Vec::new(), Vec::new());
@@ -448,11 +462,7 @@ fn limit_gain_keeps_solutions_away_from_limits() {
     // Target solved by a configuration with A3 close to its margin-reduced
     // limit; the redundant DoF lets the solver back A3 off.
     let limits = JointLimits::default();
-    let with = IkConfig {
-        posture_gain: 0.0,
-        ..IkConfig::default()
-    };
-    let without = without_nullspace_terms();
+    let (with, without) = with_and_without(NullspaceTerm::Limits);
     let upper3 = limits.upper(2, with.limit_margin_rad);
     let q_true = [0.2, 0.8, upper3 - 0.02, -1.1, 0.3, 0.7, 0.0];
     let target = forward(&q_true);
