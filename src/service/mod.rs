@@ -20,7 +20,7 @@ pub mod robots;
 pub mod upload;
 
 use crate::service::error::ServiceError;
-use crate::storage::{LearnedModel, Role, Storage};
+use crate::storage::{LearnedModel, Role, Storage, StorageError};
 use learning::{ActivityContext, LearnControl};
 pub use limits::{CostLimits, RoleLimits};
 use std::future::Future;
@@ -118,6 +118,18 @@ impl AppState {
             .spawn(f)
             .await
             .map_err(|e| ServiceError::Internal(format!("write task failed: {e}")))?
+    }
+
+    /// Run a write to storage to completion like [`Self::write`]: `f` is given the storage
+    /// (its own handle, since the write outlives the request) and returns the write.
+    pub async fn write_storage<T, F, Fut>(&self, f: F) -> Result<T, ServiceError>
+    where
+        T: Send + 'static,
+        F: FnOnce(Arc<dyn Storage>) -> Fut,
+        Fut: Future<Output = Result<T, StorageError>> + Send + 'static,
+    {
+        let write = f(self.storage.clone());
+        self.write(async move { Ok(write.await?) }).await
     }
 
     /// Run learning (CPU-bound) on the blocking pool, at most `learn_concurrency` at once.

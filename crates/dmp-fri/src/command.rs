@@ -3,7 +3,7 @@
 use super::header::SeqCounters;
 use super::krl::KrlData;
 use super::reject::{check_frame, DecodeError};
-use super::wire::{Reader, Writer, CART_VEC, CMD_ID, CMD_SIZE, FRAME_DIM, JOINTS};
+use super::wire::{Field, Reader, Walk, Writer, CART_VEC, CMD_ID, CMD_SIZE, FRAME_DIM, JOINTS};
 
 /// Which parts of a command the KRC should use. Flags may only change in monitor mode.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
@@ -38,6 +38,22 @@ impl CmdFlags {
     }
 }
 
+/// Unknown or unsupported flag bits are refused rather than ignored: a KRC that silently
+/// ignored a velocity flag would execute something other than what the remote meant.
+impl Field for CmdFlags {
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let flags = r.u32();
+        if flags & !CmdFlags::SUPPORTED.0 != 0 {
+            return Err(DecodeError::UnsupportedFlags(flags));
+        }
+        Ok(CmdFlags(flags))
+    }
+
+    fn write(&self, w: &mut Writer<'_>) {
+        w.u32(self.0);
+    }
+}
+
 /// One command datagram in wire order and precision.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Command {
@@ -58,31 +74,31 @@ pub struct Command {
 }
 
 impl Command {
-    /// Decodes a datagram (the simulator's side), or says why it is refused. Unknown or
-    /// unsupported flag bits are refused rather than ignored: a KRC that silently ignored
-    /// a velocity flag would execute something other than what the remote meant.
+    /// The fields after the header in wire order, for either direction of the codec.
+    fn walk<W: Walk>(&mut self, w: &mut W) -> Result<(), W::Error> {
+        self.krl.walk(w)?;
+        w.field(&mut self.flags)?;
+        w.field(&mut self.jnt_pos)?;
+        w.field(&mut self.cart_pos)?;
+        w.field(&mut self.add_jnt_trq)?;
+        w.field(&mut self.add_tcp_ft)?;
+        w.field(&mut self.jnt_stiffness)?;
+        w.field(&mut self.jnt_damping)?;
+        w.field(&mut self.cart_stiffness)?;
+        w.field(&mut self.cart_damping)
+    }
+
+    /// Decodes a datagram (the simulator's side), or says why it is refused (unsupported
+    /// flags among them: see [`CmdFlags`]).
     pub fn decode(bytes: &[u8]) -> Result<Command, DecodeError> {
         check_frame(bytes, CMD_SIZE, CMD_ID)?;
         let mut r = Reader::new(bytes);
         let (seq, _, _) = SeqCounters::read(&mut r);
-        let krl = KrlData::read(&mut r);
-        let flags = r.u32();
-        if flags & !CmdFlags::SUPPORTED.0 != 0 {
-            return Err(DecodeError::UnsupportedFlags(flags));
-        }
-        let c = Command {
+        let mut c = Command {
             seq,
-            krl,
-            flags: CmdFlags(flags),
-            jnt_pos: r.f32s(),
-            cart_pos: r.f32s(),
-            add_jnt_trq: r.f32s(),
-            add_tcp_ft: r.f32s(),
-            jnt_stiffness: r.f32s(),
-            jnt_damping: r.f32s(),
-            cart_stiffness: r.f32s(),
-            cart_damping: r.f32s(),
+            ..Command::default()
         };
+        c.walk(&mut r)?;
         debug_assert_eq!(r.position(), CMD_SIZE);
         Ok(c)
     }
@@ -91,16 +107,9 @@ impl Command {
     pub fn encode(&self, out: &mut [u8; CMD_SIZE]) {
         let mut w = Writer::new(out);
         self.seq.write(&mut w, CMD_SIZE, CMD_ID);
-        self.krl.write(&mut w);
-        w.u32(self.flags.0);
-        w.f32s(&self.jnt_pos);
-        w.f32s(&self.cart_pos);
-        w.f32s(&self.add_jnt_trq);
-        w.f32s(&self.add_tcp_ft);
-        w.f32s(&self.jnt_stiffness);
-        w.f32s(&self.jnt_damping);
-        w.f32s(&self.cart_stiffness);
-        w.f32s(&self.cart_damping);
+        // The walk takes the fields by `&mut` for the reader; the writer only reads them.
+        let mut copy = *self;
+        let Ok(()) = copy.walk(&mut w);
         debug_assert_eq!(w.position(), CMD_SIZE);
     }
 }

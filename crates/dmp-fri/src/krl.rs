@@ -2,7 +2,7 @@
 //! (16 f32), the `..._INT` variables (16 i32) and the `..._BOOL` flags (one u16, bit `i` is
 //! KRL index `i + 1`), then a u16 of fill.
 
-use super::wire::{Reader, Writer, USER_SIZE};
+use super::wire::{Walk, USER_SIZE};
 
 /// Values exchanged with the KRL program.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -16,20 +16,12 @@ pub struct KrlData {
 }
 
 impl KrlData {
-    pub(crate) fn read(r: &mut Reader<'_>) -> KrlData {
-        KrlData {
-            real: r.f32s(),
-            int: r.i32s(),
-            bools: r.u16(),
-            fill: r.u16(),
-        }
-    }
-
-    pub(crate) fn write(&self, w: &mut Writer<'_>) {
-        w.f32s(&self.real);
-        w.i32s(&self.int);
-        w.u16(self.bools);
-        w.u16(self.fill);
+    /// The block's fields in wire order, for either direction of the codec.
+    pub(crate) fn walk<W: Walk>(&mut self, w: &mut W) -> Result<(), W::Error> {
+        w.field(&mut self.real)?;
+        w.field(&mut self.int)?;
+        w.field(&mut self.bools)?;
+        w.field(&mut self.fill)
     }
 
     /// The KRL flag with 1-based index `krl_index` (1..=16).

@@ -3,7 +3,7 @@
 use super::header::SeqCounters;
 use super::krl::KrlData;
 use super::reject::{check_frame, DecodeError};
-use super::wire::{Reader, Writer, CART_VEC, FRAME_DIM, JOINTS, MSR_ID, MSR_SIZE};
+use super::wire::{Field, Reader, Walk, Writer, CART_VEC, FRAME_DIM, JOINTS, MSR_ID, MSR_SIZE};
 use serde::{Deserialize, Serialize};
 
 /// The FRI state machine of the KRC: `friOpen` goes OFF -> MON, `friStart` MON -> CMD,
@@ -103,6 +103,22 @@ impl ControlMode {
     }
 }
 
+/// The enumerations of a measurement: a u16 code on the wire, refused when unknown.
+macro_rules! coded_fields {
+    ($($t:ident),*) => {$(
+        impl Field for $t {
+            fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+                $t::from_wire(r.u16())
+            }
+            fn write(&self, w: &mut Writer<'_>) {
+                w.u16(*self as u16);
+            }
+        }
+    )*};
+}
+
+coded_fields!(FriState, Quality, ControlMode);
+
 /// One measurement datagram, field by field in wire order and wire precision (f32), so
 /// that decoding and encoding again gives the same bytes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,6 +204,39 @@ impl Default for Measurement {
 }
 
 impl Measurement {
+    /// The fields after the header in wire order, for either direction of the codec.
+    fn walk<W: Walk>(&mut self, w: &mut W) -> Result<(), W::Error> {
+        self.krl.walk(w)?;
+        w.field(&mut self.timestamp)?;
+        w.field(&mut self.state)?;
+        w.field(&mut self.quality)?;
+        w.field(&mut self.desired_msr_sample_time)?;
+        w.field(&mut self.desired_cmd_sample_time)?;
+        w.field(&mut self.safety_limits)?;
+        w.field(&mut self.answer_rate)?;
+        w.field(&mut self.latency)?;
+        w.field(&mut self.jitter)?;
+        w.field(&mut self.miss_rate)?;
+        w.field(&mut self.miss_counter)?;
+        w.field(&mut self.power)?;
+        w.field(&mut self.control)?;
+        w.field(&mut self.error)?;
+        w.field(&mut self.warning)?;
+        w.field(&mut self.temperature)?;
+        w.field(&mut self.msr_jnt_pos)?;
+        w.field(&mut self.msr_cart_pos)?;
+        w.field(&mut self.cmd_jnt_pos)?;
+        w.field(&mut self.cmd_jnt_pos_fri_offset)?;
+        w.field(&mut self.cmd_cart_pos)?;
+        w.field(&mut self.cmd_cart_pos_fri_offset)?;
+        w.field(&mut self.msr_jnt_trq)?;
+        w.field(&mut self.est_ext_jnt_trq)?;
+        w.field(&mut self.est_ext_tcp_ft)?;
+        w.field(&mut self.jacobian)?;
+        w.field(&mut self.mass_matrix)?;
+        w.field(&mut self.gravity)
+    }
+
     /// Decodes a datagram, or says why it is refused. Length, id and packet size are
     /// checked before any field is read; state, quality and control before anything is
     /// returned.
@@ -195,54 +244,11 @@ impl Measurement {
         check_frame(bytes, MSR_SIZE, MSR_ID)?;
         let mut r = Reader::new(bytes);
         let (seq, _, _) = SeqCounters::read(&mut r);
-        let krl = KrlData::read(&mut r);
-        let timestamp = r.f32();
-        let state = FriState::from_wire(r.u16())?;
-        let quality = Quality::from_wire(r.u16())?;
-        let desired_msr_sample_time = r.f32();
-        let desired_cmd_sample_time = r.f32();
-        let safety_limits = r.f32();
-        let answer_rate = r.f32();
-        let latency = r.f32();
-        let jitter = r.f32();
-        let miss_rate = r.f32();
-        let miss_counter = r.u32();
-        let power = r.u16();
-        let control = ControlMode::from_wire(r.u16())?;
-        let error = r.u16();
-        let warning = r.u16();
-        let m = Measurement {
+        let mut m = Measurement {
             seq,
-            krl,
-            timestamp,
-            state,
-            quality,
-            desired_msr_sample_time,
-            desired_cmd_sample_time,
-            safety_limits,
-            answer_rate,
-            latency,
-            jitter,
-            miss_rate,
-            miss_counter,
-            power,
-            control,
-            error,
-            warning,
-            temperature: r.f32s(),
-            msr_jnt_pos: r.f32s(),
-            msr_cart_pos: r.f32s(),
-            cmd_jnt_pos: r.f32s(),
-            cmd_jnt_pos_fri_offset: r.f32s(),
-            cmd_cart_pos: r.f32s(),
-            cmd_cart_pos_fri_offset: r.f32s(),
-            msr_jnt_trq: r.f32s(),
-            est_ext_jnt_trq: r.f32s(),
-            est_ext_tcp_ft: r.f32s(),
-            jacobian: r.f32s(),
-            mass_matrix: r.f32s(),
-            gravity: r.f32s(),
+            ..Measurement::default()
         };
+        m.walk(&mut r)?;
         debug_assert_eq!(r.position(), MSR_SIZE);
         Ok(m)
     }
@@ -251,35 +257,9 @@ impl Measurement {
     pub fn encode(&self, out: &mut [u8; MSR_SIZE]) {
         let mut w = Writer::new(out);
         self.seq.write(&mut w, MSR_SIZE, MSR_ID);
-        self.krl.write(&mut w);
-        w.f32(self.timestamp);
-        w.u16(self.state as u16);
-        w.u16(self.quality as u16);
-        w.f32(self.desired_msr_sample_time);
-        w.f32(self.desired_cmd_sample_time);
-        w.f32(self.safety_limits);
-        w.f32(self.answer_rate);
-        w.f32(self.latency);
-        w.f32(self.jitter);
-        w.f32(self.miss_rate);
-        w.u32(self.miss_counter);
-        w.u16(self.power);
-        w.u16(self.control as u16);
-        w.u16(self.error);
-        w.u16(self.warning);
-        w.f32s(&self.temperature);
-        w.f32s(&self.msr_jnt_pos);
-        w.f32s(&self.msr_cart_pos);
-        w.f32s(&self.cmd_jnt_pos);
-        w.f32s(&self.cmd_jnt_pos_fri_offset);
-        w.f32s(&self.cmd_cart_pos);
-        w.f32s(&self.cmd_cart_pos_fri_offset);
-        w.f32s(&self.msr_jnt_trq);
-        w.f32s(&self.est_ext_jnt_trq);
-        w.f32s(&self.est_ext_tcp_ft);
-        w.f32s(&self.jacobian);
-        w.f32s(&self.mass_matrix);
-        w.f32s(&self.gravity);
+        // The walk takes the fields by `&mut` for the reader; the writer only reads them.
+        let mut copy = *self;
+        let Ok(()) = copy.walk(&mut w);
         debug_assert_eq!(w.position(), MSR_SIZE);
     }
 

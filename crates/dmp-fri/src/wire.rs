@@ -4,6 +4,13 @@
 //! every field follows the previous one: the reader and writer walk the buffer in field
 //! order, and each datagram's codec asserts it ended exactly at the datagram's size. The
 //! absolute offsets are tested field by field in `tests/fri_codec.rs` from the fact sheet.
+//!
+//! Each datagram lists its fields once, as a [`Walk`] over them: decoding walks the list with
+//! the [`Reader`], encoding with the [`Writer`], so the two directions cannot disagree on the
+//! order.
+
+use super::reject::DecodeError;
+use std::convert::Infallible;
 
 /// Joints of the LWR 4+ (`LBR_MNJ`).
 pub const JOINTS: usize = 7;
@@ -68,22 +75,6 @@ impl<'a> Reader<'a> {
     pub fn f32(&mut self) -> f32 {
         f32::from_bits(self.u32())
     }
-
-    pub fn f32s<const N: usize>(&mut self) -> [f32; N] {
-        let mut out = [0f32; N];
-        for v in &mut out {
-            *v = self.f32();
-        }
-        out
-    }
-
-    pub fn i32s<const N: usize>(&mut self) -> [i32; N] {
-        let mut out = [0i32; N];
-        for v in &mut out {
-            *v = self.i32();
-        }
-        out
-    }
 }
 
 /// Writes consecutive little-endian fields into a datagram buffer.
@@ -122,17 +113,68 @@ impl<'a> Writer<'a> {
     pub fn f32(&mut self, v: f32) {
         self.u32(v.to_bits());
     }
+}
 
-    pub fn f32s(&mut self, v: &[f32]) {
-        for &x in v {
-            self.f32(x);
+/// A value with a fixed little-endian layout on the wire. Reading refuses what the protocol
+/// does not define (an unknown state, unsupported command flags).
+pub trait Field: Sized {
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError>;
+    fn write(&self, w: &mut Writer<'_>);
+}
+
+/// Numbers, read and written as they are.
+macro_rules! number_fields {
+    ($($t:ident),*) => {$(
+        impl Field for $t {
+            fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+                Ok(r.$t())
+            }
+            fn write(&self, w: &mut Writer<'_>) {
+                w.$t(*self);
+            }
         }
+    )*};
+}
+
+number_fields!(u16, u32, i32, f32);
+
+impl<T: Field + Copy + Default, const N: usize> Field for [T; N] {
+    fn read(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
+        let mut out = [T::default(); N];
+        for v in &mut out {
+            *v = T::read(r)?;
+        }
+        Ok(out)
     }
 
-    pub fn i32s(&mut self, v: &[i32]) {
-        for &x in v {
-            self.i32(x);
+    fn write(&self, w: &mut Writer<'_>) {
+        for v in self {
+            v.write(w);
         }
+    }
+}
+
+/// One direction of a datagram's codec, field by field in wire order: the [`Reader`] sets
+/// each field from the buffer, the [`Writer`] writes it and leaves it as it was.
+pub trait Walk {
+    /// Why a walk stops: the reader's decode error; the writer never stops.
+    type Error;
+    fn field<T: Field>(&mut self, v: &mut T) -> Result<(), Self::Error>;
+}
+
+impl Walk for Reader<'_> {
+    type Error = DecodeError;
+    fn field<T: Field>(&mut self, v: &mut T) -> Result<(), DecodeError> {
+        *v = T::read(self)?;
+        Ok(())
+    }
+}
+
+impl Walk for Writer<'_> {
+    type Error = Infallible;
+    fn field<T: Field>(&mut self, v: &mut T) -> Result<(), Infallible> {
+        v.write(self);
+        Ok(())
     }
 }
 

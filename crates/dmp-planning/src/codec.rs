@@ -55,12 +55,13 @@ fn to_value<T: Serialize>(v: &T) -> Value {
     serde_json::to_value(v).expect("core types serialise")
 }
 
-/// A joint primitive as storage rows: the shared part (dims removed) and one row per joint
-/// (weights as f32 in their own blob, the rest as metadata).
-pub(super) fn split_joint(
+/// A primitive's DMPs as rows of `space`, one per dimension (weights as f32 in their own blob,
+/// the rest as metadata), and the primitive's own metadata without them.
+fn primitive_rows(
+    space: Space,
     p: &Primitive,
     report: &[DimensionReport],
-) -> (SpaceModel, Vec<DimensionModel>) {
+) -> (Value, Vec<DimensionModel>) {
     let mut shell = to_value(p);
     shell["dims"] = json!([]);
     let rows = p
@@ -71,13 +72,22 @@ pub(super) fn split_joint(
         .map(|(i, (d, r))| {
             let mut meta = to_value(d);
             meta["forcing"]["weights"] = json!([]);
-            dimension_row(Space::Joint, i, meta, weights_f32(&d.forcing.weights), r)
+            dimension_row(space, i, meta, weights_f32(&d.forcing.weights), r)
         })
         .collect();
+    (shell, rows)
+}
+
+/// A joint primitive as storage rows: the shared part (dims removed) and one row per joint.
+pub(super) fn split_joint(
+    p: &Primitive,
+    report: &[DimensionReport],
+) -> (SpaceModel, Vec<DimensionModel>) {
+    let (meta, rows) = primitive_rows(Space::Joint, p, report);
     (
         SpaceModel {
             space: Space::Joint,
-            meta: shell,
+            meta,
         },
         rows,
     )
@@ -90,25 +100,8 @@ pub(super) fn split_cartesian(
     report: &[DimensionReport],
 ) -> (SpaceModel, Vec<DimensionModel>) {
     let mut shell = to_value(p);
-    shell["position"]["dims"] = json!([]);
-    let mut rows: Vec<DimensionModel> = p
-        .position
-        .dims
-        .iter()
-        .zip(report)
-        .enumerate()
-        .map(|(i, (d, r))| {
-            let mut meta = to_value(d);
-            meta["forcing"]["weights"] = json!([]);
-            dimension_row(
-                Space::Cartesian,
-                i,
-                meta,
-                weights_f32(&d.forcing.weights),
-                r,
-            )
-        })
-        .collect();
+    let (position, mut rows) = primitive_rows(Space::Cartesian, &p.position, report);
+    shell["position"] = position;
     let mut weights = Vec::new();
     let mut lengths = Vec::new();
     for (i, axis) in p.orientation.axes.iter().enumerate() {

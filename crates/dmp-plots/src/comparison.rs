@@ -105,14 +105,7 @@ impl Comparison {
                         stroke: Stroke::solid(OTHER, 2),
                     },
                 ],
-                vlines: self
-                    .boundaries
-                    .iter()
-                    .map(|&x| VLine {
-                        x,
-                        stroke: Stroke::dashed(Colour::GREY, 1),
-                    })
-                    .collect(),
+                vlines: VLine::boundaries(&self.boundaries),
                 min_y_span: d.min_span,
                 ..Panel::default()
             });
@@ -136,7 +129,7 @@ impl Comparison {
         if !self.boundaries.is_empty() {
             legend.push(LegendEntry {
                 label: "subtask boundary".into(),
-                key: Key::Line(Stroke::dashed(Colour::GREY, 1)),
+                key: Key::Line(VLine::BOUNDARY),
             });
         }
         Ok(Figure {

@@ -83,14 +83,7 @@ impl ErrorOverTime {
                 x_label: "normalised time s (1)".into(),
                 y_label: "error (%)".into(),
                 lines,
-                vlines: self
-                    .boundaries
-                    .iter()
-                    .map(|&x| VLine {
-                        x,
-                        stroke: Stroke::dashed(Colour::GREY, 1),
-                    })
-                    .collect(),
+                vlines: VLine::boundaries(&self.boundaries),
                 x_range: Some((0.0, 1.0)),
                 y_range: Some((0.0, top)),
                 ..Panel::default()

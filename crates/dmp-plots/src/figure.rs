@@ -55,7 +55,7 @@ pub struct Stroke {
 }
 
 impl Stroke {
-    pub fn solid(colour: Colour, width: u32) -> Stroke {
+    pub const fn solid(colour: Colour, width: u32) -> Stroke {
         Stroke {
             colour,
             width,
@@ -63,7 +63,7 @@ impl Stroke {
         }
     }
 
-    pub fn dashed(colour: Colour, width: u32) -> Stroke {
+    pub const fn dashed(colour: Colour, width: u32) -> Stroke {
         Stroke {
             colour,
             width,
@@ -103,6 +103,21 @@ pub struct Band {
 pub struct VLine {
     pub x: f64,
     pub stroke: Stroke,
+}
+
+impl VLine {
+    /// How a subtask boundary is drawn, in the panels and in the legend.
+    pub const BOUNDARY: Stroke = Stroke::dashed(Colour::GREY, 1);
+
+    /// The lines at the times (or normalised times) `xs` where subtasks meet.
+    pub fn boundaries(xs: &[f64]) -> Vec<VLine> {
+        xs.iter()
+            .map(|&x| VLine {
+                x,
+                stroke: Self::BOUNDARY,
+            })
+            .collect()
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

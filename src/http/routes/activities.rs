@@ -2,7 +2,7 @@
 //! ending at a fixed place or at a named object), and the generalisation check of a patient's
 //! learned activity over a grid of object positions.
 
-use super::audited;
+use super::{audited_task, plan_action};
 use crate::activities::{builtin, template::BUILTIN, ActivityTemplate, SubtaskTemplate};
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
@@ -99,15 +99,7 @@ pub async fn put(
     let stored = serde_json::json!({ "subtasks": template.subtasks });
     let actor = caller.actor();
     let (record, created) = state
-        .write({
-            let state = state.clone();
-            async move {
-                Ok(state
-                    .storage
-                    .put_activity(&actor, clinic, &name, &stored)
-                    .await?)
-            }
-        })
+        .write_storage(move |s| async move { s.put_activity(&actor, clinic, &name, &stored).await })
         .await?;
     let status = if created {
         StatusCode::CREATED
@@ -136,16 +128,12 @@ pub async fn generalisation(
     let report = state
         .plan_compute(move || Ok(generalise::check(&model, &spec, max_samples)?))
         .await;
-    audited(
+    audited_task(
         &state,
         &caller,
-        clinic,
-        if report.is_ok() {
-            "plan"
-        } else {
-            "plan_refused"
-        },
-        &format!("patients/{pid}/tasks/{task}/generalisation"),
+        (clinic, pid, &task),
+        plan_action(&report),
+        "/generalisation",
     )
     .await?;
     Ok(Json(report?))

@@ -24,10 +24,7 @@ pub async fn create_clinic(
 ) -> ApiResult<(StatusCode, Json<Clinic>)> {
     let name = label(&body.name, "name", 100)?;
     let clinic = state
-        .write({
-            let state = state.clone();
-            async move { Ok(state.storage.create_clinic(&caller.actor(), &name).await?) }
-        })
+        .write_storage(move |s| async move { s.create_clinic(&caller.actor(), &name).await })
         .await?;
     Ok((StatusCode::CREATED, Json(clinic)))
 }
@@ -83,16 +80,11 @@ pub async fn create_key(
         None => role.as_str().to_string(),
     };
     let key = new_clinic_key(clinic);
+    let (key_id, hash) = (key.id.clone(), key.hash.clone());
     let record = state
-        .write({
-            let state = state.clone();
-            let (key_id, hash) = (key.id.clone(), key.hash.clone());
-            async move {
-                Ok(state
-                    .storage
-                    .create_key(&caller.actor(), clinic, &key_id, &hash, role, &label)
-                    .await?)
-            }
+        .write_storage(move |s| async move {
+            s.create_key(&caller.actor(), clinic, &key_id, &hash, role, &label)
+                .await
         })
         .await?;
     Ok((
@@ -127,15 +119,7 @@ pub async fn revoke_key(
 ) -> ApiResult<StatusCode> {
     let clinic = id(&clinic_id, "clinic")?;
     state
-        .write({
-            let state = state.clone();
-            async move {
-                Ok(state
-                    .storage
-                    .revoke_key(&caller.actor(), clinic, &key_id)
-                    .await?)
-            }
-        })
+        .write_storage(move |s| async move { s.revoke_key(&caller.actor(), clinic, &key_id).await })
         .await?;
     Ok(StatusCode::NO_CONTENT)
 }

@@ -29,3 +29,25 @@ pub(crate) async fn audited(
         .audit_read(&caller.actor(), clinic, action, resource)
         .await?)
 }
+
+/// [`audited`] for what lies under a patient's task: the resource is
+/// `patients/{pid}/tasks/{task}` followed by `below` (empty, or starting with `/`).
+pub(crate) async fn audited_task(
+    state: &AppState,
+    caller: &Caller,
+    (clinic, pid, task): (Uuid, Uuid, &str),
+    action: &str,
+    below: &str,
+) -> ApiResult<()> {
+    let resource = format!("patients/{pid}/tasks/{task}{below}");
+    audited(state, caller, clinic, action, &resource).await
+}
+
+/// The audit action of a plan, made or refused: the model was read either way.
+pub(crate) fn plan_action<T, E>(planned: &Result<T, E>) -> &'static str {
+    if planned.is_ok() {
+        "plan"
+    } else {
+        "plan_refused"
+    }
+}

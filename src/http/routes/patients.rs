@@ -41,15 +41,9 @@ pub async fn create(
         None => String::new(),
     };
     let patient = state
-        .write({
-            let state = state.clone();
-            async move {
-                Ok(state
-                    .storage
-                    .create_patient(&caller.actor(), clinic, &label)
-                    .await?)
-            }
-        })
+        .write_storage(
+            move |s| async move { s.create_patient(&caller.actor(), clinic, &label).await },
+        )
         .await?;
     Ok((StatusCode::CREATED, Json(patient)))
 }
@@ -98,15 +92,7 @@ pub async fn erase(
     PatientScope(caller, clinic, pid): PatientScope,
 ) -> ApiResult<StatusCode> {
     state
-        .write({
-            let state = state.clone();
-            async move {
-                Ok(state
-                    .storage
-                    .delete_patient(&caller.actor(), clinic, pid)
-                    .await?)
-            }
-        })
+        .write_storage(move |s| async move { s.delete_patient(&caller.actor(), clinic, pid).await })
         .await?;
     Ok(StatusCode::NO_CONTENT)
 }

@@ -2,8 +2,8 @@
 //! and an execution's tracking. Scoped like the data they show: a clinician's own clinic only,
 //! and every figure of patient data is an audited read.
 
-use super::audited;
-use super::robots::{job_of, recorded_execution};
+use super::audited_task;
+use super::robots::{execution_of, ExecutionOf};
 use super::tasks::PlanQuery;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
@@ -14,10 +14,9 @@ use crate::service::learning::{self, Compiled};
 use crate::service::plans::choose_model;
 use crate::service::robots::{self, ExecutionTrace};
 use crate::service::{figures, AppState};
-use crate::storage::robot_jobs::JobKind;
 use crate::storage::{Demonstration, Space, StoredModel};
 use axum::extract::State;
-use axum::http::{header, HeaderValue};
+use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use std::sync::Arc;
@@ -26,22 +25,16 @@ use uuid::Uuid;
 /// An SVG answer. Patient data: not cached; and no script or remote resource may run in it if
 /// it is opened on its own.
 pub fn svg(body: String) -> Response {
-    let mut res = body.into_response();
-    let h = res.headers_mut();
-    h.insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("image/svg+xml; charset=utf-8"),
-    );
-    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
-    h.insert(
-        header::CONTENT_SECURITY_POLICY,
-        HeaderValue::from_static("default-src 'none'; style-src 'unsafe-inline'"),
-    );
-    h.insert(
-        header::X_CONTENT_TYPE_OPTIONS,
-        HeaderValue::from_static("nosniff"),
-    );
-    res
+    let headers = [
+        (header::CONTENT_TYPE, "image/svg+xml; charset=utf-8"),
+        (header::CACHE_CONTROL, "no-store"),
+        (
+            header::CONTENT_SECURITY_POLICY,
+            "default-src 'none'; style-src 'unsafe-inline'",
+        ),
+        (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
+    ];
+    (headers, body).into_response()
 }
 
 /// What every figure of a learned task needs: its model, rebuilt, and its demonstration.
@@ -65,12 +58,12 @@ async fn learned(
         .storage
         .latest_demonstration(clinic, pid, task)
         .await?;
-    audited(
+    audited_task(
         state,
         caller,
-        clinic,
+        (clinic, pid, task),
         "read",
-        &format!("patients/{pid}/tasks/{task}/plots/{what}"),
+        &format!("/plots/{what}"),
     )
     .await?;
     Ok(Learned {
@@ -176,14 +169,7 @@ pub async fn plan(
 ) -> ApiResult<Response> {
     let spec = q.into_spec()?;
     let (compiled, _) = choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
-    audited(
-        &state,
-        &caller,
-        clinic,
-        "plan",
-        &format!("patients/{pid}/tasks/{task}/plots/plan"),
-    )
-    .await?;
+    audited_task(&state, &caller, (clinic, pid, &task), "plan", "/plots/plan").await?;
     let max =
         state
             .config
@@ -222,14 +208,7 @@ pub async fn fan(
     };
     let stored = state.storage.current_model(clinic, pid, &task).await?;
     let compiled = state.models.get(&stored)?;
-    audited(
-        &state,
-        &caller,
-        clinic,
-        "plan",
-        &format!("patients/{pid}/tasks/{task}/plots/fan"),
-    )
-    .await?;
+    audited_task(&state, &caller, (clinic, pid, &task), "plan", "/plots/fan").await?;
     let max = state.config.limits.of(caller.role).plan(true);
     draw(&state, move || {
         Ok(figures::fan_figure(&stored, &compiled, &grid, max)?.figure()?)
@@ -242,31 +221,21 @@ pub async fn tracking(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
-    let job = match job_of(
-        &state,
-        clinic,
-        pid,
-        &task,
-        &execution_id,
-        JobKind::Execution,
-    )
-    .await
-    {
-        Err(ApiError::NotFound { .. }) => {
-            recorded_execution(&state, clinic, pid, &task, &execution_id).await?;
+    let job = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
+        ExecutionOf::Job(job) => *job,
+        ExecutionOf::Recorded(_) => {
             return Err(ApiError::invalid(
                 code::FIGURE_UNAVAILABLE,
                 "This execution was recorded by its outcome only, without a robot: there is no trace of what was commanded and measured to draw.",
-            ));
+            ))
         }
-        other => other?,
     };
-    audited(
+    audited_task(
         &state,
         &caller,
-        clinic,
+        (clinic, pid, &task),
         "read",
-        &format!("patients/{pid}/tasks/{task}/executions/{}/tracking", job.id),
+        &format!("/executions/{}/tracking", job.id),
     )
     .await?;
     let trace: ExecutionTrace = match job.trace.as_deref() {

@@ -33,15 +33,7 @@ pub async fn put_link(
     };
     let v = view(&robot, &stored, time::OffsetDateTime::now_utc()).map_err(ApiError::Internal)?;
     state
-        .write({
-            let state = state.clone();
-            async move {
-                Ok(state
-                    .storage
-                    .put_robot_link(clinic, &robot, &stored)
-                    .await?)
-            }
-        })
+        .write_storage(move |s| async move { s.put_robot_link(clinic, &robot, &stored).await })
         .await?;
     Ok(Json(v))
 }

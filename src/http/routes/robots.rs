@@ -2,7 +2,7 @@
 //! the patient's task; the bridge polls `/v1/robots/{robot}/work` and reports back (why it
 //! polls: [`crate::service::robots`]).
 
-use super::audited;
+use super::audited_task;
 use super::tasks;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
@@ -16,7 +16,7 @@ use crate::service::robots::{
 };
 use crate::service::{activities, upload, AppState};
 use crate::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
-use crate::storage::{now, Boundaries, Demonstration, Execution, Outcome};
+use crate::storage::{now, Boundaries, Execution, Outcome};
 use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -67,6 +67,14 @@ fn new_job(
     }
 }
 
+/// What a job of `kind` is called: `execution` or `recording`.
+fn noun(kind: JobKind) -> &'static str {
+    match kind {
+        JobKind::Execution => "execution",
+        JobKind::Recording => "recording",
+    }
+}
+
 /// The job `job_id` of this patient's task and kind, or the right 404.
 pub(super) async fn job_of(
     state: &AppState,
@@ -76,10 +84,7 @@ pub(super) async fn job_of(
     job_id: &str,
     kind: JobKind,
 ) -> ApiResult<RobotJob> {
-    let what = match kind {
-        JobKind::Execution => "execution",
-        JobKind::Recording => "recording",
-    };
+    let what = noun(kind);
     let jid = id(job_id, what)?;
     let job = state
         .storage
@@ -100,26 +105,16 @@ async fn queue_job(
     clinic: Uuid,
     job: RobotJob,
 ) -> ApiResult<Response> {
-    let stored = job.clone();
+    let (actor, stored) = (caller.actor(), job.clone());
     state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                Ok(state
-                    .storage
-                    .create_robot_job(&actor, clinic, &stored)
-                    .await?)
-            }
-        })
+        .write_storage(move |s| async move { s.create_robot_job(&actor, clinic, &stored).await })
         .await?;
-    let collection = match job.kind {
-        JobKind::Execution => "executions",
-        JobKind::Recording => "recordings",
-    };
     let location = format!(
-        "/v1/patients/{}/tasks/{}/{collection}/{}",
-        job.patient_id, job.task, job.id
+        "/v1/patients/{}/tasks/{}/{}s/{}",
+        job.patient_id,
+        job.task,
+        noun(job.kind),
+        job.id
     );
     Ok((
         StatusCode::CREATED,
@@ -140,16 +135,11 @@ async fn update_job(
     check: impl Fn(&RobotJob) -> Result<(), String> + Send + Sync + 'static,
     history: Option<(Outcome, Option<String>)>,
 ) -> ApiResult<RobotJob> {
+    let actor = caller.actor();
     Ok(state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                Ok(state
-                    .storage
-                    .update_robot_job(&actor, clinic, id, patch, &check, history)
-                    .await?)
-            }
+        .write_storage(move |s| async move {
+            s.update_robot_job(&actor, clinic, id, patch, &check, history)
+                .await
         })
         .await?)
 }
@@ -226,9 +216,36 @@ pub async fn post_execution(
     queue_job(&state, &caller, clinic, job).await
 }
 
+/// What an execution id of a task names: a job on a robot, or an execution recorded by its
+/// outcome only (`POST .../executions` without `robot`); the list of the task's executions
+/// shows both.
+pub(super) enum ExecutionOf {
+    Job(Box<RobotJob>),
+    Recorded(Execution),
+}
+
+/// The execution `execution_id` of this patient's task, of either kind, or the right 404.
+pub(super) async fn execution_of(
+    state: &AppState,
+    clinic: Uuid,
+    pid: Uuid,
+    task: &str,
+    execution_id: &str,
+) -> ApiResult<ExecutionOf> {
+    match job_of(state, clinic, pid, task, execution_id, JobKind::Execution).await {
+        Ok(job) => Ok(ExecutionOf::Job(Box::new(job))),
+        Err(ApiError::NotFound { .. }) => {
+            recorded_execution(state, clinic, pid, task, execution_id)
+                .await
+                .map(ExecutionOf::Recorded)
+        }
+        Err(e) => Err(e),
+    }
+}
+
 /// An execution as the list of the task's executions shows it, when it is not a job on a
-/// robot (one recorded by its outcome only, `POST .../executions` without `robot`).
-pub(super) async fn recorded_execution(
+/// robot.
+async fn recorded_execution(
     state: &AppState,
     clinic: Uuid,
     pid: Uuid,
@@ -252,29 +269,16 @@ pub async fn get_execution(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
-    let (eid, body) = match job_of(
-        &state,
-        clinic,
-        pid,
-        &task,
-        &execution_id,
-        JobKind::Execution,
-    )
-    .await
-    {
-        Ok(job) => (job.id, Json(job).into_response()),
-        Err(ApiError::NotFound { .. }) => {
-            let e = recorded_execution(&state, clinic, pid, &task, &execution_id).await?;
-            (e.id, Json(e).into_response())
-        }
-        Err(e) => return Err(e),
+    let (eid, body) = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
+        ExecutionOf::Job(job) => (job.id, Json(job).into_response()),
+        ExecutionOf::Recorded(e) => (e.id, Json(e).into_response()),
     };
-    audited(
+    audited_task(
         &state,
         &caller,
-        clinic,
+        (clinic, pid, &task),
         "read",
-        &format!("patients/{pid}/tasks/{task}/executions/{eid}"),
+        &format!("/executions/{eid}"),
     )
     .await?;
     Ok(body)
@@ -287,42 +291,62 @@ pub async fn cancel_execution(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = match job_of(
-        &state,
-        clinic,
-        pid,
-        &task,
-        &execution_id,
-        JobKind::Execution,
-    )
-    .await
-    {
-        Err(ApiError::NotFound { .. }) => {
-            recorded_execution(&state, clinic, pid, &task, &execution_id).await?;
+    let job = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
+        ExecutionOf::Job(job) => *job,
+        ExecutionOf::Recorded(_) => {
             return Err(ApiError::Conflict(
                 "This execution was recorded after it had ended (by its outcome); there is nothing to cancel.".into(),
-            ));
+            ))
         }
-        other => other?,
     };
-    let queued = job.state == JobState::Queued;
+    let stop = Stop {
+        waiting: JobState::Queued,
+        ended: JobState::Cancelled,
+        reason: "cancelled",
+        history: Some((Outcome::Aborted, Some("cancelled before it started".into()))),
+        taken_up: "the bridge started it meanwhile; cancel again",
+    };
+    stop_job(&state, &caller, clinic, job, stop).await
+}
+
+/// How a job stops when a clinician asks: one still `waiting` for the bridge ends at once as
+/// `ended`, for `reason`; one under way is flagged, and the bridge stops it on its next poll.
+struct Stop {
+    waiting: JobState,
+    ended: JobState,
+    reason: &'static str,
+    /// What the task's history records of a job that ends at once.
+    history: Option<(Outcome, Option<String>)>,
+    /// The conflict when the bridge took the job up between the read and the write.
+    taken_up: &'static str,
+}
+
+async fn stop_job(
+    state: &AppState,
+    caller: &Caller,
+    clinic: Uuid,
+    job: RobotJob,
+    stop: Stop,
+) -> ApiResult<Json<RobotJob>> {
+    let waiting = job.state == stop.waiting;
     let patch = JobPatch {
         stop_requested: Some(true),
-        state: queued.then_some(JobState::Cancelled),
-        reason: queued.then(|| "cancelled".to_string()),
+        state: waiting.then_some(stop.ended),
+        reason: waiting.then(|| stop.reason.to_string()),
         ..JobPatch::default()
     };
-    let history = queued.then(|| (Outcome::Aborted, Some("cancelled before it started".into())));
+    let history = stop.history.filter(|_| waiting);
+    let (what, from, taken_up) = (noun(job.kind), stop.waiting, stop.taken_up);
     let check = move |j: &RobotJob| {
         if j.state.is_terminal() {
-            Err(format!("execution already {}", j.state))
-        } else if queued && j.state != JobState::Queued {
-            Err("the bridge started it meanwhile; cancel again".into())
+            Err(format!("{what} already {}", j.state))
+        } else if waiting && j.state != from {
+            Err(taken_up.into())
         } else {
             Ok(())
         }
     };
-    let updated = update_job(&state, &caller, clinic, job.id, patch, check, history).await?;
+    let updated = update_job(state, caller, clinic, job.id, patch, check, history).await?;
     Ok(Json(updated))
 }
 
@@ -536,12 +560,12 @@ pub async fn get_recording(
         JobKind::Recording,
     )
     .await?;
-    audited(
+    audited_task(
         &state,
         &caller,
-        clinic,
+        (clinic, pid, &task),
         "read",
-        &format!("patients/{pid}/tasks/{task}/recordings/{}", job.id),
+        &format!("/recordings/{}", job.id),
     )
     .await?;
     Ok(Json(job))
@@ -555,24 +579,14 @@ pub async fn stop_recording(
     ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
-    let not_begun = job.state == JobState::Requested;
-    let patch = JobPatch {
-        stop_requested: Some(true),
-        state: not_begun.then_some(JobState::Failed),
-        reason: not_begun.then(|| "stopped_before_start".to_string()),
-        ..JobPatch::default()
+    let stop = Stop {
+        waiting: JobState::Requested,
+        ended: JobState::Failed,
+        reason: "stopped_before_start",
+        history: None,
+        taken_up: "the recording began meanwhile; stop again",
     };
-    let check = move |j: &RobotJob| {
-        if j.state.is_terminal() {
-            Err(format!("recording already {}", j.state))
-        } else if not_begun && j.state != JobState::Requested {
-            Err("the recording began meanwhile; stop again".into())
-        } else {
-            Ok(())
-        }
-    };
-    let updated = update_job(&state, &caller, clinic, job.id, patch, check, None).await?;
-    Ok(Json(updated))
+    stop_job(&state, &caller, clinic, job, stop).await
 }
 
 #[derive(Serialize)]
@@ -772,31 +786,8 @@ async fn learn_recording(
             Ok((upload, left_out))
         })
         .await?;
-    let (upload, model) = state
-        .learn(caller.role, upload, activity, |_, _| {})
-        .await?;
-    let demo = Demonstration {
-        id: Uuid::new_v4(),
-        task: job.task.clone(),
-        created_at: now(),
-        boundaries: upload.boundaries,
-        objects: upload.objects,
-        trials: upload.trials,
-    };
-    let demo_id = demo.id;
-    let pid = job.patient_id;
-    state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                state
-                    .storage
-                    .store_demonstration(&actor, clinic, pid, &demo, &model)
-                    .await?;
-                Ok(())
-            }
-        })
-        .await?;
+    let scope = (clinic, job.patient_id, job.task.as_str());
+    let (demo_id, _) =
+        tasks::learn_demonstration(state, caller, scope, upload, activity, |_, _| {}).await?;
     Ok((demo_id, left_out))
 }

@@ -1,7 +1,7 @@
 //! A patient's tasks: uploading demonstrations (learned on arrival), the learned summary,
 //! relearning, plans, and the executions the bridge reports.
 
-use super::audited;
+use super::{audited, audited_task, plan_action};
 use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
@@ -144,14 +144,7 @@ pub async fn summary_get(
 ) -> ApiResult<TaskSummary> {
     let m = state.storage.current_model(clinic, pid, task).await?;
     let bytes = state.storage.patient_file_bytes(clinic, pid).await?;
-    audited(
-        state,
-        caller,
-        clinic,
-        "read",
-        &format!("patients/{pid}/tasks/{task}"),
-    )
-    .await?;
+    audited_task(state, caller, (clinic, pid, task), "read", "").await?;
     Ok(build_summary(pid, &m, bytes))
 }
 
@@ -241,15 +234,17 @@ fn prefers_async(headers: &HeaderMap) -> bool {
         .any(|p| p.trim().eq_ignore_ascii_case("respond-async"))
 }
 
-/// Learn (reporting progress) and store a parsed upload; the summary of what was learned.
-async fn learn_and_store(
+/// Learn (reporting progress) a parsed upload and store it as a new demonstration of the task,
+/// with its model: the demonstration's id and the stored model. Uploads and recordings both
+/// end here.
+pub(super) async fn learn_demonstration(
     state: &AppState,
     caller: &Caller,
     (clinic, pid, task): (Uuid, Uuid, &str),
     upload: upload::Upload,
     activity: Option<learning::ActivityContext>,
     progress: impl Fn(usize, usize) + Send + Sync + 'static,
-) -> ApiResult<TaskSummary> {
+) -> ApiResult<(Uuid, StoredModel)> {
     let (upload, model) = state.learn(caller.role, upload, activity, progress).await?;
     let demo = Demonstration {
         id: Uuid::new_v4(),
@@ -259,20 +254,27 @@ async fn learn_and_store(
         objects: upload.objects,
         trials: upload.trials,
     };
+    let demo_id = demo.id;
+    let actor = caller.actor();
     let stored = state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            async move {
-                Ok(state
-                    .storage
-                    .store_demonstration(&actor, clinic, pid, &demo, &model)
-                    .await?)
-            }
+        .write_storage(move |s| async move {
+            s.store_demonstration(&actor, clinic, pid, &demo, &model)
+                .await
         })
         .await?;
+    Ok((demo_id, stored))
+}
+
+/// The summary of a model just stored for patient `pid`, with the patient's file as large as
+/// it is now.
+async fn summary_of(
+    state: &AppState,
+    clinic: Uuid,
+    pid: Uuid,
+    stored: &StoredModel,
+) -> ApiResult<TaskSummary> {
     let bytes = state.storage.patient_file_bytes(clinic, pid).await?;
-    Ok(build_summary(pid, &stored, bytes))
+    Ok(build_summary(pid, stored, bytes))
 }
 
 /// Upload a demonstration (JSON, CSV or raw f32), learn it, store trials and model: 201 with
@@ -303,18 +305,17 @@ pub async fn upload(
         let state2 = state.clone();
         state.writes.spawn(async move {
             let reporter = job.clone();
-            let result = learn_and_store(
-                &state2,
-                &caller,
-                (clinic, pid, &task),
-                upload,
-                activity,
-                move |d, t| reporter.report(d, t),
-            )
+            let result = async {
+                let progress = move |d: usize, t: usize| reporter.report(d, t);
+                let scope = (clinic, pid, task.as_str());
+                let (_, stored) =
+                    learn_demonstration(&state2, &caller, scope, upload, activity, progress)
+                        .await?;
+                let summary = summary_of(&state2, clinic, pid, &stored).await?;
+                serde_json::to_value(summary)
+                    .map_err(|e| ApiError::Internal(format!("summary: {e}")))
+            }
             .await
-            .and_then(|s| {
-                serde_json::to_value(s).map_err(|e| ApiError::Internal(format!("summary: {e}")))
-            })
             .map_err(|e| e.failure("background learn failed"));
             job.finish(result);
         });
@@ -331,15 +332,10 @@ pub async fn upload(
         )
             .into_response());
     }
-    let summary = learn_and_store(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        upload,
-        activity,
-        |_, _| {},
-    )
-    .await?;
+    let scope = (clinic, pid, task.as_str());
+    let (_, stored) =
+        learn_demonstration(&state, &caller, scope, upload, activity, |_, _| {}).await?;
+    let summary = summary_of(&state, clinic, pid, &stored).await?;
     Ok((
         StatusCode::CREATED,
         [(header::LOCATION, location)],
@@ -357,12 +353,12 @@ pub async fn learn_job(
     let jid = id(&job_id, "learn job")?;
     // A finished job holds the whole summary: reading it is a read like the summary's.
     let view = state.learn_jobs.get(clinic, pid, &task, jid)?.view();
-    audited(
+    audited_task(
         &state,
         &caller,
-        clinic,
+        (clinic, pid, &task),
         "read",
-        &format!("patients/{pid}/tasks/{task}/learn-jobs/{jid}"),
+        &format!("/learn-jobs/{jid}"),
     )
     .await?;
     Ok(Json(view))
@@ -414,24 +410,15 @@ pub async fn relearn(
     let (_, model) = state
         .learn(caller.role, upload, activity, |_, _| {})
         .await?;
+    let actor = caller.actor();
     let stored = state
-        .write({
-            let state = state.clone();
-            let actor = caller.actor();
-            let task = task.clone();
-            async move {
-                Ok(state
-                    .storage
-                    .store_relearned(&actor, clinic, pid, demo_id, &task, &model)
-                    .await?)
-            }
+        .write_storage(move |s| async move {
+            s.store_relearned(&actor, clinic, pid, demo_id, &task, &model)
+                .await
         })
         .await?;
-    let bytes = state.storage.patient_file_bytes(clinic, pid).await?;
-    Ok((
-        StatusCode::CREATED,
-        Json(build_summary(pid, &stored, bytes)),
-    ))
+    let summary = summary_of(&state, clinic, pid, &stored).await?;
+    Ok((StatusCode::CREATED, Json(summary)))
 }
 
 /// Plan parameters in a query string: vectors comma-separated.
@@ -490,16 +477,12 @@ async fn plan(
         .await
         .map_err(ApiError::from);
     // The model was read whether or not the plan is refused: both are audited.
-    audited(
+    audited_task(
         &state,
         &caller,
-        clinic,
-        if planned.is_ok() {
-            "plan"
-        } else {
-            "plan_refused"
-        },
-        &format!("patients/{pid}/tasks/{task}"),
+        (clinic, pid, &task),
+        plan_action(&planned),
+        "",
     )
     .await?;
     let mut planned = planned?;
@@ -548,21 +531,10 @@ pub(super) async fn record_execution(
 ) -> ApiResult<(StatusCode, Json<Execution>)> {
     fields::optional(body.notes.as_deref(), fields::text, "notes", MAX_NOTES)?;
     let e = state
-        .write({
-            let state = state.clone();
-            async move {
-                Ok(state
-                    .storage
-                    .record_execution(
-                        &caller.actor(),
-                        clinic,
-                        pid,
-                        &task,
-                        body.outcome,
-                        body.notes.as_deref(),
-                    )
-                    .await?)
-            }
+        .write_storage(move |s| async move {
+            let notes = body.notes.as_deref();
+            s.record_execution(&caller.actor(), clinic, pid, &task, body.outcome, notes)
+                .await
         })
         .await?;
     Ok((StatusCode::CREATED, Json(e)))
@@ -578,13 +550,6 @@ pub async fn list_executions(
     TaskScope(caller, clinic, pid, task): TaskScope,
 ) -> ApiResult<Json<Executions>> {
     let executions = state.storage.list_executions(clinic, pid, &task).await?;
-    audited(
-        &state,
-        &caller,
-        clinic,
-        "read",
-        &format!("patients/{pid}/tasks/{task}/executions"),
-    )
-    .await?;
+    audited_task(&state, &caller, (clinic, pid, &task), "read", "/executions").await?;
     Ok(Json(Executions { executions }))
 }

@@ -202,47 +202,31 @@ impl JointLimits {
     ///
     /// The first violating joint (in axis order) is reported.
     pub fn check_velocity(&self, qd: &[f64; JOINTS]) -> Result<(), LimitViolation> {
-        for (i, &value) in qd.iter().enumerate() {
-            if !value.is_finite() {
-                return Err(LimitViolation::NotFinite {
-                    joint: i + 1,
-                    value,
-                });
-            }
-            let limit_rad_s = self.velocity_rad_s[i];
-            if value.abs() > limit_rad_s {
-                return Err(LimitViolation::Velocity {
-                    joint: i + 1,
-                    value_rad_s: value,
-                    limit_rad_s,
-                    excess_rad_s: value.abs() - limit_rad_s,
-                });
-            }
-        }
-        Ok(())
+        check_magnitudes(
+            qd,
+            &self.velocity_rad_s,
+            |joint, value_rad_s, limit_rad_s| LimitViolation::Velocity {
+                joint,
+                value_rad_s,
+                limit_rad_s,
+                excess_rad_s: value_rad_s.abs() - limit_rad_s,
+            },
+        )
     }
 
     /// Checks that every joint acceleration magnitude is within its limit (the first
     /// violating joint, in axis order, is reported).
     pub fn check_acceleration(&self, qdd: &[f64; JOINTS]) -> Result<(), LimitViolation> {
-        for (i, &value) in qdd.iter().enumerate() {
-            if !value.is_finite() {
-                return Err(LimitViolation::NotFinite {
-                    joint: i + 1,
-                    value,
-                });
-            }
-            let limit_rad_s2 = self.acceleration_rad_s2[i];
-            if value.abs() > limit_rad_s2 {
-                return Err(LimitViolation::Acceleration {
-                    joint: i + 1,
-                    value_rad_s2: value,
-                    limit_rad_s2,
-                    excess_rad_s2: value.abs() - limit_rad_s2,
-                });
-            }
-        }
-        Ok(())
+        check_magnitudes(
+            qdd,
+            &self.acceleration_rad_s2,
+            |joint, value_rad_s2, limit_rad_s2| LimitViolation::Acceleration {
+                joint,
+                value_rad_s2,
+                limit_rad_s2,
+                excess_rad_s2: value_rad_s2.abs() - limit_rad_s2,
+            },
+        )
     }
 
     /// Largest ratio `|qdd_i| / limit_i` over the joints: slowing a trajectory down by a
@@ -278,6 +262,27 @@ impl JointLimits {
         }
         out
     }
+}
+
+/// The first joint, in axis order, whose value is not finite or whose magnitude exceeds its
+/// limit; `over(joint, value, limit)` says how an excess is reported (joints from 1).
+fn check_magnitudes(
+    values: &[f64; JOINTS],
+    limits: &[f64; JOINTS],
+    over: impl Fn(usize, f64, f64) -> LimitViolation,
+) -> Result<(), LimitViolation> {
+    for (i, (&value, &limit)) in values.iter().zip(limits).enumerate() {
+        if !value.is_finite() {
+            return Err(LimitViolation::NotFinite {
+                joint: i + 1,
+                value,
+            });
+        }
+        if value.abs() > limit {
+            return Err(over(i + 1, value, limit));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
