@@ -642,8 +642,9 @@ fn moved_shape() {
 /// Where the averaged demonstration loses a subtask's shape, on the second generator: for each
 /// subtask, the correlation with the truth (the mean of the trials' own profiles) of every
 /// trial's own hand path, of every trial as the service cut and lined it up (forward kinematics
-/// of its aligned joints), and of their mean (what the service learns), with each trial's true
-/// movement and the span the service cut.
+/// of its aligned joints), and of their mean (what the service learns: forward kinematics of
+/// its joints, `mean`, and its hand path, `hand mean`), with each trial's true movement and the
+/// span the service cut.
 ///
 /// ```sh
 /// DMP_TABLE_ACTIVITIES=eating,pouring DMP_TABLE_SEEDS=1,2 \
@@ -695,8 +696,14 @@ fn averaging() {
                         )
                     })
                     .collect();
+                let hand = demo.cartesian.as_ref().map_or(f64::NAN, |c| {
+                    let h: Vec<Vector3<f64>> = (0..c.len())
+                        .map(|k| Vector3::new(c.columns[0][k], c.columns[1][k], c.columns[2][k]))
+                        .collect();
+                    r(judge::movement_profile(&c.times, &h))
+                });
                 println!(
-                    "{a} {seed} subtask {i}: own {own:?} lined up {lined:?} mean {:.3}; movements {movements:?}",
+                    "{a} {seed} subtask {i}: own {own:?} lined up {lined:?} mean {:.3} hand mean {hand:.3}; movements {movements:?}",
                     fk(&demo.joint)
                 );
             }

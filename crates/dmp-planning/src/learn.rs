@@ -8,7 +8,9 @@ use super::{LearnSettings, CARTESIAN_COLUMNS};
 use crate::error::{code, PlanError};
 use crate::model::{Boundaries, LearnedModel, RawTrial, Space, SubtaskModel};
 use dmp_core::activities::{ActivityBinding, ActivityTemplate, SubtaskRecording};
-use dmp_core::dmp::preprocess::{align_trials, low_pass, segment, SegmentOptions};
+use dmp_core::dmp::preprocess::{
+    align_trials, low_pass, retimed, segment, speed_time_map, SegmentOptions,
+};
 use dmp_core::dmp::segmentation::{movement_landmarks, segment_into, SegmentationOptions};
 use dmp_core::dmp::{learn_cartesian, CartesianDemo, DimensionReport, DmpError, Pose, Trajectory};
 use dmp_core::kinematics::forward::pose_from_joints;
@@ -212,6 +214,32 @@ fn hand_landmarks(pose: &Trajectory, opts: &SegmentationOptions) -> Vec<f64> {
     }
 }
 
+/// The hand's path of a flange-pose trajectory (x y z qw qx qy qz): its first three columns.
+fn hand_path(pose: &Trajectory) -> Trajectory {
+    Trajectory {
+        names: pose.names.iter().take(3).cloned().collect(),
+        times: pose.times.clone(),
+        columns: pose.columns.iter().take(3).cloned().collect(),
+    }
+}
+
+/// The hand's path of a joint trajectory of the LWR 4+, by forward kinematics.
+fn hand_by_kinematics(joints: &Trajectory) -> Trajectory {
+    let hand: Vec<Vector3<f64>> = (0..joints.len())
+        .map(|k| {
+            let q: [f64; 7] = std::array::from_fn(|j| joints.columns.get(j).map_or(0.0, |c| c[k]));
+            pose_from_joints(&q).position
+        })
+        .collect();
+    Trajectory {
+        names: ["x", "y", "z"].iter().map(|s| s.to_string()).collect(),
+        times: joints.times.clone(),
+        columns: (0..3)
+            .map(|i| hand.iter().map(|p| p[i]).collect())
+            .collect(),
+    }
+}
+
 /// One subtask of every trial, lined up at where each trial's movement begins and ends
 /// ([`movement_landmarks`], [`align_trials`]) and averaged. A single trial is taken as it is
 /// unless a sample count is asked for.
@@ -302,7 +330,8 @@ fn samples_per_subtask(
     }
 }
 
-/// Filter, segment, line up and average the trials of an upload: what [`learn`] fits, and
+/// Filter, segment, line up and average the trials of an upload (for an activity, the mean
+/// then retimed to the trials' pace, see [`speed_time_map`]): what [`learn`] fits, and
 /// what the figures compare the learned primitive with. `subtasks` is the activity's subtask
 /// count (`None` for a plain task), used when no boundaries are given; `max_samples` the cost
 /// limit the model was learned with ([`samples_per_subtask`]).
@@ -360,11 +389,36 @@ pub fn subtask_demos(
                 .map(|(t, r)| [t.times[r[s].start], t.times[r[s].end - 1]])
                 .collect();
             let t_start = spans.iter().map(|s| s[0]).sum::<f64>() / spans.len() as f64;
-            let (joint, joint_trials) = aligned(slices, &landmarks, samples[s])?;
-            let cartesian = match cart_slices {
-                Some(c) => Some(aligned(c, &landmarks, samples[s])?.0),
+            let (mut joint, joint_trials) = aligned(slices, &landmarks, samples[s])?;
+            let mut cartesian = match cart_slices {
+                Some(c) => Some(aligned(c, &landmarks, samples[s])?),
                 None => None,
             };
+            // An activity keeps the hand's speed profile: its mean moves along the mean path
+            // at the trials' pace ([`speed_time_map`]). The trials are left as they were
+            // lined up: their ends are the targets, and the mean of their own profiles is the
+            // binding's (the map would distort each of them).
+            if subtasks.is_some() {
+                let (mean, each) = match &cartesian {
+                    Some((mean, trials)) => {
+                        (hand_path(mean), trials.iter().map(hand_path).collect())
+                    }
+                    None => (
+                        hand_by_kinematics(&joint),
+                        joint_trials
+                            .iter()
+                            .map(hand_by_kinematics)
+                            .collect::<Vec<_>>(),
+                    ),
+                };
+                if let Some(map) = speed_time_map(&mean, &each, opts.speed_half_window_s) {
+                    joint = retimed(&joint, &map);
+                    if let Some((c, _)) = &mut cartesian {
+                        *c = retimed(c, &map);
+                    }
+                }
+            }
+            let cartesian = cartesian.map(|(mean, _)| mean);
             Ok(SubtaskDemo {
                 t_start,
                 t_end: t_start + joint.duration(),
