@@ -494,8 +494,9 @@ fn shape_losses() {
 /// Where a subtask's shape is lost at moved objects, stage by stage, for the grid positions
 /// `DMP_SHAPE_POSITIONS` (indices into the grid's 24 displacements, default `0,5,12,18,23`):
 /// the correlation with the truth of the similarity rollout between the plan's own start and
-/// end of the subtask (`roll`; `offset` marks where the similarity fell back to offsets), the
-/// same held at rest (`held`), the plan's Cartesian path (after any bend, `plan`) and the
+/// end of the subtask (`roll`; `offset` marks where the similarity fell back to offsets, with the
+/// demonstrated displacement, the path's extent, the asked displacement and the cosine between
+/// the two displacements; `asked` where its scale was brought into range), the same held at rest (`held`), the plan's Cartesian path (after any bend, `plan`) and the
 /// forward kinematics of its joint setpoints (`FK`, what the judge takes), with the subtask's
 /// time scale, whether it was followed in joint space and the plan's bend.
 ///
@@ -605,7 +606,7 @@ fn moved_shape() {
                             .map(|j| own.poses.iter().map(|p| p.position[j]).collect())
                             .collect();
                         let (ds, dg) = (cart.start().position, cart.goal().position);
-                        let sim = Similarity::between(
+                        let sim = Similarity::within_scale_range(
                             ds.as_slice(),
                             dg.as_slice(),
                             s.position.as_slice(),
@@ -628,8 +629,27 @@ fn moved_shape() {
                             plan.joint_space_subtasks.contains(&i),
                             plan.path_bend_m.unwrap_or(0.0) * 1e3,
                             sim.map_or_else(
-                                || format!("offset ({:.3} of {:.3} m)", (dg - ds).norm(), extent(&cols)),
-                                |s| format!("{:.2}", s.scale())
+                                || {
+                                    let (d0, d1) = (dg - ds, e.position - s.position);
+                                    format!(
+                                        "offset ({:.3} of {:.3} m; asked {:.3} m, cos {:+.2})",
+                                        d0.norm(),
+                                        extent(&cols),
+                                        d1.norm(),
+                                        d0.dot(&d1) / (d0.norm() * d1.norm())
+                                    )
+                                },
+                                |(s, _)| {
+                                    if s.scale() == s.asked_scale() {
+                                        format!("{:.2}", s.scale())
+                                    } else {
+                                        format!(
+                                            "{:.2} (asked {:.2}; the rest along its path)",
+                                            s.scale(),
+                                            s.asked_scale()
+                                        )
+                                    }
+                                }
                             ),
                         );
                     }

@@ -38,10 +38,25 @@
 //! degrees when the goal moves sideways). Without a vertical axis (joints) `R` is the rotation
 //! in the plane of the two displacements. **Choice of the fallback:** when the demonstrated
 //! displacement is short next to the path (a movement out and back, under a quarter of the
-//! path's largest excursion from its start), the new one is under a quarter or over four times
-//! the demonstrated one, or the two point in opposite directions, a similarity would blow up a
-//! small error or flip the movement over; the offset way is used instead
-//! ([`Similarity::between`] returns `None`).
+//! path's largest excursion from its start) or the two point in opposite directions, a
+//! similarity would blow up a small error or flip the movement over; the offset way is used
+//! instead ([`Similarity::within_scale_range`] returns `None`). When the new displacement is
+//! over four times the demonstrated one (or under a quarter), the scale is brought to the end
+//! of its range, [`SCALE_RANGE`], and the rest of the way, which lies along the new
+//! displacement, is added following the movement's own progress along its path
+//! ([`Progress::along_path`], its arc length so far over the whole): the velocity it adds is
+//! the movement's speed times a fixed vector, so the speed `|v| |v/|v| + c u|` keeps the
+//! demonstrated profile exactly where the path runs along the new displacement and within a
+//! factor `1 +- 1/c` of it when the rest is long (`c` the rest's length over the path's).
+//! The offsets of the minimum-jerk ramp instead add a bell over the whole subtask that is the
+//! demonstration's only if its movement is one: a reach of 7 cm asked to cover 31 cm (eating,
+//! the kinesthetic generator's seed 4 at (+0.2, -0.2), "reach the plate") was a bell of the
+//! ramp's, 0.51 against the trials' profile, and is 0.97 this way; a 24 cm movement asked to
+//! cover 6 cm (its seed 2 at (-0.1, +0.2)) went from 0.94 to 1.00. The scale is kept at the
+//! end of the range rather than at 1 (the path's lateral excursions as demonstrated) so that
+//! the plan changes continuously as the goal crosses the range's end; at 1 the first case
+//! kept the same 0.97 and was slowed 1.9 times instead of 7.8 (the path four times as wide
+//! comes nearer the joints' speed limits).
 
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -109,6 +124,52 @@ impl Progress {
         }
         out
     }
+
+    /// How far along its own path a movement is: its arc length so far over the whole path's
+    /// (the trapezoid rule over the speeds of `velocity`), the rate the speed over that length,
+    /// its change the rate of change of the speed, `v . a / |v|`, over the length (`velocity`
+    /// and `acceleration` as columns, one per dimension). Offsets following it move only while
+    /// the movement moves, and as fast as it moves: the velocity they add is the movement's
+    /// speed times a fixed vector (see the module's choice of fallback). `None` when the path
+    /// has no length (nothing moves, so nothing to follow).
+    pub fn along_path(
+        times: &[f64],
+        velocity: &[Vec<f64>],
+        acceleration: &[Vec<f64>],
+    ) -> Option<Self> {
+        let n = times.len();
+        if n < 2 || velocity.iter().chain(acceleration).any(|c| c.len() < n) {
+            return None;
+        }
+        let (mut speed, mut speed_change) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let v2: f64 = velocity.iter().map(|c| c[k] * c[k]).sum();
+            let va: f64 = velocity
+                .iter()
+                .zip(acceleration)
+                .map(|(v, a)| v[k] * a[k])
+                .sum();
+            let v = v2.sqrt();
+            speed.push(v);
+            speed_change.push(if v > 0.0 { va / v } else { 0.0 });
+        }
+        let mut value = Vec::with_capacity(n);
+        let mut length = 0.0;
+        value.push(0.0);
+        for k in 1..n {
+            length += 0.5 * (speed[k - 1] + speed[k]) * (times[k] - times[k - 1]);
+            value.push(length);
+        }
+        if !(length > 0.0 && length.is_finite()) {
+            return None;
+        }
+        value.iter_mut().for_each(|v| *v /= length);
+        Some(Progress {
+            value,
+            rate: speed.iter().map(|v| v / length).collect(),
+            rate_change: speed_change.iter().map(|a| a / length).collect(),
+        })
+    }
 }
 
 /// Adds the offsets of one dimension to its rollout: `start_offset` fades out and `goal_offset`
@@ -167,6 +228,9 @@ pub struct Similarity {
     to: DVector<f64>,
     linear: DMatrix<f64>,
     scale: f64,
+    /// The ratio of the new displacement's length to the demonstrated one's (`scale` unless it
+    /// was brought into [`SCALE_RANGE`]).
+    asked_scale: f64,
 }
 
 /// The rotation in the plane of unit vectors `a` and `b` that takes `a` onto `b`; `None` when
@@ -200,18 +264,37 @@ impl Similarity {
         extent: f64,
         up: Option<usize>,
     ) -> Option<Self> {
+        Self::within_scale_range(start, goal, new_start, new_goal, extent, up)
+            .filter(|(s, _)| (SCALE_RANGE.0..=SCALE_RANGE.1).contains(&s.asked_scale))
+            .map(|(s, _)| s)
+    }
+
+    /// [`Similarity::between`] with its scale brought into [`SCALE_RANGE`] where the asked one
+    /// is outside it, and what is left of the new displacement, `new_goal` minus where the
+    /// similarity takes `goal` (zero within the range; along the new displacement otherwise,
+    /// see the module's choice of fallback). `None` where the demonstrated displacement is too
+    /// short next to the path or the two displacements point in opposite directions.
+    pub fn within_scale_range(
+        start: &[f64],
+        goal: &[f64],
+        new_start: &[f64],
+        new_goal: &[f64],
+        extent: f64,
+        up: Option<usize>,
+    ) -> Option<(Self, Vec<f64>)> {
         let from = DVector::from_column_slice(start);
         let to = DVector::from_column_slice(new_start);
         let d = DVector::from_column_slice(goal) - &from;
         let d_new = DVector::from_column_slice(new_goal) - &to;
         let (len, len_new) = (d.norm(), d_new.norm());
-        if !(len > 0.0 && len >= MIN_DISPLACEMENT_FRACTION * extent) {
+        if !(len > 0.0 && len >= MIN_DISPLACEMENT_FRACTION * extent && len_new > 0.0) {
             return None;
         }
-        let scale = len_new / len;
-        if !(SCALE_RANGE.0..=SCALE_RANGE.1).contains(&scale) {
+        let asked_scale = len_new / len;
+        if !asked_scale.is_finite() {
             return None;
         }
+        let scale = asked_scale.clamp(SCALE_RANGE.0, SCALE_RANGE.1);
         let (a, b) = (d / len, d_new / len_new);
         let rotation = match up {
             Some(v) if v < a.len() => {
@@ -230,17 +313,34 @@ impl Similarity {
             }
             _ => plane_rotation(&a, &b)?,
         };
-        Some(Self {
-            from,
-            to,
-            linear: rotation * scale,
-            scale,
-        })
+        // The rotation takes the demonstrated direction onto the new one, so what is left lies
+        // along the new displacement (zero when the scale was not clamped).
+        let remainder = if scale == asked_scale {
+            vec![0.0; b.len()]
+        } else {
+            (&b * (len_new - scale * len)).iter().copied().collect()
+        };
+        Some((
+            Self {
+                from,
+                to,
+                linear: rotation * scale,
+                scale,
+                asked_scale,
+            },
+            remainder,
+        ))
     }
 
     /// The scale `s`.
     pub fn scale(&self) -> f64 {
         self.scale
+    }
+
+    /// The ratio of the new displacement's length to the demonstrated one's, before it was
+    /// brought into [`SCALE_RANGE`].
+    pub fn asked_scale(&self) -> f64 {
+        self.asked_scale
     }
 
     /// Maps a rollout given as columns: positions as points, velocities and accelerations as

@@ -386,7 +386,7 @@ impl Primitive {
             },
             memo,
         )?;
-        let similarity = Similarity::between(
+        let similarity = Similarity::within_scale_range(
             &demo_start,
             &demo_goal,
             &new_start,
@@ -395,7 +395,25 @@ impl Primitive {
             up,
         );
         match similarity {
-            Some(s) => s.apply(&mut out.position, &mut out.velocity, &mut out.acceleration),
+            Some((s, remainder)) => {
+                s.apply(&mut out.position, &mut out.velocity, &mut out.acceleration);
+                // A scale outside the range: the rest of the way along the new displacement,
+                // at the pace of the movement's own progress along its path (the module's
+                // choice of fallback).
+                if s.scale() != s.asked_scale() {
+                    let along = Progress::along_path(&out.times, &out.velocity, &out.acceleration);
+                    for (i, r) in remainder.iter().enumerate() {
+                        add_offsets(
+                            along.as_ref().unwrap_or(&progress),
+                            0.0,
+                            *r,
+                            &mut out.position[i],
+                            &mut out.velocity[i],
+                            &mut out.acceleration[i],
+                        );
+                    }
+                }
+            }
             None => {
                 for i in 0..self.dims.len() {
                     add_offsets(
@@ -410,5 +428,110 @@ impl Primitive {
             }
         }
         Ok((out, progress))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dmp::generalisation::ramp;
+    use crate::dmp::learn::{learn, KernelCount, LearnOptions};
+    use crate::dmp::Trajectory;
+
+    /// A short reach (5 cm along x with a 2 cm lift) made in the first 1.2 s of 2 s, at rest
+    /// after: its speed is not the minimum-jerk bell over the whole duration.
+    fn early_short_reach() -> Primitive {
+        let n = 2001;
+        let times: Vec<f64> = (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect();
+        let u = |t: f64| ramp(t / 1.2).0;
+        let columns = vec![
+            times.iter().map(|t| 0.4 + 0.05 * u(*t)).collect(),
+            times.iter().map(|_| 0.1).collect(),
+            times
+                .iter()
+                .map(|t| -0.2 + 0.02 * (std::f64::consts::PI * u(*t)).sin())
+                .collect(),
+        ];
+        let demo =
+            Trajectory::new(vec!["x".into(), "y".into(), "z".into()], times, columns).unwrap();
+        let opts = LearnOptions {
+            kernels: KernelCount::Fixed(60),
+            ..Default::default()
+        };
+        learn(&demo, &opts).unwrap().primitive
+    }
+
+    fn speed(r: &Rollout) -> Vec<f64> {
+        (0..r.times.len())
+            .map(|k| (0..3).map(|d| r.velocity[d][k].powi(2)).sum::<f64>().sqrt())
+            .collect()
+    }
+
+    fn correlation(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len() as f64;
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+        for (x, y) in a.iter().zip(b) {
+            ab += (x - ma) * (y - mb);
+            aa += (x - ma).powi(2);
+            bb += (y - mb).powi(2);
+        }
+        ab / (aa * bb).sqrt()
+    }
+
+    #[test]
+    fn a_goal_beyond_the_similarity_s_scale_keeps_the_demonstrated_speed_profile() {
+        let p = early_short_reach();
+        let spec = |goal: Option<Vec<f64>>| RolloutSpec {
+            goal,
+            dt: Some(0.01),
+            generalisation: GoalScaling::Similarity,
+            ..Default::default()
+        };
+        let (demo, _) = p.rollout_similarity(&spec(None), Some(2)).unwrap();
+        // Six times the demonstrated displacement, turned 60 deg about the vertical.
+        let (s, g) = (p.start(), p.goal());
+        let d = (g[0] - s[0], g[2] - s[2]);
+        let (c, si) = (0.5, 3f64.sqrt() / 2.0);
+        let goal = vec![
+            s[0] + 6.0 * c * d.0,
+            s[1] + 6.0 * si * d.0,
+            s[2] + 6.0 * d.1,
+        ];
+        let (moved, _) = p
+            .rollout_similarity(&spec(Some(goal.clone())), Some(2))
+            .unwrap();
+        let last = moved.times.len() - 1;
+        for i in 0..3 {
+            assert!((moved.position[i][0] - s[i]).abs() < 1e-12, "dim {i}");
+            assert!((moved.position[i][last] - goal[i]).abs() < 1e-12, "dim {i}");
+        }
+        let r = correlation(&speed(&moved), &speed(&demo));
+        // The minimum-jerk ramp of the offsets over the whole 2 s gave 0.48 here.
+        assert!(r > 0.99, "{r}");
+    }
+
+    #[test]
+    fn the_progress_along_a_path_runs_from_zero_to_one_at_the_path_s_pace() {
+        let p = early_short_reach();
+        let r = p.rollout(&RolloutSpec::default()).unwrap();
+        let along = Progress::along_path(&r.times, &r.velocity, &r.acceleration).unwrap();
+        let last = r.times.len() - 1;
+        assert_eq!(along.value[0], 0.0);
+        assert!((along.value[last] - 1.0).abs() < 1e-12);
+        // At rest after 1.2 s: no progress there.
+        let k = r.times.iter().position(|t| *t > 1.5).unwrap();
+        assert!((along.value[k] - 1.0).abs() < 1e-3, "{}", along.value[k]);
+        for k in 1..last {
+            let h = r.times[k + 1] - r.times[k - 1];
+            let rate = (along.value[k + 1] - along.value[k - 1]) / h;
+            assert!(
+                (rate - along.rate[k]).abs()
+                    < 1e-2 * along.rate.iter().cloned().fold(0.0, f64::max)
+            );
+        }
+        // Nothing moves: nothing to follow.
+        let zeros = vec![vec![0.0; r.times.len()]; 3];
+        assert!(Progress::along_path(&r.times, &zeros, &zeros).is_none());
     }
 }
