@@ -156,6 +156,28 @@ impl Kernels {
         }
     }
 
+    /// `Sum_i phi_i(s) w_i` at one normalised time `s`, with the window of
+    /// [`Kernels::for_each_exact`] and no allocation: what an online integrator, which meets
+    /// one phase per cycle rather than a grid, needs of the mixture of eq. 2.
+    pub fn mix_at(&self, s: f64, weights: &[f64]) -> f64 {
+        let (lo, hi) = self.window_range(s);
+        let (mut num, mut den) = (0.0, 0.0);
+        let kernels = self.centres[lo..hi].iter().zip(&self.widths[lo..hi]);
+        for ((c, w), weight) in kernels.zip(&weights[lo..hi]) {
+            let d = (s - c) / w;
+            if d.abs() <= WINDOW_WIDTHS {
+                let psi = (-0.5 * d * d).exp();
+                num += psi * weight;
+                den += psi;
+            }
+        }
+        if den > 0.0 {
+            num / den
+        } else {
+            0.0
+        }
+    }
+
     /// Kernels whose window may contain `s`: a contiguous index range that covers every active
     /// kernel (centres ascend; widths vary, so the range is found by scanning the widest window).
     fn window_range(&self, s: f64) -> (usize, usize) {

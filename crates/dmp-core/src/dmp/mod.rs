@@ -18,6 +18,7 @@
 //! | a rollout as a sum of unit responses | [`superposition`] | eq. 1 |
 //! | generalisation to a new start and goal: eq. 2 or shape-kept offsets | [`generalisation`] | eq. 2 |
 //! | a rollout brought to rest at both ends, on its goal | [`landing`] | |
+//! | online integration one cycle at a time: goal filtering, rate | [`live`] | Ijspeert 2013 |
 //! | learning, kernel-count search | [`learn`], [`search`] | III.B |
 //! | metrics: NDE, MSI, memory, T_ind | [`metrics`] | eq. 13-16 |
 //! | unit-quaternion orientation DMP | [`quaternion`] | Ude et al. 2014 |
@@ -37,6 +38,7 @@ pub mod generalisation;
 pub mod landing;
 pub mod layout;
 pub mod learn;
+pub mod live;
 pub mod memo;
 pub mod metrics;
 pub mod phase;

@@ -74,6 +74,13 @@ pub struct OrientationStates {
     pub angular_acceleration: Vec<Vector3<f64>>,
 }
 
+/// `eta += c d_eta`, then `q = exp(c eta) q`: the semi-implicit Euler step on the unit sphere.
+#[inline]
+fn step_with(d_eta: Vector3<f64>, c: f64, q: &mut UnitQuaternion<f64>, eta: &mut Vector3<f64>) {
+    *eta += d_eta * c;
+    *q = UnitQuaternion::from_scaled_axis(*eta * c) * *q;
+}
+
 /// The rotation vector taking `from` to `to` (base frame), shortest way round.
 pub fn rotation_between(from: &UnitQuaternion<f64>, to: &UnitQuaternion<f64>) -> Vector3<f64> {
     let mut d = to * from.inverse();
@@ -137,11 +144,26 @@ impl QuaternionPrimitive {
             out.angular_acceleration.push(d_eta / (tau * tau));
             if k + 1 < n {
                 let h = times[k + 1] - times[k];
-                eta += d_eta * (h / tau);
-                q = UnitQuaternion::from_scaled_axis(eta * (h / tau)) * q;
+                step_with(d_eta, h / tau, &mut q, &mut eta);
             }
         }
         out
+    }
+
+    /// One semi-implicit Euler step of normalised size `c = h / tau` with forcing `f` towards
+    /// `goal`: the step of [`QuaternionPrimitive::integrate`] (which it shares), for
+    /// integrators that advance one step at a time.
+    pub fn step(
+        system: &super::TransformationSystem,
+        c: f64,
+        goal: &UnitQuaternion<f64>,
+        f: &Vector3<f64>,
+        q: &mut UnitQuaternion<f64>,
+        eta: &mut Vector3<f64>,
+    ) {
+        let (a, b) = (system.alpha_y, system.beta_y);
+        let d_eta = a * (b * rotation_between(q, goal) - *eta) + f;
+        step_with(d_eta, c, q, eta);
     }
 
     /// Rollout on a uniform grid for a new start, goal and duration; `substeps` Euler steps per

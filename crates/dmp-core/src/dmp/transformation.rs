@@ -69,6 +69,18 @@ impl TransformationSystem {
         self.alpha_y * (self.beta_y * (goal - y) - z)
     }
 
+    /// One semi-implicit Euler step of normalised size `c = h / tau` with forcing `f`:
+    /// `z += c (alpha_y (beta_y (g - y) - z) + f)`, then `y += c z`. The arithmetic of
+    /// [`TransformationSystem::euler`], in the same order (which calls it), for integrators that
+    /// advance one step at a time.
+    #[inline]
+    pub fn step(&self, c: f64, goal: f64, f: f64, y: &mut f64, z: &mut f64) {
+        let (alpha, alpha_beta) = (self.alpha_y, self.alpha_y * self.beta_y);
+        let drive = alpha_beta * goal + f;
+        *z = (1.0 - c * alpha) * *z + ((-c * alpha_beta) * *y + c * drive);
+        *y += c * *z;
+    }
+
     /// Semi-implicit Euler on the time grid `times` (seconds from the start, any spacing):
     /// `z_{k+1} = z_k + h/tau (spring + f_k)`, `y_{k+1} = y_k + h/tau z_{k+1}`.
     /// `forcing[k]` is `f` at `times[k]`.
@@ -113,8 +125,7 @@ impl TransformationSystem {
             visit(y, z * inv_tau, dz * inv_tau2);
             if k + 1 < n {
                 let c = (times[k + 1] - times[k]) * inv_tau;
-                z = (1.0 - c * alpha) * z + ((-c * alpha_beta) * y + c * drive);
-                y += c * z;
+                self.step(c, b.goal, forcing[k], &mut y, &mut z);
             }
         }
     }
