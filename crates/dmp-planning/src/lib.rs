@@ -15,6 +15,7 @@ pub mod error;
 pub mod generalise;
 pub mod keep_shape;
 pub mod learn;
+pub mod live;
 pub mod model;
 pub mod plan;
 pub mod refusal;
