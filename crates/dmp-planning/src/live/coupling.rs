@@ -18,8 +18,13 @@
 //! The direction is the movement's at rate 1, which a held movement keeps.
 //!
 //! **Hold.** At `e >= hold_error_m` or `F >= hold_force_n` the rate's target is 0: the movement
-//! comes to rest (the rate falls at most `1 / slow_down_s` per second, so it stands still
-//! within `slow_down_s`, and the hand's deceleration is bounded) and holds there. **Resume**
+//! comes to rest and holds there. The rate falls at most `1 / slow_down_s` per second, so it
+//! stands still within `slow_down_s`, unless the arm's acceleration limits do not allow it:
+//! stopping joints that move at `v` within `T` asks `v / T` of them, and a reach's shoulder
+//! at 0.8 rad/s stopped within 15 ms asked 38 rad/s^2 of a 19 rad/s^2 limit (and the executor
+//! stopped the movement for it). So the executor bounds the fall further to what the limits
+//! allow at the joints' speed (see [`super::executor`]): a fast movement takes longer to come
+//! to rest than `slow_down_s`, and travels further meanwhile. **Resume**
 //! when error and force have both stayed below their dead bands for `resume_after_s`, the
 //! patient no longer resisting; the rate then rises at most `1 / speed_up_s` per second. A hold
 //! longer than `max_hold_s`, counted from when it was asked for, ends the movement.
@@ -84,8 +89,10 @@ impl Coupling {
         matches!(self.state, State::Holding { .. })
     }
 
-    /// One cycle of `dt` with error `e` and resisting force `f`.
-    pub fn update(&mut self, e: f64, f: f64, dt: f64) -> Decision {
+    /// One cycle of `dt` with error `e` and resisting force `f`; the rate falls by at most
+    /// `max_fall_per_s` per second besides `1 / slow_down_s` (the executor's bound from the
+    /// arm's acceleration limits, see [`super::executor`]).
+    pub fn update(&mut self, e: f64, f: f64, dt: f64, max_fall_per_s: f64) -> Decision {
         let s = self.settings;
         let hold = e >= s.hold_error_m || f >= s.hold_force_n;
         let calm = e < s.error_threshold_m && f < s.force_threshold_n;
@@ -124,7 +131,7 @@ impl Coupling {
                 }
             }
         };
-        let fall = dt / s.slow_down_s;
+        let fall = dt * (1.0 / s.slow_down_s).min(max_fall_per_s);
         let rise = dt / s.speed_up_s;
         self.rate = if target < self.rate {
             (self.rate - fall).max(target)
@@ -165,7 +172,7 @@ mod tests {
         // A push above the hold threshold: standing still within slow_down_s.
         let mut paused_at = None;
         for k in 0..100 {
-            let d = c.update(0.0, 20.0, dt);
+            let d = c.update(0.0, 20.0, dt, f64::INFINITY);
             if matches!(d.event, Some(EventKind::Paused { .. })) {
                 paused_at = Some(k);
             }
@@ -176,7 +183,7 @@ mod tests {
         // Released only after resume_after_s of calm, then the rate rises gradually.
         let mut resumed_at = None;
         for k in 0..300 {
-            let d = c.update(0.0, 0.0, dt);
+            let d = c.update(0.0, 0.0, dt, f64::INFINITY);
             if matches!(d.event, Some(EventKind::Resumed { .. })) {
                 resumed_at = Some(k);
             }
@@ -191,7 +198,10 @@ mod tests {
         let mut c = Coupling::new(s);
         let mut ended = None;
         for k in 0..6000 {
-            if c.update(0.0, 20.0, dt).held_too_long.is_some() {
+            if c.update(0.0, 20.0, dt, f64::INFINITY)
+                .held_too_long
+                .is_some()
+            {
                 ended = Some(k as f64 * dt);
                 break;
             }

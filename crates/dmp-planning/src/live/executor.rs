@@ -47,6 +47,10 @@ pub const TRACKING_TOLERANCE_M: f64 = 1e-7;
 /// The orientation (and null-space step) accuracy of each cycle, rad.
 pub const TRACKING_TOLERANCE_RAD: f64 = 1e-6;
 
+/// The share of each joint's acceleration limit that slowing down may use; the rest is left
+/// to the movement's own acceleration.
+pub const DECELERATION_SHARE: f64 = 0.7;
+
 /// What the bridge measures each cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
@@ -193,6 +197,15 @@ impl LiveExecutor {
     /// The last commanded joints (the start before the first cycle).
     pub fn joints(&self) -> [f64; JOINTS] {
         self.q
+    }
+
+    /// The direction the hand moves at the demonstrated pace (unit, zero at rest): the
+    /// direction a force resists or goes with.
+    pub fn hand_direction(&self) -> Vector3<f64> {
+        self.movement
+            .nominal_velocity()
+            .try_normalize(1e-9)
+            .unwrap_or_else(Vector3::zeros)
     }
 
     /// The subtask being executed.
@@ -393,7 +406,10 @@ impl LiveExecutor {
             None => Vector3::zeros(),
         };
         let resisting = (m.force - along).norm();
-        let decision = self.coupling.update(error, resisting, self.settings.dt);
+        let fall = self.fall_limit();
+        let decision = self
+            .coupling
+            .update(error, resisting, self.settings.dt, fall);
         if let Some(kind) = decision.event {
             self.log(kind);
         }
@@ -454,6 +470,20 @@ impl LiveExecutor {
             subtask: self.current,
             rate: decision.rate,
         })
+    }
+
+    /// How fast the rate may fall, per second, for the joints' accelerations to stay within
+    /// [`DECELERATION_SHARE`] of their limits: a rate falling at `rho` per second decelerates a
+    /// joint whose velocity at rate 1 is `v` by `rho |v|`.
+    fn fall_limit(&self) -> f64 {
+        let rate = self.coupling.rate();
+        if rate < 1e-3 {
+            return f64::INFINITY;
+        }
+        let limits = &self.program.limits.acceleration_rad_s2;
+        (0..JOINTS)
+            .map(|j| DECELERATION_SHARE * limits[j] * rate / self.qd[j].abs().max(1e-12))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Ends the current subtask where it has arrived (see the module's choices) and starts the

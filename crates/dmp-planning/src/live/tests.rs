@@ -192,3 +192,255 @@ fn a_glass_moved_at_forty_percent_of_the_reach_is_reached_smoothly_within_the_li
         off * 1e3
     );
 }
+
+/// What a 20 N push against the hand, from `fraction` of the reach's duration for 1 s, did.
+struct Push {
+    /// From the push to standing still, s.
+    to_pause_s: f64,
+    /// From where the push began to where the hand stood still, m.
+    travelled_m: f64,
+    /// The farthest the hand moved from there while held, m.
+    held_m: f64,
+    /// From the end of the push to the resume, s.
+    resumed_after_s: f64,
+    /// The fastest joint before the push, rad/s.
+    joint_speed: f64,
+}
+
+fn push_at(fraction: f64) -> Push {
+    let (program, _) = drinking();
+    let onset = fraction * program.subtasks[0].duration;
+    let direction = std::cell::Cell::new(Vector3::zeros());
+    let mut run = start(LiveSettings::default());
+    run.run(
+        |exec, _| {
+            if direction.get() == Vector3::zeros() && exec.time() >= onset - 1e-9 {
+                direction.set(-exec.hand_direction());
+            }
+        },
+        |t| {
+            if (onset..onset + 1.0).contains(&t) {
+                direction.get() * 20.0
+            } else {
+                Vector3::zeros()
+            }
+        },
+    );
+    assert_eq!(run.end, Some(Step::Finished), "{:?}", run.exec.events());
+    let events = run.exec.events();
+    let when = |f: &dyn Fn(&EventKind) -> bool| events.iter().find(|e| f(&e.kind)).map(|e| e.t);
+    let asked = when(&|k| matches!(k, EventKind::HoldRequested { .. })).expect("hold asked");
+    let paused = when(&|k| matches!(k, EventKind::Paused { .. })).expect("paused");
+    let resumed = when(&|k| matches!(k, EventKind::Resumed { .. })).expect("resumed");
+    assert!(
+        asked - onset < 2e-3,
+        "asked {asked} s for a push at {onset} s"
+    );
+    let index_at = |t: f64| run.setpoints.iter().position(|s| s.t >= t - 1e-9).unwrap();
+    let (k_onset, k_paused) = (index_at(onset), index_at(paused));
+    let at_pause = run.setpoints[k_paused].hand.position;
+    let held_m = run.setpoints[k_paused..index_at(onset + 1.0)]
+        .iter()
+        .map(|s| (s.hand.position - at_pause).norm())
+        .fold(0.0, f64::max);
+    let joint_speed = run.largest_step(k_onset - 2..k_onset) / 0.001;
+    Push {
+        to_pause_s: paused - onset,
+        travelled_m: (at_pause - run.setpoints[k_onset].hand.position).norm(),
+        held_m,
+        resumed_after_s: resumed - (onset + 1.0),
+        joint_speed,
+    }
+}
+
+#[test]
+fn a_push_early_in_the_reach_pauses_within_20_ms_holds_within_2_mm_then_resumes_to_the_end() {
+    let p = push_at(0.1);
+    eprintln!(
+        "push at 10 %: joints up to {:.2} rad/s, paused {:.1} ms after it, {:.2} mm on, moved {:.3} mm while held, resumed {:.0} ms after it ended",
+        p.joint_speed, p.to_pause_s * 1e3, p.travelled_m * 1e3, p.held_m * 1e3, p.resumed_after_s * 1e3
+    );
+    assert!(
+        p.to_pause_s <= 0.020,
+        "paused {:.1} ms after the push",
+        p.to_pause_s * 1e3
+    );
+    assert!(
+        p.travelled_m < 0.002 && p.held_m < 0.002,
+        "{} m, {} m",
+        p.travelled_m,
+        p.held_m
+    );
+    let resume = LiveSettings::default().coupling.resume_after_s;
+    assert!(p.resumed_after_s > 0.0 && p.resumed_after_s < resume + 0.01);
+}
+
+#[test]
+fn a_push_at_the_reachs_fastest_pauses_as_fast_as_the_acceleration_limits_allow() {
+    let p = push_at(0.5);
+    eprintln!(
+        "push at 50 %: joints up to {:.2} rad/s, paused {:.1} ms after it, {:.2} mm on, moved {:.3} mm while held, resumed {:.0} ms after it ended",
+        p.joint_speed, p.to_pause_s * 1e3, p.travelled_m * 1e3, p.held_m * 1e3, p.resumed_after_s * 1e3
+    );
+    // Stopping the fastest joint at the share of its limit the executor allows takes at least
+    // v / (share a); every joint's limit is at least the shoulder's 19.2 rad/s^2.
+    let a = LiveSettings::default().coupling.slow_down_s;
+    let bound = (p.joint_speed / (executor::DECELERATION_SHARE * 19.19)).max(a);
+    assert!(
+        p.to_pause_s <= bound + 0.005,
+        "paused {:.1} ms after the push, bound {:.1}",
+        p.to_pause_s * 1e3,
+        bound * 1e3
+    );
+    assert!(p.held_m < 0.002, "moved {} m while held", p.held_m);
+    let resume = LiveSettings::default().coupling.resume_after_s;
+    assert!(p.resumed_after_s > 0.0 && p.resumed_after_s < resume + 0.01);
+}
+
+#[test]
+fn a_push_along_the_movement_does_not_hold_it() {
+    let direction = std::cell::Cell::new(Vector3::zeros());
+    let mut run = start(LiveSettings::default());
+    run.run(
+        |exec, _| {
+            if direction.get() == Vector3::zeros() && exec.time() >= 0.5 {
+                direction.set(exec.hand_direction());
+            }
+        },
+        |t| {
+            if (0.5..0.8).contains(&t) {
+                direction.get() * 20.0
+            } else {
+                Vector3::zeros()
+            }
+        },
+    );
+    assert_eq!(run.end, Some(Step::Finished));
+    assert!(!run
+        .exec
+        .events()
+        .iter()
+        .any(|e| matches!(e.kind, EventKind::HoldRequested { .. })));
+}
+
+#[test]
+fn held_longer_than_allowed_ends_with_the_reason() {
+    let settings = LiveSettings {
+        coupling: CouplingSettings {
+            max_hold_s: 0.5,
+            ..CouplingSettings::default()
+        },
+        ..LiveSettings::default()
+    };
+    let mut run = start(settings);
+    run.run(
+        |_, _| {},
+        |t| {
+            if t > 0.3 {
+                Vector3::new(0.0, 0.0, 30.0)
+            } else {
+                Vector3::zeros()
+            }
+        },
+    );
+    match run.end {
+        Some(Step::Stopped(StopReason::HeldTooLong { held_s, limit_s })) => {
+            assert!(held_s > 0.5 && held_s < 0.502 && limit_s == 0.5, "{held_s}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_glass_moved_out_of_reach_stops_with_the_reason_and_nothing_after() {
+    let (program, scene) = drinking();
+    let at = (0.4 * program.subtasks[0].duration / 0.001) as usize;
+    let far = scene.objects["glass"] + Vector3::new(1.0, 0.0, 0.0);
+    let mut refused = None;
+    let mut run = start(LiveSettings::default());
+    run.run(
+        |exec, k| {
+            if k == at {
+                refused = Some(exec.update_object("glass", far));
+            }
+        },
+        |_| Vector3::zeros(),
+    );
+    match refused {
+        Some(Err(StopReason::Unreachable {
+            subtask: 0,
+            ref object,
+            ..
+        })) => assert_eq!(object, "glass"),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        run.end,
+        Some(Step::Stopped(StopReason::Unreachable { .. }))
+    ));
+    assert_eq!(run.setpoints.len(), at, "no setpoint after the refusal");
+    let last = run.exec.events().last().unwrap();
+    assert!(matches!(
+        last.kind,
+        EventKind::Stopped {
+            code: "target_unreachable",
+            ..
+        }
+    ));
+    // A finished subtask is not replayed: moving the glass while the hand is at the mouth
+    // re-targets only the later subtask attached to it.
+    let moved = scene.objects["glass"] + Vector3::new(0.0, 0.05, 0.0);
+    let mut run = start(LiveSettings::default());
+    let mut subtasks_seen = Vec::new();
+    run.run(
+        |exec, _| {
+            if exec.subtask() == 1 && subtasks_seen.is_empty() {
+                exec.update_object("glass", moved).unwrap();
+                subtasks_seen.push(1);
+            }
+        },
+        |_| Vector3::zeros(),
+    );
+    assert_eq!(run.end, Some(Step::Finished));
+    let started: Vec<usize> = run
+        .exec
+        .events()
+        .iter()
+        .filter_map(|e| match e.kind {
+            EventKind::SubtaskStarted { subtask, .. } => Some(subtask),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(started, vec![0, 1, 2, 3]);
+    let put_back = run.setpoints.iter().rposition(|s| s.subtask == 2).unwrap();
+    let targets = program
+        .binding
+        .targets(&BTreeMap::from([("glass".to_string(), moved)]))
+        .unwrap();
+    let off = (run.setpoints[put_back].hand.position - targets[2].pose.translation.vector).norm();
+    assert!(
+        off < 0.002,
+        "the glass is put back {off} m from its moved place"
+    );
+}
+
+#[test]
+fn a_program_reads_back_and_an_unknown_version_is_refused() {
+    let (program, _) = drinking();
+    let text = program.to_json();
+    assert_eq!(&LiveProgram::from_json(&text).unwrap(), program);
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["version"] = serde_json::json!(LIVE_VERSION + 1);
+    match LiveProgram::from_json(&v.to_string()) {
+        Err(LiveError::UnknownVersion { found, supported }) => {
+            assert_eq!((found, supported), (LIVE_VERSION + 1, LIVE_VERSION));
+        }
+        other => panic!("{other:?}"),
+    }
+    v.as_object_mut().unwrap().remove("version");
+    assert!(matches!(
+        LiveProgram::from_json(&v.to_string()),
+        Err(LiveError::Malformed(_))
+    ));
+    eprintln!("live program: {} bytes of JSON", text.len());
+}
