@@ -91,6 +91,7 @@ enum Status {
 }
 
 /// A live activity being executed.
+#[derive(Clone)]
 pub struct LiveExecutor {
     program: LiveProgram,
     settings: LiveSettings,
