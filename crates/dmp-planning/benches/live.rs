@@ -1,7 +1,7 @@
 //! The live executor's compute per 1 kHz cycle on drinking learned from three synthetic
 //! trials: criterion's figures for a cycle with no object update and for cycles with the glass
-//! updated every 10 ms, then 10 000 cycles of each timed one by one, whose p50 and p99 are
-//! printed (the target is p99 under 50 us per cycle).
+//! updated every 10 ms, then 10 000 cycles of each timed one by one, whose p50, p99 and max are
+//! printed (the target is p99 under 50 us per cycle, and no cycle doing unbounded work).
 //!
 //! `cargo bench -p dmp-planning --bench live`
 
@@ -121,35 +121,61 @@ fn cycles(c: &mut Criterion) {
     group.finish();
 }
 
-/// 10 000 cycles timed one by one (the restarts excluded), p50 and p99 printed.
+/// 10 000 cycles timed one by one (the restarts excluded), the same deterministic sequence run
+/// [`REPEATS`] times and each cycle's fastest kept, whose p50, p99 and max are printed: on a
+/// shared machine a cycle preempted by another process reads as milliseconds in one run, but
+/// a cycle whose own work is long is long in every run. The cycles that start a subtask or
+/// take an object update are reported apart.
 fn percentiles() {
     for updates in [false, true] {
-        let mut l = Loop::new(updates);
-        let mut times = Vec::with_capacity(10_000);
-        while times.len() < 10_000 {
-            let before_k = l.k;
-            let started = Instant::now();
-            l.cycle();
-            let took = started.elapsed();
-            if l.k > before_k {
-                times.push(took.as_secs_f64() * 1e6);
+        let mut best = vec![f64::INFINITY; 10_000];
+        let mut special = vec![false; 10_000];
+        for _ in 0..REPEATS {
+            let mut l = Loop::new(updates);
+            let mut n = 0;
+            while n < best.len() {
+                let before_k = l.k;
+                let before_subtask = l.exec.subtask();
+                let update = l.updates && l.k % 10 == 0;
+                let started = Instant::now();
+                l.cycle();
+                let took = started.elapsed().as_secs_f64() * 1e6;
+                if l.k > before_k {
+                    best[n] = best[n].min(took);
+                    special[n] = update || l.exec.subtask() != before_subtask;
+                    n += 1;
+                }
             }
         }
+        let mut apart: Vec<f64> = best
+            .iter()
+            .zip(&special)
+            .filter(|(_, s)| **s)
+            .map(|(t, _)| *t)
+            .collect();
+        apart.sort_by(f64::total_cmp);
+        let mut times = best;
         times.sort_by(f64::total_cmp);
-        let at = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
+        let at = |times: &[f64], p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
         println!(
-            "live cycle, {}: 10000 cycles, p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+            "live cycle, {}: 10000 cycles, fastest of {REPEATS} runs each: p50 {:.1} us, p99 {:.1} us, max {:.1} us; the {} cycles that start a subtask or take an update: p50 {:.1} us, max {:.1} us",
             if updates {
                 "glass updated every 10 ms"
             } else {
                 "no updates"
             },
-            at(0.5),
-            at(0.99),
-            times[times.len() - 1]
+            at(&times, 0.5),
+            at(&times, 0.99),
+            times[times.len() - 1],
+            apart.len(),
+            at(&apart, 0.5),
+            apart[apart.len() - 1],
         );
     }
 }
+
+/// Runs of the timed sequence (see [`percentiles`]).
+const REPEATS: usize = 5;
 
 criterion_group!(benches, cycles);
 

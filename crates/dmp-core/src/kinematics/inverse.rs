@@ -343,6 +343,7 @@ pub fn inverse_detailed(
 }
 
 /// Outcome of one damped-least-squares descent from one start point.
+#[derive(Debug, Clone)]
 struct Attempt {
     /// The last iterate that met the tolerance, if any.
     solution: Option<IkSolution>,
@@ -361,60 +362,180 @@ const STALL_ITERATIONS: usize = 30;
 
 fn solve_from(
     target: &Isometry3<f64>,
-    mut q: VectorQ,
+    q: VectorQ,
     posture: &VectorQ,
     lo: &[f64; JOINTS],
     hi: &[f64; JOINTS],
     cfg: &IkConfig,
 ) -> Attempt {
-    let mut out = Attempt {
-        solution: None,
-        iterations: 0,
-        best_score: f64::INFINITY,
-        best_errors: (f64::NAN, f64::NAN),
-    };
-    let mut last_improvement = 0;
-    for it in 0..=cfg.max_iterations {
-        out.iterations = it;
-        let fr = frames(&q.into());
-        let e = pose_error(target, &fr[JOINTS]);
-        let pos_err = e.fixed_rows::<3>(0).norm();
-        let ori_err = e.fixed_rows::<3>(3).norm();
-        let ok = pos_err <= cfg.position_tolerance_m && ori_err <= cfg.orientation_tolerance_rad;
-        let score = pos_err / cfg.position_tolerance_m + ori_err / cfg.orientation_tolerance_rad;
-        if score < out.best_score {
-            if score < 0.99 * out.best_score {
-                last_improvement = it;
-            }
-            out.best_score = score;
-            out.best_errors = (pos_err, ori_err);
-        }
-        if ok {
-            out.solution = Some(IkSolution {
-                q: q.into(),
-                iterations: it,
-                position_error_m: pos_err,
-                orientation_error_rad: ori_err,
-            });
-        } else if out.solution.is_none() && it - last_improvement > STALL_ITERATIONS {
-            break;
-        }
-        if it == cfg.max_iterations {
-            break;
-        }
+    let mut descent = Descent::new(*target, q, *posture, *lo, *hi, *cfg);
+    while !descent.advance(usize::MAX) {}
+    descent.out
+}
 
-        let j = jacobian_from_frames(&fr);
-        let z = nullspace_gradient(&q, posture, lo, hi, cfg);
-        let dq = clamped_step(&j, &e, &z, &q, lo, hi, cfg);
-        if ok && dq.norm() < cfg.nullspace_tolerance_rad {
-            break;
-        }
-        q += dq;
-        for i in 0..JOINTS {
-            q[i] = q[i].clamp(lo[i], hi[i]);
+/// One damped-least-squares descent, resumable: [`Descent::advance`] runs a given number of
+/// iterations and can be called again where it stopped, so a caller with a time budget (a
+/// control cycle) can spread one solve over many calls with the same result as in one go.
+#[derive(Debug, Clone)]
+struct Descent {
+    target: Isometry3<f64>,
+    q: VectorQ,
+    posture: VectorQ,
+    lo: [f64; JOINTS],
+    hi: [f64; JOINTS],
+    cfg: IkConfig,
+    /// The next iteration's index.
+    it: usize,
+    last_improvement: usize,
+    done: bool,
+    out: Attempt,
+}
+
+impl Descent {
+    fn new(
+        target: Isometry3<f64>,
+        q: VectorQ,
+        posture: VectorQ,
+        lo: [f64; JOINTS],
+        hi: [f64; JOINTS],
+        cfg: IkConfig,
+    ) -> Self {
+        Self {
+            target,
+            q,
+            posture,
+            lo,
+            hi,
+            cfg,
+            it: 0,
+            last_improvement: 0,
+            done: false,
+            out: Attempt {
+                solution: None,
+                iterations: 0,
+                best_score: f64::INFINITY,
+                best_errors: (f64::NAN, f64::NAN),
+            },
         }
     }
-    out
+
+    /// Runs at most `budget` iterations; true once the descent has ended (met the pose and
+    /// settled, stalled, or spent [`IkConfig::max_iterations`]).
+    fn advance(&mut self, budget: usize) -> bool {
+        let cfg = &self.cfg;
+        let mut spent = 0;
+        while !self.done && spent < budget {
+            spent += 1;
+            let it = self.it;
+            self.it += 1;
+            self.out.iterations = it;
+            let fr = frames(&self.q.into());
+            let e = pose_error(&self.target, &fr[JOINTS]);
+            let pos_err = e.fixed_rows::<3>(0).norm();
+            let ori_err = e.fixed_rows::<3>(3).norm();
+            let ok =
+                pos_err <= cfg.position_tolerance_m && ori_err <= cfg.orientation_tolerance_rad;
+            let score =
+                pos_err / cfg.position_tolerance_m + ori_err / cfg.orientation_tolerance_rad;
+            if score < self.out.best_score {
+                if score < 0.99 * self.out.best_score {
+                    self.last_improvement = it;
+                }
+                self.out.best_score = score;
+                self.out.best_errors = (pos_err, ori_err);
+            }
+            if ok {
+                self.out.solution = Some(IkSolution {
+                    q: self.q.into(),
+                    iterations: it,
+                    position_error_m: pos_err,
+                    orientation_error_rad: ori_err,
+                });
+            } else if self.out.solution.is_none() && it - self.last_improvement > STALL_ITERATIONS {
+                self.done = true;
+                break;
+            }
+            if it == cfg.max_iterations {
+                self.done = true;
+                break;
+            }
+
+            let j = jacobian_from_frames(&fr);
+            let z = nullspace_gradient(&self.q, &self.posture, &self.lo, &self.hi, cfg);
+            let dq = clamped_step(&j, &e, &z, &self.q, &self.lo, &self.hi, cfg);
+            if ok && dq.norm() < cfg.nullspace_tolerance_rad {
+                self.done = true;
+                break;
+            }
+            self.q += dq;
+            for i in 0..JOINTS {
+                self.q[i] = self.q[i].clamp(self.lo[i], self.hi[i]);
+            }
+        }
+        self.done
+    }
+}
+
+/// Where a [`IkRun`] stands after [`IkRun::advance`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum IkProgress {
+    /// Iterations remain.
+    Running,
+    Solved(IkSolution),
+    Failed(IkError),
+}
+
+/// [`inverse_detailed`] spread over calls of a bounded number of iterations, for a caller that
+/// must not spend more than a share of a control cycle on one solve (the live executor solving
+/// a moved object's target while it keeps stepping). One attempt from the seed, no restarts
+/// (a restart from a perturbed seed is a choice of branch the caller makes, not the solver);
+/// otherwise the same descent, so the same solution as [`inverse_detailed`] with
+/// `restarts: 0`.
+#[derive(Debug, Clone)]
+pub struct IkRun {
+    descent: Descent,
+}
+
+impl IkRun {
+    /// Checks the request (and the cheap reach test of [`check_reach`]) now, iterates later.
+    pub fn start(
+        target: &Isometry3<f64>,
+        seed: &[f64; JOINTS],
+        posture: &[f64; JOINTS],
+        limits: &JointLimits,
+        cfg: &IkConfig,
+    ) -> Result<Self, IkError> {
+        validate(target, seed, posture, limits, cfg)?;
+        let slack = cfg.position_tolerance_m + FLANGE_M * cfg.orientation_tolerance_rad;
+        check_reach(target, limits, cfg.limit_margin_rad, slack)?;
+        let margin = cfg.limit_margin_rad;
+        let lo: [f64; JOINTS] = std::array::from_fn(|i| limits.lower(i, margin));
+        let hi: [f64; JOINTS] = std::array::from_fn(|i| limits.upper(i, margin));
+        let seed = VectorQ::from(limits.clamp_position(seed, margin));
+        Ok(Self {
+            descent: Descent::new(*target, seed, VectorQ::from(*posture), lo, hi, *cfg),
+        })
+    }
+
+    /// Runs at most `budget` more iterations.
+    pub fn advance(&mut self, budget: usize) -> IkProgress {
+        if !self.descent.advance(budget) {
+            return IkProgress::Running;
+        }
+        let out = &self.descent.out;
+        match out.solution {
+            Some(sol) => IkProgress::Solved(sol),
+            None => IkProgress::Failed(IkError::Unreachable {
+                position_error_m: out.best_errors.0,
+                orientation_error_rad: out.best_errors.1,
+            }),
+        }
+    }
+
+    /// Iterations spent so far.
+    pub fn iterations(&self) -> usize {
+        self.descent.it
+    }
 }
 
 /// SplitMix64 step mapped to a uniform number in `[0, 1)`.
@@ -655,6 +776,38 @@ mod tests {
     use crate::kinematics::jacobian::jacobian;
 
     const Q: [f64; JOINTS] = [0.3, 0.7, -0.4, -1.1, 0.5, 0.9, -0.2];
+
+    #[test]
+    fn a_run_spread_over_calls_gives_the_one_go_solution() {
+        // Three iterations a call, as a control cycle would: the same joints and iteration
+        // count as one call of inverse_detailed without restarts, and a far-off target fails
+        // the same way.
+        let limits = JointLimits::default();
+        let cfg = IkConfig {
+            restarts: 0,
+            ..IkConfig::default()
+        };
+        let target = crate::kinematics::forward(&Q);
+        let seed = [0.1, 0.4, -0.1, -0.8, 0.2, 0.6, 0.1];
+        let one_go = inverse_detailed(&target, &seed, &seed, &limits, &cfg).unwrap();
+        let mut run = IkRun::start(&target, &seed, &seed, &limits, &cfg).unwrap();
+        let mut calls = 0;
+        let spread = loop {
+            calls += 1;
+            match run.advance(3) {
+                IkProgress::Running => continue,
+                IkProgress::Solved(s) => break s,
+                IkProgress::Failed(e) => panic!("{e}"),
+            }
+        };
+        assert!(calls > 1, "solved in one call of three iterations");
+        assert_eq!(spread, one_go);
+        let far = Isometry3::translation(2.0, 0.0, 0.3);
+        assert!(matches!(
+            IkRun::start(&far, &seed, &seed, &limits, &cfg),
+            Err(IkError::OutOfReach { .. })
+        ));
+    }
 
     #[test]
     fn nullspace_step_does_not_move_the_flange() {

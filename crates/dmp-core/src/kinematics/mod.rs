@@ -28,7 +28,7 @@ pub use forward::{
 };
 pub use inverse::{
     check_reach, inverse, inverse_detailed, inverse_path, pose_error, wrist_range, IkConfig,
-    IkError, IkSolution, PathIkError,
+    IkError, IkProgress, IkRun, IkSolution, PathIkError,
 };
 pub use jacobian::{jacobian, jacobian_from_frames, manipulability, Jacobian};
 pub use limits::{

@@ -9,11 +9,18 @@
 //!   hand has arrived on its target at rest ([`LiveSettings`]' `arrive_*`); the next one starts
 //!   from that pose and velocity, towards its target for the objects where they are then. A
 //!   finished subtask is never replayed, whatever its object does afterwards.
-//! - *Object updates re-target at once, checked at once*: the current subtask's target, if it
-//!   is attached to the object, is solved by inverse kinematics from the previous target's
-//!   joints (a few iterations when the object moved a little); later subtasks attached to it
-//!   get the cheap reach check ([`check_reach`]) now and their full solution when they start.
-//!   A target the arm cannot take stops the movement with the reason.
+//! - *No cycle does unbounded work*: every subtask's target is solved by inverse kinematics
+//!   when the executor is made (outside the cycles), so starting a subtask costs no solve. An
+//!   object update re-targets the attached subtasks at once and gives them the cheap reach
+//!   check ([`check_reach`]) at once; their full solution, from the previous solution's
+//!   joints, is then spread over the following cycles at
+//!   [`LiveSettings::target_iterations`] iterations a cycle ([`IkRun`]), so a full solve of
+//!   up to 300 iterations never lands in one cycle (it took 9-12 ms when it did). A target the
+//!   arm cannot take stops the movement with the reason: at once when it fails the reach
+//!   check, within the solve's cycles otherwise (a few cycles when the object moved a little;
+//!   the goal filter has moved the hand by well under a millimetre towards it by then). A
+//!   newer update of the same object before the solve has ended starts it again from the
+//!   last solution, for the newer target.
 //! - *Warm-started IK, nothing clamped*: each cycle runs at most `ik_iterations` damped
 //!   least-squares iterations from the previous cycle's joints, with no restarts (a restart
 //!   could jump to another branch), the redundancy pulled to the previous joints (no drift)
@@ -25,7 +32,9 @@
 use dmp_core::activities::{GoalAnchor, Target};
 use dmp_core::dmp::live::{LiveCartesian, LiveCartesianSpec, FADE_S};
 use dmp_core::dmp::Pose;
-use dmp_core::kinematics::{check_reach, forward, inverse_detailed, IkConfig, JointLimits, JOINTS};
+use dmp_core::kinematics::{
+    forward, inverse_detailed, IkConfig, IkProgress, IkRun, JointLimits, JOINTS,
+};
 use nalgebra::{Isometry3, Vector3};
 use std::collections::BTreeMap;
 
@@ -90,6 +99,14 @@ enum Status {
     Stopped(StopReason),
 }
 
+/// A target being solved over the cycles after an object update.
+#[derive(Debug, Clone)]
+struct PendingSolve {
+    subtask: usize,
+    target: Target,
+    run: IkRun,
+}
+
 /// A live activity being executed.
 #[derive(Clone)]
 pub struct LiveExecutor {
@@ -100,8 +117,12 @@ pub struct LiveExecutor {
     objects: BTreeMap<String, Vector3<f64>>,
     current: usize,
     movement: LiveCartesian,
-    /// IK of the current subtask's target.
-    goal_joints: [f64; JOINTS],
+    /// Each subtask's target for the objects where they are now.
+    targets: Vec<Target>,
+    /// Each subtask's last solved target joints (the seed of its next solve).
+    solved: Vec<[f64; JOINTS]>,
+    /// Targets re-solved over the cycles, oldest first (one per subtask at most).
+    pending: Vec<PendingSolve>,
     coupling: Coupling,
     t: f64,
     q: [f64; JOINTS],
@@ -168,6 +189,11 @@ impl LiveExecutor {
                 filter: settings.goal_filter,
             },
         )?;
+        let targets = program
+            .binding
+            .targets(&objects)
+            .map_err(|e| LiveError::InvalidStart(e.to_string()))?;
+        let n = program.subtasks.len();
         let mut me = Self {
             coupling: Coupling::new(settings.coupling),
             program,
@@ -177,7 +203,9 @@ impl LiveExecutor {
             objects,
             current: 0,
             movement,
-            goal_joints: start,
+            targets,
+            solved: vec![start; n],
+            pending: Vec::with_capacity(n),
             t: 0.0,
             q: start,
             qd: [0.0; JOINTS],
@@ -185,6 +213,14 @@ impl LiveExecutor {
             events: Vec::with_capacity(64),
             status: Status::Running,
         };
+        // Every target solved before the first cycle, so no subtask's start solves one.
+        for i in 0..n {
+            let seed = me.program.binding.subtasks[i].goal_joints;
+            let q = me
+                .solve_target(i, &me.targets[i], &seed)
+                .map_err(LiveError::CannotStart)?;
+            me.solved[i] = q;
+        }
         me.start_subtask(0, hand, (Vector3::zeros(), Vector3::zeros()))
             .map_err(LiveError::CannotStart)?;
         Ok(me)
@@ -229,6 +265,17 @@ impl LiveExecutor {
         self.movement.normalised_time()
     }
 
+    /// How many moved targets are still being solved over the cycles.
+    pub fn pending_solves(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Subtask `i`'s target joints as last solved (at the start, or after the last object
+    /// update whose solve has ended).
+    pub fn target_joints(&self, i: usize) -> Option<[f64; JOINTS]> {
+        self.solved.get(i).copied()
+    }
+
     fn log(&mut self, kind: EventKind) {
         self.events.push(Event { t: self.t, kind });
     }
@@ -240,16 +287,6 @@ impl LiveExecutor {
         });
         self.status = Status::Stopped(reason.clone());
         Step::Stopped(reason)
-    }
-
-    /// The target of subtask `i` for the objects where they are now.
-    fn target_of(&self, i: usize) -> Result<Target, StopReason> {
-        let mut targets = self
-            .program
-            .binding
-            .targets(&self.objects)
-            .map_err(|e| StopReason::InvalidInput(e.to_string()))?;
-        Ok(targets.swap_remove(i))
     }
 
     fn unreachable(&self, i: usize, target: &Target, detail: String) -> StopReason {
@@ -294,10 +331,7 @@ impl LiveExecutor {
         from: Pose,
         velocity: (Vector3<f64>, Vector3<f64>),
     ) -> Result<(), StopReason> {
-        let target = self.target_of(i)?;
-        let seed = self.program.binding.subtasks[i].goal_joints;
-        self.goal_joints = self.solve_target(i, &target, &seed)?;
-        let goal = pose_of(&target.pose);
+        let goal = pose_of(&self.targets[i].pose);
         let sub = &self.program.subtasks[i];
         self.movement = LiveCartesian::new(
             &sub.primitive,
@@ -335,51 +369,82 @@ impl LiveExecutor {
             return Err(r);
         }
         self.objects.insert(name.to_string(), position);
-        let attached: Vec<usize> = (self.current..self.program.subtasks.len())
-            .filter(|&i| {
-                matches!(&self.program.binding.subtasks[i].goal,
-                    GoalAnchor::Object { object, .. } if object == name)
-            })
-            .collect();
-        for i in attached {
-            let checked = self.target_of(i).and_then(|target| {
-                if i == self.current {
-                    let q = self.solve_target(i, &target, &self.goal_joints)?;
-                    Ok(Some((target, q)))
-                } else {
-                    let ik = &self.solving;
-                    check_reach(
-                        &target.pose,
-                        &self.program.limits,
-                        ik.limit_margin_rad,
-                        ik.position_tolerance_m,
-                    )
-                    .map_err(|e| self.unreachable(i, &target, e.to_string()))?;
-                    Ok(None)
-                }
-            });
-            match checked {
-                Err(r) => {
+        let targets = match self.program.binding.targets(&self.objects) {
+            Ok(t) => t,
+            Err(e) => {
+                let r = StopReason::InvalidInput(e.to_string());
+                self.stop(r.clone());
+                return Err(r);
+            }
+        };
+        for (i, target) in targets.into_iter().enumerate().skip(self.current) {
+            let attached = matches!(&self.program.binding.subtasks[i].goal,
+                GoalAnchor::Object { object, .. } if object == name);
+            if !attached {
+                continue;
+            }
+            // The request checked and the reach tested now; the iterations in the cycles.
+            let posture = self.program.binding.subtasks[i].goal_joints;
+            let run = match IkRun::start(
+                &target.pose,
+                &self.solved[i],
+                &posture,
+                &self.program.limits,
+                &self.solving,
+            ) {
+                Ok(run) => run,
+                Err(e) => {
+                    let r = self.unreachable(i, &target, e.to_string());
                     self.stop(r.clone());
                     return Err(r);
                 }
-                Ok(Some((target, q))) => {
-                    self.goal_joints = q;
-                    let goal = pose_of(&target.pose);
-                    self.movement
-                        .set_target(&goal)
-                        .map_err(|e| StopReason::InvalidInput(e.to_string()))?;
-                    let p = goal.position;
-                    self.log(EventKind::GoalChanged {
-                        subtask: i,
-                        object: name.to_string(),
-                        target: [p.x, p.y, p.z],
-                    });
+            };
+            self.pending.retain(|p| p.subtask != i);
+            self.pending.push(PendingSolve {
+                subtask: i,
+                target: target.clone(),
+                run,
+            });
+            if i == self.current {
+                let goal = pose_of(&target.pose);
+                if let Err(e) = self.movement.set_target(&goal) {
+                    let r = StopReason::InvalidInput(e.to_string());
+                    self.stop(r.clone());
+                    return Err(r);
                 }
-                Ok(None) => {}
+                let p = goal.position;
+                self.log(EventKind::GoalChanged {
+                    subtask: i,
+                    object: name.to_string(),
+                    target: [p.x, p.y, p.z],
+                });
             }
+            self.targets[i] = target;
         }
         Ok(())
+    }
+
+    /// This cycle's share of the moved targets' solves: at most
+    /// [`LiveSettings::target_iterations`] iterations, on the oldest pending solve (a solve
+    /// for a finished subtask is dropped). `Err` when a target turns out unreachable.
+    fn advance_solves(&mut self) -> Result<(), StopReason> {
+        let current = self.current;
+        self.pending.retain(|p| p.subtask >= current);
+        let Some(p) = self.pending.first_mut() else {
+            return Ok(());
+        };
+        match p.run.advance(self.settings.target_iterations) {
+            IkProgress::Running => Ok(()),
+            IkProgress::Solved(sol) => {
+                let p = self.pending.remove(0);
+                self.solved[p.subtask] = sol.q;
+                Ok(())
+            }
+            IkProgress::Failed(e) => {
+                let p = self.pending.remove(0);
+                Err(self.unreachable(p.subtask, &p.target, e.to_string()))
+            }
+        }
     }
 
     /// One cycle: the coupling from `m`, the movement's step, the joints, the checks.
@@ -419,6 +484,9 @@ impl LiveExecutor {
                 held_s,
                 limit_s: self.settings.coupling.max_hold_s,
             });
+        }
+        if let Err(r) = self.advance_solves() {
+            return self.stop(r);
         }
         let sub = &self.program.subtasks[self.current];
         if let Err(e) = self.movement.step(&sub.primitive, decision.rate) {

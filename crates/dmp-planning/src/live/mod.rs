@@ -15,6 +15,15 @@
 //! | the event log | [`events`] |
 //! | the per-cycle executor: subtasks chained, IK each cycle, limits checked | [`executor`] |
 //!
+//! **Cycle time.** No cycle does unbounded work: the targets are solved before the first
+//! cycle and a moved object's re-solve is spread over the following cycles (the executor's
+//! choices). `cargo bench -p dmp-planning --bench live`, on the commit that made it so (parent
+//! 2984680), on a shared 2-core machine under load, each cycle's fastest of 5 runs of the same
+//! 10 000 cycles: no updates p50 4.5 us, p99 6.1 us, max 18.1 us; the glass updated every
+//! 10 ms p50 4.9 us, p99 9.3 us, max 14.0 us (the cycles taking an update or starting a
+//! subtask: max 14.0 us). Before, a subtask's start solved its target in its cycle, and the
+//! same bench (one run, wall time) gave a max of 9-12 ms.
+//!
 //! **Generalisation.** A live subtask is the Cartesian primitive rolled out the paper's way
 //! (eq. 2: the forcing term scaled by `g - y0`; [`dmp_core::dmp::GoalScaling::Paper`]), since
 //! that is the formulation whose goal can move while it runs; the offline planner's default

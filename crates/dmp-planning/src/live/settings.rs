@@ -72,6 +72,10 @@ pub struct LiveSettings {
     /// Damped-least-squares iterations per cycle, from the previous cycle's joints. Default 4
     /// (one or two are used when the hand moves less than a millimetre a cycle).
     pub ik_iterations: usize,
+    /// Iterations a cycle spent solving a moved object's target (see the executor's choices).
+    /// Default 3: a glass moved by a few centimetres is solved in a few cycles, a full solve
+    /// of 300 iterations in 100 cycles, and a cycle's share stays under the tracking solve's.
+    pub target_iterations: usize,
     /// A subtask has arrived when the hand is this close to its target, m. Default 0.001.
     pub arrive_m: f64,
     /// ... and its orientation this close, rad. Default 0.01.
@@ -90,6 +94,7 @@ impl Default for LiveSettings {
             coupling: CouplingSettings::default(),
             goal_filter: GoalFilter::default(),
             ik_iterations: 4,
+            target_iterations: 3,
             arrive_m: 0.001,
             arrive_rad: 0.01,
             arrive_speed_m_s: 0.005,
@@ -142,9 +147,9 @@ impl LiveSettings {
                 "the hold thresholds must be above the dead bands they release at".into(),
             ));
         }
-        if self.ik_iterations == 0 {
+        if self.ik_iterations == 0 || self.target_iterations == 0 {
             return Err(LiveError::InvalidSettings(
-                "ik_iterations must be at least 1".into(),
+                "ik_iterations and target_iterations must be at least 1".into(),
             ));
         }
         Ok(())

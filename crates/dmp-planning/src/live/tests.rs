@@ -142,14 +142,33 @@ fn a_glass_moved_at_forty_percent_of_the_reach_is_reached_smoothly_within_the_li
     );
 
     let mut run = start(LiveSettings::default());
+    let before = run.exec.target_joints(0).unwrap();
+    let attached = program
+        .binding
+        .subtasks
+        .iter()
+        .filter(|b| matches!(&b.goal, dmp_core::activities::GoalAnchor::Object { object, .. } if object == "glass"))
+        .count();
+    assert!(attached >= 2);
+    // The moved target's solve is spread over the cycles after the update, a few iterations
+    // each: pending after the update, ended some cycles later with the new target's joints.
+    let mut solve_cycles = None;
     run.run(
         |exec, k| {
             if k == at {
                 exec.update_object("glass", moved).unwrap();
+                // The reach and the putting back, both attached to the glass.
+                assert_eq!(exec.pending_solves(), attached);
+            } else if k > at && solve_cycles.is_none() && exec.pending_solves() == 0 {
+                solve_cycles = Some(k - at);
             }
         },
         |_| Vector3::zeros(),
     );
+    let solve_cycles = solve_cycles.expect("the moved target was solved");
+    assert!(solve_cycles > 1, "solved within the update's cycle");
+    let solved = run.exec.target_joints(0).unwrap();
+    assert_ne!(solved, before);
     // Every setpoint passed the executor's position, velocity and acceleration checks (it
     // stops at the first that does not), and the activity went on to its end.
     assert_eq!(run.end, Some(Step::Finished), "{:?}", run.exec.events());
@@ -158,6 +177,8 @@ fn a_glass_moved_at_forty_percent_of_the_reach_is_reached_smoothly_within_the_li
         .binding
         .targets(&BTreeMap::from([("glass".to_string(), moved)]))
         .unwrap();
+    let solved_at = forward(&solved).translation.vector;
+    assert!((solved_at - targets[0].pose.translation.vector).norm() < 1e-4);
     let hand = forward(&run.setpoints[end - 1].joints).translation.vector;
     let off = (hand - targets[0].pose.translation.vector).norm();
     assert!(
@@ -188,7 +209,7 @@ fn a_glass_moved_at_forty_percent_of_the_reach_is_reached_smoothly_within_the_li
         .collect();
     assert_eq!(changes.len(), 1);
     eprintln!(
-        "moved glass: hand {:.1} mm from its grasp, largest step {step:.2e} (normal {normal_step:.2e}) rad, change at the update {change:.2e} (normal {normal_change:.2e})",
+        "moved glass: target solved over {solve_cycles} cycles; hand {:.1} mm from its grasp, largest step {step:.2e} (normal {normal_step:.2e}) rad, change at the update {change:.2e} (normal {normal_change:.2e})",
         off * 1e3
     );
 }
