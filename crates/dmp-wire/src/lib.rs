@@ -8,6 +8,9 @@
 //! | [`LinkReport`], [`LinkState`], [`LinkStats`] | the link as the bridge reports it |
 //! | [`TRACE_RATE_HZ`], [`MAX_TRACE_SAMPLES`] | how an execution's trace is sampled and bounded |
 //! | [`valid_robot_name`] | which robot names both sides accept |
+//! | [`object_update`] | the datagram a tracker moves a live execution's objects with |
+
+pub mod object_update;
 
 use dmp_fri::{FriState, Quality};
 use serde::{Deserialize, Serialize};
