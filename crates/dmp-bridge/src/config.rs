@@ -131,6 +131,9 @@ pub struct RemoteConfig {
     pub max_recording_s: f64,
     /// SCHED_FIFO priority and CPU of the loop thread (none by default).
     pub realtime: super::realtime::RealtimeConfig,
+    /// The UDP port a tracker sends a live execution's object updates to
+    /// ([`dmp_wire::object_update`]); none by default (no updates taken).
+    pub updates_bind: Option<SocketAddr>,
 }
 
 impl Default for RemoteConfig {
@@ -146,6 +149,7 @@ impl Default for RemoteConfig {
             initial_seq: 0,
             max_recording_s: 120.0,
             realtime: super::realtime::RealtimeConfig::default(),
+            updates_bind: None,
         }
     }
 }

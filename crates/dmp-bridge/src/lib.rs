@@ -13,6 +13,7 @@
 //! |---|---|
 //! | [`config`] | [`RemoteConfig`] and its parts: strategy, impedance, KRL convention, stream rules |
 //! | [`plan`] | [`JointPlan`], resampling to the command cycle |
+//! | [`source`] | a running execution's setpoints: a streamed plan or a live executor |
 //! | [`session`] | [`session::Session`]: the peer lock, the KRC's counter, plausibility, when a session begins and ends; pure |
 //! | [`remote`] | [`Remote`]: the per-measurement logic, pure |
 //! | [`rt`] | the loop thread |
@@ -36,6 +37,7 @@ pub mod plan;
 pub mod remote;
 pub mod rt;
 pub mod session;
+pub mod source;
 
 pub use dmp_rt::{latency, realtime, wait};
 
@@ -45,6 +47,7 @@ pub use plan::{resample, JointPlan, PlanError};
 pub use remote::Remote;
 pub use rt::{LoopShared, LoopStats};
 pub use session::{LinkState, LinkStats, PeerAddress, SessionConfig};
+pub use source::{LiveRun, Next, Source, UpdateCounts};
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::Ordering;
@@ -60,6 +63,7 @@ const EVENT_QUEUE: usize = 1024;
 /// A running real-time loop.
 pub struct BridgeLoop {
     addr: SocketAddr,
+    updates_addr: Option<SocketAddr>,
     pub control: SyncSender<ToLoop>,
     pub events: Option<Receiver<Event>>,
     pub shared: Arc<LoopShared>,
@@ -74,6 +78,8 @@ impl BridgeLoop {
         cfg.session.validate().map_err(|e| invalid(e.to_string()))?;
         let socket = UdpSocket::bind(cfg.bind)?;
         let addr = socket.local_addr()?;
+        let updates = cfg.updates_bind.map(UdpSocket::bind).transpose()?;
+        let updates_addr = updates.as_ref().map(UdpSocket::local_addr).transpose()?;
         let (control, control_rx) = sync_channel(CONTROL_QUEUE);
         let (events_tx, events) = sync_channel(EVENT_QUEUE);
         let shared = Arc::new(LoopShared::default());
@@ -89,11 +95,16 @@ impl BridgeLoop {
                         missing_cycles,
                         spin: realtime::enter(&realtime, "the FRI loop"),
                     };
-                    rt::run(socket, remote, control_rx, events_tx, shared, timing)
+                    let sockets = rt::Sockets {
+                        fri: socket,
+                        updates,
+                    };
+                    rt::run(sockets, remote, control_rx, events_tx, shared, timing)
                 })?
         };
         Ok(BridgeLoop {
             addr,
+            updates_addr,
             control,
             events: Some(events),
             shared,
@@ -103,6 +114,11 @@ impl BridgeLoop {
 
     pub fn local_addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// Where object updates are taken, if anywhere ([`RemoteConfig::updates_bind`]).
+    pub fn updates_addr(&self) -> Option<SocketAddr> {
+        self.updates_addr
     }
 
     pub fn snapshot(&self) -> Snapshot {

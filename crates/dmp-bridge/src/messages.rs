@@ -3,6 +3,7 @@
 
 use super::plan::JointPlan;
 use super::session::{LinkState, LinkStats};
+use super::source::LiveRun;
 use dmp_fri::Quality;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -15,6 +16,12 @@ pub enum ToLoop {
     Execute {
         id: Uuid,
         plan: Arc<JointPlan>,
+    },
+    /// Run this live execution as soon as the KRC is in command mode with good quality: the
+    /// executor stepped each cycle, its object updates taken from the update socket.
+    ExecuteLive {
+        id: Uuid,
+        live: Box<LiveRun>,
     },
     /// Stop the execution `id` (hold position) and report it cancelled.
     Cancel {
@@ -65,6 +72,9 @@ pub enum AbortReason {
     Superseded,
     /// After the last setpoint the arm did not come within the settle tolerance in time.
     NotSettled,
+    /// The live executor stopped the movement; its code (a moved object out of reach, a
+    /// joint limit, held too long, ...), the reason in the abort's detail.
+    Live(&'static str),
 }
 
 impl AbortReason {
@@ -82,6 +92,7 @@ impl AbortReason {
             AbortReason::Cancelled => "cancelled",
             AbortReason::Superseded => "superseded",
             AbortReason::NotSettled => "not_settled",
+            AbortReason::Live(code) => code,
         }
     }
 }

@@ -5,8 +5,9 @@
 //!   frame likewise), so the KRC holds still and `friStart` finds no jump.
 //! - Entering command mode: the [`SafetyGuard`] begins from the mirrored position; with no
 //!   execution the bridge holds it.
-//! - Streaming: one plan setpoint per new measurement, a small start offset blended out,
-//!   every setpoint through the guard. A lost measurement therefore delays the plan by one
+//! - Streaming: one setpoint per new measurement, from a plan or a live executor
+//!   ([`super::source`]), a small start offset blended out, every setpoint through the
+//!   guard. A lost measurement therefore delays the plan by one
 //!   cycle rather than doubling a step.
 //! - What is not a fresh, plausible measurement of the session's controller is never used
 //!   ([`super::session`]): a datagram from another sender is not answered at all; a stale,
@@ -21,15 +22,14 @@
 
 use super::config::{ControlStrategy, RemoteConfig};
 use super::messages::{AbortReason, Event, Progress, Sample, Snapshot, ToLoop, Trace};
-use super::plan::JointPlan;
 use super::session::{Admission, End, Hold, LinkStats, Session};
+use super::source::{base_force, Next, Source, UpdateCounts};
 use dmp_core::kinematics::forward;
 use dmp_fri::frame::{position, to_frame};
 use dmp_fri::wire::{narrow, widen};
 use dmp_fri::{CmdFlags, Command, FriState, Measurement, RejectCounts, SafetyGuard};
 use dmp_wire::TRACE_RATE_HZ;
 use std::net::SocketAddr;
-use std::sync::Arc;
 use uuid::Uuid;
 
 /// A progress event every this many setpoints.
@@ -37,13 +37,14 @@ const PROGRESS_EVERY: usize = 50;
 
 struct Pending {
     id: Uuid,
-    plan: Arc<JointPlan>,
+    source: Source,
     replan_asked: bool,
 }
 
 struct Running {
     id: Uuid,
-    plan: Arc<JointPlan>,
+    source: Source,
+    /// Setpoints given so far.
     k: usize,
     offset: [f64; 7],
     blend: usize,
@@ -99,6 +100,8 @@ pub struct Remote {
     recording: Option<Recording>,
     missing: u32,
     events: Vec<Event>,
+    /// Object updates that came with no live execution to apply them to.
+    pub updates_without_execution: u64,
     /// Datagrams from the peer (or, with no session, anyone) that were not measurements.
     pub rejected: RejectCounts,
 }
@@ -145,6 +148,7 @@ impl Remote {
             recording: None,
             missing: 0,
             events: Vec::with_capacity(64),
+            updates_without_execution: 0,
             rejected: RejectCounts::default(),
         }
     }
@@ -356,27 +360,21 @@ impl Remote {
                 }),
                 Job::Running(_) => {}
                 Job::Pending(p) if p.id == id => {
-                    p.plan = plan;
+                    p.source = Source::plan(plan);
                     p.replan_asked = false;
                 }
-                _ => {
-                    if let Job::Pending(old) = std::mem::replace(
-                        &mut self.job,
-                        Job::Pending(Pending {
-                            id,
-                            plan,
-                            replan_asked: false,
-                        }),
-                    ) {
-                        self.events.push(Event::Aborted {
-                            id: old.id,
-                            reason: AbortReason::Superseded,
-                            detail: Some(format!("replaced by execution {id}")),
-                            progress: Progress::default(),
-                            trace: Trace::default(),
-                        });
-                    }
-                }
+                _ => self.queue(id, Source::plan(plan)),
+            },
+            ToLoop::ExecuteLive { id, live } => match &self.job {
+                Job::Running(r) if r.id != id => self.events.push(Event::Aborted {
+                    id,
+                    reason: AbortReason::Superseded,
+                    detail: Some(format!("execution {} is running", r.id)),
+                    progress: Progress::default(),
+                    trace: Trace::default(),
+                }),
+                Job::Running(_) => {}
+                _ => self.queue(id, Source::Live(live)),
             },
             ToLoop::Cancel { id } => {
                 let matches = match &self.job {
@@ -411,6 +409,59 @@ impl Remote {
                     self.events.push(Event::Recorded { id, samples: r.buf });
                 }
             }
+        }
+    }
+
+    /// `id` waits for command mode with `source`; a pending execution it replaces is
+    /// reported superseded.
+    fn queue(&mut self, id: Uuid, source: Source) {
+        let pending = Job::Pending(Pending {
+            id,
+            source,
+            replan_asked: false,
+        });
+        if let Job::Pending(old) = std::mem::replace(&mut self.job, pending) {
+            if old.id != id {
+                self.events.push(Event::Aborted {
+                    id: old.id,
+                    reason: AbortReason::Superseded,
+                    detail: Some(format!("replaced by execution {id}")),
+                    progress: Progress::default(),
+                    trace: Trace::default(),
+                });
+            }
+        }
+    }
+
+    /// An object-update datagram for the live execution, pending or running (see
+    /// [`dmp_wire::object_update`]): refused ones are counted and change nothing; one whose
+    /// target the arm cannot take stops the execution with the executor's reason. Ignored
+    /// when no live execution is there.
+    pub fn on_update_datagram(&mut self, datagram: &[u8]) {
+        let live = match &mut self.job {
+            Job::Pending(p) => p.source.live_mut(),
+            Job::Running(r) => r.source.live_mut(),
+            Job::Idle => None,
+        };
+        let Some(live) = live else {
+            self.updates_without_execution += 1;
+            return;
+        };
+        if let Err((code, detail)) = live.on_update(datagram) {
+            self.abort(AbortReason::Live(code), Some(detail));
+        }
+    }
+
+    /// The object updates of the live execution there is, if any.
+    pub fn update_counts(&self) -> Option<UpdateCounts> {
+        let source = match &self.job {
+            Job::Pending(p) => &p.source,
+            Job::Running(r) => &r.source,
+            Job::Idle => return None,
+        };
+        match source {
+            Source::Live(l) => Some(l.counts),
+            Source::Plan { .. } => None,
         }
     }
 
@@ -493,20 +544,24 @@ impl Remote {
                 if !quality_ok {
                     return;
                 }
-                let cycle_matches = (p.plan.cycle_s - cmd_cycle).abs() < 1e-6;
-                let dist = max_abs_diff(&p.plan.start(), &hold);
+                let cycle_matches = (p.source.cycle_s() - cmd_cycle).abs() < 1e-6;
+                let start = p.source.start();
+                let dist = max_abs_diff(&start, &hold);
                 if cycle_matches && dist <= self.cfg.stream.start_tolerance_rad {
+                    let Job::Pending(p) = std::mem::replace(&mut self.job, Job::Idle) else {
+                        unreachable!("matched as pending");
+                    };
                     let id = p.id;
-                    let plan = p.plan.clone();
-                    let offset = std::array::from_fn(|j| hold[j] - plan.start()[j]);
+                    let source = p.source;
+                    let offset = std::array::from_fn(|j| hold[j] - start[j]);
                     let blend = ((self.cfg.stream.blend_s / cmd_cycle).round() as usize).max(1);
                     let trace_every = ((1.0 / (TRACE_RATE_HZ * cmd_cycle)).round() as u64).max(1);
                     let settle = (self.cfg.stream.settle_timeout_s / cmd_cycle).ceil() as usize;
-                    let samples = (plan.len() + settle) / trace_every as usize + 2;
+                    let samples = (source.expected_len() + settle) / trace_every as usize + 2;
                     let trace = Box::new(Trace::with_capacity(samples));
                     self.job = Job::Running(Running {
                         id,
-                        plan,
+                        source,
                         k: 0,
                         offset,
                         blend,
@@ -520,14 +575,21 @@ impl Remote {
                     });
                     self.events.push(Event::Started { id });
                     self.step_running(m);
-                } else if self.cfg.stream.replan || !cycle_matches {
+                } else if p.source.replannable() && (self.cfg.stream.replan || !cycle_matches) {
                     if !p.replan_asked {
                         p.replan_asked = true;
                         let id = p.id;
                         self.events.push(Event::NeedsReplan { id, measured: hold });
                     }
                 } else {
-                    let detail = format!("plan starts {dist:.4} rad from the measured pose");
+                    let detail = if cycle_matches {
+                        format!("plan starts {dist:.4} rad from the measured pose")
+                    } else {
+                        format!(
+                            "the movement was made for a cycle of {} s, the KRC's is {cmd_cycle} s",
+                            p.source.cycle_s()
+                        )
+                    };
                     self.abort(AbortReason::StartMismatch, Some(detail));
                 }
             }
@@ -573,15 +635,57 @@ impl Remote {
         r.progress.tracking_error = err;
         r.progress.tracking_error_max = r.progress.tracking_error_max.max(err);
         if r.cycles % r.trace_every == 0 {
-            let t = r.cycles as f64 * r.plan.cycle_s;
+            let t = r.cycles as f64 * r.source.cycle_s();
             r.trace.push(t, last_sent, widen(&m.msr_jnt_pos));
         }
         r.cycles += 1;
         r.progress.krc_missed_answers = u64::from(m.miss_counter.wrapping_sub(r.krc_miss0));
+        let w = 1.0 - (r.k as f64 / r.blend as f64).min(1.0);
+        if !r.settling {
+            // The source sees the measurement as it would without the start offset still
+            // being blended out.
+            let measured = widen(&m.msr_jnt_pos);
+            let measured = std::array::from_fn(|j| measured[j] - w * r.offset[j]);
+            match r.source.next(measured, base_force(m)) {
+                Next::Setpoint(p) => {
+                    let target: [f64; 7] = std::array::from_fn(|j| p[j] + w * r.offset[j]);
+                    let q = narrow(&target);
+                    match guard.check(&q) {
+                        Ok(()) => {
+                            self.cmd.jnt_pos = q;
+                            if self.cfg.strategy == ControlStrategy::CartesianImpedance {
+                                self.cmd.cart_pos = to_frame(&forward(&widen(&q)));
+                            }
+                            r.k = r.source.accepted();
+                            let expected = r.source.expected_len();
+                            r.progress.fraction = (r.k as f64 / expected as f64).min(1.0);
+                            if r.k % PROGRESS_EVERY == 0 {
+                                let (id, progress) = (r.id, r.progress);
+                                self.events.push(Event::Progress { id, progress });
+                            }
+                        }
+                        Err(v) => {
+                            let detail =
+                                format!("setpoint {} of {}: {v}", r.k, r.source.expected_len());
+                            self.abort(AbortReason::SafetyLimit, Some(detail));
+                        }
+                    }
+                    return;
+                }
+                Next::Finished => {
+                    r.settling = true;
+                    r.progress.fraction = 1.0;
+                }
+                Next::Stopped { code, detail } => {
+                    self.abort(AbortReason::Live(code), Some(detail));
+                    return;
+                }
+            }
+        }
         if r.settling {
             r.settle_cycles += 1;
             let settled = err <= tolerance;
-            let waited = r.settle_cycles as f64 * r.plan.cycle_s;
+            let waited = r.settle_cycles as f64 * r.source.cycle_s();
             if settled || waited >= self.cfg.stream.settle_timeout_s {
                 let (id, progress) = (r.id, r.progress);
                 let trace = std::mem::take(&mut *r.trace);
@@ -601,32 +705,6 @@ impl Remote {
                         trace,
                     }
                 });
-            }
-            return;
-        }
-        let w = 1.0 - (r.k as f64 / r.blend as f64).min(1.0);
-        let p = r.plan.setpoints[r.k];
-        let target: [f64; 7] = std::array::from_fn(|j| p[j] + w * r.offset[j]);
-        let q = narrow(&target);
-        match guard.check(&q) {
-            Ok(()) => {
-                self.cmd.jnt_pos = q;
-                if self.cfg.strategy == ControlStrategy::CartesianImpedance {
-                    self.cmd.cart_pos = to_frame(&forward(&widen(&q)));
-                }
-                r.k += 1;
-                r.progress.fraction = r.k as f64 / r.plan.len() as f64;
-                if r.k == r.plan.len() {
-                    r.settling = true;
-                }
-                if r.k % PROGRESS_EVERY == 0 {
-                    let (id, progress) = (r.id, r.progress);
-                    self.events.push(Event::Progress { id, progress });
-                }
-            }
-            Err(v) => {
-                let detail = format!("setpoint {} of {}: {v}", r.k, r.plan.len());
-                self.abort(AbortReason::SafetyLimit, Some(detail));
             }
         }
     }

@@ -7,6 +7,10 @@
 //! HTTP side lags) and the snapshot updated (`try_lock`). The loop never blocks on anything
 //! but its socket, and allocates nothing per cycle.
 //!
+//! Object updates for a live execution come on a second socket, non-blocking, read after the
+//! answer: at most [`UPDATES_PER_CYCLE`] a cycle, each judged by the execution's gate
+//! ([`Remote::on_update_datagram`]); the socket side does nothing else.
+//!
 //! The receive waits as [`super::wait`] does: blocked until `spin` before the next
 //! measurement is due (one cycle after the last), then spinning. Its timeout, a
 //! high-resolution one, is the missing-measurement watchdog. Only datagrams the loop answers
@@ -24,6 +28,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+/// Object-update datagrams read a cycle at most: a flood on the update port delays no
+/// answer to the KRC by more than this many reads.
+pub const UPDATES_PER_CYCLE: usize = 4;
+
+/// The loop's sockets, both bound.
+pub struct Sockets {
+    /// The KRC's.
+    pub fri: UdpSocket,
+    /// The tracker's object updates, if taken.
+    pub updates: Option<UdpSocket>,
+}
 
 /// What the loop shares with the rest of the process.
 #[derive(Default)]
@@ -60,9 +76,9 @@ pub struct LoopTiming {
     pub spin: Duration,
 }
 
-/// Runs until `shared.stop`. `socket` must be bound.
+/// Runs until `shared.stop`.
 pub fn run(
-    socket: UdpSocket,
+    sockets: Sockets,
     mut remote: Remote,
     control: Receiver<ToLoop>,
     events: SyncSender<Event>,
@@ -70,10 +86,20 @@ pub fn run(
     timing: LoopTiming,
 ) {
     let missing_cycles = timing.missing_cycles;
-    if let Err(e) = socket.set_nonblocking(true) {
-        tracing::error!(error = %e, "the FRI socket cannot be made non-blocking; the loop ends");
+    let Sockets {
+        fri: socket,
+        updates,
+    } = sockets;
+    let nonblocking = socket.set_nonblocking(true).and_then(|()| {
+        updates
+            .as_ref()
+            .map_or(Ok(()), |u| u.set_nonblocking(true))
+    });
+    if let Err(e) = nonblocking {
+        tracing::error!(error = %e, "the loop's sockets cannot be made non-blocking; the loop ends");
         return;
     }
+    let mut update_buf = [0u8; dmp_wire::object_update::DATAGRAM_LEN + 1];
     let mut inbuf = [0u8; 2048];
     let mut out = [0u8; CMD_SIZE];
     let mut latency = Histogram::default();
@@ -121,6 +147,14 @@ pub fn run(
         }
         while let Ok(msg) = control.try_recv() {
             remote.apply(msg);
+        }
+        if let Some(u) = &updates {
+            for _ in 0..UPDATES_PER_CYCLE {
+                match u.recv_from(&mut update_buf) {
+                    Ok((n, _)) => remote.on_update_datagram(&update_buf[..n]),
+                    Err(_) => break,
+                }
+            }
         }
         // Older events first; progress may be dropped, nothing else is.
         std::mem::swap(&mut backlog, &mut retry);

@@ -38,6 +38,10 @@ pub struct SimConfig {
     pub supervision: Supervision,
     pub quality: QualityModel,
     pub faults: FaultConfig,
+    /// The patient's force on the flange (none by default).
+    pub push: super::push::PushConfig,
+    /// A moving object sent to the bridge as update datagrams (none by default).
+    pub objects: Option<super::objects::ObjectScript>,
     /// Scheduling of the simulator's thread: a real KRC is a real-time controller, so the
     /// benchmark gives the simulator SCHED_FIFO too, lest its own lateness count as the
     /// bridge's.
@@ -62,6 +66,8 @@ impl Default for SimConfig {
             supervision: Supervision::default(),
             quality: QualityModel::default(),
             faults: FaultConfig::default(),
+            push: super::push::PushConfig::default(),
+            objects: None,
             realtime: dmp_rt::realtime::RealtimeConfig::default(),
         }
     }

@@ -14,6 +14,8 @@
 //! | [`model`] | [`KrcModel`]: state machine, arm, measurements; no sockets |
 //! | [`faults`] | seeded fault injection |
 //! | [`playback`] | recorded (CSV) or generated guided trajectories |
+//! | [`push`] | the patient's force at the flange, reported in `estExtTcpFT` |
+//! | [`objects`] | a moving object sent to the bridge as object-update datagrams |
 //! | [`timing`] | send lateness and round trips measured from the actual sends |
 //!
 //! [`KrcSim::spawn`] runs it on its own thread; the `krc-sim` subcommand is a thin wrapper.
@@ -24,10 +26,14 @@ pub mod cli;
 pub mod config;
 pub mod faults;
 pub mod model;
+pub mod objects;
 pub mod playback;
+pub mod push;
 pub mod timing;
 
 pub use config::{FaultConfig, QualityModel, SimConfig, Supervision};
+pub use objects::{ObjectPoint, ObjectScript};
+pub use push::{ForceSegment, PushConfig, Spring};
 pub use faults::Injected;
 pub use model::{KrcModel, SeenCommand, SimEvent};
 pub use playback::{human_guided_reach, Playback, PlaybackError};
@@ -277,14 +283,25 @@ fn run(socket: UdpSocket, cfg: SimConfig, shared: &Shared) {
     let mut pending: VecDeque<Delayed> = VecDeque::new();
     let mut deadline = Instant::now();
     let mut cycles = 0u64;
+    let mut object_seq = 0u64;
     let mut stalls = Stalls::default();
     while !shared.stop.load(Ordering::Relaxed) {
         if cfg.max_cycles.is_some_and(|n| cycles >= n) {
             break;
         }
         cycles += 1;
-        let m = lock(&shared.model).tick();
+        let (m, cmd_cycle) = {
+            let mut model = lock(&shared.model);
+            let m = model.tick();
+            (m, model.cmd_cycle())
+        };
         m.encode(&mut out);
+        if let (Some(script), Some(k)) = (&cfg.objects, cmd_cycle) {
+            if let Some(d) = script.datagram(k, cfg.cycle_s, object_seq + 1) {
+                object_seq += 1;
+                let _ = socket.send_to(&d, script.to);
+            }
+        }
         let now = Instant::now();
         {
             let mut faults = lock(&shared.faults);

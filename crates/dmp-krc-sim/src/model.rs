@@ -136,6 +136,11 @@ impl KrcModel {
         self.q
     }
 
+    /// Cycles of command mode so far, while in it.
+    pub fn cmd_cycle(&self) -> Option<u64> {
+        (self.state == FriState::Cmd).then_some(self.cmd_cycles)
+    }
+
     pub fn miss_counter(&self) -> u32 {
         self.miss_counter
     }
@@ -354,6 +359,9 @@ impl KrcModel {
         m.cmd_jnt_pos = std::array::from_fn(|i| (self.q_cmd[i] as f32) - off[i]);
         m.cmd_jnt_pos_fri_offset = off;
         m.msr_cart_pos = to_frame(&forward(&self.q));
+        let t = self.cmd_cycle().map(|k| k as f64 * dt);
+        let force = self.cfg.push.force(t, &self.q);
+        m.est_ext_tcp_ft = crate::push::PushConfig::tcp_ft(&force, &self.q);
         m.cmd_cart_pos = match (self.state, self.cart_cmd) {
             (FriState::Cmd, Some(f)) if self.cfg.control == ControlMode::CartesianImpedance => {
                 to_frame(&f)
