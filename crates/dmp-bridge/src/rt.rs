@@ -90,11 +90,9 @@ pub fn run(
         fri: socket,
         updates,
     } = sockets;
-    let nonblocking = socket.set_nonblocking(true).and_then(|()| {
-        updates
-            .as_ref()
-            .map_or(Ok(()), |u| u.set_nonblocking(true))
-    });
+    let nonblocking = socket
+        .set_nonblocking(true)
+        .and_then(|()| updates.as_ref().map_or(Ok(()), |u| u.set_nonblocking(true)));
     if let Err(e) = nonblocking {
         tracing::error!(error = %e, "the loop's sockets cannot be made non-blocking; the loop ends");
         return;

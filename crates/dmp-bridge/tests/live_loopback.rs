@@ -14,8 +14,8 @@ use dmp_bridge::{AbortReason, BridgeLoop, Event, LiveRun, RemoteConfig, ToLoop};
 use dmp_core::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
 use dmp_core::kinematics::{forward, JointLimits, JOINTS};
 use dmp_fri::{FriState, SafetyConfig};
-use dmp_krc_sim::{ForceSegment, KrcSim, ObjectPoint, ObjectScript, PushConfig, SimConfig};
 use dmp_krc_sim::SimReport;
+use dmp_krc_sim::{ForceSegment, KrcSim, ObjectPoint, ObjectScript, PushConfig, SimConfig};
 use dmp_planning::live::{LiveExecutor, LiveProgram, LiveSettings};
 use dmp_planning::model::{Boundaries, RawTrial};
 use dmp_planning::{compile, learn, ActivityContext, LearnSettings};
@@ -255,7 +255,10 @@ fn a_glass_moved_10_cm_at_40_percent_of_the_reach_is_reached_within_1_cm_within_
     let unmoved = (grasp(scene.objects["glass"]) - target).norm();
     assert!(unmoved > 0.05, "the move was {unmoved} m at the grasp");
     assert_within_limits(&r);
-    eprintln!("moved glass over loopback: the hand within {:.1} mm", off * 1e3);
+    eprintln!(
+        "moved glass over loopback: the hand within {:.1} mm",
+        off * 1e3
+    );
 }
 
 /// The patient holds the reach back with 20 N for 1 s, from 20 % of it: the bridge's live
@@ -391,6 +394,9 @@ fn stale_and_foreign_datagrams_are_refused_and_change_nothing() {
         .filter(|(t, _)| **t < 2.0 * reach_s())
         .map(|(_, q)| (forward(q).translation.vector - target).norm())
         .fold(f64::INFINITY, f64::min);
-    assert!(off < 0.01, "the hand came {off} m from the validly moved grasp");
+    assert!(
+        off < 0.01,
+        "the hand came {off} m from the validly moved grasp"
+    );
     assert_within_limits(&r);
 }

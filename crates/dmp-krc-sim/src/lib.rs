@@ -32,11 +32,11 @@ pub mod push;
 pub mod timing;
 
 pub use config::{FaultConfig, QualityModel, SimConfig, Supervision};
-pub use objects::{ObjectPoint, ObjectScript};
-pub use push::{ForceSegment, PushConfig, Spring};
 pub use faults::Injected;
 pub use model::{KrcModel, SeenCommand, SimEvent};
+pub use objects::{ObjectPoint, ObjectScript};
 pub use playback::{human_guided_reach, Playback, PlaybackError};
+pub use push::{ForceSegment, PushConfig, Spring};
 pub use timing::TimingReport;
 
 use dmp_fri::header::seq_newer;
