@@ -755,7 +755,9 @@ impl Remote {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::JointPlan;
     use dmp_fri::Quality;
+    use std::sync::Arc;
 
     const KRC: SocketAddr =
         SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), 4000);
