@@ -11,14 +11,13 @@
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
 use dmp_bridge::{AbortReason, BridgeLoop, Event, LiveRun, RemoteConfig, ToLoop};
-use dmp_core::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
-use dmp_core::kinematics::{forward, JointLimits, JOINTS};
+use dmp_core::activities::Scene;
+use dmp_core::kinematics::{forward, JointLimits};
 use dmp_fri::{FriState, SafetyConfig};
 use dmp_krc_sim::SimReport;
 use dmp_krc_sim::{ForceSegment, KrcSim, ObjectPoint, ObjectScript, PushConfig, SimConfig};
 use dmp_planning::live::{LiveExecutor, LiveProgram, LiveSettings};
-use dmp_planning::model::{Boundaries, RawTrial};
-use dmp_planning::{compile, learn, ActivityContext, LearnSettings};
+use dmp_planning::{compile, learn_synthetic};
 use dmp_wire::object_update::{ObjectUpdate, UpdateGate, UpdateKey};
 use nalgebra::Vector3;
 use std::net::UdpSocket;
@@ -40,32 +39,8 @@ const KEY: [u8; 32] = [0x5a; 32];
 fn drinking() -> &'static (LiveProgram, Scene) {
     static PROGRAM: OnceLock<(LiveProgram, Scene)> = OnceLock::new();
     PROGRAM.get_or_init(|| {
-        let template = builtin("drinking").unwrap();
         let scene = Scene::default();
-        let trials =
-            generate_demonstration(&template, &scene, 3, 1, &SyntheticConfig::default()).unwrap();
-        let raw: Vec<RawTrial> = trials
-            .iter()
-            .map(|t| RawTrial {
-                joint_names: (1..=JOINTS).map(|j| format!("j{j}")).collect(),
-                times: t.times.clone(),
-                joints: t.joints.clone(),
-                pose: None,
-            })
-            .collect();
-        let boundaries =
-            Boundaries::PerTrial(trials.iter().map(|t| t.boundaries.clone()).collect());
-        let context = ActivityContext {
-            template,
-            objects: scene.objects.clone(),
-        };
-        let model = learn(
-            &raw,
-            Some(&boundaries),
-            &LearnSettings::default(),
-            Some(&context),
-        )
-        .unwrap();
+        let model = learn_synthetic("drinking", &scene, 3, 1).unwrap();
         let program = LiveProgram::from_compiled(&compile(&model).unwrap()).unwrap();
         (program, scene)
     })
@@ -188,21 +163,31 @@ fn executed(r: &SimReport) -> Vec<(f64, [f64; 7])> {
         .collect()
 }
 
-/// No executed command crossed a limit or the guard's step bound; the joints' velocities and
-/// accelerations (first and second differences of consecutive commands) within the arm's
-/// limits; no interpolation error.
+/// No command sent crossed a joint's position limit or the guard's step bound; the joints' velocities (differences of
+/// executed commands over the time between them) and accelerations (second differences of
+/// consecutive executed commands) within the arm's limits; no interpolation error.
 fn assert_within_limits(r: &SimReport) {
     let safety = SafetyConfig::default();
     let limits = JointLimits::default();
     let max_step = safety.max_step(CYCLE);
+    // The guard bounds the step between consecutive commands the bridge sent; the KRC may not
+    // execute one that comes late (a loaded machine), so the executed ones can be further apart.
+    for w in r.seen.windows(2) {
+        if w[0].state == FriState::Cmd && w[1].state == FriState::Cmd {
+            safety.check_position(&w[1].jnt_pos).unwrap();
+            for j in 0..7 {
+                let step = f64::from((w[1].jnt_pos[j] - w[0].jnt_pos[j]).abs());
+                assert!(step <= max_step[j] + 1e-6, "joint {j} step {step}");
+            }
+        }
+    }
     let cmds = executed(r);
     let (mut v_max, mut a_max) = ([0.0f64; 7], [0.0f64; 7]);
     for w in cmds.windows(3) {
         let consecutive = (w[2].0 - w[0].0 - 2.0 * CYCLE).abs() < 1e-9;
         for j in 0..7 {
             let step = (w[1].1[j] - w[0].1[j]).abs();
-            assert!(step <= max_step[j] + 1e-6, "joint {j} step {step}");
-            v_max[j] = v_max[j].max(step / CYCLE);
+            v_max[j] = v_max[j].max(step / (w[1].0 - w[0].0));
             if consecutive {
                 let a = (w[2].1[j] - 2.0 * w[1].1[j] + w[0].1[j]).abs() / (CYCLE * CYCLE);
                 a_max[j] = a_max[j].max(a);
@@ -365,8 +350,8 @@ fn stale_and_foreign_datagrams_are_refused_and_change_nothing() {
     };
     let key = UpdateKey(KEY);
     let valid = ObjectUpdate::new(*id.as_bytes(), 10, "glass", moved.into()).unwrap();
+    // One socket to one on loopback: the datagrams arrive, and are read, in the order sent.
     send(valid, &key);
-    std::thread::sleep(Duration::from_millis(100));
     // Replayed (the same sequence) and stale (an older one), out of reach.
     send(
         ObjectUpdate::new(*id.as_bytes(), 10, "glass", far.into()).unwrap(),

@@ -6,40 +6,16 @@
 //! `cargo bench -p dmp-planning --bench live`
 
 use criterion::{criterion_group, Criterion};
-use dmp_core::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
+use dmp_core::activities::Scene;
 use dmp_planning::live::{LiveExecutor, LiveProgram, LiveSettings, Measurement, Step};
-use dmp_planning::model::{Boundaries, RawTrial};
-use dmp_planning::{compile, learn, ActivityContext, LearnSettings};
+use dmp_planning::{compile, learn_synthetic};
 use nalgebra::Vector3;
 use std::hint::black_box;
 use std::time::Instant;
 
 fn executor() -> (LiveExecutor, Vector3<f64>) {
-    let template = builtin("drinking").unwrap();
     let scene = Scene::default();
-    let trials =
-        generate_demonstration(&template, &scene, 3, 1, &SyntheticConfig::default()).unwrap();
-    let raw: Vec<RawTrial> = trials
-        .iter()
-        .map(|t| RawTrial {
-            joint_names: (1..=7).map(|j| format!("j{j}")).collect(),
-            times: t.times.clone(),
-            joints: t.joints.clone(),
-            pose: None,
-        })
-        .collect();
-    let boundaries = Boundaries::PerTrial(trials.iter().map(|t| t.boundaries.clone()).collect());
-    let context = ActivityContext {
-        template,
-        objects: scene.objects.clone(),
-    };
-    let model = learn(
-        &raw,
-        Some(&boundaries),
-        &LearnSettings::default(),
-        Some(&context),
-    )
-    .unwrap();
+    let model = learn_synthetic("drinking", &scene, 3, 1).unwrap();
     let program = LiveProgram::from_compiled(&compile(&model).unwrap()).unwrap();
     let exec = LiveExecutor::new(
         program,

@@ -2,9 +2,8 @@
 //! planner's learning entry point.
 
 use super::*;
-use crate::model::{Boundaries, RawTrial};
-use crate::{compile, learn, ActivityContext, LearnSettings};
-use dmp_core::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
+use crate::{compile, learn_synthetic};
+use dmp_core::activities::Scene;
 use dmp_core::kinematics::{forward, JOINTS};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -14,32 +13,8 @@ use std::sync::OnceLock;
 pub(crate) fn drinking() -> &'static (LiveProgram, Scene) {
     static PROGRAM: OnceLock<(LiveProgram, Scene)> = OnceLock::new();
     PROGRAM.get_or_init(|| {
-        let template = builtin("drinking").unwrap();
         let scene = Scene::default();
-        let trials =
-            generate_demonstration(&template, &scene, 3, 1, &SyntheticConfig::default()).unwrap();
-        let raw: Vec<RawTrial> = trials
-            .iter()
-            .map(|t| RawTrial {
-                joint_names: (1..=JOINTS).map(|j| format!("j{j}")).collect(),
-                times: t.times.clone(),
-                joints: t.joints.clone(),
-                pose: None,
-            })
-            .collect();
-        let boundaries =
-            Boundaries::PerTrial(trials.iter().map(|t| t.boundaries.clone()).collect());
-        let context = ActivityContext {
-            template,
-            objects: scene.objects.clone(),
-        };
-        let model = learn(
-            &raw,
-            Some(&boundaries),
-            &LearnSettings::default(),
-            Some(&context),
-        )
-        .unwrap();
+        let model = learn_synthetic("drinking", &scene, 3, 1).unwrap();
         let program = LiveProgram::from_compiled(&compile(&model).unwrap()).unwrap();
         (program, scene)
     })
