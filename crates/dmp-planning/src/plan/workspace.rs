@@ -20,9 +20,10 @@
 //! goal: a jump of the joints there that no slowing removes (the planner then followed every
 //! subtask in joint space, losing their speed profiles). Only where the wrist is truly inside
 //! the limit next to a goal is it pushed there, by that shortfall.
-//! The bump's own speed is the push over a few tenths of a second: millimetres per second,
-//! against a hand that moves at tenths of a metre per second, so the speed profile the shape
-//! measure compares hardly changes. A shortfall over [`MAX_PUSH_M`], or one that a bump inside
+//! The bump follows the hand's path rather than the clock and is widened until the path under
+//! each side is a few times the push ([`bump`]): the speed it adds is a fraction of the hand's
+//! own, and nothing where the patient paused, so the speed profile the shape measure compares
+//! keeps its form. A shortfall over [`MAX_PUSH_M`], or one that a bump inside
 //! the subtask cannot cover, is left alone: bending a path by more is no longer the patient's
 //! movement, and the setpoints' refusal says where the path leaves the workspace.
 
@@ -110,7 +111,7 @@ pub fn keep_wrist_in_reach(plan: &mut Plan, margin_rad: f64) -> f64 {
                 continue;
             }
             let direction = (wrist(plan, worst) - shoulder).normalize();
-            bump(plan, worst, (left, right), direction * push);
+            bump(plan, worst, (left, right), (a, b), direction * push);
             largest = largest.max(push);
             pushed = true;
         }
@@ -121,15 +122,74 @@ pub fn keep_wrist_in_reach(plan: &mut Plan, margin_rad: f64) -> f64 {
     largest
 }
 
-/// Adds `by` times a raised cosine peaking at sample `centre`, `reach.0` samples wide before it
-/// and `reach.1` after (each side half a cosine, so the bump has no kink at its peak), to the
-/// positions and its derivative to the velocities.
-fn bump(plan: &mut Plan, centre: usize, reach: (usize, usize), by: Vector3<f64>) {
-    let (left, right) = (reach.0.max(1), reach.1.max(1));
-    for k in centre.saturating_sub(left)..=(centre + right).min(plan.times.len() - 1) {
-        let w = if k < centre { left } else { right } as f64;
-        let rate = std::f64::consts::PI / (w * plan.dt);
-        let phase = std::f64::consts::PI * (k as f64 - centre as f64) / w;
+/// Adds `by` times a raised cosine peaking at sample `centre`, at least `reach.0` samples wide
+/// before it and `reach.1` after (each side half a cosine, so the bump has no kink at its
+/// peak), and never beyond the samples `room.0..=room.1`, to the positions and its derivative
+/// to the velocities.
+///
+/// **Choice: the cosine runs along the hand's path, not its clock.** Each side's phase is the
+/// hand's arc length from the side's outer end over the side's whole length (the speeds of the
+/// velocity columns before the bump), so the bump moves only while the hand moves and as fast
+/// as it does: where the patient paused, the pushed hand pauses too, and the velocity the bump
+/// adds is the hand's speed times at most `pi |by| / (2 L)`, `L` the side's path. A side is
+/// widened, within `room`, until `L` is at least [`PATH_PER_PUSH`] times `|by|`, which keeps
+/// that factor at most 0.5 (the speed changed by at most 12 % where the push is across the
+/// path). On the clock, a push of a few centimetres over a few tenths of a second added a
+/// speed of its own of the hand's order (56 mm over 0.3 s peaks at 0.29 m/s) wherever the
+/// hand was, moving it through pauses; the shape measure saw a second movement. A side along
+/// which the hand moves under [`PATH_MIN_M`] even so keeps the clock.
+fn bump(
+    plan: &mut Plan,
+    centre: usize,
+    reach: (usize, usize),
+    room: (usize, usize),
+    by: Vector3<f64>,
+) {
+    let n = plan.times.len();
+    let speed = |k: usize| -> f64 {
+        (0..3)
+            .map(|a| plan.velocity.get(a).map_or(0.0, |v| v[k] * v[k]))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let step = |k: usize, j: usize| 0.5 * (speed(k) + speed(j)) * plan.dt;
+    let wanted = PATH_PER_PUSH * by.norm();
+    // Each side's outer end: its reach, then further while its path is short and room is left.
+    let (mut k0, mut left_len) = (centre, 0.0);
+    while k0 > room.0 && (centre - k0 < reach.0.max(1) || left_len < wanted) {
+        left_len += step(k0 - 1, k0);
+        k0 -= 1;
+    }
+    let (mut k1, mut right_len) = (centre, 0.0);
+    while k1 < room.1.min(n - 1) && (k1 - centre < reach.1.max(1) || right_len < wanted) {
+        right_len += step(k1, k1 + 1);
+        k1 += 1;
+    }
+    let speeds: Vec<f64> = (k0..=k1).map(speed).collect();
+    // Arc length from the peak, signed: negative before it.
+    let mut arc = vec![0.0; speeds.len()];
+    let c = centre - k0;
+    for j in (0..c).rev() {
+        arc[j] = arc[j + 1] - 0.5 * (speeds[j] + speeds[j + 1]) * plan.dt;
+    }
+    for j in c + 1..speeds.len() {
+        arc[j] = arc[j - 1] + 0.5 * (speeds[j - 1] + speeds[j]) * plan.dt;
+    }
+    let pi = std::f64::consts::PI;
+    for k in k0..=k1 {
+        let j = k - k0;
+        let (len, samples) = if k < centre {
+            (left_len, centre - k0)
+        } else {
+            (right_len, k1 - centre)
+        };
+        // Phase in [-pi, pi]: 0 at the peak, -pi and pi at the ends; and its rate, 1/s.
+        let (phase, rate) = if len > PATH_MIN_M {
+            ((pi * arc[j] / len).clamp(-pi, pi), pi * speeds[j] / len)
+        } else {
+            let w = samples.max(1) as f64;
+            (pi * (k as f64 - centre as f64) / w, pi / (w * plan.dt))
+        };
         let shape = 0.5 * (1.0 + phase.cos());
         let slope = -0.5 * phase.sin() * rate;
         for axis in 0..3 {
@@ -140,6 +200,12 @@ fn bump(plan: &mut Plan, centre: usize, reach: (usize, usize), by: Vector3<f64>)
         }
     }
 }
+
+/// Least path along a side of a bump for the bump to follow the path rather than the clock, m.
+const PATH_MIN_M: f64 = 0.001;
+/// Path along each side of a bump, in units of the push, that the side is widened to where
+/// the subtask leaves room (see [`bump`]): `pi` keeps the added speed at most half the hand's.
+pub const PATH_PER_PUSH: f64 = std::f64::consts::PI;
 
 #[cfg(test)]
 mod tests {
@@ -179,6 +245,67 @@ mod tests {
         }
         let times = (0..n).map(|k| k as f64 * dt).collect();
         Plan::one_cartesian_subtask(dt, times, position, velocity)
+    }
+
+    /// Two reaches of 0.15 m, 1 s each with a minimum-jerk (bell) speed profile, and a pause
+    /// of 0.4 s between them, pushed up by 5 cm in the pause over 0.3 s on either side: the
+    /// pushed hand rests where the patient rested and its speed keeps the two bells (pushed on
+    /// the clock it moved through the pause and correlated 0.66), and the velocities stay the
+    /// positions' derivative.
+    #[test]
+    fn a_bump_follows_the_path_so_a_pause_stays_a_pause() {
+        let dt = 0.01;
+        let n = 241;
+        let q = UnitQuaternion::identity().into_inner();
+        let mut position: Vec<Vec<f64>> = (0..7).map(|_| Vec::with_capacity(n)).collect();
+        let mut velocity: Vec<Vec<f64>> = vec![Vec::with_capacity(n)];
+        velocity.extend((1..6).map(|_| vec![0.0; n]));
+        for k in 0..n {
+            let t = k as f64 * dt;
+            let (x, v) = if t <= 1.0 {
+                let (s, rate, _) = ramp(t);
+                (0.15 * s, 0.15 * rate)
+            } else if t < 1.4 {
+                (0.15, 0.0)
+            } else {
+                let (s, rate, _) = ramp(t - 1.4);
+                (0.15 + 0.15 * s, 0.15 * rate)
+            };
+            for (c, value) in position.iter_mut().zip([x, 0.4, 0.3, q.w, q.i, q.j, q.k]) {
+                c.push(value);
+            }
+            velocity[0].push(v);
+        }
+        let times = (0..n).map(|k| k as f64 * dt).collect();
+        let mut plan = Plan::one_cartesian_subtask(dt, times, position, velocity);
+        let speed = |p: &Plan| -> Vec<f64> {
+            (0..n)
+                .map(|k| (0..3).map(|a| p.velocity[a][k].powi(2)).sum::<f64>().sqrt())
+                .collect()
+        };
+        let before = speed(&plan);
+        bump(
+            &mut plan,
+            120,
+            (30, 30),
+            (0, n - 1),
+            Vector3::new(0.0, 0.0, 0.05),
+        );
+        let after = speed(&plan);
+        let r = dmp_core::activities::shape::correlation(&before, &after);
+        assert!(
+            r > 0.95,
+            "the pushed speed correlates {r} with the reaches'"
+        );
+        assert!((plan.position[2][120] - 0.35).abs() < 1e-9);
+        for (k, v) in after.iter().enumerate().take(140).skip(101) {
+            assert!(*v < 1e-9, "moves at {v} m/s at {k} of the pause");
+        }
+        for k in 1..n - 1 {
+            let fd = (plan.position[2][k + 1] - plan.position[2][k - 1]) / (2.0 * dt);
+            let v = plan.velocity[2][k];
+            assert!((fd - v).abs() < 0.01, "sample {k}: {fd} against {v}");
+        }
     }
 
     #[test]
