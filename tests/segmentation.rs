@@ -166,51 +166,64 @@ fn kinesthetic_ends(d: &kinesthetic::Demonstration) -> Vec<Vector3<f64>> {
         .collect()
 }
 
-#[test]
-fn on_the_second_generator_every_target_is_where_the_trials_ended_it() {
+/// Seeds 1-5 of the second generator for `activity`: every target where the trials ended it,
+/// with per-trial and automatic cuts, and automatic subtasks covering at least 85 % of the
+/// trials (only the holds before the first movement and after the last, 0.2-0.6 s each of
+/// 5-9 s, are trimmed, to 0.05 and 0.5 s). One test per activity, so they run side by side.
+fn second_generator_targets(activity: &str) {
     use kinesthetic::{demonstration, Boundaries, Config};
     let mut worst = (0.0f64, 0.0f64, 0.0f64);
     let mut shortest = f64::INFINITY;
-    for activity in ["drinking", "eating", "pouring"] {
-        for seed in 1..=5 {
-            let d = demonstration(activity, seed, &Config::default());
-            let truth = kinesthetic_ends(&d);
-            let error =
-                |b: Boundaries| worst_target_error(&learned(activity, &d.upload(b)), &truth);
-            let (e_given, e_mean) = (error(Boundaries::PerTrial), error(Boundaries::Mean));
-            let automatic = learned(activity, &d.upload(Boundaries::None));
-            let e_auto = worst_target_error(&automatic, &truth);
-            let mean_duration = d
-                .trials
-                .iter()
-                .map(|t| t.times[t.times.len() - 1])
-                .sum::<f64>()
-                / d.trials.len() as f64;
-            let duration = automatic.subtasks.last().unwrap().t_end - automatic.subtasks[0].t_start;
-            println!(
-                "{activity} seed {seed}: worst target error {:.2} mm per trial, {:.2} mm automatic, {:.2} mm one mean list; automatic subtasks {duration:.2} s of the trials' {mean_duration:.2} s",
-                e_given * 1e3,
-                e_auto * 1e3,
-                e_mean * 1e3
-            );
-            worst = (
-                worst.0.max(e_given),
-                worst.1.max(e_auto),
-                worst.2.max(e_mean),
-            );
-            shortest = shortest.min(duration / mean_duration);
-            assert!(e_given < 2e-3, "{activity} seed {seed}: {e_given}");
-            assert!(e_auto < 2e-3, "{activity} seed {seed}: {e_auto}");
-        }
+    for seed in 1..=5 {
+        let d = demonstration(activity, seed, &Config::default());
+        let truth = kinesthetic_ends(&d);
+        let error = |b: Boundaries| worst_target_error(&learned(activity, &d.upload(b)), &truth);
+        let (e_given, e_mean) = (error(Boundaries::PerTrial), error(Boundaries::Mean));
+        let automatic = learned(activity, &d.upload(Boundaries::None));
+        let e_auto = worst_target_error(&automatic, &truth);
+        let mean_duration = d
+            .trials
+            .iter()
+            .map(|t| t.times[t.times.len() - 1])
+            .sum::<f64>()
+            / d.trials.len() as f64;
+        let duration = automatic.subtasks.last().unwrap().t_end - automatic.subtasks[0].t_start;
+        println!(
+            "{activity} seed {seed}: worst target error {:.2} mm per trial, {:.2} mm automatic, {:.2} mm one mean list; automatic subtasks {duration:.2} s of the trials' {mean_duration:.2} s",
+            e_given * 1e3,
+            e_auto * 1e3,
+            e_mean * 1e3
+        );
+        worst = (
+            worst.0.max(e_given),
+            worst.1.max(e_auto),
+            worst.2.max(e_mean),
+        );
+        shortest = shortest.min(duration / mean_duration);
+        assert!(e_given < 2e-3, "{activity} seed {seed}: {e_given}");
+        assert!(e_auto < 2e-3, "{activity} seed {seed}: {e_auto}");
     }
     println!(
-        "worst over 15 demonstrations: {:.2} mm per trial, {:.2} mm automatic, {:.2} mm one mean list; automatic subtasks cover at least {:.0} % of the trials",
+        "{activity}, worst over 5 demonstrations: {:.2} mm per trial, {:.2} mm automatic, {:.2} mm one mean list; automatic subtasks cover at least {:.0} % of the trials",
         worst.0 * 1e3,
         worst.1 * 1e3,
         worst.2 * 1e3,
         shortest * 100.0
     );
-    // Only the holds before the first movement and after the last (0.2-0.6 s each, of 5-9 s)
-    // are trimmed, to 0.05 and 0.5 s.
-    assert!(shortest > 0.85, "{shortest}");
+    assert!(shortest > 0.85, "{activity}: {shortest}");
+}
+
+#[test]
+fn on_the_second_generator_every_drinking_target_is_where_the_trials_ended_it() {
+    second_generator_targets("drinking");
+}
+
+#[test]
+fn on_the_second_generator_every_eating_target_is_where_the_trials_ended_it() {
+    second_generator_targets("eating");
+}
+
+#[test]
+fn on_the_second_generator_every_pouring_target_is_where_the_trials_ended_it() {
+    second_generator_targets("pouring");
 }

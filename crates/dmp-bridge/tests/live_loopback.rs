@@ -83,21 +83,31 @@ fn pair(push: PushConfig, objects: Option<ObjectScript>) -> (BridgeLoop, KrcSim)
     (b, sim)
 }
 
-/// Hands drinking to the loop as a live execution; returns its id.
-fn execute_live(b: &BridgeLoop, id: Uuid) {
-    let (program, scene) = drinking();
+/// How much of drinking an execution runs: the tests of a push, an unreachable update and
+/// refused datagrams look only at the reach, and each second of real time a test runs is a
+/// second of `cargo test`.
+#[derive(Clone, Copy)]
+enum Part {
+    Whole,
+    Reach,
+}
+
+/// Hands drinking (or its first subtask) to the loop as a live execution `id`.
+fn execute_live(b: &BridgeLoop, id: Uuid, part: Part) {
+    let (whole, scene) = drinking();
+    let mut program = whole.clone();
+    if let Part::Reach = part {
+        program.subtasks.truncate(1);
+        program.binding.subtasks.truncate(1);
+        program.binding.activity.subtasks.truncate(1);
+    }
     let settings = LiveSettings {
         dt: CYCLE,
         ..LiveSettings::default()
     };
-    let exec = LiveExecutor::new(
-        program.clone(),
-        settings,
-        scene.rest_joints,
-        scene.objects.clone(),
-    )
-    .unwrap();
     let total: f64 = program.subtasks.iter().map(|s| s.duration).sum();
+    let exec =
+        LiveExecutor::new(program, settings, scene.rest_joints, scene.objects.clone()).unwrap();
     let gate = UpdateGate::new(*id.as_bytes(), UpdateKey(KEY));
     let live = Box::new(LiveRun::new(exec, gate, CYCLE, total));
     b.control.send(ToLoop::ExecuteLive { id, live }).unwrap();
@@ -220,7 +230,7 @@ fn a_glass_moved_10_cm_at_40_percent_of_the_reach_is_reached_within_1_cm_within_
         PushConfig::default(),
         Some(glass_script(id, 0.4 * reach_s(), moved)),
     );
-    execute_live(&b, id);
+    execute_live(&b, id, Part::Whole);
     let outcome = outcome(&b, id, 60.0);
     let r = sim.stop();
     let Event::Succeeded { trace, .. } = outcome else {
@@ -246,8 +256,8 @@ fn a_glass_moved_10_cm_at_40_percent_of_the_reach_is_reached_within_1_cm_within_
     );
 }
 
-/// The patient holds the reach back with 20 N for 1 s, from 20 % of it: the bridge's live
-/// movement pauses, holds, resumes and finishes.
+/// The patient holds the reach (executed alone) back with 20 N for 1 s, from 20 % of it: the
+/// bridge's live movement pauses, holds, resumes and finishes.
 ///
 /// **What is asserted, and why not 20 ms.** Early in the reach the arm is slow and the
 /// coupling's own ramp (`slow_down_s`, 15 ms) stops it, plus the cycle the force is measured
@@ -273,7 +283,7 @@ fn a_patient_force_for_one_second_pauses_holds_and_resumes_to_the_end() {
     };
     let id = Uuid::new_v4();
     let (b, sim) = pair(push, None);
-    execute_live(&b, id);
+    execute_live(&b, id, Part::Reach);
     let outcome = outcome(&b, id, 60.0);
     let r = sim.stop();
     assert!(matches!(outcome, Event::Succeeded { .. }), "{outcome:?}");
@@ -316,7 +326,7 @@ fn an_unreachable_update_stops_with_the_executors_reason() {
         PushConfig::default(),
         Some(glass_script(id, 0.4 * reach_s(), far)),
     );
-    execute_live(&b, id);
+    execute_live(&b, id, Part::Reach);
     let outcome = outcome(&b, id, 60.0);
     let r = sim.stop();
     match outcome {
@@ -341,7 +351,7 @@ fn stale_and_foreign_datagrams_are_refused_and_change_nothing() {
     let (b, sim) = pair(PushConfig::default(), None);
     let to = b.updates_addr().unwrap();
     let tracker = UdpSocket::bind("127.0.0.1:0").unwrap();
-    execute_live(&b, id);
+    execute_live(&b, id, Part::Reach);
     wait_started(&b, id);
     let moved = scene.objects["glass"] + Vector3::new(0.0, 0.03, 0.0);
     let far = scene.objects["glass"] + Vector3::new(1.0, 0.0, 0.0);
