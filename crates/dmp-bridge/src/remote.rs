@@ -351,13 +351,10 @@ impl Remote {
     pub fn apply(&mut self, msg: ToLoop) {
         match msg {
             ToLoop::Execute { id, plan } => match &mut self.job {
-                Job::Running(r) if r.id != id => self.events.push(Event::Aborted {
-                    id,
-                    reason: AbortReason::Superseded,
-                    detail: Some(format!("execution {} is running", r.id)),
-                    progress: Progress::default(),
-                    trace: Trace::default(),
-                }),
+                Job::Running(r) if r.id != id => {
+                    let running = r.id;
+                    self.refuse_while_running(id, running);
+                }
                 Job::Running(_) => {}
                 Job::Pending(p) if p.id == id => {
                     p.source = Source::plan(plan);
@@ -366,13 +363,10 @@ impl Remote {
                 _ => self.queue(id, Source::plan(plan)),
             },
             ToLoop::ExecuteLive { id, live } => match &self.job {
-                Job::Running(r) if r.id != id => self.events.push(Event::Aborted {
-                    id,
-                    reason: AbortReason::Superseded,
-                    detail: Some(format!("execution {} is running", r.id)),
-                    progress: Progress::default(),
-                    trace: Trace::default(),
-                }),
+                Job::Running(r) if r.id != id => {
+                    let running = r.id;
+                    self.refuse_while_running(id, running);
+                }
                 Job::Running(_) => {}
                 _ => self.queue(id, Source::Live(live)),
             },
@@ -410,6 +404,17 @@ impl Remote {
                 }
             }
         }
+    }
+
+    /// Execution `id` arrived while `running` runs: it is reported superseded, untouched.
+    fn refuse_while_running(&mut self, id: Uuid, running: Uuid) {
+        self.events.push(Event::Aborted {
+            id,
+            reason: AbortReason::Superseded,
+            detail: Some(format!("execution {running} is running")),
+            progress: Progress::default(),
+            trace: Trace::default(),
+        });
     }
 
     /// `id` waits for command mode with `source`; a pending execution it replaces is

@@ -10,6 +10,7 @@
 
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
+use dmp_bridge::messages::Trace;
 use dmp_bridge::{AbortReason, BridgeLoop, Event, LiveRun, RemoteConfig, ToLoop};
 use dmp_core::activities::Scene;
 use dmp_core::kinematics::{forward, JointLimits};
@@ -58,6 +59,18 @@ fn grasp(glass: Vector3<f64>) -> Vector3<f64> {
         .pose
         .translation
         .vector
+}
+
+/// How close the measured hand came to `target` during the reach, m (it rests there at the
+/// reach's end; later subtasks go elsewhere).
+fn closest_during_reach(trace: &Trace, target: Vector3<f64>) -> f64 {
+    trace
+        .t
+        .iter()
+        .zip(&trace.measured)
+        .filter(|(t, _)| **t < 2.0 * reach_s())
+        .map(|(_, q)| (forward(q).translation.vector - target).norm())
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// A bridge taking object updates, and a simulator of the scene's arm pushed by `push` and
@@ -236,16 +249,8 @@ fn a_glass_moved_10_cm_at_40_percent_of_the_reach_is_reached_within_1_cm_within_
     let Event::Succeeded { trace, .. } = outcome else {
         panic!("{outcome:?}");
     };
-    // Where the measured hand came closest to the moved glass's grasp during the reach (it
-    // rests there at the reach's end; later subtasks go elsewhere).
     let target = grasp(moved);
-    let off = trace
-        .t
-        .iter()
-        .zip(&trace.measured)
-        .filter(|(t, _)| **t < 2.0 * reach_s())
-        .map(|(_, q)| (forward(q).translation.vector - target).norm())
-        .fold(f64::INFINITY, f64::min);
+    let off = closest_during_reach(&trace, target);
     assert!(off < 0.01, "the hand came {off} m from the moved grasp");
     let unmoved = (grasp(scene.objects["glass"]) - target).norm();
     assert!(unmoved > 0.05, "the move was {unmoved} m at the grasp");
@@ -382,13 +387,7 @@ fn stale_and_foreign_datagrams_are_refused_and_change_nothing() {
         panic!("{outcome:?}");
     };
     let target = grasp(moved);
-    let off = trace
-        .t
-        .iter()
-        .zip(&trace.measured)
-        .filter(|(t, _)| **t < 2.0 * reach_s())
-        .map(|(_, q)| (forward(q).translation.vector - target).norm())
-        .fold(f64::INFINITY, f64::min);
+    let off = closest_during_reach(&trace, target);
     assert!(
         off < 0.01,
         "the hand came {off} m from the validly moved grasp"
