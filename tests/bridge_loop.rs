@@ -91,21 +91,10 @@ fn execute(b: &BridgeLoop, plan: Arc<JointPlan>) -> Uuid {
     id
 }
 
-/// Waits for the first terminal event of `id` (or panics after `secs`).
+/// The end of execution `id` (or a panic after `secs`).
 fn outcome(b: &BridgeLoop, id: Uuid, secs: f64) -> Event {
-    let rx = b.events.as_ref().unwrap();
-    let deadline = Instant::now() + Duration::from_secs_f64(secs);
-    while Instant::now() < deadline {
-        if let Ok(e) = rx.recv_timeout(Duration::from_millis(50)) {
-            match &e {
-                Event::Succeeded { id: i, .. } | Event::Aborted { id: i, .. } if *i == id => {
-                    return e
-                }
-                _ => {}
-            }
-        }
-    }
-    panic!("no outcome for {id} within {secs} s");
+    b.wait_outcome(id, Duration::from_secs_f64(secs))
+        .unwrap_or_else(|| panic!("no outcome for {id} within {secs} s"))
 }
 
 /// No command executed in CMD crossed a limit (with the guard's margin) or a step bound, no

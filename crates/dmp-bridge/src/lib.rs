@@ -54,6 +54,7 @@ use std::sync::atomic::Ordering;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
+use uuid::Uuid;
 
 /// Control messages queued for the loop at most; more is a bug on the HTTP side.
 const CONTROL_QUEUE: usize = 64;
@@ -119,6 +120,27 @@ impl BridgeLoop {
     /// Where object updates are taken, if anywhere ([`RemoteConfig::updates_bind`]).
     pub fn updates_addr(&self) -> Option<SocketAddr> {
         self.updates_addr
+    }
+
+    /// Waits up to `timeout` for the end (succeeded or aborted) of execution `id`, passing over
+    /// every other event; `None` when it did not end in time or the events were taken. For a
+    /// caller that runs one execution at a time (commissioning a robot, tests); the service's
+    /// client reads the events itself.
+    pub fn wait_outcome(&self, id: Uuid, timeout: std::time::Duration) -> Option<Event> {
+        let rx = self.events.as_ref()?;
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.checked_duration_since(std::time::Instant::now())?;
+            match rx.recv_timeout(left) {
+                Ok(e @ (Event::Succeeded { id: i, .. } | Event::Aborted { id: i, .. }))
+                    if i == id =>
+                {
+                    return Some(e)
+                }
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
     }
 
     pub fn snapshot(&self) -> Snapshot {

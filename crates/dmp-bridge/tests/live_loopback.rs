@@ -142,21 +142,24 @@ fn glass_script(id: Uuid, at_s: f64, moved: Vector3<f64>) -> ObjectScript {
     }
 }
 
-/// Waits for the first terminal event of `id` (or panics after `secs`).
+/// `part` of drinking executed live, the simulator moving the glass to `to` at 40 % of the
+/// reach: the execution's end and what the simulator saw.
+fn glass_moved_at_40_percent_of_the_reach(to: Vector3<f64>, part: Part) -> (Event, SimReport) {
+    let _rt = serial();
+    let id = Uuid::new_v4();
+    let (b, sim) = pair(
+        PushConfig::default(),
+        Some(glass_script(id, 0.4 * reach_s(), to)),
+    );
+    execute_live(&b, id, part);
+    let end = outcome(&b, id, 60.0);
+    (end, sim.stop())
+}
+
+/// The end of execution `id` (or a panic after `secs`).
 fn outcome(b: &BridgeLoop, id: Uuid, secs: f64) -> Event {
-    let rx = b.events.as_ref().unwrap();
-    let deadline = Instant::now() + Duration::from_secs_f64(secs);
-    while Instant::now() < deadline {
-        if let Ok(e) = rx.recv_timeout(Duration::from_millis(50)) {
-            match &e {
-                Event::Succeeded { id: i, .. } | Event::Aborted { id: i, .. } if *i == id => {
-                    return e
-                }
-                _ => {}
-            }
-        }
-    }
-    panic!("no outcome for {id} within {secs} s");
+    b.wait_outcome(id, Duration::from_secs_f64(secs))
+        .unwrap_or_else(|| panic!("no outcome for {id} within {secs} s"))
 }
 
 fn wait_started(b: &BridgeLoop, id: Uuid) {
@@ -235,17 +238,9 @@ fn assert_within_limits(r: &SimReport) {
 
 #[test]
 fn a_glass_moved_10_cm_at_40_percent_of_the_reach_is_reached_within_1_cm_within_the_limits() {
-    let _rt = serial();
     let (_, scene) = drinking();
     let moved = scene.objects["glass"] + Vector3::new(0.0, 0.1, 0.0);
-    let id = Uuid::new_v4();
-    let (b, sim) = pair(
-        PushConfig::default(),
-        Some(glass_script(id, 0.4 * reach_s(), moved)),
-    );
-    execute_live(&b, id, Part::Whole);
-    let outcome = outcome(&b, id, 60.0);
-    let r = sim.stop();
+    let (outcome, r) = glass_moved_at_40_percent_of_the_reach(moved, Part::Whole);
     let Event::Succeeded { trace, .. } = outcome else {
         panic!("{outcome:?}");
     };
@@ -323,17 +318,9 @@ fn a_patient_force_for_one_second_pauses_holds_and_resumes_to_the_end() {
 
 #[test]
 fn an_unreachable_update_stops_with_the_executors_reason() {
-    let _rt = serial();
     let (_, scene) = drinking();
     let far = scene.objects["glass"] + Vector3::new(1.0, 0.0, 0.0);
-    let id = Uuid::new_v4();
-    let (b, sim) = pair(
-        PushConfig::default(),
-        Some(glass_script(id, 0.4 * reach_s(), far)),
-    );
-    execute_live(&b, id, Part::Reach);
-    let outcome = outcome(&b, id, 60.0);
-    let r = sim.stop();
+    let (outcome, r) = glass_moved_at_40_percent_of_the_reach(far, Part::Reach);
     match outcome {
         Event::Aborted { reason, detail, .. } => {
             assert_eq!(reason, AbortReason::Live("target_unreachable"));

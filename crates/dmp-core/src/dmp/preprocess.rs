@@ -237,15 +237,7 @@ pub fn align_trials(
                     source_sample(&trial.times, t0 + knots[j] + f * (knots[j + 1] - knots[j]))
                 })
                 .collect();
-            let columns = trial
-                .columns
-                .iter()
-                .map(|y| {
-                    at.iter()
-                        .map(|&(k, f)| y[k] + f * (y[k + 1] - y[k]))
-                        .collect()
-                })
-                .collect();
+            let columns = columns_at(&trial.columns, &at);
             Trajectory {
                 names: trial.names.clone(),
                 times: times.clone(),
@@ -418,6 +410,19 @@ pub fn speed_time_map(
     Some(map)
 }
 
+/// Every column read at the places `at` (a sample and the fraction of the way to the next, as
+/// [`source_sample`] gives them), by linear interpolation.
+fn columns_at(columns: &[Vec<f64>], at: &[(usize, f64)]) -> Vec<Vec<f64>> {
+    columns
+        .iter()
+        .map(|y| {
+            at.iter()
+                .map(|&(k, f)| y[k] + f * (y[k + 1] - y[k]))
+                .collect()
+        })
+        .collect()
+}
+
 /// `traj` shown at the times of `source` (s from its first sample, one per sample, as
 /// [`speed_time_map`] gives them), by linear interpolation: the same times, every column
 /// taken where the map says.
@@ -427,15 +432,7 @@ pub fn retimed(traj: &Trajectory, source: &[f64]) -> Trajectory {
         .iter()
         .map(|&s| source_sample(&traj.times, t0 + s))
         .collect();
-    let columns = traj
-        .columns
-        .iter()
-        .map(|y| {
-            at.iter()
-                .map(|&(k, f)| y[k] + f * (y[k + 1] - y[k]))
-                .collect()
-        })
-        .collect();
+    let columns = columns_at(&traj.columns, &at);
     Trajectory {
         names: traj.names.clone(),
         times: traj.times.clone(),

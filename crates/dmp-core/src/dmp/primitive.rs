@@ -203,22 +203,8 @@ impl Primitive {
     /// on the same grid (a planner keeps one memo per primitive it plans from).
     pub fn rollout_in(&self, spec: &RolloutSpec, memo: &RolloutMemo) -> Result<Rollout, DmpError> {
         let n = self.dims.len();
-        let check = |what: &str, v: &Option<Vec<f64>>| -> Result<(), DmpError> {
-            if let Some(v) = v {
-                if v.len() != n {
-                    return Err(DmpError::Inconsistent(format!(
-                        "{what} has {} values, the primitive has {n} dimensions",
-                        v.len()
-                    )));
-                }
-                if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                    return Err(DmpError::InvalidParameter(format!(
-                        "{what} value {} is not a finite number",
-                        i + 1
-                    )));
-                }
-            }
-            Ok(())
+        let check = |what: &str, v: &Option<Vec<f64>>| {
+            v.as_deref().map_or(Ok(()), |v| check_vector(what, v, n))
         };
         check("start", &spec.start)?;
         check("goal", &spec.goal)?;
@@ -429,6 +415,24 @@ impl Primitive {
         }
         Ok((out, progress))
     }
+}
+
+/// A vector given for a primitive of `n` dimensions (a start, a goal, a velocity, a target):
+/// `n` finite numbers, or the error that says which is wrong.
+pub(crate) fn check_vector(what: &str, v: &[f64], n: usize) -> Result<(), DmpError> {
+    if v.len() != n {
+        return Err(DmpError::Inconsistent(format!(
+            "{what} has {} values, the primitive has {n} dimensions",
+            v.len()
+        )));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(DmpError::InvalidParameter(format!(
+            "{what} value {} is not a finite number",
+            i + 1
+        )));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

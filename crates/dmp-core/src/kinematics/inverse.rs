@@ -297,17 +297,12 @@ pub fn inverse_detailed(
     limits: &JointLimits,
     cfg: &IkConfig,
 ) -> Result<IkSolution, IkError> {
-    validate(target, seed, posture, limits, cfg)?;
-    // An orientation within tolerance moves the wrist centre by at most
-    // FLANGE_M * tolerance, so widen the pre-check by that much as well.
-    let slack = cfg.position_tolerance_m + FLANGE_M * cfg.orientation_tolerance_rad;
-    check_reach(target, limits, cfg.limit_margin_rad, slack)?;
-
-    let margin = cfg.limit_margin_rad;
-    let lo: [f64; JOINTS] = std::array::from_fn(|i| limits.lower(i, margin));
-    let hi: [f64; JOINTS] = std::array::from_fn(|i| limits.upper(i, margin));
-    let posture = VectorQ::from(*posture);
-    let seed = VectorQ::from(limits.clamp_position(seed, margin));
+    let Prepared {
+        seed,
+        posture,
+        lo,
+        hi,
+    } = prepare(target, seed, posture, limits, cfg)?;
 
     let mut best: Option<Attempt> = None;
     let mut iterations = 0;
@@ -335,10 +330,37 @@ pub fn inverse_detailed(
             best = Some(result);
         }
     }
-    let best = best.expect("at least one attempt is made");
-    Err(IkError::Unreachable {
-        position_error_m: best.best_errors.0,
-        orientation_error_rad: best.best_errors.1,
+    Err(best.expect("at least one attempt is made").unreachable())
+}
+
+/// A request checked and ready to iterate: the seed clamped into the margin-reduced limits,
+/// those limits and the posture.
+struct Prepared {
+    seed: VectorQ,
+    posture: VectorQ,
+    lo: [f64; JOINTS],
+    hi: [f64; JOINTS],
+}
+
+/// Checks a request's numbers and the cheap reach test of [`check_reach`], widened by what an
+/// orientation within tolerance moves the wrist centre (at most `FLANGE_M * tolerance`), and
+/// prepares it: what [`inverse_detailed`] and [`IkRun::start`] both begin with.
+fn prepare(
+    target: &Isometry3<f64>,
+    seed: &[f64; JOINTS],
+    posture: &[f64; JOINTS],
+    limits: &JointLimits,
+    cfg: &IkConfig,
+) -> Result<Prepared, IkError> {
+    validate(target, seed, posture, limits, cfg)?;
+    let slack = cfg.position_tolerance_m + FLANGE_M * cfg.orientation_tolerance_rad;
+    check_reach(target, limits, cfg.limit_margin_rad, slack)?;
+    let margin = cfg.limit_margin_rad;
+    Ok(Prepared {
+        seed: VectorQ::from(limits.clamp_position(seed, margin)),
+        posture: VectorQ::from(*posture),
+        lo: std::array::from_fn(|i| limits.lower(i, margin)),
+        hi: std::array::from_fn(|i| limits.upper(i, margin)),
     })
 }
 
@@ -353,6 +375,16 @@ struct Attempt {
     best_score: f64,
     /// (position, orientation) error of the best iterate.
     best_errors: (f64, f64),
+}
+
+impl Attempt {
+    /// The refusal of an attempt that never met the tolerance: its best iterate's errors.
+    fn unreachable(&self) -> IkError {
+        IkError::Unreachable {
+            position_error_m: self.best_errors.0,
+            orientation_error_rad: self.best_errors.1,
+        }
+    }
 }
 
 /// Iterations without a 1 % improvement after which an attempt that has
@@ -505,15 +537,9 @@ impl IkRun {
         limits: &JointLimits,
         cfg: &IkConfig,
     ) -> Result<Self, IkError> {
-        validate(target, seed, posture, limits, cfg)?;
-        let slack = cfg.position_tolerance_m + FLANGE_M * cfg.orientation_tolerance_rad;
-        check_reach(target, limits, cfg.limit_margin_rad, slack)?;
-        let margin = cfg.limit_margin_rad;
-        let lo: [f64; JOINTS] = std::array::from_fn(|i| limits.lower(i, margin));
-        let hi: [f64; JOINTS] = std::array::from_fn(|i| limits.upper(i, margin));
-        let seed = VectorQ::from(limits.clamp_position(seed, margin));
+        let p = prepare(target, seed, posture, limits, cfg)?;
         Ok(Self {
-            descent: Descent::new(*target, seed, VectorQ::from(*posture), lo, hi, *cfg),
+            descent: Descent::new(*target, p.seed, p.posture, p.lo, p.hi, *cfg),
         })
     }
 
@@ -525,10 +551,7 @@ impl IkRun {
         let out = &self.descent.out;
         match out.solution {
             Some(sol) => IkProgress::Solved(sol),
-            None => IkProgress::Failed(IkError::Unreachable {
-                position_error_m: out.best_errors.0,
-                orientation_error_rad: out.best_errors.1,
-            }),
+            None => IkProgress::Failed(out.unreachable()),
         }
     }
 

@@ -152,32 +152,31 @@ fn bump(
             .sum::<f64>()
             .sqrt()
     };
-    let step = |k: usize, j: usize| 0.5 * (speed(k) + speed(j)) * plan.dt;
-    let wanted = PATH_PER_PUSH * by.norm();
-    // Each side's outer end: its reach, then further while its path is short and room is left.
-    let (mut k0, mut left_len) = (centre, 0.0);
-    while k0 > room.0 && (centre - k0 < reach.0.max(1) || left_len < wanted) {
-        left_len += step(k0 - 1, k0);
-        k0 -= 1;
-    }
-    let (mut k1, mut right_len) = (centre, 0.0);
-    while k1 < room.1.min(n - 1) && (k1 - centre < reach.1.max(1) || right_len < wanted) {
-        right_len += step(k1, k1 + 1);
-        k1 += 1;
-    }
-    let speeds: Vec<f64> = (k0..=k1).map(speed).collect();
-    // Arc length from the peak, signed: negative before it.
+    let (lo, hi) = (room.0, room.1.min(n - 1));
+    let speeds: Vec<f64> = (lo..=hi).map(speed).collect();
+    // Arc length from the peak over the room (trapezoid rule), signed: negative before it.
+    let c = centre - lo;
     let mut arc = vec![0.0; speeds.len()];
-    let c = centre - k0;
     for j in (0..c).rev() {
         arc[j] = arc[j + 1] - 0.5 * (speeds[j] + speeds[j + 1]) * plan.dt;
     }
     for j in c + 1..speeds.len() {
         arc[j] = arc[j - 1] + 0.5 * (speeds[j - 1] + speeds[j]) * plan.dt;
     }
+    // Each side's outer end: its reach, then further while its path is short and room is left.
+    let wanted = PATH_PER_PUSH * by.norm();
+    let mut k0 = centre.saturating_sub(reach.0.max(1)).max(lo);
+    while k0 > lo && -arc[k0 - lo] < wanted {
+        k0 -= 1;
+    }
+    let mut k1 = (centre + reach.1.max(1)).min(hi);
+    while k1 < hi && arc[k1 - lo] < wanted {
+        k1 += 1;
+    }
+    let (left_len, right_len) = (-arc[k0 - lo], arc[k1 - lo]);
     let pi = std::f64::consts::PI;
     for k in k0..=k1 {
-        let j = k - k0;
+        let j = k - lo;
         let (len, samples) = if k < centre {
             (left_len, centre - k0)
         } else {

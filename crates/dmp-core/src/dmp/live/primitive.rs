@@ -2,7 +2,7 @@
 //! [module](super) for the state, the goal filter and the rate).
 
 use super::{check_dt, check_rate, GoalFilter};
-use crate::dmp::primitive::{Primitive, TimeGrid};
+use crate::dmp::primitive::{check_vector, Primitive, TimeGrid};
 use crate::dmp::DmpError;
 
 /// Where a live movement starts and where it goes; what is left out takes the
@@ -39,22 +39,6 @@ pub struct LivePrimitive {
     goal: Vec<f64>,
     target: Vec<f64>,
     velocity: Vec<f64>,
-}
-
-fn check_vector(what: &str, v: &[f64], n: usize) -> Result<(), DmpError> {
-    if v.len() != n {
-        return Err(DmpError::Inconsistent(format!(
-            "{what} has {} values, the primitive has {n} dimensions",
-            v.len()
-        )));
-    }
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(DmpError::InvalidParameter(format!(
-            "{what} value {} is not a finite number",
-            i + 1
-        )));
-    }
-    Ok(())
 }
 
 impl LivePrimitive {
