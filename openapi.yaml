@@ -725,8 +725,15 @@ paths:
         Role: clinician or bridge. With `robot` (StartExecution), the plan is checked by
         planning it once, then queued for that robot: 201 with a RobotExecution in state
         `queued`; the robot's bridge picks it up on its next poll, plans from the arm's
-        measured pose and streams it in command mode. Without `robot` (NewExecution), a
-        finished execution's outcome is recorded (201, Execution).
+        measured pose and streams it in command mode. With `"mode": "live"` the bridge
+        instead receives the learned activity (`GET /v1/robots/{robot}/executions/{id}/live`)
+        and integrates it at the robot's cycle: objects may be moved while it runs (`POST
+        .../executions/{id}/objects`, or the object-update datagram signed with the
+        `update_key` of the 201, which only this answer carries), and the patient slows or
+        holds it (the task's `coupling` learning settings). A live execution takes no `goal`,
+        `goals` or `duration` (422 live_unavailable), and needs an activity learned in
+        Cartesian space (422 live_unavailable). Without `robot` (NewExecution), a finished
+        execution's outcome is recorded (201, Execution).
       operationId: recordExecution
       requestBody:
         required: true
@@ -821,6 +828,37 @@ paths:
       responses:
         "200":
           description: The execution after the request.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/RobotExecution" }
+        default: { $ref: "#/components/responses/Problem" }
+  /v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/objects:
+    parameters:
+      - $ref: "#/components/parameters/PatientId"
+      - $ref: "#/components/parameters/Task"
+      - $ref: "#/components/parameters/ExecutionId"
+    post:
+      tags: [robots]
+      summary: Where objects of a live execution stand now
+      description: |
+        Role: clinician or bridge (the clinician's app, or a perception process with a key of
+        the clinic). The update is stored with its sequence number (the given one, which must
+        be newer than every earlier update's of this execution, else 409 as stale; or
+        microseconds since the Unix epoch) and the robot's bridge hands it to the running
+        movement on its next poll: each subtask whose goal follows the object re-targets
+        smoothly, finished subtasks are not replayed, and a target the arm cannot reach stops
+        the execution (`target_unreachable`). 409 for a streamed execution, or one that has
+        ended; 422 invalid_objects for a name that is not one of the activity's objects or a
+        position that is not 3 finite numbers within 3 m of the base.
+      operationId: moveObjects
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: { $ref: "#/components/schemas/ObjectsUpdate" }
+      responses:
+        "200":
+          description: The execution with its objects as updated.
           content:
             application/json:
               schema: { $ref: "#/components/schemas/RobotExecution" }
@@ -968,6 +1006,27 @@ paths:
           content:
             application/json:
               schema: { $ref: "#/components/schemas/RobotExecution" }
+        default: { $ref: "#/components/responses/Problem" }
+  /v1/robots/{robot}/executions/{execution_id}/live:
+    parameters:
+      - $ref: "#/components/parameters/Robot"
+      - $ref: "#/components/parameters/ExecutionId"
+    get:
+      tags: [robots]
+      summary: What the bridge runs for a live execution
+      description: |
+        Role: bridge. The task's learned activity in the form the bridge executes (versioned),
+        the patient's coupling constants for the task, where the objects stand now (the start
+        request's positions with every update since, and the newest update's sequence), and
+        the execution's object-update secret. 409 for a streamed execution or one that has
+        ended; 422 live_unavailable when the task cannot run live.
+      operationId: liveStart
+      responses:
+        "200":
+          description: The live start.
+          content:
+            application/json:
+              schema: { $ref: "#/components/schemas/LiveStart" }
         default: { $ref: "#/components/responses/Problem" }
   /v1/robots/{robot}/recordings/{recording_id}:
     parameters:
@@ -1119,6 +1178,7 @@ components:
         unknown_execution, unknown_recording, unknown_robot, unknown_activity, invalid_objects,
         invalid_activity, invalid_grid, not_an_activity, object_unreachable, path_unreachable,
         unknown_learn_job, figure_unavailable, invalid_trace, fit_above_threshold, over_cost_limit,
+        live_unavailable,
         no_route, method_not_allowed, not_acceptable, conflict, body_too_large,
         unsupported_media_type, unavailable, internal.
       content:
@@ -1329,6 +1389,7 @@ components:
           default: [joint, cartesian]
         samples: { type: [integer, "null"], minimum: 10, maximum: 10000, description: "Samples per averaged subtask; at most as many as the longest trial has, and over all subtasks at most the role's learn_samples (422 over_cost_limit). Absent: the longest trial's, scaled down to learn_samples." }
         keep_poor_fit: { type: boolean, default: false, description: "Store the primitive even where a dimension misses max_nde by more than a negligible error; otherwise such a learn is refused, 422 fit_above_threshold, with every such dimension's figures." }
+        coupling: { $ref: "#/components/schemas/CouplingSettings" }
     Trial:
       type: object
       additionalProperties: false
@@ -1681,6 +1742,15 @@ components:
       required: [robot]
       properties:
         robot: { type: string, pattern: "^[a-z0-9_-]{1,64}$" }
+        mode: { type: string, enum: [streamed, live], default: streamed, description: "streamed: the bridge streams a plan of the service; live: the bridge integrates the learned activity itself, following moved objects and the patient." }
+        objects:
+          type: [object, "null"]
+          description: Where the activity's objects stand now, name to x, y, z (m, robot base frame).
+          additionalProperties:
+            type: array
+            minItems: 3
+            maxItems: 3
+            items: { type: number }
         start:
           type: [array, "null"]
           description: 7 joints (rad). The bridge plans from the measured pose; a start that is not the measured pose is re-planned from it or refused (bridge configuration).
@@ -1756,11 +1826,68 @@ components:
         tracking_error_max: { type: [number, "null"], description: Largest so far, same unit. }
         missed_cycles: { type: integer, format: int64, minimum: 0, maximum: 9223372036854775807, description: Measurements that never reached the bridge during the execution. }
         krc_missed_answers: { type: integer, format: int64, minimum: 0, maximum: 9223372036854775807, description: Answers the KRC reports missing (its missCounter) during the execution. }
-        reason: { type: [string, "null"], description: "Why it ended early: command_mode_lost, power_off, quality_below_threshold, measurements_missing, implausible_measurement, controller_restarted, safety_limit, start_mismatch, not_settled, cancelled, superseded, plan_failed." }
+        reason: { type: [string, "null"], description: "Why it ended early: command_mode_lost, power_off, quality_below_threshold, measurements_missing, implausible_measurement, controller_restarted, safety_limit, start_mismatch, not_settled, cancelled, superseded, plan_failed; a live execution also target_unreachable, goal_unreachable, joint_limit, tracking_lost, held_too_long, invalid_input, live_failed." }
         detail: { type: [string, "null"] }
         demonstration_id: { type: [string, "null"] }
         created_at: { type: string }
         updated_at: { type: string }
+        objects:
+          type: object
+          description: A live execution's objects as updated while it runs (absent before the first update).
+          additionalProperties: { $ref: "#/components/schemas/ObjectAt" }
+        update_key: { type: string, pattern: "^[0-9a-f]{64}$", description: "A live execution's object-update secret (HMAC-SHA256 key of the datagram); only in the 201 that queued it." }
+        events: { type: array, items: { type: object }, description: "A live execution's events as its trace records them (see ExecutionTrace); in GET .../executions/{id} once the bridge reported its end." }
+        updates: { type: object, description: "A live execution's object-update datagrams, accepted and refused (see ExecutionTrace)." }
+    ObjectAt:
+      type: object
+      additionalProperties: false
+      required: [position, sequence]
+      properties:
+        position: { type: array, minItems: 3, maxItems: 3, items: { type: number }, description: "x, y, z, m, robot base frame." }
+        sequence: { type: integer, format: int64, minimum: 0 }
+    ObjectsUpdate:
+      type: object
+      additionalProperties: false
+      required: [objects]
+      properties:
+        objects:
+          type: object
+          minProperties: 1
+          maxProperties: 8
+          description: Object name (one of the activity's) to x, y, z (m, robot base frame).
+          additionalProperties:
+            type: array
+            minItems: 3
+            maxItems: 3
+            items: { type: number }
+        sequence: { type: [integer, "null"], format: int64, minimum: 0, description: "Newer than every earlier update's of the execution (microseconds since the Unix epoch of the measurement, say); absent: the service's clock in microseconds." }
+    LiveStart:
+      type: object
+      additionalProperties: false
+      required: [program, coupling, objects, objects_sequence, update_key]
+      properties:
+        program: { type: object, description: "The learned activity as the bridge executes it: version (1), per subtask its name, duration and Cartesian primitive, the binding to the objects, the joint limits." }
+        coupling: { $ref: "#/components/schemas/CouplingSettings" }
+        objects:
+          type: object
+          additionalProperties: { type: array, minItems: 3, maxItems: 3, items: { type: number } }
+        objects_sequence: { type: integer, format: int64, minimum: 0 }
+        update_key: { type: string, pattern: "^[0-9a-f]{64}$" }
+    CouplingSettings:
+      type: object
+      additionalProperties: false
+      description: "How a live execution slows and holds with the patient: r = 1 / (1 + alpha_error max(0, e - error_threshold_m)^2 + alpha_force max(0, F - force_threshold_n)^2), e the tracking error, F the flange force against the movement; a hold at hold_error_m or hold_force_n."
+      properties:
+        error_threshold_m: { type: number, minimum: 0, default: 0.01 }
+        alpha_error: { type: number, minimum: 0, default: 10000 }
+        force_threshold_n: { type: number, minimum: 0, default: 5 }
+        alpha_force: { type: number, minimum: 0, default: 0.04 }
+        hold_error_m: { type: number, exclusiveMinimum: 0, default: 0.03 }
+        hold_force_n: { type: number, exclusiveMinimum: 0, default: 15 }
+        max_hold_s: { type: number, exclusiveMinimum: 0, default: 5 }
+        resume_after_s: { type: number, minimum: 0, default: 0.1 }
+        slow_down_s: { type: number, exclusiveMinimum: 0, default: 0.015 }
+        speed_up_s: { type: number, exclusiveMinimum: 0, default: 0.2 }
     StartRecording:
       type: object
       additionalProperties: false
@@ -1823,6 +1950,27 @@ components:
         t: { type: array, minItems: 2, maxItems: 60000, items: { type: number }, description: "Seconds from the start, strictly increasing." }
         commanded: { type: array, items: { type: array, minItems: 7, maxItems: 7, items: { type: number } } }
         measured: { type: array, items: { type: array, minItems: 7, maxItems: 7, items: { type: number } } }
+        events:
+          type: array
+          maxItems: 2000
+          description: "A live execution's events in order: t (s from the start), event, and the event's fields (goal_changed: subtask, object, target; paused: after_s; resumed: held_s; stopped: code, reason; ...)."
+          items:
+            type: object
+            required: [t, event]
+            properties:
+              t: { type: number, minimum: 0 }
+              event: { type: string, enum: [subtask_started, goal_changed, hold_requested, paused, resumed, subtask_finished, stopped, finished] }
+        updates:
+          type: object
+          additionalProperties: false
+          description: A live execution's object-update datagrams, accepted and refused by why.
+          required: [accepted, foreign, stale, other_execution, malformed]
+          properties:
+            accepted: { type: integer, minimum: 0 }
+            foreign: { type: integer, minimum: 0 }
+            stale: { type: integer, minimum: 0 }
+            other_execution: { type: integer, minimum: 0 }
+            malformed: { type: integer, minimum: 0 }
     RecordingReport:
       type: object
       additionalProperties: false

@@ -7,6 +7,12 @@
 //! executions, which the bridge streams one after another. Answer latency is measured in
 //! the loop from the return of `recv_from` to the return of `send_to`; missed cycles are
 //! the simulated KRC's count of measurements not answered before its next cycle.
+//!
+//! With `--live` the work is live executions of drinking (learned from three generated
+//! trials) instead of streamed reaches: the bridge integrates the activity in its loop, so the
+//! answer latency is then the live integrator's per-cycle compute plus the loop's own work;
+//! with `--updates-hz` a tracker on loopback sends signed object-update datagrams for the
+//! glass at that rate to the bridge's update socket while each execution runs.
 
 use crate::bridge::client::ServiceLink;
 use crate::bridge::config::RemoteConfig;
@@ -47,6 +53,12 @@ pub struct BenchArgs {
     /// sends on time as a real controller does (with `--fifo-priority` only).
     #[arg(long, default_value_t = 0)]
     pub sim_spin_us: u32,
+    /// Run live executions of drinking instead of streamed reaches.
+    #[arg(long)]
+    pub live: bool,
+    /// With `--live`: object updates of the glass per second during each execution (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub updates_hz: f64,
 }
 
 const ADMIN: &str = "bench-admin-key-0123456789abcdefghijklmnop";
@@ -116,9 +128,25 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
     )
     .await?;
     let patient = patient["id"].as_str().context("patient id")?.to_string();
-    let demo = human_guided_reach(HOME, REACH, 1.5, 0.3, 2e-4, 0.004);
-    let upload = json!({ "trials": [{ "t": demo.times, "joints": demo.joints }] });
-    let task = format!("/v1/patients/{patient}/tasks/reach");
+    let scene = crate::activities::Scene::default();
+    let glass = scene.objects["glass"];
+    let (upload, task, home) = if args.live {
+        let trials = crate::activities::generate_demonstration(
+            &crate::activities::builtin("drinking").context("drinking")?,
+            &scene,
+            3,
+            1,
+            &crate::activities::SyntheticConfig::default(),
+        )?;
+        let mut upload = crate::cli::adl::upload_json(&trials);
+        upload["boundaries"] = json!(trials.iter().map(|t| &t.boundaries).collect::<Vec<_>>());
+        let task = format!("/v1/patients/{patient}/tasks/drinking");
+        (upload, task, scene.rest_joints)
+    } else {
+        let demo = human_guided_reach(HOME, REACH, 1.5, 0.3, 2e-4, 0.004);
+        let upload = json!({ "trials": [{ "t": demo.times, "joints": demo.joints }] });
+        (upload, format!("/v1/patients/{patient}/tasks/reach"), HOME)
+    };
     call(
         &http,
         http.post(u(&format!("{task}/demonstrations")))
@@ -144,6 +172,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         RemoteConfig {
             bind: "127.0.0.1:0".parse()?,
             realtime: bridge_rt,
+            updates_bind: Some("127.0.0.1:0".parse()?),
             ..RemoteConfig::default()
         },
         Some(ServiceLink {
@@ -157,7 +186,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let sim = KrcSim::spawn(SimConfig {
         remote: bridge.local_addr(),
         cycle_s,
-        initial_joints: HOME,
+        initial_joints: home,
         start_after_cycles: Some((0.5 / cycle_s) as u64),
         realtime: sim_rt,
         ..SimConfig::default()
@@ -167,14 +196,23 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let running = Arc::new(AtomicBool::new(true));
     let plans = Arc::new(AtomicU64::new(0));
     let executions = Arc::new(AtomicU64::new(0));
+    let succeeded = Arc::new(AtomicU64::new(0));
     let mut load = Vec::new();
+    let live = args.live;
+    let updates = Arc::new(AtomicU64::new(0));
     for i in 0..args.http_clients {
         let (http, running, plans) = (http.clone(), running.clone(), plans.clone());
         let (url, key) = (u(&format!("{task}/plan")), clinician.clone());
         load.push(tokio::spawn(async move {
             while running.load(Ordering::Relaxed) {
-                let goal: Vec<f64> = REACH.iter().map(|v| v + 0.01 * (i as f64)).collect();
-                let req = http.post(&url).json(&json!({ "goal": goal, "dt": 0.004 }));
+                let body = if live {
+                    let at = [glass.x, glass.y + 0.01 * (i as f64), glass.z];
+                    json!({ "objects": { "glass": at }, "dt": 0.004 })
+                } else {
+                    let goal: Vec<f64> = REACH.iter().map(|v| v + 0.01 * (i as f64)).collect();
+                    json!({ "goal": goal, "dt": 0.004 })
+                };
+                let req = http.post(&url).json(&body);
                 if call(&http, req, &key).await.is_ok() {
                     plans.fetch_add(1, Ordering::Relaxed);
                 }
@@ -183,19 +221,35 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
     }
     {
         let (http, running, executions) = (http.clone(), running.clone(), executions.clone());
+        let succeeded = succeeded.clone();
         let (base_task, key) = (u(&task), clinician.clone());
+        let tracker = Tracker {
+            to: bridge
+                .rt_loop
+                .updates_addr()
+                .context("the bridge's update socket")?,
+            hz: args.updates_hz,
+            glass: [glass.x, glass.y, glass.z],
+            sent: updates.clone(),
+        };
         load.push(tokio::spawn(async move {
             let mut to_reach = true;
             while running.load(Ordering::Relaxed) {
                 let goal = if to_reach { REACH } else { HOME };
                 to_reach = !to_reach;
-                let req = http
-                    .post(format!("{base_task}/executions"))
-                    .json(&json!({ "robot": ROBOT, "goal": goal, "duration": 2.0 }));
+                let body = if live {
+                    json!({ "robot": ROBOT, "mode": "live", "objects": { "glass": tracker.glass } })
+                } else {
+                    json!({ "robot": ROBOT, "goal": goal, "duration": 2.0 })
+                };
+                let req = http.post(format!("{base_task}/executions")).json(&body);
                 let Ok(e) = call(&http, req, &key).await else {
                     tokio::time::sleep(Duration::from_millis(200)).await;
                     continue;
                 };
+                let tracking = e["update_key"]
+                    .as_str()
+                    .and_then(|k| tracker.spawn(e["id"].as_str()?, k));
                 let path = format!("{base_task}/executions/{}", e["id"].as_str().unwrap_or(""));
                 loop {
                     tokio::time::sleep(Duration::from_millis(100)).await;
@@ -205,11 +259,19 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
                     let s = v["state"].as_str().unwrap_or("");
                     if !["queued", "running"].contains(&s) {
                         executions.fetch_add(1, Ordering::Relaxed);
+                        if s == "succeeded" {
+                            succeeded.fetch_add(1, Ordering::Relaxed);
+                        } else {
+                            eprintln!("  an execution ended {s}: {} {}", v["reason"], v["detail"]);
+                        }
                         break;
                     }
                     if !running.load(Ordering::Relaxed) {
                         break;
                     }
+                }
+                if let Some(t) = tracking {
+                    t.abort();
                 }
             }
         }));
@@ -265,6 +327,13 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         "  answer latency: p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us",
         l.p50_us, l.p99_us, l.p999_us, l.max_us
     );
+    if args.live {
+        let step = stats.live_step.summary();
+        println!(
+            "  live executor per cycle (its step, part of the answer): {} cycles, p50 {:.1} us, p99 {:.1} us, p99.9 {:.1} us, max {:.0} us",
+            step.count, step.p50_us, step.p99_us, step.p999_us, step.max_us
+        );
+    }
     let timing = report.timing;
     let rt = timing.round_trip;
     println!(
@@ -303,9 +372,55 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
         report.interpolation_errors()
     );
     println!(
-        "  HTTP load: {} plans, {} executions streamed",
+        "  HTTP load: {} plans, {} executions ({} succeeded) {} ({}), {} object-update datagrams sent",
         plans.load(Ordering::Relaxed),
-        executions.load(Ordering::Relaxed)
+        executions.load(Ordering::Relaxed),
+        succeeded.load(Ordering::Relaxed),
+        if args.live { "run live" } else { "streamed" },
+        if args.live { "drinking" } else { "reach and back" },
+        updates.load(Ordering::Relaxed)
     );
     Ok(())
+}
+
+/// A tracker on the robot's network: while an execution runs, the glass's position (a 4 mm
+/// wobble about where it stands) as signed update datagrams, `hz` a second.
+#[derive(Clone)]
+struct Tracker {
+    to: std::net::SocketAddr,
+    hz: f64,
+    glass: [f64; 3],
+    sent: Arc<AtomicU64>,
+}
+
+impl Tracker {
+    /// Starts sending for execution `id` with its secret `key` (hex); `None` at 0 Hz or for
+    /// an id or key that does not read.
+    fn spawn(&self, id: &str, key: &str) -> Option<tokio::task::JoinHandle<()>> {
+        use crate::wire::object_update::{ObjectUpdate, UpdateKey};
+        if self.hz.is_nan() || self.hz <= 0.0 {
+            return None;
+        }
+        let id = uuid::Uuid::parse_str(id).ok()?;
+        let key = UpdateKey::from_hex(key).ok()?;
+        let me = self.clone();
+        Some(tokio::spawn(async move {
+            let Ok(socket) = tokio::net::UdpSocket::bind("127.0.0.1:0").await else {
+                return;
+            };
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / me.hz));
+            for k in 1u64.. {
+                tick.tick().await;
+                let wobble = 0.004 * (k as f64 * 0.05).sin();
+                let [x, y, z] = me.glass;
+                let Ok(u) = ObjectUpdate::new(*id.as_bytes(), k, "glass", [x, y + wobble, z])
+                else {
+                    return;
+                };
+                if socket.send_to(&u.encode(&key), me.to).await.is_ok() {
+                    me.sent.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }))
+    }
 }

@@ -135,6 +135,18 @@ mod with_postgres {
                 JobKind::Execution => Vec::new(),
                 JobKind::Recording => vec![1.25, 2.5],
             },
+            objects: match kind {
+                JobKind::Execution => [(
+                    "glass".to_string(),
+                    dmp_planner::storage::robot_jobs::ObjectAt {
+                        position: [0.5, 0.1, -0.24],
+                        sequence: 1_797_000_000_000_000,
+                    },
+                )]
+                .into_iter()
+                .collect(),
+                JobKind::Recording => Default::default(),
+            },
         }
     }
 

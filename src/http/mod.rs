@@ -236,6 +236,12 @@ pub fn routes() -> Vec<Route> {
         ),
         r(
             Method::POST,
+            "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/objects",
+            Planning,
+            post(robots::post_objects),
+        ),
+        r(
+            Method::POST,
             "/v1/patients/{patient_id}/tasks/{task}/recordings",
             Clinician,
             post(robots::post_recording),
@@ -269,6 +275,12 @@ pub fn routes() -> Vec<Route> {
             "/v1/robots/{robot}/executions/{execution_id}",
             Bridge,
             put(robots::report_execution),
+        ),
+        r(
+            Method::GET,
+            "/v1/robots/{robot}/executions/{execution_id}/live",
+            Bridge,
+            get(robots::live_start),
         ),
         r(
             Method::PUT,

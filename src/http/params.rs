@@ -193,6 +193,8 @@ impl UploadQuery {
             },
             samples: self.samples.or(d.samples),
             keep_poor_fit: self.keep_poor_fit.unwrap_or(d.keep_poor_fit),
+            // The coupling constants are a JSON body's (`options.coupling`, or a relearn).
+            coupling: d.coupling,
         };
         let boundaries = self
             .boundaries

@@ -137,6 +137,11 @@ pub struct ServeArgs {
     /// A file holding an admin key to accept.
     #[arg(long, env = "DMP_ADMIN_KEY_FILE", conflicts_with = "admin_key")]
     pub admin_key_file: Option<PathBuf>,
+    /// The file of the key live executions' object-update secrets are derived from (64 hex
+    /// digits). Created with a random key when missing (default `<data-dir>/update-key`);
+    /// replicas of one deployment must be given the same file.
+    #[arg(long, env = "DMP_UPDATE_KEY_FILE")]
+    pub update_key_file: Option<PathBuf>,
     /// Log as JSON lines instead of text.
     #[arg(long, env = "DMP_LOG_JSON")]
     pub log_json: bool,
@@ -165,7 +170,51 @@ impl ServeArgs {
                     .unwrap_or(2)
             }),
             shutdown_timeout: std::time::Duration::from_secs_f64(self.shutdown_timeout_s),
+            update_master_key: self.update_master_key()?,
         })
+    }
+
+    /// The update master key from `--update-key-file` (or `<data-dir>/update-key`), written
+    /// there with a random key, readable by the owner only, when the file does not exist.
+    fn update_master_key(&self) -> anyhow::Result<crate::service::UpdateMasterKey> {
+        let path = self
+            .update_key_file
+            .clone()
+            .unwrap_or_else(|| self.data_dir.join("update-key"));
+        load_or_create_key(&path)
+    }
+}
+
+/// The key in `path`, or a new random one stored there.
+pub fn load_or_create_key(
+    path: &std::path::Path,
+) -> anyhow::Result<crate::service::UpdateMasterKey> {
+    use crate::service::UpdateMasterKey;
+    use dmp_wire::object_update::UpdateKey;
+    match std::fs::read_to_string(path) {
+        Ok(text) => {
+            let key = UpdateKey::from_hex(&text)
+                .with_context(|| format!("the update key file {} holds no key", path.display()))?;
+            Ok(UpdateMasterKey(key.0))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let key = UpdateMasterKey::random();
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            let mut options = std::fs::OpenOptions::new();
+            options.write(true).create_new(true);
+            #[cfg(unix)]
+            std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o600);
+            let mut file = options
+                .open(path)
+                .with_context(|| format!("creating the update key file {}", path.display()))?;
+            std::io::Write::write_all(&mut file, UpdateKey(key.0).to_hex().as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+            Ok(key)
+        }
+        Err(e) => Err(e).with_context(|| format!("reading the update key file {}", path.display())),
     }
 }
 
@@ -307,4 +356,32 @@ pub async fn serve(args: ServeArgs) -> anyhow::Result<()> {
     tracing::info!(address = %listener.local_addr()?, backend, data_dir = %args.data_dir.display(), "listening");
     super::run(listener, state, shutdown_signal()).await?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::load_or_create_key;
+
+    #[test]
+    fn the_update_key_is_created_once_private_and_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("keys").join("update-key");
+        let made = load_or_create_key(&path).unwrap();
+        assert_eq!(
+            load_or_create_key(&path).unwrap(),
+            made,
+            "read back, not replaced"
+        );
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.len(), 64);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+            assert_eq!(mode & 0o077, 0, "readable by its owner only: {mode:o}");
+        }
+        std::fs::write(&path, "not a key").unwrap();
+        let err = load_or_create_key(&path).unwrap_err();
+        assert!(format!("{err:#}").contains("holds no key"), "{err:#}");
+    }
 }

@@ -306,6 +306,7 @@ pub fn reproduction_figure(
         x_label: "time (s)".into(),
         dims,
         boundaries: subs.iter().skip(1).map(|s| s.t_start).collect(),
+        events: Vec::new(),
     })
 }
 

@@ -43,6 +43,34 @@ pub struct ServiceConfig {
     /// running (they store nothing) and stops. Under the container's stop grace period
     /// (`docker/compose.yaml`, 30 s), so that the service closes its databases itself.
     pub shutdown_timeout: Duration,
+    /// The key every live execution's object-update secret is derived from
+    /// ([`dmp_wire::object_update::UpdateKey::derive`]). Replicas of one deployment must share
+    /// it (`--update-key-file`), or a secret handed out by one is not the one another gives the
+    /// bridge.
+    pub update_master_key: UpdateMasterKey,
+}
+
+/// The service's update master key: 32 bytes, never logged.
+#[derive(Clone, PartialEq, Eq)]
+pub struct UpdateMasterKey(pub [u8; 32]);
+
+impl UpdateMasterKey {
+    /// A fresh random key (the default: secrets handed out then hold until the service
+    /// restarts).
+    pub fn random() -> Self {
+        Self(rand::random())
+    }
+
+    /// The update secret of execution `id`.
+    pub fn secret_of(&self, id: uuid::Uuid) -> dmp_wire::object_update::UpdateKey {
+        dmp_wire::object_update::UpdateKey::derive(&self.0, id.as_bytes())
+    }
+}
+
+impl std::fmt::Debug for UpdateMasterKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("UpdateMasterKey(..)")
+    }
 }
 
 /// The default shutdown deadline.
@@ -55,6 +83,7 @@ impl Default for ServiceConfig {
             limits: CostLimits::default(),
             learn_concurrency: 2,
             shutdown_timeout: SHUTDOWN_TIMEOUT,
+            update_master_key: UpdateMasterKey::random(),
         }
     }
 }

@@ -16,7 +16,7 @@
 //! `recording` -> `uploaded` | `failed`.
 
 use super::fields;
-use crate::service::error::ServiceResult;
+use crate::service::error::{code, ServiceResult};
 use serde::Deserialize;
 
 pub use crate::storage::robot_jobs::JobState;
@@ -37,11 +37,33 @@ pub const MAX_RECORDING_S: f64 = 600.0;
 
 pub use dmp_wire::valid_robot_name;
 
+/// How the bridge runs an execution.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExecutionMode {
+    /// The service plans from the measured pose and the bridge streams the sampled plan.
+    #[default]
+    Streamed,
+    /// The bridge receives the learned activity ([`dmp_planning::live::LiveStart`]) and
+    /// integrates it at the robot's cycle: objects may move while it runs, and the patient
+    /// slows or holds it.
+    Live,
+}
+
+impl ExecutionMode {
+    fn is_streamed(&self) -> bool {
+        *self == ExecutionMode::Streamed
+    }
+}
+
 /// A clinician's request to run the task's plan on a robot.
 #[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct StartExecution {
     pub robot: String,
+    /// `streamed` (default) or `live`.
+    #[serde(default, skip_serializing_if = "ExecutionMode::is_streamed")]
+    pub mode: ExecutionMode,
     /// Where the plan should start. The bridge plans from the measured pose anyway; a start
     /// given here that is not the measured pose is re-planned from it, or refused (bridge
     /// configuration).
@@ -57,6 +79,86 @@ pub struct StartExecution {
     pub objects: Option<std::collections::BTreeMap<String, Vec<f64>>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub duration: Option<f64>,
+}
+
+impl StartExecution {
+    /// Why this request cannot run live, if it cannot: a live movement follows the activity's
+    /// objects at its demonstrated pace, so it takes no joint goals and no duration.
+    pub fn check_live(&self) -> ServiceResult<()> {
+        let given: Vec<&str> = [
+            ("goal", self.goal.is_some()),
+            ("goals", self.goals.is_some()),
+            ("duration", self.duration.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(name, set)| set.then_some(name))
+        .collect();
+        if given.is_empty() {
+            return Ok(());
+        }
+        Err(crate::service::error::ServiceError::invalid(
+            code::LIVE_UNAVAILABLE,
+            format!(
+                "A live execution follows the activity's objects at the demonstrated pace: leave out {} (move an object with POST .../executions/{{id}}/objects while it runs).",
+                given.join(", ")
+            ),
+        ))
+    }
+}
+
+/// An update of where a live execution's objects stand, from the clinician's app or a
+/// perception process.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectsUpdate {
+    /// Object name to x, y, z, m, robot base frame.
+    pub objects: std::collections::BTreeMap<String, Vec<f64>>,
+    /// The update's sequence number, greater than every earlier update's of this execution
+    /// (microseconds since the Unix epoch of the measurement is a good choice, and what the
+    /// service uses when it is left out). A sequence not newer is a stale update, refused.
+    #[serde(default)]
+    pub sequence: Option<u64>,
+}
+
+/// Farthest an object may be said to stand from the robot's base, m: the arm reaches about
+/// 1.2 m, and a position much farther is a unit mistake (mm for m), refused as such.
+pub const MAX_OBJECT_DISTANCE_M: f64 = 3.0;
+
+impl ObjectsUpdate {
+    /// The positions checked: 1 to 8 objects, each one of `known` (those the activity's goals
+    /// follow), three finite numbers within [`MAX_OBJECT_DISTANCE_M`].
+    pub fn positions(&self, known: &[&str]) -> ServiceResult<Vec<(String, [f64; 3])>> {
+        use crate::service::error::ServiceError;
+        let bad = |m: String| Err(ServiceError::invalid(code::INVALID_OBJECTS, m));
+        if self.objects.is_empty() || self.objects.len() > 8 {
+            return bad("objects names 1 to 8 objects of the activity.".into());
+        }
+        let mut out = Vec::with_capacity(self.objects.len());
+        for (name, v) in &self.objects {
+            if !known.contains(&name.as_str()) {
+                return bad(format!(
+                    "No goal of the activity follows an object {name:?}; its goals follow {}.",
+                    known.join(", ")
+                ));
+            }
+            let &[x, y, z] = v.as_slice() else {
+                return bad(format!(
+                    "{name} needs x, y, z in metres, not {} numbers.",
+                    v.len()
+                ));
+            };
+            let p = [x, y, z];
+            if !p.iter().all(|c| c.is_finite())
+                || nalgebra::Vector3::new(x, y, z).norm() > MAX_OBJECT_DISTANCE_M
+            {
+                return bad(format!(
+                    "{name} at ({x}, {y}, {z}) is not a position within {MAX_OBJECT_DISTANCE_M} m of the robot's base (metres, robot base frame)."
+                ));
+            }
+            out.push((name.clone(), p));
+        }
+        Ok(out)
+    }
 }
 
 /// A clinician's request to record a guided demonstration on a robot.
@@ -156,7 +258,43 @@ pub struct ExecutionTrace {
     pub t: Vec<f64>,
     pub commanded: Vec<[f64; 7]>,
     pub measured: Vec<[f64; 7]>,
+    /// What happened during a live execution, in order: each an object with `t` (seconds
+    /// from the start) and `event` (one of [`TRACE_EVENTS`]) and the event's own fields, as
+    /// the live executor logs them (`dmp_planning::live::EventKind`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<serde_json::Map<String, serde_json::Value>>,
+    /// The object-update datagrams a live execution received, accepted and refused by why.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub updates: Option<TraceUpdates>,
 }
+
+/// The object updates of a live execution as the bridge counted them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TraceUpdates {
+    pub accepted: u64,
+    /// The MAC did not verify: another sender or another execution's secret.
+    pub foreign: u64,
+    /// Not newer than the last accepted: late or replayed.
+    pub stale: u64,
+    pub other_execution: u64,
+    pub malformed: u64,
+}
+
+/// The events a live execution's trace may hold.
+pub const TRACE_EVENTS: [&str; 8] = [
+    "subtask_started",
+    "goal_changed",
+    "hold_requested",
+    "paused",
+    "resumed",
+    "subtask_finished",
+    "stopped",
+    "finished",
+];
+
+/// Most events one trace may hold.
+pub const MAX_TRACE_EVENTS: usize = 2000;
 
 pub use dmp_wire::{MAX_TRACE_SAMPLES, TRACE_RATE_HZ};
 
@@ -186,17 +324,51 @@ impl ExecutionTrace {
         if let Some(k) = self.t.windows(2).position(|w| w[1] <= w[0]) {
             return Err(format!("t is not strictly increasing at sample {}", k + 1));
         }
+        self.check_events()
+    }
+
+    fn check_events(&self) -> Result<(), String> {
+        if self.events.len() > MAX_TRACE_EVENTS {
+            return Err(format!(
+                "a trace holds at most {MAX_TRACE_EVENTS} events, not {}",
+                self.events.len()
+            ));
+        }
+        let mut last = 0.0;
+        for (k, e) in self.events.iter().enumerate() {
+            let t = e.get("t").and_then(serde_json::Value::as_f64);
+            let Some(t) = t.filter(|t| t.is_finite() && *t >= last) else {
+                return Err(format!(
+                    "event {k} has no time t in seconds at or after the previous event's"
+                ));
+            };
+            last = t;
+            let name = e.get("event").and_then(serde_json::Value::as_str);
+            if !name.is_some_and(|n| TRACE_EVENTS.contains(&n)) {
+                return Err(format!("event {k} is none of {}", TRACE_EVENTS.join(", ")));
+            }
+        }
         Ok(())
+    }
+
+    /// The times of the events named `name`, s.
+    pub fn times_of(&self, name: &str) -> Vec<f64> {
+        self.events
+            .iter()
+            .filter(|e| e.get("event").and_then(serde_json::Value::as_str) == Some(name))
+            .filter_map(|e| e.get("t").and_then(serde_json::Value::as_f64))
+            .collect()
     }
 }
 
-/// Commanded against measured joints, per joint, in degrees; the gap between them shaded.
+/// Commanded against measured joints, per joint, in degrees; the gap between them shaded; a live
+/// execution's pauses, resumptions, goal changes and stop drawn as vertical lines at their times.
 pub fn tracking_figure(
     task: &str,
-    job: &crate::storage::robot_jobs::RobotJob,
+    (robot, state): (&str, JobState),
     trace: &ExecutionTrace,
 ) -> crate::plots::comparison::Comparison {
-    use crate::plots::comparison::{Comparison, Dimension};
+    use crate::plots::comparison::{Comparison, Dimension, EventMark};
     let deg = 180.0 / std::f64::consts::PI;
     let column = |rows: &[[f64; 7]], j: usize| rows.iter().map(|r| r[j] * deg).collect();
     let dims = (0..7)
@@ -221,9 +393,7 @@ pub fn tracking_figure(
     Comparison {
         title: format!("{task}: commanded and measured joints"),
         subtitle: Some(format!(
-            "execution on {}, {}; {} samples",
-            job.robot,
-            job.state,
+            "execution on {robot}, {state}; {} samples",
             trace.t.len()
         )),
         reference_label: "commanded".into(),
@@ -232,6 +402,15 @@ pub fn tracking_figure(
         x_label: "time since start (s)".into(),
         dims,
         boundaries: Vec::new(),
+        events: [
+            (EventMark::Paused, "paused"),
+            (EventMark::Resumed, "resumed"),
+            (EventMark::GoalChanged, "goal_changed"),
+            (EventMark::Stopped, "stopped"),
+        ]
+        .into_iter()
+        .flat_map(|(mark, name)| trace.times_of(name).into_iter().map(move |t| (t, mark)))
+        .collect(),
     }
 }
 
@@ -296,6 +475,8 @@ mod tests {
             t: vec![0.0, 0.01],
             commanded: vec![[0.0; 7]; 2],
             measured: vec![[0.0; 7]; 2],
+            events: Vec::new(),
+            updates: None,
         };
         assert!(ok.check().is_ok());
         let mut bad = ok.clone();
@@ -307,6 +488,66 @@ mod tests {
         let mut bad = ok;
         bad.commanded[0][3] = f64::NAN;
         assert!(bad.check().is_err());
+    }
+
+    fn event(t: f64, name: &str) -> serde_json::Map<String, serde_json::Value> {
+        serde_json::json!({ "t": t, "event": name, "subtask": 0 })
+            .as_object()
+            .unwrap()
+            .clone()
+    }
+
+    fn live_trace(events: Vec<serde_json::Map<String, serde_json::Value>>) -> ExecutionTrace {
+        ExecutionTrace {
+            t: vec![0.0, 0.5, 1.0],
+            commanded: vec![[0.0; 7]; 3],
+            measured: vec![[0.0; 7]; 3],
+            events,
+            updates: None,
+        }
+    }
+
+    #[test]
+    fn a_live_trace_holds_known_events_in_time_order() {
+        let ok = live_trace(vec![event(0.1, "paused"), event(0.4, "resumed")]);
+        assert!(ok.check().is_ok());
+        let err = live_trace(vec![event(0.4, "paused"), event(0.1, "resumed")]).check();
+        assert!(err.unwrap_err().contains("event 1 has no time"));
+        let err = live_trace(vec![event(0.1, "exploded")]).check();
+        assert!(err.unwrap_err().contains("event 0 is none of"));
+        let mut no_time = event(0.1, "paused");
+        no_time.remove("t");
+        assert!(live_trace(vec![no_time]).check().is_err());
+        let many = (0..=MAX_TRACE_EVENTS)
+            .map(|k| event(k as f64, "goal_changed"))
+            .collect();
+        assert!(live_trace(many).check().unwrap_err().contains("at most"));
+    }
+
+    #[test]
+    fn the_tracking_figure_marks_pauses_and_goal_changes() {
+        use crate::plots::comparison::EventMark;
+        let trace = live_trace(vec![
+            event(0.1, "subtask_started"),
+            event(0.2, "paused"),
+            event(0.6, "resumed"),
+            event(0.8, "goal_changed"),
+            event(0.9, "goal_changed"),
+        ]);
+        let figure = tracking_figure("drinking", ("lwr-1", JobState::Succeeded), &trace);
+        assert_eq!(
+            figure.events,
+            vec![
+                (0.2, EventMark::Paused),
+                (0.6, EventMark::Resumed),
+                (0.8, EventMark::GoalChanged),
+                (0.9, EventMark::GoalChanged),
+            ]
+        );
+        let svg = figure.render().unwrap();
+        assert!(svg.contains("goal changed (object moved)"));
+        assert!(svg.contains("paused (held by the patient)"));
+        assert!(!svg.contains("stopped"), "no mark without its event");
     }
 
     #[test]

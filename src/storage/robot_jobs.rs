@@ -101,6 +101,32 @@ pub fn marks_from_column(column: Option<&str>) -> Option<Vec<f64>> {
     }
 }
 
+/// Where an object of a live execution was last reported to stand, and the update's
+/// sequence number (see [`dmp_wire::object_update`]: the bridge forwards newer ones).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectAt {
+    /// x, y, z, m, robot base frame.
+    pub position: [f64; 3],
+    pub sequence: u64,
+}
+
+/// The objects of a live execution as updated, by name.
+pub type ObjectUpdates = std::collections::BTreeMap<String, ObjectAt>;
+
+/// The object updates of a job as stored: a JSON object, NULL for none.
+pub fn objects_to_column(objects: &ObjectUpdates) -> Option<String> {
+    (!objects.is_empty()).then(|| serde_json::to_string(objects).expect("updates serialise"))
+}
+
+/// The object updates of a stored job, `None` if the column is malformed.
+pub fn objects_from_column(column: Option<&str>) -> Option<ObjectUpdates> {
+    match column {
+        None => Some(ObjectUpdates::new()),
+        Some(text) => serde_json::from_str(text).ok(),
+    }
+}
+
 /// One job with everything reported about it so far.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobotJob {
@@ -134,6 +160,9 @@ pub struct RobotJob {
     /// Marks set during a recording: where a subtask ends, seconds from `began_at`.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub marks: Vec<f64>,
+    /// A live execution's objects as updated while it runs (none before the first update).
+    #[serde(skip_serializing_if = "ObjectUpdates::is_empty")]
+    pub objects: ObjectUpdates,
 }
 
 /// What decides whether a job may change as it is: `Err` with the reason it may not.
@@ -156,6 +185,8 @@ pub struct JobPatch {
     pub began_at: Option<String>,
     /// The whole list of marks, replacing the one stored.
     pub marks: Option<Vec<f64>>,
+    /// Object updates merged into the stored ones (an object named replaces its entry).
+    pub objects: Option<ObjectUpdates>,
 }
 
 impl JobPatch {
@@ -214,6 +245,9 @@ impl JobPatch {
         }
         if let Some(m) = &self.marks {
             j.marks.clone_from(m);
+        }
+        if let Some(o) = &self.objects {
+            j.objects.extend(o.iter().map(|(k, v)| (k.clone(), *v)));
         }
     }
 }

@@ -8,7 +8,10 @@
 //! the PostgreSQL export rely on.
 
 use crate::storage::records::PrimitiveRecord;
-use crate::storage::robot_jobs::{marks_from_column, marks_to_column, JobKind, JobState, RobotJob};
+use crate::storage::robot_jobs::{
+    marks_from_column, marks_to_column, objects_from_column, objects_to_column, JobKind, JobState,
+    RobotJob,
+};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::{
     blob, ActivityRecord, AuditEntry, Clinic, Demonstration, DimensionModel, Execution, KeyRecord,
@@ -249,7 +252,7 @@ pub fn set_excluded(columns: &str) -> String {
 // --- robot jobs ------------------------------------------------------------------------------
 
 /// What may change of a job once it exists, in the order of [`job_update_values`].
-pub const JOB_UPDATE_COLUMNS: [&str; 14] = [
+pub const JOB_UPDATE_COLUMNS: [&str; 15] = [
     "state",
     "stop_requested",
     "progress",
@@ -264,13 +267,14 @@ pub const JOB_UPDATE_COLUMNS: [&str; 14] = [
     "trace",
     "began_at",
     "marks",
+    "objects",
 ];
 
 /// A job's columns: what it is, then [`JOB_UPDATE_COLUMNS`] in their order.
 pub const JOB_COLUMNS: &str =
     "id, kind, robot, patient_id, task, request, created_at, state, stop_requested, progress, \
      tracking_error, tracking_error_max, missed_cycles, krc_missed_answers, reason, detail, \
-     demonstration_id, updated_at, trace, began_at, marks";
+     demonstration_id, updated_at, trace, began_at, marks, objects";
 
 pub fn job(r: &impl StoredRow) -> Result<RobotJob> {
     let kind = match r.text(1)?.as_str() {
@@ -302,6 +306,8 @@ pub fn job(r: &impl StoredRow) -> Result<RobotJob> {
         began_at: r.opt_text(19)?,
         marks: marks_from_column(r.opt_text(20)?.as_deref())
             .ok_or_else(|| corrupt("robot job (marks)"))?,
+        objects: objects_from_column(r.opt_text(21)?.as_deref())
+            .ok_or_else(|| corrupt("robot job (objects)"))?,
     })
 }
 
@@ -322,6 +328,7 @@ pub fn job_update_values(j: &RobotJob) -> Result<Vec<Value<'_>>> {
         opt_text(j.trace.as_deref()),
         opt_text(j.began_at.as_deref()),
         Value::OptText(marks_to_column(&j.marks).map(Cow::Owned)),
+        Value::OptText(objects_to_column(&j.objects).map(Cow::Owned)),
     ])
 }
 

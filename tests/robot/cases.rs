@@ -475,10 +475,7 @@ async fn execute_uploaded(c: &Cell, duration: f64) -> String {
 }
 
 async fn finished(c: &Cell, path: &str) -> Value {
-    until(&c.app, &c.s.clinician, path, 60.0, |v| {
-        ["succeeded", "aborted", "cancelled", "failed"].contains(&v["state"].as_str().unwrap_or(""))
-    })
-    .await
+    finished_by(&c.app, &c.s.clinician, path).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -754,4 +751,198 @@ async fn marks_cut_a_recording_where_they_can_and_are_refused_where_they_cannot(
     mark(&id, &s.clinician)
         .expect_problem(409, "conflict")
         .await;
+}
+
+/// A live execution end to end: drinking learned from three generated trials, started live
+/// over HTTP; the simulated patient pushes against the reach early on (20 N for 0.5 s), and
+/// once the movement has resumed the clinician's app moves the glass by 10 cm over HTTP. The
+/// bridge fetches the learned activity from the service, integrates it at the KRC's cycle,
+/// receives the moved glass on its next poll, and the hand reaches the moved glass; the
+/// trace the bridge reports holds the pause, the resumption and the goal change, and the
+/// tracking figure draws them. With `DMP_FIGURE_OUT=<path>` the figure is also written there
+/// (the README's figure: `docs/figures/live-execution.svg`).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_live_execution_pauses_for_the_patient_and_follows_a_glass_moved_over_http() {
+    use dmp_planner::activities::generate_demonstration;
+    use dmp_planner::cli::adl::upload_json;
+    use dmp_planner::krc_sim::{ForceSegment, PushConfig};
+    use dmp_planner::service::learning::live::LiveStart;
+
+    let _real_time = serial();
+    let scene = Scene::default();
+    let drinking = builtin("drinking").unwrap();
+    let trials =
+        generate_demonstration(&drinking, &scene, 3, 1, &SyntheticConfig::default()).unwrap();
+    let mut upload = upload_json(&trials);
+    upload["boundaries"] = json!(trials
+        .iter()
+        .map(|t| t.boundaries.clone())
+        .collect::<Vec<_>>());
+    let glass = scene.objects["glass"];
+    let hand = forward(&scene.rest_joints).translation.vector;
+
+    // The simulator's patient pushes against the reach from 0.1 s to 0.6 s of command mode.
+    let app = spawn_app().await;
+    let s = app.clinic_setup("Live").await;
+    let task = s.task("drinking");
+    app.post(&format!("{task}/demonstrations"), &s.clinician)
+        .json(&upload)
+        .expect_status(201)
+        .await;
+    let exec = app
+        .post(&format!("{task}/executions"), &s.clinician)
+        .json(&json!({ "robot": ROBOT, "mode": "live",
+                       "objects": { "glass": [glass.x, glass.y, glass.z] } }))
+        .expect_json(201)
+        .await;
+    let id = exec["id"].as_str().unwrap().to_string();
+    let key = exec["update_key"].as_str().unwrap().to_string();
+    assert_eq!(key.len(), 64, "{exec}");
+    let path = format!("{task}/executions/{id}");
+    assert!(
+        get_json(&app, &s.clinician, &path)
+            .await
+            .get("update_key")
+            .is_none(),
+        "the secret is handed out once"
+    );
+    // What the bridge will fetch: the program, and the same secret.
+    let start: LiveStart = serde_json::from_value(
+        get_json(
+            &app,
+            &s.bridge,
+            &format!("/v1/robots/{ROBOT}/executions/{id}/live"),
+        )
+        .await,
+    )
+    .unwrap();
+    assert_eq!(start.update_key, key);
+    let reach_s = start.program.subtasks[0].duration;
+    let target = |at: nalgebra::Vector3<f64>| {
+        let objects = [("glass".to_string(), at)].into_iter().collect();
+        start.program.binding.targets(&objects).unwrap()[0]
+            .pose
+            .translation
+            .vector
+    };
+    let against = (hand - target(glass)).normalize() * 20.0;
+
+    let bridge = Bridge::spawn(
+        RemoteConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            ..RemoteConfig::default()
+        },
+        Some(ServiceLink {
+            base_url: app.base.clone(),
+            key: s.bridge.clone(),
+            robot: ROBOT.into(),
+            poll_ms: 50,
+            progress_ms: 100,
+            ..ServiceLink::default()
+        }),
+    )
+    .unwrap();
+    let sim = KrcSim::spawn(SimConfig {
+        remote: bridge.local_addr(),
+        cycle_s: CYCLE,
+        initial_joints: scene.rest_joints,
+        push: PushConfig {
+            profile: vec![ForceSegment {
+                from_s: 0.1,
+                to_s: 0.6,
+                force_n: against.into(),
+            }],
+            spring: None,
+        },
+        ..SimConfig::default()
+    })
+    .unwrap();
+    sim.handle().request_start();
+    until(&app, &s.clinician, &path, 30.0, |v| v["state"] == "running").await;
+    // After the hold (0.6 s, then 0.1 s of calm and the ramp back up), about a third of the
+    // reach on: the glass is put down 10 cm to the side.
+    tokio::time::sleep(Duration::from_secs_f64(0.9 + 0.3 * reach_s)).await;
+    let moved = glass + nalgebra::Vector3::new(0.0, 0.1, 0.0);
+    let updated = app
+        .post(&format!("{path}/objects"), &s.clinician)
+        .json(&json!({ "objects": { "glass": [moved.x, moved.y, moved.z] } }))
+        .expect_json(200)
+        .await;
+    let sequence = updated["objects"]["glass"]["sequence"].as_u64().unwrap();
+    // A stale update (an older sequence) and another clinic's are refused, and change nothing.
+    app.post(&format!("{path}/objects"), &s.clinician)
+        .json(&json!({ "objects": { "glass": [glass.x, glass.y, glass.z] }, "sequence": sequence }))
+        .expect_problem(409, "conflict")
+        .await;
+    let other = app.clinic_setup("Elsewhere").await;
+    app.post(&format!("{path}/objects"), &other.clinician)
+        .json(&json!({ "objects": { "glass": [glass.x, glass.y, glass.z] } }))
+        .expect_problem(404, "unknown_patient")
+        .await;
+    let done = finished_by(&app, &s.clinician, &path).await;
+    let r = sim.stop();
+    bridge.stop();
+    assert_eq!(done["state"], "succeeded", "{done}");
+    assert_safe(&r);
+    assert_eq!(done["objects"]["glass"]["sequence"], sequence, "{done}");
+
+    // The hand reached the moved glass: the closest commanded flange to its grasp.
+    let grasp = target(moved);
+    let closest = r
+        .seen
+        .iter()
+        .filter(|c| c.executed)
+        .map(|c| (forward(&c.jnt_pos.map(f64::from)).translation.vector - grasp).norm())
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "closest to the moved glass's grasp: {:.2} mm",
+        closest * 1e3
+    );
+    assert!(closest < 0.01, "{closest} m from the moved glass's grasp");
+
+    // The trace holds the pause, the resumption and the goal change, in that order.
+    let events = done["events"].as_array().unwrap();
+    let at = |name: &str| {
+        events
+            .iter()
+            .find(|e| e["event"] == name)
+            .and_then(|e| e["t"].as_f64())
+            .unwrap_or_else(|| panic!("no {name} in {events:?}"))
+    };
+    let (paused, resumed, changed) = (at("paused"), at("resumed"), at("goal_changed"));
+    eprintln!(
+        "paused at {paused:.3} s, resumed at {resumed:.3} s, goal changed at {changed:.3} s (the reach takes {reach_s:.3} s at the demonstrated pace)"
+    );
+    assert!(paused < resumed && resumed < changed, "{events:?}");
+    assert!(
+        paused < 0.1 + 0.04,
+        "paused {paused} s, the push began at 0.1 s"
+    );
+    assert_eq!(done["updates"]["accepted"], 1, "{done}");
+    let svg = app
+        .get(&format!("{path}/tracking.svg"), &s.clinician)
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    for label in [
+        "paused (held by the patient)",
+        "resumed",
+        "goal changed (object moved)",
+    ] {
+        assert!(svg.contains(label), "the figure has no {label:?}");
+    }
+    if let Ok(out) = std::env::var("DMP_FIGURE_OUT") {
+        std::fs::write(&out, &svg).unwrap();
+    }
+}
+
+/// The execution at `path` once it has ended (60 s at most).
+async fn finished_by(app: &TestApp, key: &str, path: &str) -> Value {
+    until(app, key, path, 60.0, |v| {
+        ["succeeded", "aborted", "cancelled", "failed"].contains(&v["state"].as_str().unwrap_or(""))
+    })
+    .await
 }

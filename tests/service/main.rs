@@ -19,6 +19,7 @@ mod judge;
 mod kinesthetic;
 mod lifecycle;
 mod limits;
+mod live;
 mod plan_grid;
 mod plots;
 mod postgres_db;

@@ -48,6 +48,9 @@ mod lifecycle;
 #[path = "../service/limits.rs"]
 mod limits;
 #[cfg(dmp_postgres_tests)]
+#[path = "../service/live.rs"]
+mod live;
+#[cfg(dmp_postgres_tests)]
 #[path = "../service/plan_grid.rs"]
 mod plan_grid;
 #[cfg(dmp_postgres_tests)]

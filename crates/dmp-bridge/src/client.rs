@@ -10,8 +10,11 @@ use super::link_report::LinkReporter;
 use super::messages::{AbortReason, Event, Progress, Sample, ToLoop, Trace};
 use super::plan::{resample, JointPlan};
 use super::rt::LoopShared;
+use super::source::LiveRun;
 use dmp_fri::frame::from_frame;
 use dmp_fri::{SafetyConfig, SafetyViolation};
+use dmp_planning::live::{LiveExecutor, LiveSettings, LiveStart};
+use dmp_wire::object_update::{ObjectUpdate, UpdateGate, UpdateKey};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::collections::{HashMap, HashSet};
@@ -83,6 +86,22 @@ struct Job {
     request: Value,
     state: String,
     stop_requested: bool,
+    /// A live execution's objects as updated over HTTP while it runs.
+    #[serde(default)]
+    objects: std::collections::BTreeMap<String, ObjectAt>,
+}
+
+/// Where the service last heard an object of a live execution stands.
+#[derive(Debug, Deserialize)]
+struct ObjectAt {
+    position: [f64; 3],
+    sequence: u64,
+}
+
+impl Job {
+    fn is_live(&self) -> bool {
+        self.request.get("mode").and_then(Value::as_str) == Some("live")
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -116,6 +135,8 @@ struct Current {
     request: Value,
     cancel_sent: bool,
     last_report: Instant,
+    /// A live execution's secret and the newest update sequence handed to the loop.
+    live: Option<(UpdateKey, u64)>,
 }
 
 struct RecordingLocal {
@@ -276,6 +297,12 @@ impl Client {
                 "commanded": trace.commanded,
                 "measured": trace.measured,
             });
+            if !trace.events.is_empty() {
+                body["trace"]["events"] = json!(trace.events);
+            }
+            if let Some(u) = &trace.updates {
+                body["trace"]["updates"] = json!(u);
+            }
         }
     }
 
@@ -395,6 +422,7 @@ impl Client {
         let path = format!("/v1/robots/{}/work", self.link.robot);
         let work: Work = serde_json::from_value(self.send(self.http.get(self.url(&path))).await?)
             .map_err(|e| ClientError::Plan(format!("work listing: {e}")))?;
+        self.forward_updates(&work.executions);
         // The current execution ended on the service (cancelled while queued): stop it.
         if let Some(c) = &self.current {
             let listed = work.executions.iter().find(|j| j.id == c.id);
@@ -428,6 +456,45 @@ impl Client {
         }
         self.poll_recordings(&work.recordings);
         Ok(())
+    }
+
+    /// Object updates of the current live execution that the service received since the
+    /// last poll, oldest first, as datagrams to the loop (which judges them like the update
+    /// socket's: a sequence not newer than one a tracker sent meanwhile is refused as stale).
+    fn forward_updates(&mut self, listed: &[Job]) {
+        let Some(c) = &mut self.current else {
+            return;
+        };
+        let Some((key, forwarded)) = &mut c.live else {
+            return;
+        };
+        let Some(job) = listed.iter().find(|j| j.id == c.id) else {
+            return;
+        };
+        let mut newer: Vec<(&String, &ObjectAt)> = job
+            .objects
+            .iter()
+            .filter(|(_, at)| at.sequence > *forwarded)
+            .collect();
+        newer.sort_by_key(|(_, at)| at.sequence);
+        for (name, at) in newer {
+            match ObjectUpdate::new(*c.id.as_bytes(), at.sequence, name, at.position) {
+                Ok(u) => {
+                    let datagram = u.encode(key);
+                    if self
+                        .control
+                        .try_send(ToLoop::ObjectUpdate { datagram })
+                        .is_err()
+                    {
+                        return; // the loop is busy: the next poll sends it again
+                    }
+                }
+                Err(e) => {
+                    tracing::warn!(object = %name, error = %e, "an object update cannot be sent")
+                }
+            }
+            *forwarded = at.sequence;
+        }
     }
 
     fn poll_recordings(&mut self, listed: &[Job]) {
@@ -498,6 +565,7 @@ impl Client {
             request: job.request.clone(),
             cancel_sent: false,
             last_report: Instant::now(),
+            live: None,
         });
         if let Some(start) = job.request.get("start").and_then(Value::as_array) {
             let start: Vec<f64> = start.iter().filter_map(Value::as_f64).collect();
@@ -518,6 +586,23 @@ impl Client {
                     .await;
             }
         }
+        if job.is_live() {
+            return match self.live(job.id, measured).await {
+                Ok((live, key, sequence)) => {
+                    if let Some(c) = &mut self.current {
+                        c.live = Some((key, sequence));
+                    }
+                    let sent = self
+                        .control
+                        .try_send(ToLoop::ExecuteLive { id: job.id, live });
+                    if sent.is_err() {
+                        self.current = None; // the loop is busy; the next poll tries again
+                    }
+                    Ok(())
+                }
+                Err(err) => self.fail(job.id, "live_failed", err.to_string()).await,
+            };
+        }
         match self
             .plan(job.patient_id, &job.task, &job.request, measured)
             .await
@@ -536,15 +621,42 @@ impl Client {
         }
     }
 
-    /// Asks the service for the task's plan from `from` (the measured pose), resamples it
-    /// to the KRC's command cycle and checks it against the safety limits.
-    async fn plan(
+    /// Asks the service for what live execution `id` runs and makes its executor from `from`
+    /// (the measured pose) at the KRC's command cycle: every subtask's target is solved here,
+    /// before the loop sees it. Returns the run, its update secret and the sequence of the
+    /// newest update already in its objects.
+    async fn live(
         &self,
-        patient: Uuid,
-        task: &str,
-        request: &Value,
+        id: Uuid,
         from: [f64; 7],
-    ) -> Result<JointPlan, ClientError> {
+    ) -> Result<(Box<LiveRun>, UpdateKey, u64), ClientError> {
+        let cycle = self.command_cycle()?;
+        let path = format!("/v1/robots/{}/executions/{id}/live", self.link.robot);
+        let value = self.send(self.http.get(self.url(&path))).await?;
+        let start: LiveStart =
+            serde_json::from_value(value).map_err(|e| ClientError::Plan(e.to_string()))?;
+        let key =
+            UpdateKey::from_hex(&start.update_key).map_err(|e| ClientError::Plan(e.to_string()))?;
+        let duration: f64 = start.program.subtasks.iter().map(|s| s.duration).sum();
+        let settings = LiveSettings {
+            dt: cycle,
+            coupling: start.coupling,
+            ..LiveSettings::default()
+        };
+        let objects = start
+            .objects
+            .iter()
+            .map(|(k, [x, y, z])| (k.clone(), nalgebra::Vector3::new(*x, *y, *z)))
+            .collect();
+        let executor = LiveExecutor::new(start.program, settings, from, objects)
+            .map_err(|e| ClientError::Plan(e.to_string()))?;
+        let gate = UpdateGate::new(*id.as_bytes(), key.clone());
+        let live = Box::new(LiveRun::new(executor, gate, cycle, duration));
+        Ok((live, key, start.objects_sequence))
+    }
+
+    /// The KRC's command cycle, s, when there is a session to plan for.
+    fn command_cycle(&self) -> Result<f64, ClientError> {
         let snapshot = *self
             .shared
             .snapshot
@@ -554,6 +666,19 @@ impl Client {
         if !(snapshot.link.live() && cycle > 0.0 && cycle <= 0.1) {
             return Err(ClientError::NoMeasurement);
         }
+        Ok(cycle)
+    }
+
+    /// Asks the service for the task's plan from `from` (the measured pose), resamples it
+    /// to the KRC's command cycle and checks it against the safety limits.
+    async fn plan(
+        &self,
+        patient: Uuid,
+        task: &str,
+        request: &Value,
+        from: [f64; 7],
+    ) -> Result<JointPlan, ClientError> {
+        let cycle = self.command_cycle()?;
         // The service's default plan from the measured joints (for an activity: Cartesian, its
         // joint setpoints streamed; otherwise joint space), slowed where the robot's limits
         // need it.

@@ -3,7 +3,7 @@
 
 use super::plan::JointPlan;
 use super::session::{LinkState, LinkStats};
-use super::source::LiveRun;
+use super::source::{LiveRun, UpdateCounts};
 use dmp_fri::Quality;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -22,6 +22,12 @@ pub enum ToLoop {
     ExecuteLive {
         id: Uuid,
         live: Box<LiveRun>,
+    },
+    /// An object update for the live execution, as a datagram (an update the service
+    /// received over HTTP, encoded by the HTTP side with the execution's secret): judged by
+    /// the same gate as the datagrams of the update socket.
+    ObjectUpdate {
+        datagram: [u8; dmp_wire::object_update::DATAGRAM_LEN],
     },
     /// Stop the execution `id` (hold position) and report it cancelled.
     Cancel {
@@ -125,6 +131,10 @@ pub struct Trace {
     /// The setpoint the measurement answers (rad).
     pub commanded: Vec<[f64; 7]>,
     pub measured: Vec<[f64; 7]>,
+    /// A live execution's events (pauses, goal changes, subtasks), times from its start.
+    pub events: Vec<dmp_planning::live::Event>,
+    /// A live execution's object updates, accepted and refused.
+    pub updates: Option<UpdateCounts>,
 }
 
 impl Trace {
@@ -135,6 +145,7 @@ impl Trace {
             t: Vec::with_capacity(n),
             commanded: Vec::with_capacity(n),
             measured: Vec::with_capacity(n),
+            ..Trace::default()
         }
     }
 

@@ -58,6 +58,19 @@ struct Running {
     trace: Box<Trace>,
 }
 
+impl Running {
+    /// The trace, handed over when the execution ends: with a live run's events and update
+    /// counts (moved, not copied, in the cycle that ends it).
+    fn end_trace(&mut self) -> Trace {
+        let mut trace = std::mem::take(&mut *self.trace);
+        if let Some(l) = self.source.live_mut() {
+            trace.events = l.executor.take_events();
+            trace.updates = Some(l.counts);
+        }
+        trace
+    }
+}
+
 enum Job {
     Idle,
     Pending(Pending),
@@ -102,6 +115,8 @@ pub struct Remote {
     events: Vec<Event>,
     /// Object updates that came with no live execution to apply them to.
     pub updates_without_execution: u64,
+    /// The live executor's compute per cycle (its `step`), over every live cycle so far.
+    pub live_step: dmp_rt::latency::Histogram,
     /// Datagrams from the peer (or, with no session, anyone) that were not measurements.
     pub rejected: RejectCounts,
 }
@@ -149,6 +164,7 @@ impl Remote {
             missing: 0,
             events: Vec::with_capacity(64),
             updates_without_execution: 0,
+            live_step: dmp_rt::latency::Histogram::default(),
             rejected: RejectCounts::default(),
         }
     }
@@ -370,6 +386,7 @@ impl Remote {
                 Job::Running(_) => {}
                 _ => self.queue(id, Source::Live(live)),
             },
+            ToLoop::ObjectUpdate { datagram } => self.on_update_datagram(&datagram),
             ToLoop::Cancel { id } => {
                 let matches = match &self.job {
                     Job::Pending(p) => p.id == id,
@@ -520,7 +537,7 @@ impl Remote {
         let (id, progress, trace) = match std::mem::replace(&mut self.job, Job::Idle) {
             Job::Idle => return,
             Job::Pending(p) => (p.id, Progress::default(), Trace::default()),
-            Job::Running(r) => (r.id, r.progress, *r.trace),
+            Job::Running(mut r) => (r.id, r.progress, r.end_trace()),
         };
         self.events.push(Event::Aborted {
             id,
@@ -651,7 +668,12 @@ impl Remote {
             // being blended out.
             let measured = widen(&m.msr_jnt_pos);
             let measured = std::array::from_fn(|j| measured[j] - w * r.offset[j]);
-            match r.source.next(measured, base_force(m)) {
+            let timed = matches!(r.source, Source::Live(_)).then(std::time::Instant::now);
+            let next = r.source.next(measured, base_force(m));
+            if let Some(began) = timed {
+                self.live_step.record(began.elapsed());
+            }
+            match next {
                 Next::Setpoint(p) => {
                     let target: [f64; 7] = std::array::from_fn(|j| p[j] + w * r.offset[j]);
                     let q = narrow(&target);
@@ -693,7 +715,7 @@ impl Remote {
             let waited = r.settle_cycles as f64 * r.source.cycle_s();
             if settled || waited >= self.cfg.stream.settle_timeout_s {
                 let (id, progress) = (r.id, r.progress);
-                let trace = std::mem::take(&mut *r.trace);
+                let trace = r.end_trace();
                 self.job = Job::Idle;
                 self.events.push(if settled {
                     Event::Succeeded {

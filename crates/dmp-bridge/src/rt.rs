@@ -54,6 +54,9 @@ pub struct LoopShared {
 #[derive(Clone, Default)]
 pub struct LoopStats {
     pub latency: Histogram,
+    /// The live executor's compute per cycle, over the live executions' cycles (a part of
+    /// the answer latency).
+    pub live_step: Histogram,
     pub link: LinkStats,
     pub rejected: RejectCounts,
     pub events_dropped: u64,
@@ -178,6 +181,7 @@ pub fn run(
             if let Ok(mut s) = shared.stats.try_lock() {
                 publish_every = 0;
                 s.latency.copy_from(&latency);
+                s.live_step.copy_from(&remote.live_step);
                 s.link = remote.stats();
                 s.rejected = remote.rejected;
                 s.events_dropped = events_dropped;
@@ -187,6 +191,7 @@ pub fn run(
     }
     if let Ok(mut s) = shared.stats.lock() {
         s.latency = latency;
+        s.live_step.copy_from(&remote.live_step);
         s.link = remote.stats();
         s.rejected = remote.rejected;
         s.events_dropped = events_dropped;

@@ -42,7 +42,7 @@ pub struct LiveRun {
 }
 
 /// The object updates a live execution received, and why the refused ones were.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct UpdateCounts {
     pub accepted: u64,
     /// The MAC did not verify: another sender, or another execution's secret.

@@ -145,6 +145,8 @@ pub struct Compiled {
     /// What the demonstration says about its activity, if it was uploaded with object
     /// positions.
     pub binding: Option<ActivityBinding>,
+    /// How a live execution of it slows and holds (the learning settings' `coupling`).
+    pub coupling: crate::live::CouplingSettings,
 }
 
 fn corrupt(e: impl std::fmt::Display) -> PlanError {
@@ -227,7 +229,11 @@ pub fn compile(model: &LearnedModel) -> Result<Compiled, PlanError> {
         .map(|a| serde_json::from_value::<ActivityBinding>(a.clone()))
         .transpose()
         .map_err(corrupt)?;
-    Ok(Compiled { subtasks, binding })
+    Ok(Compiled {
+        subtasks,
+        binding,
+        coupling: crate::LearnSettings::coupling_of(&model.options),
+    })
 }
 
 /// Rebuilds stored models, once each: what is rebuilt is kept with the stored model

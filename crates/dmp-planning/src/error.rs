@@ -37,6 +37,9 @@ pub mod code {
     pub const OVER_COST_LIMIT: &str = "over_cost_limit";
     /// A free-text or integer field that cannot be stored (control characters, out of range).
     pub const INVALID_FIELD: &str = "invalid_field";
+    /// A live execution that cannot be made: the task is no activity learned in Cartesian
+    /// space, or the request asks what a live movement does not do.
+    pub const LIVE_UNAVAILABLE: &str = "live_unavailable";
 }
 
 /// Why a learn or a plan did not happen.

@@ -1,6 +1,7 @@
 //! Learning options as requests state them, and their mapping to the core's options.
 
 use crate::error::{code, PlanError};
+use crate::live::{CouplingSettings, LiveSettings};
 use crate::model::Space;
 use dmp_core::dmp::{KernelCount, LayoutKind, LearnOptions, RegressionKind};
 use serde::{Deserialize, Serialize};
@@ -30,6 +31,10 @@ pub struct LearnSettings {
     /// Store the learned primitive even where a dimension misses `max_nde` (otherwise such a
     /// learn is refused with its figures, `fit_above_threshold`).
     pub keep_poor_fit: bool,
+    /// How a live execution of what is learned slows and holds for this patient
+    /// ([`CouplingSettings`]; defaults there). Kept with the learned model, so a clinic sets
+    /// them per patient and task when it uploads or relearns.
+    pub coupling: CouplingSettings,
 }
 
 impl Default for LearnSettings {
@@ -47,6 +52,7 @@ impl Default for LearnSettings {
             spaces: vec![Space::Joint, Space::Cartesian],
             samples: None,
             keep_poor_fit: false,
+            coupling: CouplingSettings::default(),
         }
     }
 }
@@ -104,7 +110,24 @@ impl LearnSettings {
                 ));
             }
         }
+        LiveSettings {
+            coupling: self.coupling,
+            ..LiveSettings::default()
+        }
+        .validate()
+        .map_err(|e| PlanError::invalid(code::INVALID_OPTIONS, e.to_string()))?;
         Ok(())
+    }
+
+    /// The coupling constants a stored model was learned with: those of its settings (the
+    /// `settings` of [`crate::model::LearnedModel::options`]), the defaults for a model
+    /// stored before they existed or without them.
+    pub fn coupling_of(options: &serde_json::Value) -> CouplingSettings {
+        options
+            .get("settings")
+            .and_then(|s| s.get("coupling"))
+            .and_then(|c| serde_json::from_value(c.clone()).ok())
+            .unwrap_or_default()
     }
 }
 
@@ -128,5 +151,28 @@ impl LearnSettings {
             },
             ..LearnOptions::default()
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coupling_constants_are_validated_and_read_back_from_stored_options() {
+        let mut s = LearnSettings::default();
+        s.coupling.hold_force_n = 25.0;
+        assert!(s.validate().is_ok());
+        let stored = json!({ "settings": s });
+        assert_eq!(LearnSettings::coupling_of(&stored).hold_force_n, 25.0);
+        // A model stored before the constants existed runs with the defaults.
+        let old = json!({ "settings": { "layout": "equal" } });
+        assert_eq!(
+            LearnSettings::coupling_of(&old),
+            CouplingSettings::default()
+        );
+        s.coupling.hold_force_n = 1.0; // under the dead band it releases at
+        let err = s.validate().unwrap_err();
+        assert_eq!(err.code(), code::INVALID_OPTIONS);
     }
 }

@@ -36,6 +36,51 @@ pub struct Comparison {
     pub dims: Vec<Dimension>,
     /// Times at which subtasks meet, drawn as dashed vertical lines.
     pub boundaries: Vec<f64>,
+    /// What happened when, drawn as vertical lines in each mark's colour (a live execution's
+    /// pauses and goal changes).
+    pub events: Vec<(f64, EventMark)>,
+}
+
+/// An event of a movement worth seeing against its curves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventMark {
+    /// The movement came to rest, held by the patient.
+    Paused,
+    /// It started again.
+    Resumed,
+    /// A moved object changed the goal.
+    GoalChanged,
+    /// It stopped before its end.
+    Stopped,
+}
+
+impl EventMark {
+    const ALL: [EventMark; 4] = [
+        EventMark::Paused,
+        EventMark::Resumed,
+        EventMark::GoalChanged,
+        EventMark::Stopped,
+    ];
+
+    /// How the mark is drawn, in the panels and the legend.
+    pub fn stroke(self) -> Stroke {
+        match self {
+            EventMark::Paused => Stroke::solid(Colour::VERMILLION, 2),
+            EventMark::Resumed => Stroke::solid(Colour::GREEN, 2),
+            EventMark::GoalChanged => Stroke::dashed(Colour::PURPLE, 2),
+            EventMark::Stopped => Stroke::solid(Colour::BLACK, 2),
+        }
+    }
+
+    /// The legend's words.
+    pub fn label(self) -> &'static str {
+        match self {
+            EventMark::Paused => "paused (held by the patient)",
+            EventMark::Resumed => "resumed",
+            EventMark::GoalChanged => "goal changed (object moved)",
+            EventMark::Stopped => "stopped",
+        }
+    }
 }
 
 /// The reference is drawn black, the other curve blue over it, the error band orange.
@@ -105,7 +150,13 @@ impl Comparison {
                         stroke: Stroke::solid(OTHER, 2),
                     },
                 ],
-                vlines: VLine::boundaries(&self.boundaries),
+                vlines: VLine::boundaries(&self.boundaries)
+                    .into_iter()
+                    .chain(self.events.iter().map(|&(x, mark)| VLine {
+                        x,
+                        stroke: mark.stroke(),
+                    }))
+                    .collect(),
                 min_y_span: d.min_span,
                 ..Panel::default()
             });
@@ -131,6 +182,14 @@ impl Comparison {
                 label: "subtask boundary".into(),
                 key: Key::Line(VLine::BOUNDARY),
             });
+        }
+        for mark in EventMark::ALL {
+            if self.events.iter().any(|(_, m)| *m == mark) {
+                legend.push(LegendEntry {
+                    label: mark.label().into(),
+                    key: Key::Line(mark.stroke()),
+                });
+            }
         }
         Ok(Figure {
             title: self.title.clone(),

@@ -73,10 +73,33 @@ impl UpdateKey {
         Ok(Self(k))
     }
 
+    /// The key as 64 lower-case hex digits (what the service hands out).
+    pub fn to_hex(&self) -> String {
+        self.0.iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// The secret of execution `execution` under the service's `master` key:
+    /// HMAC-SHA256(master, [`DERIVATION_LABEL`] || the execution's 16 bytes).
+    ///
+    /// **Why derived, not stored.** The bridge needs the secret itself to check a MAC, so it
+    /// cannot be stored as a hash the way the service stores API keys; deriving it from one
+    /// server key and the execution id means no per-execution secret is stored anywhere, and
+    /// the secret of one execution says nothing about another's (HMAC is a PRF).
+    pub fn derive(master: &[u8; 32], execution: &[u8; 16]) -> Self {
+        let mut mac = HmacSha256::new_from_slice(master).expect("HMAC takes a key of any length");
+        mac.update(DERIVATION_LABEL);
+        mac.update(execution);
+        Self(mac.finalize().into_bytes().into())
+    }
+
     fn mac(&self) -> HmacSha256 {
         HmacSha256::new_from_slice(&self.0).expect("HMAC takes a key of any length")
     }
 }
+
+/// What [`UpdateKey::derive`] MACs before the execution id, so the same master key used for
+/// anything else never yields an update secret.
+pub const DERIVATION_LABEL: &[u8] = b"dmp-planner object updates v1";
 
 /// What an update says.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -256,6 +279,18 @@ mod tests {
 
     fn update(seq: u64) -> ObjectUpdate {
         ObjectUpdate::new(RUN, seq, "glass", [0.5, 0.1, -0.24]).unwrap()
+    }
+
+    #[test]
+    fn derived_secrets_differ_per_execution_and_master_and_read_back_as_hex() {
+        let a = UpdateKey::derive(&[1; 32], &RUN);
+        assert_eq!(a, UpdateKey::derive(&[1; 32], &RUN));
+        assert_ne!(a, UpdateKey::derive(&[1; 32], &[8; 16]));
+        assert_ne!(a, UpdateKey::derive(&[2; 32], &RUN));
+        assert_ne!(a.0, [1; 32]);
+        let hex = a.to_hex();
+        assert_eq!(hex.len(), 64);
+        assert_eq!(UpdateKey::from_hex(&hex).unwrap(), a);
     }
 
     #[test]

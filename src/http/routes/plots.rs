@@ -249,7 +249,7 @@ pub async fn tracking(
             .map_err(|e| ApiError::Internal(format!("stored trace: {e}")))?,
     };
     draw(&state, move || {
-        Ok(robots::tracking_figure(&task, &job, &trace).figure()?)
+        Ok(robots::tracking_figure(&task, (&job.robot, job.state), &trace).figure()?)
     })
     .await
 }

@@ -11,16 +11,17 @@ use crate::http::scope::TaskScope;
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
     execution_transition, recording_boundaries, recording_transition, seconds_since,
-    valid_robot_name, ExecutionReport, JobState, RecordingReport, StartExecution, StartRecording,
-    MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
+    valid_robot_name, ExecutionMode, ExecutionReport, JobState, ObjectsUpdate, RecordingReport,
+    StartExecution, StartRecording, MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
 };
 use crate::service::{activities, upload, AppState};
-use crate::storage::robot_jobs::{JobKind, JobPatch, RobotJob};
+use crate::storage::robot_jobs::{JobKind, JobPatch, ObjectAt, RobotJob};
 use crate::storage::{now, Boundaries, Execution, Outcome};
 use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use dmp_planning::live::{LiveError, LiveExecutor, LiveProgram, LiveSettings, LiveStart};
 use serde::Serialize;
 use uuid::Uuid;
 
@@ -64,6 +65,7 @@ fn new_job(
         trace: None,
         began_at: None,
         marks: Vec::new(),
+        objects: Default::default(),
     }
 }
 
@@ -99,11 +101,15 @@ pub(super) async fn job_of(
 
 /// Store a new job for the bridge to pick up (a write that finishes whatever happens to the
 /// request) and answer 201 with its address under the patient's task.
+///
+/// A live execution's answer also carries its object-update secret (`update_key`), which
+/// is not stored: it is derived again when the bridge asks for it.
 async fn queue_job(
     state: &AppState,
     caller: &Caller,
     clinic: Uuid,
     job: RobotJob,
+    update_key: Option<String>,
 ) -> ApiResult<Response> {
     let (actor, stored) = (caller.actor(), job.clone());
     state
@@ -116,10 +122,14 @@ async fn queue_job(
         noun(job.kind),
         job.id
     );
+    let mut body = serde_json::to_value(&job).map_err(|e| ApiError::Internal(e.to_string()))?;
+    if let Some(key) = update_key {
+        body["update_key"] = key.into();
+    }
     Ok((
         StatusCode::CREATED,
         [(header::LOCATION, location)],
-        Json(job),
+        Json(body),
     )
         .into_response())
 }
@@ -183,10 +193,46 @@ pub async fn post_execution(
     };
     let TaskScope(caller, clinic, pid, task) = scope;
     let robot = robot_name(&start.robot)?;
+    let live = start.mode == ExecutionMode::Live;
+    if live {
+        start.check_live()?;
+    }
     // The plan must be possible before a robot is told about it: plan once, as the bridge
-    // will ask for it, from the requested start (the robot's joints) or the recorded one.
+    // will ask for it, from the requested start (the robot's joints) or the recorded one. A
+    // live execution is planned too: the offline plan judges the same targets and limits.
+    let (model, _) = planned(&state, &caller, clinic, (pid, &task), &start).await?;
+    if live {
+        let (start_joints, objects) = (start.start.clone(), start.objects.clone());
+        state
+            .plan_compute(move || {
+                live_start_check(&model, start_joints.as_deref(), objects.as_ref())
+            })
+            .await?;
+    }
+    let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
+    let job = new_job(
+        JobKind::Execution,
+        robot,
+        pid,
+        &task,
+        request,
+        JobState::Queued,
+    );
+    let key = live.then(|| state.config.update_master_key.secret_of(job.id).to_hex());
+    queue_job(&state, &caller, clinic, job, key).await
+}
+
+/// The task's model for `start` (chosen by its objects), planned once as the bridge will ask
+/// for it: the plan (for its time scales) or the reason it cannot be planned.
+async fn planned(
+    state: &AppState,
+    caller: &Caller,
+    clinic: Uuid,
+    (pid, task): (Uuid, &str),
+    start: &StartExecution,
+) -> ApiResult<(std::sync::Arc<learning::Compiled>, learning::Plan)> {
     let (model, _) =
-        crate::service::plans::choose_model(&state, clinic, pid, &task, start.objects.as_ref())
+        crate::service::plans::choose_model(state, clinic, pid, task, start.objects.as_ref())
             .await?;
     let spec = PlanSpec {
         start_joints: start.start.clone(),
@@ -201,19 +247,62 @@ pub async fn post_execution(
         .limits
         .of(caller.role)
         .plan(learning::plan::request::solves_every_sample(&model, &spec));
-    state
-        .plan_compute(move || Ok(learning::plan(&model, &spec, max).map(|_| ())?))
+    let planning = model.clone();
+    let plan = state
+        .plan_compute(move || Ok(learning::plan(&planning, &spec, max)?))
         .await?;
-    let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let job = new_job(
-        JobKind::Execution,
-        robot,
-        pid,
-        &task,
-        request,
-        JobState::Queued,
+    Ok((model, plan))
+}
+
+/// Can the task run live from `start` with the objects at `objects`: its program built, and
+/// the executor started (every subtask's target solved) where a start is given.
+fn live_start_check(
+    model: &learning::Compiled,
+    start: Option<&[f64]>,
+    objects: Option<&std::collections::BTreeMap<String, Vec<f64>>>,
+) -> crate::service::error::ServiceResult<()> {
+    use crate::service::error::ServiceError;
+    let unavailable = |e: LiveError| {
+        ServiceError::invalid(
+            code::LIVE_UNAVAILABLE,
+            format!("This task cannot run live: {e}."),
+        )
+    };
+    let program = LiveProgram::from_compiled(model).map_err(unavailable)?;
+    let Some(start) = start else {
+        return Ok(());
+    };
+    let start: [f64; 7] = start.try_into().map_err(|_| {
+        ServiceError::invalid(
+            code::INVALID_PLAN_REQUEST,
+            "start needs 7 joint angles (rad).",
+        )
+    })?;
+    let objects = live_objects(
+        objects
+            .into_iter()
+            .flatten()
+            .map(|(k, v)| (k.clone(), v.as_slice())),
     );
-    queue_job(&state, &caller, clinic, job).await
+    let settings = LiveSettings {
+        coupling: model.coupling,
+        ..LiveSettings::default()
+    };
+    LiveExecutor::new(program, settings, start, objects).map_err(unavailable)?;
+    Ok(())
+}
+
+/// Object positions as the live executor takes them (entries that are not 3 numbers were
+/// refused before).
+fn live_objects<'a>(
+    objects: impl Iterator<Item = (String, &'a [f64])>,
+) -> std::collections::BTreeMap<String, nalgebra::Vector3<f64>> {
+    objects
+        .filter_map(|(k, v)| match v {
+            &[x, y, z] => Some((k, nalgebra::Vector3::new(x, y, z))),
+            _ => None,
+        })
+        .collect()
 }
 
 /// What an execution id of a task names: a job on a robot, or an execution recorded by its
@@ -270,7 +359,7 @@ pub async fn get_execution(
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
     let (eid, body) = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
-        ExecutionOf::Job(job) => (job.id, Json(job).into_response()),
+        ExecutionOf::Job(job) => (job.id, Json(with_trace_events(&job)?).into_response()),
         ExecutionOf::Recorded(e) => (e.id, Json(e).into_response()),
     };
     audited_task(
@@ -281,6 +370,31 @@ pub async fn get_execution(
         &format!("/executions/{eid}"),
     )
     .await?;
+    Ok(body)
+}
+
+/// A job as the clinician sees it: with a live execution's events and update counts from its
+/// trace, once the bridge has reported it (the samples stay for the tracking figure).
+fn with_trace_events(job: &RobotJob) -> ApiResult<serde_json::Value> {
+    /// The parts of a stored trace read here; the samples are skipped unparsed.
+    #[derive(serde::Deserialize)]
+    struct Events {
+        #[serde(default)]
+        events: Vec<serde_json::Value>,
+        #[serde(default)]
+        updates: Option<serde_json::Value>,
+    }
+    let mut body = serde_json::to_value(job).map_err(|e| ApiError::Internal(e.to_string()))?;
+    if let Some(text) = job.trace.as_deref() {
+        let trace: Events = serde_json::from_str(text)
+            .map_err(|e| ApiError::Internal(format!("stored trace: {e}")))?;
+        if !trace.events.is_empty() {
+            body["events"] = trace.events.into();
+        }
+        if let Some(u) = trace.updates {
+            body["updates"] = u;
+        }
+    }
     Ok(body)
 }
 
@@ -448,7 +562,7 @@ pub async fn post_recording(
         request,
         JobState::Requested,
     );
-    queue_job(&state, &caller, clinic, job).await
+    queue_job(&state, &caller, clinic, job, None).await
 }
 
 /// The caller's clinic and the recording a clinician's request names, or the right 4xx.
@@ -790,4 +904,180 @@ async fn learn_recording(
     let (demo_id, _) =
         tasks::learn_demonstration(state, caller, scope, upload, activity, |_, _| {}).await?;
     Ok((demo_id, left_out))
+}
+
+/// The start request of an execution job, as it was queued.
+fn start_of(job: &RobotJob) -> ApiResult<StartExecution> {
+    serde_json::from_value(job.request.clone())
+        .map_err(|e| ApiError::Internal(format!("stored execution request: {e}")))
+}
+
+/// Why objects of `job` cannot move now, if they cannot: it must be a live execution that
+/// has not ended.
+fn check_movable(job: &RobotJob, start: &StartExecution) -> Result<(), String> {
+    if start.mode != ExecutionMode::Live {
+        return Err("This execution streams a plan made before it started, so it does not follow moved objects; start one with \"mode\": \"live\" for that.".into());
+    }
+    if job.state.is_terminal() {
+        return Err(format!("The execution has already ended ({}).", job.state));
+    }
+    Ok(())
+}
+
+/// Where the objects of a live execution stand now: as its start request gave them, with
+/// every update since; and the newest update's sequence (0: none).
+fn current_objects(
+    start: &StartExecution,
+    job: &RobotJob,
+) -> (std::collections::BTreeMap<String, [f64; 3]>, u64) {
+    let mut objects: std::collections::BTreeMap<String, [f64; 3]> = start
+        .objects
+        .iter()
+        .flatten()
+        .filter_map(|(k, v)| match v.as_slice() {
+            &[x, y, z] => Some((k.clone(), [x, y, z])),
+            _ => None,
+        })
+        .collect();
+    let mut newest = 0;
+    for (name, at) in &job.objects {
+        objects.insert(name.clone(), at.position);
+        newest = newest.max(at.sequence);
+    }
+    (objects, newest)
+}
+
+/// Microseconds since the Unix epoch: the sequence of an update that gives none.
+fn now_micros() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_micros() as u64)
+        .unwrap_or(0)
+}
+
+/// `POST .../executions/{id}/objects`: where objects of a running (or queued) live execution
+/// stand now. Stored with a sequence number newer than every earlier update's; the bridge
+/// forwards it to its loop on its next poll, and the subtasks whose goal follows the object
+/// re-target. A target out of the arm's reach stops the execution there (with its reason).
+pub async fn post_objects(
+    State(state): State<AppState>,
+    TaskScope(caller, clinic, pid, task): TaskScope,
+    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    ApiJson(update): ApiJson<ObjectsUpdate>,
+) -> ApiResult<Json<RobotJob>> {
+    let job = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
+        ExecutionOf::Job(job) => *job,
+        ExecutionOf::Recorded(_) => {
+            return Err(ApiError::Conflict(
+                "This execution was recorded after it had ended (by its outcome); there is nothing to move.".into(),
+            ))
+        }
+    };
+    let start = start_of(&job)?;
+    check_movable(&job, &start).map_err(ApiError::Conflict)?;
+    let (model, _) =
+        crate::service::plans::choose_model(&state, clinic, pid, &task, start.objects.as_ref())
+            .await?;
+    // The objects some subtask's goal follows: moving another changes nothing, so naming
+    // one is a mistake worth saying.
+    let mut known: Vec<&str> = model
+        .binding
+        .iter()
+        .flat_map(|b| &b.subtasks)
+        .filter_map(|s| match &s.goal {
+            dmp_core::activities::GoalAnchor::Object { object, .. } => Some(object.as_str()),
+            dmp_core::activities::GoalAnchor::Fixed { .. } => None,
+        })
+        .collect();
+    known.sort_unstable();
+    known.dedup();
+    let positions = update.positions(&known)?;
+    let (_, newest) = current_objects(&start, &job);
+    let sequence = match update.sequence {
+        Some(s) if s <= newest => {
+            return Err(ApiError::Conflict(format!(
+                "A stale update: sequence {s} is not newer than the last update's ({newest}); number updates in increasing order (microseconds since the Unix epoch, say)."
+            )))
+        }
+        Some(s) => s,
+        None => now_micros().max(newest + 1),
+    };
+    let objects = positions
+        .into_iter()
+        .map(|(name, position)| (name, ObjectAt { position, sequence }))
+        .collect();
+    let patch = JobPatch {
+        objects: Some(objects),
+        ..JobPatch::default()
+    };
+    let check = move |j: &RobotJob| {
+        let start = start_of(j).map_err(|e| e.to_string())?;
+        check_movable(j, &start)?;
+        let (_, newest) = current_objects(&start, j);
+        if sequence <= newest {
+            return Err(format!(
+                "A stale update: sequence {sequence} is not newer than the last update's ({newest})."
+            ));
+        }
+        Ok(())
+    };
+    let updated = update_job(&state, &caller, clinic, job.id, patch, check, None).await?;
+    audited_task(
+        &state,
+        &caller,
+        (clinic, pid, &task),
+        "update",
+        &format!("/executions/{}/objects", job.id),
+    )
+    .await?;
+    Ok(Json(updated))
+}
+
+/// `GET /v1/robots/{robot}/executions/{id}/live`: what the bridge needs to start a live
+/// execution ([`LiveStart`]): the task's program, the patient's coupling constants, where
+/// the objects stand now, and the execution's update secret.
+///
+/// **Choice: the live movement keeps the plan's pace.** The program's subtasks last what the
+/// service's plan of the same request makes them last: a subtask the patient demonstrated
+/// faster than the robot's limits allow is slowed by the plan's `time_scale`, so the live
+/// movement does not run into the velocity limit its executor stops at (one default: the
+/// streamed plan and the live movement are equally fast). The plan starts where the request
+/// says (or the recorded start), not at the measured pose the bridge starts from, which it
+/// does not know yet; the executor's own rate bound and limit checks still hold every cycle.
+pub async fn live_start(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath((robot, execution_id)): ApiPath<(String, String)>,
+) -> ApiResult<Json<LiveStart>> {
+    let clinic = caller.clinic()?;
+    let robot = robot_name(&robot)?;
+    let jid = id(&execution_id, "execution")?;
+    let job = state
+        .storage
+        .get_robot_job(clinic, jid)
+        .await
+        .map_err(|_| ApiError::not_found("execution"))?;
+    if job.kind != JobKind::Execution || job.robot != robot {
+        return Err(ApiError::not_found("execution"));
+    }
+    let start = start_of(&job)?;
+    check_movable(&job, &start).map_err(ApiError::Conflict)?;
+    let (model, plan) =
+        planned(&state, &caller, clinic, (job.patient_id, &job.task), &start).await?;
+    let program = LiveProgram::from_compiled(&model)
+        .and_then(|p| p.slowed(&plan.time_scale))
+        .map_err(|e| {
+            ApiError::invalid(
+                code::LIVE_UNAVAILABLE,
+                format!("This task cannot run live: {e}."),
+            )
+        })?;
+    let (objects, objects_sequence) = current_objects(&start, &job);
+    Ok(Json(LiveStart {
+        program,
+        coupling: model.coupling,
+        objects,
+        objects_sequence,
+        update_key: state.config.update_master_key.secret_of(job.id).to_hex(),
+    }))
 }

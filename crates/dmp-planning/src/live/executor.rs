@@ -226,6 +226,12 @@ impl LiveExecutor {
         Ok(me)
     }
 
+    /// The events so far, handed over (the log is empty after): for the execution's trace
+    /// once it has ended, without a copy in the cycle that ends it.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
     /// The events so far.
     pub fn events(&self) -> &[Event] {
         &self.events

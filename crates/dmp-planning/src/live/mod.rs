@@ -40,7 +40,7 @@ pub mod settings;
 pub use coupling::Coupling;
 pub use events::{Event, EventKind};
 pub use executor::{LiveExecutor, Measurement, Setpoint, Step};
-pub use program::{LiveProgram, LiveSubtask, LIVE_VERSION};
+pub use program::{LiveProgram, LiveStart, LiveSubtask, LIVE_VERSION};
 pub use reason::{LiveError, StopReason};
 pub use settings::{CouplingSettings, LiveSettings};
 

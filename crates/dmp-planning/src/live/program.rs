@@ -15,6 +15,8 @@ use dmp_core::kinematics::JointLimits;
 use serde::{Deserialize, Serialize};
 
 use super::reason::LiveError;
+use super::settings::CouplingSettings;
+use std::collections::BTreeMap;
 
 /// The version of the form this crate writes and reads.
 pub const LIVE_VERSION: u32 = 1;
@@ -87,6 +89,26 @@ impl LiveProgram {
         Ok(program)
     }
 
+    /// The program with each subtask `scales[i]` times as long (the plan's `time_scale`: at
+    /// least 1, one per subtask). A subtask's clock runs slower, its path unchanged.
+    pub fn slowed(mut self, scales: &[f64]) -> Result<Self, LiveError> {
+        if scales.is_empty() {
+            return Ok(self);
+        }
+        if scales.len() != self.subtasks.len()
+            || scales.iter().any(|k| !(k.is_finite() && *k >= 1.0 - 1e-9))
+        {
+            return Err(LiveError::Malformed(format!(
+                "time scales {scales:?} for {} subtasks",
+                self.subtasks.len()
+            )));
+        }
+        for (s, k) in self.subtasks.iter_mut().zip(scales) {
+            s.duration *= k.max(1.0);
+        }
+        Ok(self)
+    }
+
     /// The program as JSON.
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("a program serialises")
@@ -131,4 +153,21 @@ impl LiveProgram {
         }
         Ok(())
     }
+}
+
+/// What the service hands the bridge to start a live execution: the program, the patient's
+/// coupling constants for the task, where the objects stand (the start request's positions
+/// with every update received since), the last update's sequence number (later ones are
+/// forwarded as they arrive), and the execution's update secret (64 hex digits; the
+/// object-update datagram's key).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LiveStart {
+    pub program: LiveProgram,
+    pub coupling: CouplingSettings,
+    /// Object name to x, y, z, m, robot base frame.
+    pub objects: BTreeMap<String, [f64; 3]>,
+    /// The sequence of the newest update included in `objects` (0: none).
+    pub objects_sequence: u64,
+    pub update_key: String,
 }

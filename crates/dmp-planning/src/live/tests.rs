@@ -440,3 +440,27 @@ fn a_program_reads_back_and_an_unknown_version_is_refused() {
     ));
     eprintln!("live program: {} bytes of JSON", text.len());
 }
+
+#[test]
+fn a_program_slowed_by_the_plans_time_scales_lasts_that_much_longer() {
+    let (program, _) = drinking();
+    let n = program.subtasks.len();
+    let mut scales = vec![1.0; n];
+    scales[1] = 1.5;
+    let slowed = program.clone().slowed(&scales).unwrap();
+    for (i, (a, b)) in program.subtasks.iter().zip(&slowed.subtasks).enumerate() {
+        assert!(
+            (b.duration - a.duration * scales[i]).abs() < 1e-12,
+            "subtask {i}"
+        );
+        assert_eq!(a.primitive, b.primitive, "the path is the same");
+    }
+    assert_eq!(
+        &program.clone().slowed(&[]).unwrap(),
+        program,
+        "no scales: as demonstrated"
+    );
+    for bad in [vec![1.0; n - 1], vec![0.5; n], vec![f64::NAN; n]] {
+        assert!(program.clone().slowed(&bad).is_err(), "{bad:?}");
+    }
+}

@@ -309,6 +309,7 @@ mod tests {
         let model = Compiled {
             subtasks: vec![],
             binding: None,
+            coupling: Default::default(),
         };
         assert!(request(2.9).is_light(&model));
         assert!(!request(LIGHT_STEPS as f64 * 0.01 + 1.0).is_light(&model));
