@@ -52,22 +52,7 @@ async fn cell(faults: FaultConfig) -> Cell {
 async fn cell_at(faults: FaultConfig, initial: [f64; 7]) -> Cell {
     let app = spawn_app().await;
     let s = app.clinic_setup("Robots").await;
-    let bridge = Bridge::spawn(
-        RemoteConfig {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            initial_seq: 65000,
-            ..RemoteConfig::default()
-        },
-        Some(ServiceLink {
-            base_url: app.base.clone(),
-            key: s.bridge.clone(),
-            robot: ROBOT.into(),
-            poll_ms: 50,
-            progress_ms: 100,
-            ..ServiceLink::default()
-        }),
-    )
-    .unwrap();
+    let bridge = bridge_of(&app, &s);
     let sim = KrcSim::spawn(SimConfig {
         remote: bridge.local_addr(),
         cycle_s: CYCLE,
@@ -83,6 +68,26 @@ async fn cell_at(faults: FaultConfig, initial: [f64; 7]) -> Cell {
         bridge,
         sim,
     }
+}
+
+/// The bridge of the setup's clinic as robot [`ROBOT`], polling `app` every 50 ms.
+fn bridge_of(app: &TestApp, s: &Setup) -> Bridge {
+    Bridge::spawn(
+        RemoteConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            initial_seq: 65000,
+            ..RemoteConfig::default()
+        },
+        Some(ServiceLink {
+            base_url: app.base.clone(),
+            key: s.bridge.clone(),
+            robot: ROBOT.into(),
+            poll_ms: 50,
+            progress_ms: 100,
+            ..ServiceLink::default()
+        }),
+    )
+    .unwrap()
 }
 
 /// GETs `path` until `done` says so, or panics after `secs`.
@@ -827,21 +832,7 @@ async fn a_live_execution_pauses_for_the_patient_and_follows_a_glass_moved_over_
     };
     let against = (hand - target(glass)).normalize() * 20.0;
 
-    let bridge = Bridge::spawn(
-        RemoteConfig {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            ..RemoteConfig::default()
-        },
-        Some(ServiceLink {
-            base_url: app.base.clone(),
-            key: s.bridge.clone(),
-            robot: ROBOT.into(),
-            poll_ms: 50,
-            progress_ms: 100,
-            ..ServiceLink::default()
-        }),
-    )
-    .unwrap();
+    let bridge = bridge_of(&app, &s);
     let sim = KrcSim::spawn(SimConfig {
         remote: bridge.local_addr(),
         cycle_s: CYCLE,

@@ -3,7 +3,7 @@
 //! (roles, clinics, stale sequences, unknown objects, streamed and ended executions), and the
 //! coupling constants as learning settings. (The robot tests run one end to end.)
 
-use crate::support::{spawn_app, upload_json, Expect, Setup, TestApp};
+use crate::support::{floats, spawn_app, upload_json, Expect, Setup, TestApp};
 use dmp_planner::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
 use serde_json::{json, Value};
 
@@ -273,19 +273,9 @@ async fn a_live_movement_keeps_the_pace_of_the_plan() {
         .json(&json!({ "objects": objects }))
         .expect_json(200)
         .await;
-    let scales: Vec<f64> = plan["time_scale"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|k| k.as_f64().unwrap())
-        .collect();
+    let scales = floats(&plan["time_scale"]);
     assert!(scales.iter().any(|k| *k > 1.2), "not slowed: {scales:?}");
-    let times: Vec<f64> = plan["times"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| t.as_f64().unwrap())
-        .collect();
+    let times = floats(&plan["times"]);
     let mut starts: Vec<usize> = plan["subtask_starts"]
         .as_array()
         .unwrap()

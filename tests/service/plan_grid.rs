@@ -30,12 +30,7 @@ async fn every_sample_is_on_the_stated_grid() {
         let plan: Value = res.json().await.unwrap();
         let dt = plan["dt"].as_f64().unwrap();
         assert_eq!(stated, dt, "{query}");
-        let times: Vec<f64> = plan["times"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|t| t.as_f64().unwrap())
-            .collect();
+        let times = crate::support::floats(&plan["times"]);
         for (k, t) in times.iter().enumerate() {
             assert_eq!(*t, k as f64 * dt, "{query}: sample {k}");
         }

@@ -344,6 +344,15 @@ impl Setup {
     }
 }
 
+/// A JSON array of numbers as numbers.
+pub fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("not an array: {v}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap_or_else(|| panic!("not a number: {x}")))
+        .collect()
+}
+
 /// A JSON string member as a `String`; fails the test on anything else.
 pub fn text_of(v: &Value) -> String {
     v.as_str()

@@ -3,7 +3,7 @@
 //! and every figure of patient data is an audited read.
 
 use super::audited_task;
-use super::robots::{execution_of, ExecutionOf};
+use super::robots::execution_of;
 use super::tasks::PlanQuery;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
@@ -221,15 +221,12 @@ pub async fn tracking(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
-    let job = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
-        ExecutionOf::Job(job) => *job,
-        ExecutionOf::Recorded(_) => {
-            return Err(ApiError::invalid(
-                code::FIGURE_UNAVAILABLE,
-                "This execution was recorded by its outcome only, without a robot: there is no trace of what was commanded and measured to draw.",
-            ))
-        }
-    };
+    let job = execution_of(&state, clinic, pid, &task, &execution_id)
+        .await?
+        .job_or(|| ApiError::invalid(
+            code::FIGURE_UNAVAILABLE,
+            "This execution was recorded by its outcome only, without a robot: there is no trace of what was commanded and measured to draw.",
+        ))?;
     audited_task(
         &state,
         &caller,

@@ -99,6 +99,27 @@ pub(super) async fn job_of(
     Ok(job)
 }
 
+/// The job `job_id` of `kind` on `robot` (the bridge's routes), or the right 404.
+async fn robot_job(
+    state: &AppState,
+    clinic: Uuid,
+    (robot, job_id): (&str, &str),
+    kind: JobKind,
+) -> ApiResult<RobotJob> {
+    let robot = robot_name(robot)?;
+    let what = noun(kind);
+    let jid = id(job_id, what)?;
+    let job = state
+        .storage
+        .get_robot_job(clinic, jid)
+        .await
+        .map_err(|_| ApiError::not_found(what))?;
+    if job.kind != kind || job.robot != robot {
+        return Err(ApiError::not_found(what));
+    }
+    Ok(job)
+}
+
 /// Store a new job for the bridge to pick up (a write that finishes whatever happens to the
 /// request) and answer 201 with its address under the patient's task.
 ///
@@ -313,6 +334,17 @@ pub(super) enum ExecutionOf {
     Recorded(Execution),
 }
 
+impl ExecutionOf {
+    /// The job on a robot, or `refused` for an execution recorded by its outcome only (what
+    /// there is not to act on or draw).
+    pub(super) fn job_or(self, refused: impl FnOnce() -> ApiError) -> ApiResult<RobotJob> {
+        match self {
+            ExecutionOf::Job(job) => Ok(*job),
+            ExecutionOf::Recorded(_) => Err(refused()),
+        }
+    }
+}
+
 /// The execution `execution_id` of this patient's task, of either kind, or the right 404.
 pub(super) async fn execution_of(
     state: &AppState,
@@ -405,14 +437,11 @@ pub async fn cancel_execution(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
-        ExecutionOf::Job(job) => *job,
-        ExecutionOf::Recorded(_) => {
-            return Err(ApiError::Conflict(
-                "This execution was recorded after it had ended (by its outcome); there is nothing to cancel.".into(),
-            ))
-        }
-    };
+    let job = execution_of(&state, clinic, pid, &task, &execution_id)
+        .await?
+        .job_or(|| ApiError::Conflict(
+            "This execution was recorded after it had ended (by its outcome); there is nothing to cancel.".into(),
+        ))?;
     let stop = Stop {
         waiting: JobState::Queued,
         ended: JobState::Cancelled,
@@ -809,17 +838,9 @@ pub async fn report_recording(
     ApiJson(r): ApiJson<RecordingReport>,
 ) -> ApiResult<Json<RobotJob>> {
     let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
-    let jid = id(&recording_id, "recording")?;
     r.check_fields()?;
-    let job = state
-        .storage
-        .get_robot_job(clinic, jid)
-        .await
-        .map_err(|_| ApiError::not_found("recording"))?;
-    if job.kind != JobKind::Recording || job.robot != robot {
-        return Err(ApiError::not_found("recording"));
-    }
+    let job = robot_job(&state, clinic, (&robot, &recording_id), JobKind::Recording).await?;
+    let jid = job.id;
     recording_transition(job.state, r.state).map_err(ApiError::Conflict)?;
     let mut patch = JobPatch {
         state: Some(r.state),
@@ -965,14 +986,11 @@ pub async fn post_objects(
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
     ApiJson(update): ApiJson<ObjectsUpdate>,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
-        ExecutionOf::Job(job) => *job,
-        ExecutionOf::Recorded(_) => {
-            return Err(ApiError::Conflict(
-                "This execution was recorded after it had ended (by its outcome); there is nothing to move.".into(),
-            ))
-        }
-    };
+    let job = execution_of(&state, clinic, pid, &task, &execution_id)
+        .await?
+        .job_or(|| ApiError::Conflict(
+            "This execution was recorded after it had ended (by its outcome); there is nothing to move.".into(),
+        ))?;
     let start = start_of(&job)?;
     check_movable(&job, &start).map_err(ApiError::Conflict)?;
     let (model, _) =
@@ -1050,16 +1068,7 @@ pub async fn live_start(
     ApiPath((robot, execution_id)): ApiPath<(String, String)>,
 ) -> ApiResult<Json<LiveStart>> {
     let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
-    let jid = id(&execution_id, "execution")?;
-    let job = state
-        .storage
-        .get_robot_job(clinic, jid)
-        .await
-        .map_err(|_| ApiError::not_found("execution"))?;
-    if job.kind != JobKind::Execution || job.robot != robot {
-        return Err(ApiError::not_found("execution"));
-    }
+    let job = robot_job(&state, clinic, (&robot, &execution_id), JobKind::Execution).await?;
     let start = start_of(&job)?;
     check_movable(&job, &start).map_err(ApiError::Conflict)?;
     let (model, plan) =
