@@ -215,6 +215,17 @@ fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ServiceError> {
     Ok(row)
 }
 
+/// The comma-separated numbers of `var`, or of `default`.
+fn numbers<T: std::str::FromStr>(var: &str, default: &str) -> Vec<T>
+where
+    T::Err: std::fmt::Debug,
+{
+    list(var, default)
+        .iter()
+        .map(|s| s.parse().unwrap_or_else(|e| panic!("{var}: {s:?}: {e:?}")))
+        .collect()
+}
+
 fn list(var: &str, default: &str) -> Vec<String> {
     std::env::var(var)
         .unwrap_or_else(|_| default.into())
@@ -243,10 +254,7 @@ fn averaged_subtasks(case: &Case) -> Vec<dmp_planner::service::learning::Subtask
 fn table() {
     let generators = list("DMP_TABLE_GENERATORS", "synthetic,kinesthetic");
     let activities = list("DMP_TABLE_ACTIVITIES", "drinking,eating,pouring");
-    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1,2,3,4,5")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", "1,2,3,4,5");
     let boundaries = match std::env::var("DMP_TABLE_BOUNDARIES").as_deref() {
         Ok("none") => Boundaries::None,
         Ok("mean") => Boundaries::Mean,
@@ -370,10 +378,7 @@ fn shape_losses() {
     use dmp_planner::dmp::GoalScaling;
     use dmp_planner::service::learning::DEFAULT_DT;
     let activities = list("DMP_TABLE_ACTIVITIES", "drinking");
-    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1,2")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", "1,2");
     let profile = |times: &[f64], xyz: [&[f64]; 3]| {
         let p: Vec<Vector3<f64>> = (0..times.len())
             .map(|k| Vector3::new(xyz[0][k], xyz[1][k], xyz[2][k]))
@@ -510,14 +515,8 @@ fn moved_shape() {
     use dmp_planner::dmp::generalisation::{extent, Similarity};
     use dmp_planner::dmp::{GoalScaling, Pose};
     let activities = list("DMP_TABLE_ACTIVITIES", "eating");
-    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
-    let positions: Vec<usize> = list("DMP_SHAPE_POSITIONS", "0,5,12,18,23")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", "1");
+    let positions: Vec<usize> = numbers("DMP_SHAPE_POSITIONS", "0,5,12,18,23");
     println!("| case | position | subtask | roll | held | plan | FK | time_scale | joint space | bend mm | scale |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for g in list("DMP_TABLE_GENERATORS", "kinesthetic") {
@@ -674,10 +673,7 @@ fn moved_shape() {
 #[ignore = "a diagnostic: run with --ignored --nocapture"]
 fn averaging() {
     let activities = list("DMP_TABLE_ACTIVITIES", "eating");
-    let seeds: Vec<u64> = list("DMP_TABLE_SEEDS", "1")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", "1");
     for a in &activities {
         for &seed in &seeds {
             let d = kinesthetic::demonstration(a, seed, &kinesthetic::Config::default());
