@@ -31,6 +31,11 @@ pub struct BridgeArgs {
     /// file's].
     #[arg(long)]
     pub bind: Option<SocketAddr>,
+    /// UDP address a tracker sends a live execution's object updates to (the signed
+    /// datagram of `dmp_wire::object_update`) [default: none, or the config file's: updates
+    /// then come only through the service].
+    #[arg(long)]
+    pub updates_bind: Option<SocketAddr>,
     /// The KRC's address, IP or IP:port: only it is answered [default: the first sender of
     /// each session, until the session ends].
     #[arg(long)]
@@ -69,6 +74,9 @@ pub fn load(args: &BridgeArgs) -> anyhow::Result<BridgeFile> {
     };
     if let Some(b) = args.bind {
         file.remote.bind = b;
+    }
+    if let Some(u) = args.updates_bind {
+        file.remote.updates_bind = Some(u);
     }
     if let Some(k) = args.krc {
         file.remote.session.krc = Some(k);
@@ -233,5 +241,15 @@ mod tests {
         let file = load(&cli.bridge).unwrap();
         assert_eq!(file.remote.session.krc, Some("10.0.0.5".parse().unwrap()));
         assert!(Cli::try_parse_from(["bridge", "--krc", "not-an-ip"]).is_err());
+        assert_eq!(
+            file.remote.updates_bind, None,
+            "no update socket unless asked"
+        );
+        let cli = Cli::try_parse_from(["bridge", "--updates-bind", "127.0.0.1:49940"]).unwrap();
+        let file = load(&cli.bridge).unwrap();
+        assert_eq!(
+            file.remote.updates_bind,
+            Some("127.0.0.1:49940".parse().unwrap())
+        );
     }
 }
