@@ -229,11 +229,7 @@ impl Client {
 
     /// Reports the FRI link when a report is due ([`LinkReporter`]).
     async fn report_link(&mut self) -> Result<(), ClientError> {
-        let snapshot = *self
-            .shared
-            .snapshot
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
+        let snapshot = self.snapshot();
         let Some(report) = self.link_reporter.due(&snapshot, Instant::now()) else {
             return Ok(());
         };
@@ -242,6 +238,15 @@ impl Client {
             .await?;
         self.link_reporter.sent(&report, &snapshot, Instant::now());
         Ok(())
+    }
+
+    /// The loop's newest snapshot of the link.
+    fn snapshot(&self) -> super::messages::Snapshot {
+        *self
+            .shared
+            .snapshot
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
     }
 
     fn url(&self, path: &str) -> String {
@@ -498,11 +503,7 @@ impl Client {
     }
 
     fn poll_recordings(&mut self, listed: &[Job]) {
-        let snapshot = *self
-            .shared
-            .snapshot
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
+        let snapshot = self.snapshot();
         for job in listed {
             match self.recordings.get_mut(&job.id) {
                 Some(r) if job.stop_requested && !r.stop_sent => {
@@ -549,11 +550,7 @@ impl Client {
     }
 
     async fn start(&mut self, job: &Job) -> Result<(), ClientError> {
-        let snapshot = *self
-            .shared
-            .snapshot
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
+        let snapshot = self.snapshot();
         if !snapshot.link.live() {
             return Ok(()); // nothing to plan from yet; the next poll tries again
         }
@@ -657,11 +654,7 @@ impl Client {
 
     /// The KRC's command cycle, s, when there is a session to plan for.
     fn command_cycle(&self) -> Result<f64, ClientError> {
-        let snapshot = *self
-            .shared
-            .snapshot
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
+        let snapshot = self.snapshot();
         let cycle = f64::from(snapshot.cmd_sample_time_s);
         if !(snapshot.link.live() && cycle > 0.0 && cycle <= 0.1) {
             return Err(ClientError::NoMeasurement);
