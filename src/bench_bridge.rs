@@ -138,8 +138,7 @@ async fn bench(args: BenchArgs) -> anyhow::Result<()> {
             1,
             &crate::activities::SyntheticConfig::default(),
         )?;
-        let mut upload = crate::cli::adl::upload_json(&trials);
-        upload["boundaries"] = json!(trials.iter().map(|t| &t.boundaries).collect::<Vec<_>>());
+        let upload = crate::cli::adl::upload_json_per_trial(&trials);
         let task = format!("/v1/patients/{patient}/tasks/drinking");
         (upload, task, scene.rest_joints)
     } else {

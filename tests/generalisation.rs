@@ -63,10 +63,7 @@ fn synthetic(activity: &str, seed: u64, boundaries: Boundaries) -> Case {
                 .collect();
             upload["boundaries"] = serde_json::json!(mean);
         }
-        Boundaries::PerTrial => {
-            upload["boundaries"] =
-                serde_json::json!(trials.iter().map(|t| &t.boundaries).collect::<Vec<_>>());
-        }
+        Boundaries::PerTrial => upload = dmp_planner::cli::adl::upload_json_per_trial(&trials),
     }
     Case {
         generator: "synthetic",

@@ -134,6 +134,15 @@ pub fn upload_json(trials: &[SyntheticTrial]) -> serde_json::Value {
     })
 }
 
+/// [`upload_json`] with each trial's own boundaries: where the generator ended each subtask,
+/// one list per trial.
+pub fn upload_json_per_trial(trials: &[SyntheticTrial]) -> serde_json::Value {
+    let mut upload = upload_json(trials);
+    upload["boundaries"] =
+        serde_json::json!(trials.iter().map(|t| &t.boundaries).collect::<Vec<_>>());
+    upload
+}
+
 fn input(e: impl std::fmt::Display) -> CliError {
     CliError::Input(e.to_string())
 }

@@ -80,7 +80,7 @@ fn settings_of(model: &StoredModel) -> Result<LearnedWith, ServiceError> {
     let corrupt = |e: serde_json::Error| ServiceError::Internal(format!("stored options: {e}"));
     let o = &model.model.options;
     Ok(LearnedWith {
-        settings: serde_json::from_value(o["settings"].clone()).map_err(corrupt)?,
+        settings: LearnSettings::stored_in(o).map_err(corrupt)?,
         boundaries: serde_json::from_value(o["boundaries"].clone()).map_err(corrupt)?,
         max_samples: serde_json::from_value(o["max_samples"].clone()).map_err(corrupt)?,
     })

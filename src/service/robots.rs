@@ -17,7 +17,9 @@
 
 use super::fields;
 use crate::service::error::{code, ServiceResult};
+use nalgebra::Vector3;
 use serde::Deserialize;
+use std::collections::BTreeMap;
 
 pub use crate::storage::robot_jobs::JobState;
 
@@ -112,7 +114,7 @@ impl StartExecution {
 #[serde(deny_unknown_fields)]
 pub struct ObjectsUpdate {
     /// Object name to x, y, z, m, robot base frame.
-    pub objects: std::collections::BTreeMap<String, Vec<f64>>,
+    pub objects: BTreeMap<String, Vec<f64>>,
     /// The update's sequence number, greater than every earlier update's of this execution
     /// (microseconds since the Unix epoch of the measurement is a good choice, and what the
     /// service uses when it is left out). A sequence not newer is a stale update, refused.
@@ -127,37 +129,29 @@ pub const MAX_OBJECT_DISTANCE_M: f64 = 3.0;
 impl ObjectsUpdate {
     /// The positions checked: 1 to 8 objects, each one of `known` (those the activity's goals
     /// follow), three finite numbers within [`MAX_OBJECT_DISTANCE_M`].
-    pub fn positions(&self, known: &[&str]) -> ServiceResult<Vec<(String, [f64; 3])>> {
+    pub fn positions(&self, known: &[&str]) -> ServiceResult<BTreeMap<String, Vector3<f64>>> {
         use crate::service::error::ServiceError;
         let bad = |m: String| Err(ServiceError::invalid(code::INVALID_OBJECTS, m));
         if self.objects.is_empty() || self.objects.len() > 8 {
             return bad("objects names 1 to 8 objects of the activity.".into());
         }
-        let mut out = Vec::with_capacity(self.objects.len());
-        for (name, v) in &self.objects {
-            if !known.contains(&name.as_str()) {
-                return bad(format!(
-                    "No goal of the activity follows an object {name:?}; its goals follow {}.",
-                    known.join(", ")
-                ));
-            }
-            let &[x, y, z] = v.as_slice() else {
-                return bad(format!(
-                    "{name} needs x, y, z in metres, not {} numbers.",
-                    v.len()
-                ));
-            };
-            let p = [x, y, z];
-            if !p.iter().all(|c| c.is_finite())
-                || nalgebra::Vector3::new(x, y, z).norm() > MAX_OBJECT_DISTANCE_M
-            {
-                return bad(format!(
-                    "{name} at ({x}, {y}, {z}) is not a position within {MAX_OBJECT_DISTANCE_M} m of the robot's base (metres, robot base frame)."
-                ));
-            }
-            out.push((name.clone(), p));
+        if let Some(name) = self.objects.keys().find(|n| !known.contains(&n.as_str())) {
+            return bad(format!(
+                "No goal of the activity follows an object {name:?}; its goals follow {}.",
+                known.join(", ")
+            ));
         }
-        Ok(out)
+        let positions = crate::service::learning::plan::request::objects_of(&self.objects)?;
+        if let Some((name, p)) = positions
+            .iter()
+            .find(|(_, p)| p.norm() > MAX_OBJECT_DISTANCE_M)
+        {
+            return bad(format!(
+                "{name} at ({}, {}, {}) is not a position within {MAX_OBJECT_DISTANCE_M} m of the robot's base (metres, robot base frame).",
+                p.x, p.y, p.z
+            ));
+        }
+        Ok(positions)
     }
 }
 
@@ -265,33 +259,11 @@ pub struct ExecutionTrace {
     pub events: Vec<serde_json::Map<String, serde_json::Value>>,
     /// The object-update datagrams a live execution received, accepted and refused by why.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub updates: Option<TraceUpdates>,
+    pub updates: Option<dmp_wire::object_update::UpdateCounts>,
 }
 
-/// The object updates of a live execution as the bridge counted them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct TraceUpdates {
-    pub accepted: u64,
-    /// The MAC did not verify: another sender or another execution's secret.
-    pub foreign: u64,
-    /// Not newer than the last accepted: late or replayed.
-    pub stale: u64,
-    pub other_execution: u64,
-    pub malformed: u64,
-}
-
-/// The events a live execution's trace may hold.
-pub const TRACE_EVENTS: [&str; 8] = [
-    "subtask_started",
-    "goal_changed",
-    "hold_requested",
-    "paused",
-    "resumed",
-    "subtask_finished",
-    "stopped",
-    "finished",
-];
+/// The events a live execution's trace may hold: the live executor's.
+pub const TRACE_EVENTS: [&str; 8] = dmp_planning::live::EventKind::NAMES;
 
 /// Most events one trace may hold.
 pub const MAX_TRACE_EVENTS: usize = 2000;

@@ -88,44 +88,26 @@ impl std::fmt::Display for JobState {
     }
 }
 
-/// The marks of a job as stored: a JSON list, NULL for none.
-pub fn marks_to_column(marks: &[f64]) -> Option<String> {
-    (!marks.is_empty()).then(|| serde_json::to_string(marks).expect("f64 list serialises"))
+/// A job's list-like column as stored (the marks, the object updates): JSON, NULL when
+/// empty.
+pub fn json_column<T: Serialize + Default + PartialEq>(value: &T) -> Option<String> {
+    (*value != T::default()).then(|| serde_json::to_string(value).expect("a column serialises"))
 }
 
-/// The marks of a stored job, `None` if the column is malformed.
-pub fn marks_from_column(column: Option<&str>) -> Option<Vec<f64>> {
+/// A stored list-like column read back (empty for NULL), `None` if it is malformed.
+pub fn from_json_column<T: serde::de::DeserializeOwned + Default>(
+    column: Option<&str>,
+) -> Option<T> {
     match column {
-        None => Some(Vec::new()),
+        None => Some(T::default()),
         Some(text) => serde_json::from_str(text).ok(),
     }
 }
 
-/// Where an object of a live execution was last reported to stand, and the update's
-/// sequence number (see [`dmp_wire::object_update`]: the bridge forwards newer ones).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ObjectAt {
-    /// x, y, z, m, robot base frame.
-    pub position: [f64; 3],
-    pub sequence: u64,
-}
+pub use dmp_wire::object_update::ObjectAt;
 
 /// The objects of a live execution as updated, by name.
 pub type ObjectUpdates = std::collections::BTreeMap<String, ObjectAt>;
-
-/// The object updates of a job as stored: a JSON object, NULL for none.
-pub fn objects_to_column(objects: &ObjectUpdates) -> Option<String> {
-    (!objects.is_empty()).then(|| serde_json::to_string(objects).expect("updates serialise"))
-}
-
-/// The object updates of a stored job, `None` if the column is malformed.
-pub fn objects_from_column(column: Option<&str>) -> Option<ObjectUpdates> {
-    match column {
-        None => Some(ObjectUpdates::new()),
-        Some(text) => serde_json::from_str(text).ok(),
-    }
-}
 
 /// One job with everything reported about it so far.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -8,10 +8,7 @@
 //! the PostgreSQL export rely on.
 
 use crate::storage::records::PrimitiveRecord;
-use crate::storage::robot_jobs::{
-    marks_from_column, marks_to_column, objects_from_column, objects_to_column, JobKind, JobState,
-    RobotJob,
-};
+use crate::storage::robot_jobs::{from_json_column, json_column, JobKind, JobState, RobotJob};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::{
     blob, ActivityRecord, AuditEntry, Clinic, Demonstration, DimensionModel, Execution, KeyRecord,
@@ -304,9 +301,9 @@ pub fn job(r: &impl StoredRow) -> Result<RobotJob> {
         updated_at: r.text(17)?,
         trace: r.opt_text(18)?,
         began_at: r.opt_text(19)?,
-        marks: marks_from_column(r.opt_text(20)?.as_deref())
+        marks: from_json_column(r.opt_text(20)?.as_deref())
             .ok_or_else(|| corrupt("robot job (marks)"))?,
-        objects: objects_from_column(r.opt_text(21)?.as_deref())
+        objects: from_json_column(r.opt_text(21)?.as_deref())
             .ok_or_else(|| corrupt("robot job (objects)"))?,
     })
 }
@@ -327,8 +324,8 @@ pub fn job_update_values(j: &RobotJob) -> Result<Vec<Value<'_>>> {
         text(&j.updated_at),
         opt_text(j.trace.as_deref()),
         opt_text(j.began_at.as_deref()),
-        Value::OptText(marks_to_column(&j.marks).map(Cow::Owned)),
-        Value::OptText(objects_to_column(&j.objects).map(Cow::Owned)),
+        Value::OptText(json_column(&j.marks).map(Cow::Owned)),
+        Value::OptText(json_column(&j.objects).map(Cow::Owned)),
     ])
 }
 

@@ -769,7 +769,7 @@ async fn marks_cut_a_recording_where_they_can_and_are_refused_where_they_cannot(
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_live_execution_pauses_for_the_patient_and_follows_a_glass_moved_over_http() {
     use dmp_planner::activities::generate_demonstration;
-    use dmp_planner::cli::adl::upload_json;
+    use dmp_planner::cli::adl::upload_json_per_trial;
     use dmp_planner::krc_sim::{ForceSegment, PushConfig};
     use dmp_planner::service::learning::live::LiveStart;
 
@@ -778,11 +778,7 @@ async fn a_live_execution_pauses_for_the_patient_and_follows_a_glass_moved_over_
     let drinking = builtin("drinking").unwrap();
     let trials =
         generate_demonstration(&drinking, &scene, 3, 1, &SyntheticConfig::default()).unwrap();
-    let mut upload = upload_json(&trials);
-    upload["boundaries"] = json!(trials
-        .iter()
-        .map(|t| t.boundaries.clone())
-        .collect::<Vec<_>>());
+    let upload = upload_json_per_trial(&trials);
     let glass = scene.objects["glass"];
     let hand = forward(&scene.rest_joints).translation.vector;
 

@@ -19,11 +19,7 @@ fn drinking(scene: &Scene, coupling: Value) -> Value {
         &SyntheticConfig::default(),
     )
     .unwrap();
-    let mut upload = dmp_planner::cli::adl::upload_json(&trials);
-    upload["boundaries"] = json!(trials
-        .iter()
-        .map(|t| t.boundaries.clone())
-        .collect::<Vec<_>>());
+    let mut upload = dmp_planner::cli::adl::upload_json_per_trial(&trials);
     upload["options"] = json!({ "coupling": coupling });
     upload
 }

@@ -14,7 +14,7 @@ use super::source::LiveRun;
 use dmp_fri::frame::from_frame;
 use dmp_fri::{SafetyConfig, SafetyViolation};
 use dmp_planning::live::{LiveExecutor, LiveSettings, LiveStart};
-use dmp_wire::object_update::{ObjectUpdate, UpdateGate, UpdateKey};
+use dmp_wire::object_update::{ObjectAt, ObjectUpdate, UpdateGate, UpdateKey};
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::collections::{HashMap, HashSet};
@@ -89,13 +89,6 @@ struct Job {
     /// A live execution's objects as updated over HTTP while it runs.
     #[serde(default)]
     objects: std::collections::BTreeMap<String, ObjectAt>,
-}
-
-/// Where the service last heard an object of a live execution stands.
-#[derive(Debug, Deserialize)]
-struct ObjectAt {
-    position: [f64; 3],
-    sequence: u64,
 }
 
 impl Job {
@@ -640,12 +633,7 @@ impl Client {
             coupling: start.coupling,
             ..LiveSettings::default()
         };
-        let objects = start
-            .objects
-            .iter()
-            .map(|(k, [x, y, z])| (k.clone(), nalgebra::Vector3::new(*x, *y, *z)))
-            .collect();
-        let executor = LiveExecutor::new(start.program, settings, from, objects)
+        let executor = LiveExecutor::new(start.program, settings, from, start.objects)
             .map_err(|e| ClientError::Plan(e.to_string()))?;
         let gate = UpdateGate::new(*id.as_bytes(), key.clone());
         let live = Box::new(LiveRun::new(executor, gate, cycle, duration));

@@ -180,21 +180,27 @@ pub fn run(
         if publish_every >= 100 {
             if let Ok(mut s) = shared.stats.try_lock() {
                 publish_every = 0;
-                s.latency.copy_from(&latency);
-                s.live_step.copy_from(&remote.live_step);
-                s.link = remote.stats();
-                s.rejected = remote.rejected;
-                s.events_dropped = events_dropped;
-                s.stalls = stalls;
+                publish(&mut s, &latency, &remote, events_dropped, stalls);
             }
         }
     }
     if let Ok(mut s) = shared.stats.lock() {
-        s.latency = latency;
-        s.live_step.copy_from(&remote.live_step);
-        s.link = remote.stats();
-        s.rejected = remote.rejected;
-        s.events_dropped = events_dropped;
-        s.stalls = stalls;
+        publish(&mut s, &latency, &remote, events_dropped, stalls);
     }
+}
+
+/// The loop's figures into `s` (copied: no allocation in the loop).
+fn publish(
+    s: &mut LoopStats,
+    latency: &Histogram,
+    remote: &Remote,
+    events_dropped: u64,
+    stalls: Stalls,
+) {
+    s.latency.copy_from(latency);
+    s.live_step.copy_from(&remote.live_step);
+    s.link = remote.stats();
+    s.rejected = remote.rejected;
+    s.events_dropped = events_dropped;
+    s.stalls = stalls;
 }

@@ -9,6 +9,7 @@ use super::plan::JointPlan;
 use dmp_fri::frame::from_frame;
 use dmp_fri::Measurement as FriMeasurement;
 use dmp_planning::live::{LiveExecutor, Measurement, Step};
+pub use dmp_wire::object_update::UpdateCounts;
 use dmp_wire::object_update::{UpdateError, UpdateGate};
 use nalgebra::Vector3;
 use std::sync::Arc;
@@ -39,20 +40,6 @@ pub struct LiveRun {
     /// may take longer when the patient slows it).
     pub expected_cycles: usize,
     pub counts: UpdateCounts,
-}
-
-/// The object updates a live execution received, and why the refused ones were.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
-pub struct UpdateCounts {
-    pub accepted: u64,
-    /// The MAC did not verify: another sender, or another execution's secret.
-    pub foreign: u64,
-    /// Not newer than the last accepted: late or replayed.
-    pub stale: u64,
-    /// A valid MAC for another execution id.
-    pub other_execution: u64,
-    /// Not an update of this layout, or an object position the executor refused.
-    pub malformed: u64,
 }
 
 impl std::fmt::Debug for LiveRun {

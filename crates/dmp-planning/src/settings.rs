@@ -119,14 +119,17 @@ impl LearnSettings {
         Ok(())
     }
 
-    /// The coupling constants a stored model was learned with: those of its settings (the
-    /// `settings` of [`crate::model::LearnedModel::options`]), the defaults for a model
-    /// stored before they existed or without them.
+    /// The settings a stored model was learned with: the `settings` of its
+    /// [`crate::model::LearnedModel::options`] (a field added since is its default there).
+    pub fn stored_in(options: &serde_json::Value) -> Result<Self, serde_json::Error> {
+        serde_json::from_value(options["settings"].clone())
+    }
+
+    /// The coupling constants a stored model was learned with; the defaults for a model whose
+    /// options hold no settings.
     pub fn coupling_of(options: &serde_json::Value) -> CouplingSettings {
-        options
-            .get("settings")
-            .and_then(|s| s.get("coupling"))
-            .and_then(|c| serde_json::from_value(c.clone()).ok())
+        Self::stored_in(options)
+            .map(|s| s.coupling)
             .unwrap_or_default()
     }
 }

@@ -25,6 +25,7 @@
 //! executions). A refusal changes nothing: the gate's state moves only on acceptance.
 
 use hmac::{Hmac, Mac};
+use serde::{Deserialize, Serialize};
 use sha2::Sha256;
 use thiserror::Error;
 
@@ -222,6 +223,33 @@ impl ObjectUpdate {
             position,
         })
     }
+}
+
+/// Where an object of a live execution was last reported to stand over HTTP, and the
+/// update's sequence number: what the service stores on the execution and lists to the
+/// bridge, which forwards each newer one to its loop as an [`ObjectUpdate`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectAt {
+    /// x, y, z, m, robot base frame.
+    pub position: [f64; 3],
+    pub sequence: u64,
+}
+
+/// The object updates a live execution received, and why the refused ones were: counted by
+/// the bridge, reported with the execution's trace.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UpdateCounts {
+    pub accepted: u64,
+    /// The MAC did not verify: another sender, or another execution's secret.
+    pub foreign: u64,
+    /// Not newer than the last accepted: late or replayed.
+    pub stale: u64,
+    /// A valid MAC for another execution id.
+    pub other_execution: u64,
+    /// Not an update of this layout, or an object position the executor refused.
+    pub malformed: u64,
 }
 
 /// The bridge's judge of the datagrams for the running execution: its id, its secret and the

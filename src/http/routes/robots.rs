@@ -8,6 +8,7 @@ use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
 use crate::http::extract::{id, task_name, ApiJson, ApiPath};
 use crate::http::scope::TaskScope;
+use crate::service::error::{ServiceError, ServiceResult};
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
     execution_transition, recording_boundaries, recording_transition, seconds_since,
@@ -281,15 +282,8 @@ fn live_start_check(
     model: &learning::Compiled,
     start: Option<&[f64]>,
     objects: Option<&std::collections::BTreeMap<String, Vec<f64>>>,
-) -> crate::service::error::ServiceResult<()> {
-    use crate::service::error::ServiceError;
-    let unavailable = |e: LiveError| {
-        ServiceError::invalid(
-            code::LIVE_UNAVAILABLE,
-            format!("This task cannot run live: {e}."),
-        )
-    };
-    let program = LiveProgram::from_compiled(model).map_err(unavailable)?;
+) -> ServiceResult<()> {
+    let program = LiveProgram::from_compiled(model).map_err(live_unavailable)?;
     let Some(start) = start else {
         return Ok(());
     };
@@ -299,31 +293,24 @@ fn live_start_check(
             "start needs 7 joint angles (rad).",
         )
     })?;
-    let objects = live_objects(
-        objects
-            .into_iter()
-            .flatten()
-            .map(|(k, v)| (k.clone(), v.as_slice())),
-    );
+    let objects = match objects {
+        Some(o) => learning::plan::request::objects_of(o)?,
+        None => Default::default(),
+    };
     let settings = LiveSettings {
         coupling: model.coupling,
         ..LiveSettings::default()
     };
-    LiveExecutor::new(program, settings, start, objects).map_err(unavailable)?;
+    LiveExecutor::new(program, settings, start, objects).map_err(live_unavailable)?;
     Ok(())
 }
 
-/// Object positions as the live executor takes them (entries that are not 3 numbers were
-/// refused before).
-fn live_objects<'a>(
-    objects: impl Iterator<Item = (String, &'a [f64])>,
-) -> std::collections::BTreeMap<String, nalgebra::Vector3<f64>> {
-    objects
-        .filter_map(|(k, v)| match v {
-            &[x, y, z] => Some((k, nalgebra::Vector3::new(x, y, z))),
-            _ => None,
-        })
-        .collect()
+/// Why the task cannot run live, for the clinician.
+fn live_unavailable(e: LiveError) -> ServiceError {
+    ServiceError::invalid(
+        code::LIVE_UNAVAILABLE,
+        format!("This task cannot run live: {e}."),
+    )
 }
 
 /// What an execution id of a task names: a job on a robot, or an execution recorded by its
@@ -945,27 +932,34 @@ fn check_movable(job: &RobotJob, start: &StartExecution) -> Result<(), String> {
     Ok(())
 }
 
-/// Where the objects of a live execution stand now: as its start request gave them, with
-/// every update since; and the newest update's sequence (0: none).
+/// Where the objects of a live execution stand now: as its start request gave them (checked
+/// when it was queued), with every update since; and the newest update's sequence (0: none).
 fn current_objects(
     start: &StartExecution,
     job: &RobotJob,
-) -> (std::collections::BTreeMap<String, [f64; 3]>, u64) {
-    let mut objects: std::collections::BTreeMap<String, [f64; 3]> = start
-        .objects
-        .iter()
-        .flatten()
-        .filter_map(|(k, v)| match v.as_slice() {
-            &[x, y, z] => Some((k.clone(), [x, y, z])),
-            _ => None,
-        })
-        .collect();
+) -> ApiResult<(
+    std::collections::BTreeMap<String, nalgebra::Vector3<f64>>,
+    u64,
+)> {
+    let mut objects = match &start.objects {
+        Some(o) => learning::plan::request::objects_of(o)?,
+        None => Default::default(),
+    };
     let mut newest = 0;
     for (name, at) in &job.objects {
-        objects.insert(name.clone(), at.position);
+        objects.insert(name.clone(), at.position.into());
         newest = newest.max(at.sequence);
     }
-    (objects, newest)
+    Ok((objects, newest))
+}
+
+/// The sequence of the newest update of `job`'s objects (0: none).
+fn newest_update(job: &RobotJob) -> u64 {
+    job.objects
+        .values()
+        .map(|at| at.sequence)
+        .max()
+        .unwrap_or(0)
 }
 
 /// Microseconds since the Unix epoch: the sequence of an update that gives none.
@@ -996,45 +990,37 @@ pub async fn post_objects(
     let (model, _) =
         crate::service::plans::choose_model(&state, clinic, pid, &task, start.objects.as_ref())
             .await?;
-    // The objects some subtask's goal follows: moving another changes nothing, so naming
-    // one is a mistake worth saying.
-    let mut known: Vec<&str> = model
+    // Moving an object no goal follows changes nothing, so naming one is a mistake worth
+    // saying.
+    let known = model
         .binding
-        .iter()
-        .flat_map(|b| &b.subtasks)
-        .filter_map(|s| match &s.goal {
-            dmp_core::activities::GoalAnchor::Object { object, .. } => Some(object.as_str()),
-            dmp_core::activities::GoalAnchor::Fixed { .. } => None,
-        })
-        .collect();
-    known.sort_unstable();
-    known.dedup();
+        .as_ref()
+        .map(|b| b.followed_objects())
+        .unwrap_or_default();
     let positions = update.positions(&known)?;
-    let (_, newest) = current_objects(&start, &job);
-    let sequence = match update.sequence {
-        Some(s) if s <= newest => {
-            return Err(ApiError::Conflict(format!(
-                "A stale update: sequence {s} is not newer than the last update's ({newest}); number updates in increasing order (microseconds since the Unix epoch, say)."
-            )))
-        }
-        Some(s) => s,
-        None => now_micros().max(newest + 1),
-    };
+    let sequence = update
+        .sequence
+        .unwrap_or_else(|| now_micros().max(newest_update(&job) + 1));
     let objects = positions
         .into_iter()
-        .map(|(name, position)| (name, ObjectAt { position, sequence }))
+        .map(|(name, p)| {
+            let position = [p.x, p.y, p.z];
+            (name, ObjectAt { position, sequence })
+        })
         .collect();
     let patch = JobPatch {
         objects: Some(objects),
         ..JobPatch::default()
     };
+    // Judged on the job as stored, inside the write: an update that raced another is judged
+    // against it.
     let check = move |j: &RobotJob| {
         let start = start_of(j).map_err(|e| e.to_string())?;
         check_movable(j, &start)?;
-        let (_, newest) = current_objects(&start, j);
+        let newest = newest_update(j);
         if sequence <= newest {
             return Err(format!(
-                "A stale update: sequence {sequence} is not newer than the last update's ({newest})."
+                "A stale update: sequence {sequence} is not newer than the last update's ({newest}); number updates in increasing order (microseconds since the Unix epoch, say)."
             ));
         }
         Ok(())
@@ -1075,13 +1061,8 @@ pub async fn live_start(
         planned(&state, &caller, clinic, (job.patient_id, &job.task), &start).await?;
     let program = LiveProgram::from_compiled(&model)
         .and_then(|p| p.slowed(&plan.time_scale))
-        .map_err(|e| {
-            ApiError::invalid(
-                code::LIVE_UNAVAILABLE,
-                format!("This task cannot run live: {e}."),
-            )
-        })?;
-    let (objects, objects_sequence) = current_objects(&start, &job);
+        .map_err(live_unavailable)?;
+    let (objects, objects_sequence) = current_objects(&start, &job)?;
     Ok(Json(LiveStart {
         program,
         coupling: model.coupling,

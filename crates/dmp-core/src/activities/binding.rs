@@ -248,6 +248,22 @@ impl ActivityBinding {
             .collect()
     }
 
+    /// The objects some subtask's goal is attached to, by name, each once: the objects whose
+    /// moving changes a target.
+    pub fn followed_objects(&self) -> Vec<&str> {
+        let mut names: Vec<&str> = self
+            .subtasks
+            .iter()
+            .filter_map(|s| match &s.goal {
+                GoalAnchor::Object { object, .. } => Some(object.as_str()),
+                GoalAnchor::Fixed { .. } => None,
+            })
+            .collect();
+        names.sort_unstable();
+        names.dedup();
+        names
+    }
+
     /// Each subtask's goal with the objects at `objects` (objects not named keep their recorded
     /// position). A goal attached to an object is the object's new centre plus the
     /// demonstrated offset, offset and orientation turned by the object's change of bearing
@@ -436,6 +452,11 @@ mod tests {
         // Objects left out stay where they were recorded.
         let t = b.targets(&BTreeMap::new()).unwrap();
         assert!(t.iter().all(|t| !t.moved));
+        assert_eq!(
+            b.followed_objects(),
+            ["glass"],
+            "reached and put back: named once"
+        );
         assert!(
             (b.subtasks[0]
                 .speed_profile

@@ -42,6 +42,35 @@ pub enum EventKind {
     Finished,
 }
 
+impl EventKind {
+    /// The name of every kind of event, as its `event` field says it: what a trace reported
+    /// by the bridge may hold.
+    pub const NAMES: [&'static str; 8] = [
+        "subtask_started",
+        "goal_changed",
+        "hold_requested",
+        "paused",
+        "resumed",
+        "subtask_finished",
+        "stopped",
+        "finished",
+    ];
+
+    /// This event's name, one of [`EventKind::NAMES`].
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventKind::SubtaskStarted { .. } => Self::NAMES[0],
+            EventKind::GoalChanged { .. } => Self::NAMES[1],
+            EventKind::HoldRequested { .. } => Self::NAMES[2],
+            EventKind::Paused { .. } => Self::NAMES[3],
+            EventKind::Resumed { .. } => Self::NAMES[4],
+            EventKind::SubtaskFinished { .. } => Self::NAMES[5],
+            EventKind::Stopped { .. } => Self::NAMES[6],
+            EventKind::Finished => Self::NAMES[7],
+        }
+    }
+}
+
 /// An event and when it happened.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Event {
@@ -49,4 +78,46 @@ pub struct Event {
     pub t: f64,
     #[serde(flatten)]
     pub kind: EventKind,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_event_is_serialised_under_its_name() {
+        let kinds = [
+            EventKind::SubtaskStarted {
+                subtask: 0,
+                name: "reach".into(),
+            },
+            EventKind::GoalChanged {
+                subtask: 0,
+                object: "glass".into(),
+                target: [0.0; 3],
+            },
+            EventKind::HoldRequested {
+                error_m: 0.0,
+                force_n: 0.0,
+            },
+            EventKind::Paused { after_s: 0.0 },
+            EventKind::Resumed { held_s: 0.0 },
+            EventKind::SubtaskFinished { subtask: 0 },
+            EventKind::Stopped {
+                code: "held_too_long",
+                reason: String::new(),
+            },
+            EventKind::Finished,
+        ];
+        let names: Vec<&str> = kinds.iter().map(EventKind::name).collect();
+        assert_eq!(names, EventKind::NAMES);
+        for kind in kinds {
+            let json = serde_json::to_value(Event {
+                t: 0.0,
+                kind: kind.clone(),
+            })
+            .unwrap();
+            assert_eq!(json["event"], kind.name(), "{json}");
+        }
+    }
 }

@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 
 use super::reason::LiveError;
 use super::settings::CouplingSettings;
+use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
 /// The version of the form this crate writes and reads.
@@ -165,8 +166,8 @@ impl LiveProgram {
 pub struct LiveStart {
     pub program: LiveProgram,
     pub coupling: CouplingSettings,
-    /// Object name to x, y, z, m, robot base frame.
-    pub objects: BTreeMap<String, [f64; 3]>,
+    /// Object name to x, y, z, m, robot base frame (`[x, y, z]` in JSON).
+    pub objects: BTreeMap<String, Vector3<f64>>,
     /// The sequence of the newest update included in `objects` (0: none).
     pub objects_sequence: u64,
     pub update_key: String,
