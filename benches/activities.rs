@@ -14,7 +14,7 @@
 //! says so). Each is timed by the wall clock and by the thread's CPU time (`*_cpu`): on a
 //! machine shared with other work the wall clock counts the time the planner waited for a core.
 //! A model remembers the rollouts of the last time grids it planned on, so these are the times
-//! of a request the model has planned before; `grid_position_first_cpu` times the first plan of
+//! of a request the model has planned before; `grid_position_first_cpu` and `too_fast_slowed_first_cpu` time the first plan of
 //! a model just rebuilt.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
@@ -144,19 +144,22 @@ fn full_plan(c: &mut Criterion) {
     }
     // The first plan with a model just rebuilt from storage: nothing of its rollouts
     // remembered (the figures above are of a model that has planned the same request before,
-    // as the service's model cache keeps it), the time grids integrated afresh.
-    group.bench_function("grid_position_first_cpu", |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            for _ in 0..iters {
-                let fresh = compile(&learned).unwrap();
-                let start = thread_cpu_time();
-                black_box(plan(black_box(&fresh), black_box(&cases[0].1), 1_000_000).unwrap());
-                total += thread_cpu_time() - start;
-            }
-            total
-        })
-    });
+    // as the service's model cache keeps it), the time grids integrated afresh; for the slowed
+    // plan, at every timing the slowing tries.
+    for (name, s) in cases.iter().take(2) {
+        group.bench_function(format!("{name}_first_cpu"), |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let fresh = compile(&learned).unwrap();
+                    let start = thread_cpu_time();
+                    black_box(plan(black_box(&fresh), black_box(s), 1_000_000).unwrap());
+                    total += thread_cpu_time() - start;
+                }
+                total
+            })
+        });
+    }
     group.finish();
 }
 

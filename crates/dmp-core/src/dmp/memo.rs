@@ -20,10 +20,16 @@ pub struct RolloutMemo {
     pub(super) responses: Mutex<Vec<Arc<UnitResponses>>>,
 }
 
-/// Grids a memo keeps, the most recently used first: two, so that a plan slowed subtask by
-/// subtask, which rolls each slowed subtask out at the asked timing and then at the slowed one,
-/// finds both when it is asked for again.
-pub const REMEMBERED_GRIDS: usize = 2;
+/// Grids a memo keeps, the most recently used first: four, so that a plan slowed subtask by
+/// subtask finds every timing it rolls a subtask out at when it is asked for again (the asked
+/// one and one per round of slowing: a subtask slowed twice is rolled out at three).
+///
+/// **Measured** (`cargo bench --bench activities`, the drinking plan asked to last 60 % of the
+/// demonstration, which slows its second subtask twice): with two grids each repetition of the
+/// request integrated that subtask's three timings afresh, 9.9 ms a plan; with four, 6.8 ms
+/// (the same run, the same plan). The price is memory: per grid, a handful of numbers per
+/// sample and dimension of the primitive, twice as many grids as before.
+pub const REMEMBERED_GRIDS: usize = 4;
 
 /// The entry of `slot` that `fits`, else the one `make` gives, remembered (the oldest beyond
 /// [`REMEMBERED_GRIDS`] forgotten).

@@ -28,6 +28,7 @@ pub mod feasibility;
 mod goals;
 pub mod request;
 pub mod setpoints;
+pub mod tracking_memo;
 pub mod workspace;
 
 use super::codec::Compiled;
@@ -45,6 +46,7 @@ use request::{Request, MAX_DURATION_S};
 use serde::{Deserialize, Serialize};
 pub use setpoints::JointSetpoints;
 use std::collections::BTreeMap;
+use tracking_memo::TrackingMemo;
 use uuid::Uuid;
 
 /// What a plan is asked for.
@@ -477,16 +479,18 @@ impl<'a> Planner<'a> {
     /// The rollout with each subtask lasting `durations`, with its joint setpoints if it is a
     /// Cartesian plan.
     fn roll(&self, durations: &[f64]) -> Result<Plan, PlanError> {
-        self.roll_with(durations, &[], &[])
+        self.roll_with(durations, &[], &[], &mut TrackingMemo::default())
     }
 
     /// [`Planner::roll`] with the Cartesian plan's subtasks `in_joints` followed in joint space,
-    /// and those in `tight` tracked to a tighter null-space stop.
+    /// and those in `tight` tracked to a tighter null-space stop; `memo` is the last round of
+    /// slowing's tracking of the same plan.
     fn roll_with(
         &self,
         durations: &[f64],
         in_joints: &[usize],
         tight: &[usize],
+        memo: &mut TrackingMemo,
     ) -> Result<Plan, PlanError> {
         let r = self.request;
         let mut plan = chain::roll(
@@ -505,7 +509,7 @@ impl<'a> Planner<'a> {
                 &mut plan,
                 self.ik.limit_margin_rad,
             ));
-            let setpoints = self.setpoints(&plan, durations, in_joints, tight)?;
+            let setpoints = self.setpoints(&plan, durations, in_joints, tight, memo)?;
             plan.joint_space_subtasks = setpoints.joint_space_subtasks.clone();
             for &i in &setpoints.joint_space_subtasks {
                 setpoints::hand_along(&mut plan, &setpoints, i);
@@ -523,6 +527,7 @@ impl<'a> Planner<'a> {
         durations: &[f64],
         in_joints: &[usize],
         tight: &[usize],
+        memo: &mut TrackingMemo,
     ) -> Result<JointSetpoints, PlanError> {
         let r = self.request;
         let learned_joints = self.model.subtasks.iter().all(|s| s.joint.is_some());
@@ -574,6 +579,7 @@ impl<'a> Planner<'a> {
                 tight,
             },
             subtask_of,
+            memo,
         )
     }
 
@@ -623,7 +629,8 @@ impl<'a> Planner<'a> {
         let mut in_joints: Vec<usize> = Vec::new();
         let mut tight: Vec<usize> = Vec::new();
         let mut tightened: Vec<usize> = Vec::new();
-        let mut plan = self.roll(&durations)?;
+        let mut memo = TrackingMemo::default();
+        let mut plan = self.roll_with(&durations, &[], &[], &mut memo)?;
         let mut last_ratios: Option<Vec<f64>> = None;
         // A subtask tracked tight gets its round back: tightening is not slowing.
         let mut round = 0;
@@ -689,7 +696,7 @@ impl<'a> Planner<'a> {
                 ));
             }
             last_ratios = Some(ratios);
-            plan = self.roll_with(&durations, &in_joints, &tight)?;
+            plan = self.roll_with(&durations, &in_joints, &tight, &mut memo)?;
             round += 1;
         }
         plan.time_scale = durations.iter().zip(&asked).map(|(d, a)| d / a).collect();

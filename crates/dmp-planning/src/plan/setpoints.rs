@@ -10,6 +10,7 @@
 //! (a first-order difference there would read half a sample's motion); accelerations are
 //! their three-point second differences.
 
+use super::tracking_memo::{Asked, TrackingMemo};
 use super::Plan;
 use crate::error::PlanError;
 use crate::refusal::{Refusal, SubtaskRef};
@@ -109,8 +110,14 @@ pub fn solve(
     ik: &IkConfig,
     in_joints: &InJoints<'_>,
     subtask_of: impl Fn(usize) -> SubtaskRef,
+    memo: &mut TrackingMemo,
 ) -> Result<JointSetpoints, PlanError> {
     let limits = JointLimits::default();
+    let asked = Asked {
+        where_unreachable: in_joints.where_unreachable,
+        subtasks: in_joints.subtasks.to_vec(),
+        tight: in_joints.tight.to_vec(),
+    };
     let n = plan.times.len();
     // Tracking stays local: a restart could land on another branch and make the arm jump. Once
     // the pose is met, the null-space pull toward the posture stops at TRACKING_NULLSPACE_RAD
@@ -148,6 +155,14 @@ pub fn solve(
     let mut prev = *seed;
     let end = plan.times[n - 1];
     let mut k = 0;
+    if let Some(r) = memo.prefix(plan, seed, posture, &asked) {
+        for (c, s) in position.iter_mut().zip(&r.joints) {
+            c.extend_from_slice(s);
+        }
+        joint_space_subtasks = r.joint_space_subtasks.clone();
+        k = r.next_sample();
+        prev = std::array::from_fn(|j| position[j][k - 1]);
+    }
     while k < n {
         let target = pose_at(plan, k);
         let reference: [f64; 7] = match posture {
@@ -278,6 +293,7 @@ pub fn solve(
             }
         }
     }
+    memo.remember(plan, seed, posture, asked, &position, &joint_space_subtasks);
     let velocity: Vec<Vec<f64>> = position
         .iter()
         .map(|c| derivative(&plan.times, c))
@@ -651,6 +667,7 @@ mod tests {
                 tight: &[],
             },
             subtask,
+            &mut TrackingMemo::default(),
         )
         .unwrap()
     }
@@ -799,6 +816,7 @@ mod tests {
                 tight: &[0],
             },
             subtask,
+            &mut TrackingMemo::default(),
         )
         .unwrap();
         let limits = JointLimits::default();
@@ -846,5 +864,69 @@ mod tests {
         };
         let (fast, slow) = (peak(201), peak(401));
         assert!(fast / slow > 3.0, "{fast} {slow}");
+    }
+
+    /// Three subtasks along a joint path (the hand its forward kinematics), the last one's
+    /// hand lifted by `lift` m toward its end; with `unreachable`, the middle one's hand
+    /// leaves the reach for a while, so that it is followed in joint space.
+    fn three_subtasks(lift: f64, unreachable: bool) -> (Plan, Vec<Vec<f64>>) {
+        let n = 301;
+        let posture = joints(n, |j, s| {
+            [0.1, 0.5, 0.0, 1.5, 0.0, 0.7, 0.0][j]
+                + 0.3 * ramp(s).0 * [1.0, 0.5, 0.2, -0.4, 0.0, 0.3, 0.1][j]
+        });
+        let hand: Vec<Isometry3<f64>> = (0..n)
+            .map(|k| {
+                let q: [f64; 7] = std::array::from_fn(|j| posture[j][k]);
+                let mut h = forward(&q);
+                if k > 200 {
+                    h.translation.vector.z += lift * ramp((k - 200) as f64 / 100.0).0;
+                }
+                if unreachable && (130..160).contains(&k) {
+                    h.translation.vector.z += 2.0;
+                }
+                h
+            })
+            .collect();
+        let mut plan = plan_along(&hand);
+        plan.subtask_starts = vec![0, 100, 200];
+        (plan, posture)
+    }
+
+    /// A round of slowing that changed only the last subtask takes the first two from the
+    /// round before, and its setpoints are bit for bit those tracked from scratch, whether or
+    /// not a subtask before was followed in joint space; a changed seed takes nothing.
+    #[test]
+    fn the_subtasks_before_the_first_changed_one_are_taken_from_the_last_round() {
+        let ik = IkConfig::default();
+        let asked = InJoints {
+            where_unreachable: true,
+            subtasks: &[],
+            tight: &[],
+        };
+        for unreachable in [false, true] {
+            let (before, posture) = three_subtasks(0.0, unreachable);
+            let (after, _) = three_subtasks(0.01, unreachable);
+            let seed: [f64; 7] = std::array::from_fn(|j| posture[j][0]);
+            let mut memo = TrackingMemo::default();
+            let track = |plan: &Plan, seed: &[f64; 7], memo: &mut TrackingMemo| {
+                solve(plan, seed, Some(&posture), &ik, &asked, subtask, memo).unwrap()
+            };
+            let first = track(&before, &seed, &mut memo);
+            assert_eq!(
+                first.joint_space_subtasks,
+                if unreachable { vec![1] } else { vec![] }
+            );
+            let again = track(&after, &seed, &mut memo);
+            assert_eq!(memo.reused(), 2, "unreachable {unreachable}");
+            let fresh = track(&after, &seed, &mut TrackingMemo::default());
+            assert_eq!(again.position, fresh.position, "unreachable {unreachable}");
+            assert_eq!(again.joint_space_subtasks, fresh.joint_space_subtasks);
+            assert_ne!(again.position, first.position);
+            let mut moved = seed;
+            moved[2] += 1e-6;
+            track(&after, &moved, &mut memo);
+            assert_eq!(memo.reused(), 2, "a changed seed takes nothing");
+        }
     }
 }
