@@ -152,20 +152,7 @@ fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ServiceError> {
             continue;
         }
         let at = recorded + d;
-        let now: BTreeMap<String, Vector3<f64>> = case
-            .truth
-            .objects
-            .iter()
-            .map(|(n, p)| (n.clone(), if *n == object { at } else { *p }))
-            .collect();
-        let spec = PlanSpec {
-            objects: Some(
-                now.iter()
-                    .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
-                    .collect(),
-            ),
-            ..Default::default()
-        };
+        let (now, spec) = moved(case, &object, at);
         let outcome = match plan(&model, &spec, 1_000_000) {
             Ok(p) => {
                 if p.time_scale.iter().any(|s| *s > 1.0) {
@@ -212,6 +199,30 @@ fn evaluate(case: &Case, only: Option<usize>) -> Result<Row, ServiceError> {
     Ok(row)
 }
 
+/// The case's objects with `object` moved to `at`, and the plan request a bridge sends for
+/// them (only the objects: everything else the plan endpoint's default).
+fn moved(
+    case: &Case,
+    object: &str,
+    at: Vector3<f64>,
+) -> (BTreeMap<String, Vector3<f64>>, PlanSpec) {
+    let now: BTreeMap<String, Vector3<f64>> = case
+        .truth
+        .objects
+        .iter()
+        .map(|(n, p)| (n.clone(), if n == object { at } else { *p }))
+        .collect();
+    let spec = PlanSpec {
+        objects: Some(
+            now.iter()
+                .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                .collect(),
+        ),
+        ..Default::default()
+    };
+    (now, spec)
+}
+
 /// The comma-separated numbers of `var`, or of `default`.
 fn numbers<T: std::str::FromStr>(var: &str, default: &str) -> Vec<T>
 where
@@ -232,6 +243,31 @@ fn list(var: &str, default: &str) -> Vec<String> {
         .collect()
 }
 
+/// The cases the environment names, generator by generator, activity by activity, seed by
+/// seed (`DMP_TABLE_GENERATORS`, `DMP_TABLE_ACTIVITIES` and `DMP_TABLE_SEEDS`, comma-separated,
+/// each defaulting to the list given), each built when it is reached.
+fn cases(
+    generators: &str,
+    activities: &str,
+    seeds: &str,
+    boundaries: Boundaries,
+) -> impl Iterator<Item = Case> {
+    let activities = list("DMP_TABLE_ACTIVITIES", activities);
+    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", seeds);
+    list("DMP_TABLE_GENERATORS", generators)
+        .into_iter()
+        .flat_map(move |g| {
+            let seeds = seeds.clone();
+            activities.clone().into_iter().flat_map(move |a| {
+                let g = g.clone();
+                seeds.clone().into_iter().map(move |seed| match g.as_str() {
+                    "synthetic" => synthetic(&a, seed, boundaries),
+                    _ => kinesthetic_case(&a, seed, boundaries),
+                })
+            })
+        })
+}
+
 /// The case's upload segmented, lined up and averaged per subtask, as the service learns it.
 fn averaged_subtasks(case: &Case) -> Vec<dmp_planner::service::learning::SubtaskDemo> {
     let upload =
@@ -249,9 +285,6 @@ fn averaged_subtasks(case: &Case) -> Vec<dmp_planner::service::learning::Subtask
 #[test]
 #[ignore = "the README's table: run with --ignored --nocapture"]
 fn table() {
-    let generators = list("DMP_TABLE_GENERATORS", "synthetic,kinesthetic");
-    let activities = list("DMP_TABLE_ACTIVITIES", "drinking,eating,pouring");
-    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", "1,2,3,4,5");
     let boundaries = match std::env::var("DMP_TABLE_BOUNDARIES").as_deref() {
         Ok("none") => Boundaries::None,
         Ok("mean") => Boundaries::Mean,
@@ -261,42 +294,45 @@ fn table() {
     println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut details = Vec::new();
     let (mut total_reachable, mut total_succeeded) = (0, 0);
-    for g in &generators {
-        for a in &activities {
-            for &seed in &seeds {
-                let case = match g.as_str() {
-                    "synthetic" => synthetic(a, seed, boundaries),
-                    _ => kinesthetic_case(a, seed, boundaries),
-                };
-                match evaluate(&case, None) {
-                    Ok(r) => {
-                        total_reachable += r.reachable;
-                        total_succeeded += r.succeeded;
-                        println!(
-                            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.1} |",
-                            case.generator,
-                            case.activity,
-                            case.seed,
-                            case.scene,
-                            r.reachable,
-                            r.succeeded,
-                            r.refused_right,
-                            r.slowed,
-                            r.worst_correlation,
-                            r.worst_position_mm
-                        );
-                        for w in r.wrong {
-                            details.push(format!("{g} {a} {seed}: {w}"));
-                        }
-                        eprintln!("  ({g} {a} {seed}: {:.1} s)", r.seconds);
-                    }
-                    Err(e) => {
-                        println!(
-                            "| {} | {} | {} | {} | upload refused: {} | | | | | |",
-                            case.generator, case.activity, case.seed, case.scene, e
-                        );
-                    }
+    for case in cases(
+        "synthetic,kinesthetic",
+        "drinking,eating,pouring",
+        "1,2,3,4,5",
+        boundaries,
+    ) {
+        match evaluate(&case, None) {
+            Ok(r) => {
+                total_reachable += r.reachable;
+                total_succeeded += r.succeeded;
+                println!(
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.1} |",
+                    case.generator,
+                    case.activity,
+                    case.seed,
+                    case.scene,
+                    r.reachable,
+                    r.succeeded,
+                    r.refused_right,
+                    r.slowed,
+                    r.worst_correlation,
+                    r.worst_position_mm
+                );
+                for w in r.wrong {
+                    details.push(format!(
+                        "{} {} {}: {w}",
+                        case.generator, case.activity, case.seed
+                    ));
                 }
+                eprintln!(
+                    "  ({} {} {}: {:.1} s)",
+                    case.generator, case.activity, case.seed, r.seconds
+                );
+            }
+            Err(e) => {
+                println!(
+                    "| {} | {} | {} | {} | upload refused: {} | | | | | |",
+                    case.generator, case.activity, case.seed, case.scene, e
+                );
             }
         }
     }
@@ -374,8 +410,6 @@ fn near_row_positions_past_the_elbow_are_planned() {
 fn shape_losses() {
     use dmp_planner::dmp::GoalScaling;
     use dmp_planner::service::learning::DEFAULT_DT;
-    let activities = list("DMP_TABLE_ACTIVITIES", "drinking");
-    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", "1,2");
     let profile = |times: &[f64], xyz: [&[f64]; 3]| {
         let p: Vec<Vector3<f64>> = (0..times.len())
             .map(|k| Vector3::new(xyz[0][k], xyz[1][k], xyz[2][k]))
@@ -384,111 +418,104 @@ fn shape_losses() {
     };
     println!("| case | subtask | demo | rollout | held | plan | plan FK | time_scale |");
     println!("|---|---|---|---|---|---|---|---|");
-    for g in list("DMP_TABLE_GENERATORS", "synthetic,kinesthetic") {
-        for a in &activities {
-            for &seed in &seeds {
-                let mut case = match g.as_str() {
-                    "synthetic" => synthetic(a, seed, Boundaries::PerTrial),
-                    _ => kinesthetic_case(a, seed, Boundaries::PerTrial),
-                };
-                if let Ok(k) = std::env::var("DMP_SHAPE_KERNELS") {
-                    case.upload["options"]["kernels"] =
-                        serde_json::json!(k.parse::<u64>().unwrap());
-                }
-                let demos = averaged_subtasks(&case);
-                let model = learned(&case).unwrap();
-                let spec = PlanSpec {
-                    objects: Some(
-                        case.truth
-                            .objects
-                            .iter()
-                            .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
-                            .collect(),
-                    ),
-                    ..Default::default()
-                };
-                let plan = plan(&model, &spec, 1_000_000).unwrap();
-                let fk = Planned::from_plan(&plan);
-                {
-                    // How the plan ends: the last speeds of the hand, its orientation and the
-                    // joints (backward differences over the last three samples, as the judge).
-                    let n = plan.times.len();
-                    let h = plan.times[n - 1] - plan.times[n - 2];
-                    let d3 = |c: &[f64]| (3.0 * c[n - 1] - 4.0 * c[n - 2] + c[n - 3]) / (2.0 * h);
-                    let linear = (0..3)
-                        .map(|j| d3(&plan.position[j]).powi(2))
-                        .sum::<f64>()
-                        .sqrt();
-                    let q = |k: usize| {
-                        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                            plan.position[3][k],
-                            plan.position[4][k],
-                            plan.position[5][k],
-                            plan.position[6][k],
-                        ))
-                    };
-                    let angular = q(n - 2).angle_to(&q(n - 1)) / h;
-                    let joints = (0..7)
-                        .map(|j| {
-                            let c: Vec<f64> = fk.joints.iter().map(|r| r[j]).collect();
-                            d3(&c).abs()
-                        })
-                        .fold(0.0, f64::max);
-                    println!(
-                        "end of {g} {a} {seed}: hand {:.4} mm/s, {:.4} deg/s; joints {:.4} deg/s",
-                        linear * 1e3,
-                        angular.to_degrees(),
-                        joints.to_degrees()
-                    );
-                }
-                for (i, sub) in model.subtasks.iter().enumerate() {
-                    let truth = &case.truth.profiles[i];
-                    let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
-                    let c = demos[i].cartesian.as_ref().unwrap();
-                    let demo = r(profile(
-                        &c.times,
-                        [&c.columns[0], &c.columns[1], &c.columns[2]],
-                    ));
-                    let cart = sub.cartesian.as_ref().unwrap();
-                    let mut roll = cart
-                        .rollout_with(None, None, None, Some(DEFAULT_DT), GoalScaling::Similarity)
-                        .unwrap();
-                    let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
-                        let cols: Vec<Vec<f64>> = (0..3)
-                            .map(|j| roll.poses.iter().map(|p| p.position[j]).collect())
-                            .collect();
-                        r(profile(&roll.times, [&cols[0], &cols[1], &cols[2]]))
-                    };
-                    let raw = xyz(&roll);
-                    roll.settle(cart.goal());
-                    let held = xyz(&roll);
-                    let a0 = plan.subtask_starts[i];
-                    let b0 = plan
-                        .subtask_starts
-                        .get(i + 1)
-                        .copied()
-                        .unwrap_or(plan.times.len() - 1);
-                    let span = &plan.times[a0..=b0];
-                    let planned = r(profile(
-                        span,
-                        [
-                            &plan.position[0][a0..=b0],
-                            &plan.position[1][a0..=b0],
-                            &plan.position[2][a0..=b0],
-                        ],
-                    ));
-                    let hand: Vec<Vector3<f64>> = fk.joints[a0..=b0]
-                        .iter()
-                        .map(|q| dmp_planner::kinematics::forward(q).translation.vector)
-                        .collect();
-                    let by_fk = r(judge::movement_profile(span, &hand));
-                    println!(
+    for mut case in cases(
+        "synthetic,kinesthetic",
+        "drinking",
+        "1,2",
+        Boundaries::PerTrial,
+    ) {
+        let (g, a, seed) = (case.generator, case.activity.clone(), case.seed);
+        if let Ok(k) = std::env::var("DMP_SHAPE_KERNELS") {
+            case.upload["options"]["kernels"] = serde_json::json!(k.parse::<u64>().unwrap());
+        }
+        let demos = averaged_subtasks(&case);
+        let model = learned(&case).unwrap();
+        let spec = PlanSpec {
+            objects: Some(
+                case.truth
+                    .objects
+                    .iter()
+                    .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
+                    .collect(),
+            ),
+            ..Default::default()
+        };
+        let plan = plan(&model, &spec, 1_000_000).unwrap();
+        let fk = Planned::from_plan(&plan);
+        {
+            // How the plan ends: the last speeds of the hand, its orientation and the
+            // joints (backward differences over the last three samples, as the judge).
+            let n = plan.times.len();
+            let h = plan.times[n - 1] - plan.times[n - 2];
+            let d3 = |c: &[f64]| (3.0 * c[n - 1] - 4.0 * c[n - 2] + c[n - 3]) / (2.0 * h);
+            let linear = (0..3)
+                .map(|j| d3(&plan.position[j]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let q = |k: usize| {
+                nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    plan.position[3][k],
+                    plan.position[4][k],
+                    plan.position[5][k],
+                    plan.position[6][k],
+                ))
+            };
+            let angular = q(n - 2).angle_to(&q(n - 1)) / h;
+            let joints = (0..7)
+                .map(|j| {
+                    let c: Vec<f64> = fk.joints.iter().map(|r| r[j]).collect();
+                    d3(&c).abs()
+                })
+                .fold(0.0, f64::max);
+            println!(
+                "end of {g} {a} {seed}: hand {:.4} mm/s, {:.4} deg/s; joints {:.4} deg/s",
+                linear * 1e3,
+                angular.to_degrees(),
+                joints.to_degrees()
+            );
+        }
+        for (i, sub) in model.subtasks.iter().enumerate() {
+            let truth = &case.truth.profiles[i];
+            let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+            let c = demos[i].cartesian.as_ref().unwrap();
+            let demo = r(profile(
+                &c.times,
+                [&c.columns[0], &c.columns[1], &c.columns[2]],
+            ));
+            let cart = sub.cartesian.as_ref().unwrap();
+            let mut roll = cart
+                .rollout_with(None, None, None, Some(DEFAULT_DT), GoalScaling::Similarity)
+                .unwrap();
+            let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
+                let cols: Vec<Vec<f64>> = (0..3)
+                    .map(|j| roll.poses.iter().map(|p| p.position[j]).collect())
+                    .collect();
+                r(profile(&roll.times, [&cols[0], &cols[1], &cols[2]]))
+            };
+            let raw = xyz(&roll);
+            roll.settle(cart.goal());
+            let held = xyz(&roll);
+            let a0 = plan.subtask_starts[i];
+            let b0 = plan
+                .subtask_starts
+                .get(i + 1)
+                .copied()
+                .unwrap_or(plan.times.len() - 1);
+            let span = &plan.times[a0..=b0];
+            let planned = r(profile(
+                span,
+                [
+                    &plan.position[0][a0..=b0],
+                    &plan.position[1][a0..=b0],
+                    &plan.position[2][a0..=b0],
+                ],
+            ));
+            let by_fk = r(judge::joints_profile(span, &fk.joints[a0..=b0]));
+            println!(
                         "| {g} {a} {seed} | {i} | {demo:.3} | {raw:.3} | {held:.3} | {planned:.3} | {by_fk:.3} | {:.2} | {} |",
                         plan.time_scale.get(i).copied().unwrap_or(f64::NAN),
                         cart.parameter_count()
                     );
-                }
-            }
         }
     }
 }
@@ -511,113 +538,85 @@ fn shape_losses() {
 fn moved_shape() {
     use dmp_planner::dmp::generalisation::{extent, Similarity};
     use dmp_planner::dmp::{GoalScaling, Pose};
-    let activities = list("DMP_TABLE_ACTIVITIES", "eating");
-    let seeds: Vec<u64> = numbers("DMP_TABLE_SEEDS", "1");
     let positions: Vec<usize> = numbers("DMP_SHAPE_POSITIONS", "0,5,12,18,23");
     println!("| case | position | subtask | roll | held | plan | FK | time_scale | joint space | bend mm | scale |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    for g in list("DMP_TABLE_GENERATORS", "kinesthetic") {
-        for a in &activities {
-            for &seed in &seeds {
-                let case = match g.as_str() {
-                    "synthetic" => synthetic(a, seed, Boundaries::PerTrial),
-                    _ => kinesthetic_case(a, seed, Boundaries::PerTrial),
+    for case in cases("kinesthetic", "eating", "1", Boundaries::PerTrial) {
+        let (g, a, seed) = (case.generator, case.activity.clone(), case.seed);
+        let model = learned(&case).unwrap();
+        let object = case.truth.moved_object().to_string();
+        let recorded = case.truth.objects[&object];
+        let grid = Grid::default().displacements();
+        for &k in &positions {
+            let d = grid[k];
+            let (_, spec) = moved(&case, &object, recorded + d);
+            let plan = match plan(&model, &spec, 1_000_000) {
+                Ok(p) => p,
+                Err(e) => {
+                    println!(
+                        "| {g} {a} {seed} | {k} ({:+.1}, {:+.1}) | refused: {e} |",
+                        d.x, d.y
+                    );
+                    continue;
+                }
+            };
+            let fk = Planned::from_plan(&plan);
+            let pose_at = |k: usize| Pose {
+                position: Vector3::new(
+                    plan.position[0][k],
+                    plan.position[1][k],
+                    plan.position[2][k],
+                ),
+                orientation: nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    plan.position[3][k],
+                    plan.position[4][k],
+                    plan.position[5][k],
+                    plan.position[6][k],
+                )),
+            };
+            for (i, sub) in model.subtasks.iter().enumerate() {
+                let truth = &case.truth.profiles[i];
+                let r = |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
+                let a0 = plan.subtask_starts[i];
+                let b0 = plan.subtask_end(i);
+                let span = &plan.times[a0..=b0];
+                let cart = sub.cartesian.as_ref().unwrap();
+                let (s, e) = (pose_at(a0), pose_at(b0));
+                let mut roll = cart
+                    .rollout_with(
+                        Some(s),
+                        Some(e),
+                        Some(span[span.len() - 1] - span[0]),
+                        Some(plan.dt),
+                        GoalScaling::Similarity,
+                    )
+                    .unwrap();
+                let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
+                    let p: Vec<Vector3<f64>> = roll.poses.iter().map(|p| p.position).collect();
+                    r(judge::movement_profile(&roll.times, &p))
                 };
-                let model = learned(&case).unwrap();
-                let object = case.truth.moved_object().to_string();
-                let recorded = case.truth.objects[&object];
-                let grid = Grid::default().displacements();
-                for &k in &positions {
-                    let d = grid[k];
-                    let now: BTreeMap<String, Vector3<f64>> = case
-                        .truth
-                        .objects
-                        .iter()
-                        .map(|(n, p)| (n.clone(), if *n == object { recorded + d } else { *p }))
-                        .collect();
-                    let spec = PlanSpec {
-                        objects: Some(
-                            now.iter()
-                                .map(|(n, p)| (n.clone(), vec![p.x, p.y, p.z]))
-                                .collect(),
-                        ),
-                        ..Default::default()
-                    };
-                    let plan = match plan(&model, &spec, 1_000_000) {
-                        Ok(p) => p,
-                        Err(e) => {
-                            println!(
-                                "| {g} {a} {seed} | {k} ({:+.1}, {:+.1}) | refused: {e} |",
-                                d.x, d.y
-                            );
-                            continue;
-                        }
-                    };
-                    let fk = Planned::from_plan(&plan);
-                    let pose_at = |k: usize| Pose {
-                        position: Vector3::new(
-                            plan.position[0][k],
-                            plan.position[1][k],
-                            plan.position[2][k],
-                        ),
-                        orientation: nalgebra::UnitQuaternion::from_quaternion(
-                            nalgebra::Quaternion::new(
-                                plan.position[3][k],
-                                plan.position[4][k],
-                                plan.position[5][k],
-                                plan.position[6][k],
-                            ),
-                        ),
-                    };
-                    for (i, sub) in model.subtasks.iter().enumerate() {
-                        let truth = &case.truth.profiles[i];
-                        let r =
-                            |p: Vec<f64>| dmp_planner::activities::shape::correlation(&p, truth);
-                        let a0 = plan.subtask_starts[i];
-                        let b0 = plan.subtask_end(i);
-                        let span = &plan.times[a0..=b0];
-                        let cart = sub.cartesian.as_ref().unwrap();
-                        let (s, e) = (pose_at(a0), pose_at(b0));
-                        let mut roll = cart
-                            .rollout_with(
-                                Some(s),
-                                Some(e),
-                                Some(span[span.len() - 1] - span[0]),
-                                Some(plan.dt),
-                                GoalScaling::Similarity,
-                            )
-                            .unwrap();
-                        let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
-                            let p: Vec<Vector3<f64>> =
-                                roll.poses.iter().map(|p| p.position).collect();
-                            r(judge::movement_profile(&roll.times, &p))
-                        };
-                        let raw = xyz(&roll);
-                        roll.settle(e);
-                        let held = xyz(&roll);
-                        let own = cart
-                            .rollout_with(None, None, None, None, GoalScaling::Similarity)
-                            .unwrap();
-                        let cols: Vec<Vec<f64>> = (0..3)
-                            .map(|j| own.poses.iter().map(|p| p.position[j]).collect())
-                            .collect();
-                        let (ds, dg) = (cart.start().position, cart.goal().position);
-                        let sim = Similarity::within_scale_range(
-                            ds.as_slice(),
-                            dg.as_slice(),
-                            s.position.as_slice(),
-                            e.position.as_slice(),
-                            extent(&cols),
-                            Some(2),
-                        );
-                        let p: Vec<Vector3<f64>> = (a0..=b0).map(|k| pose_at(k).position).collect();
-                        let planned = r(judge::movement_profile(span, &p));
-                        let hand: Vec<Vector3<f64>> = fk.joints[a0..=b0]
-                            .iter()
-                            .map(|q| dmp_planner::kinematics::forward(q).translation.vector)
-                            .collect();
-                        let by_fk = r(judge::movement_profile(span, &hand));
-                        println!(
+                let raw = xyz(&roll);
+                roll.settle(e);
+                let held = xyz(&roll);
+                let own = cart
+                    .rollout_with(None, None, None, None, GoalScaling::Similarity)
+                    .unwrap();
+                let cols: Vec<Vec<f64>> = (0..3)
+                    .map(|j| own.poses.iter().map(|p| p.position[j]).collect())
+                    .collect();
+                let (ds, dg) = (cart.start().position, cart.goal().position);
+                let sim = Similarity::within_scale_range(
+                    ds.as_slice(),
+                    dg.as_slice(),
+                    s.position.as_slice(),
+                    e.position.as_slice(),
+                    extent(&cols),
+                    Some(2),
+                );
+                let p: Vec<Vector3<f64>> = (a0..=b0).map(|k| pose_at(k).position).collect();
+                let planned = r(judge::movement_profile(span, &p));
+                let by_fk = r(judge::joints_profile(span, &fk.joints[a0..=b0]));
+                println!(
                             "| {g} {a} {seed} | {k} ({:+.1}, {:+.1}) | {i} | {raw:.3} | {held:.3} | {planned:.3} | {by_fk:.3} | {:.2} | {} | {:.1} | {} |",
                             d.x,
                             d.y,
@@ -648,8 +647,6 @@ fn moved_shape() {
                                 }
                             ),
                         );
-                    }
-                }
             }
         }
     }

@@ -22,7 +22,7 @@ use dmp_planner::krc_sim::{
 use nalgebra::{Isometry3, Translation3};
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
-use support::{spawn_app, upload_json, Setup, TestApp};
+use support::{spawn_clinic, strings_of, upload_json, Setup, TestApp};
 
 /// These tests run real-time loops on loopback and share the machine's cores: one at a time, so
 /// that none misses cycles because another test is running.
@@ -50,8 +50,7 @@ async fn cell(faults: FaultConfig) -> Cell {
 
 /// A cell whose simulated arm starts at `initial` joints.
 async fn cell_at(faults: FaultConfig, initial: [f64; 7]) -> Cell {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Robots").await;
+    let (app, s) = spawn_clinic("Robots").await;
     let bridge = bridge_of(&app, &s);
     let sim = KrcSim::spawn(SimConfig {
         remote: bridge.local_addr(),
@@ -257,12 +256,7 @@ async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
 
     // The patient's own history has it.
     let list = app.json(&format!("{task}/executions"), &s.clinician).await;
-    let ids: Vec<&str> = list["executions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e["id"].as_str().unwrap())
-        .collect();
+    let ids = strings_of(&list, "executions", "id");
     assert!(ids.contains(&exec["id"].as_str().unwrap()), "{list}");
 }
 
@@ -591,8 +585,7 @@ async fn a_running_execution_is_cancelled_and_holds_position() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn robot_routes_check_roles_and_ids() {
     let _real_time = serial();
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Roles").await;
+    let (app, s) = spawn_clinic("Roles").await;
     // The bridge's routes refuse a clinician key, and the clinician's recording route a bridge key.
     app.get(&format!("/v1/robots/{ROBOT}/work"), &s.clinician)
         .expect_problem(403, "forbidden")
@@ -684,8 +677,7 @@ async fn the_bridge_reports_its_link_as_it_is() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn marks_cut_a_recording_where_they_can_and_are_refused_where_they_cannot() {
     let _real_time = serial();
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Marks").await;
+    let (app, s) = spawn_clinic("Marks").await;
     let task = s.task("reach");
     let start = |body: Value| {
         app.post(&format!("{task}/recordings"), &s.clinician)
@@ -783,8 +775,7 @@ async fn a_live_execution_pauses_for_the_patient_and_follows_a_glass_moved_over_
     let hand = forward(&scene.rest_joints).translation.vector;
 
     // The simulator's patient pushes against the reach from 0.1 s to 0.6 s of command mode.
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Live").await;
+    let (app, s) = spawn_clinic("Live").await;
     let task = s.task("drinking");
     app.post(&format!("{task}/demonstrations"), &s.clinician)
         .json(&upload)

@@ -1,6 +1,6 @@
 //! Roles, keys and clinic scoping.
 
-use crate::support::{spawn_app, Expect, TestApp, ADMIN_KEY};
+use crate::support::{spawn_app, spawn_clinic, Expect, TestApp, ADMIN_KEY};
 use serde_json::{json, Value};
 
 #[tokio::test]
@@ -40,8 +40,7 @@ async fn missing_wrong_and_revoked_keys_are_401() {
 
 #[tokio::test]
 async fn roles_are_enforced() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Roles").await;
+    let (app, s) = spawn_clinic("Roles").await;
     // The bridge plans and reports executions, nothing else.
     app.get("/v1/patients", &s.bridge)
         .expect_problem(403, "forbidden")
@@ -137,8 +136,7 @@ async fn clinic_names_are_unique_and_keys_need_a_known_clinic() {
 /// key and role of the reads. One resource: every batch is one run of reads.
 #[tokio::test]
 async fn every_read_of_a_burst_is_audited_once() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Burst").await;
+    let (app, s) = spawn_clinic("Burst").await;
     let url = s.patient_path();
     audit_burst(&app, &s.clinician, &[url], 300).await;
 }
@@ -146,8 +144,7 @@ async fn every_read_of_a_burst_is_audited_once() {
 /// The same with two patients read in turn: a batch holds a run of each, side by side.
 #[tokio::test]
 async fn every_read_of_a_mixed_burst_is_audited_once() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Mixed burst").await;
+    let (app, s) = spawn_clinic("Mixed burst").await;
     let other = app.create_patient(&s.clinician).await;
     let urls = [s.patient_path(), format!("/v1/patients/{other}")];
     audit_burst(&app, &s.clinician, &urls, 150).await;
@@ -223,8 +220,7 @@ async fn audit_burst(app: &TestApp, clinician: &str, urls: &[String], reads: usi
 
 #[tokio::test]
 async fn audit_log_records_who_did_what() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Audit").await;
+    let (app, s) = spawn_clinic("Audit").await;
     app.get(&s.patient_path(), &s.clinician)
         .send()
         .await

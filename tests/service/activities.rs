@@ -6,7 +6,7 @@
 //! the nearest recorded set, refusals, and the clinic's own activity definitions with their
 //! roles. (`tests/generalisation.rs` judges both generators' demonstrations independently.)
 
-use crate::support::{plan_request, problem, spawn_app, Expect, Setup, TestApp};
+use crate::support::{plan_request, problem, spawn_clinic, strings_of, Expect, Setup, TestApp};
 use dmp_planner::activities::shape::{correlation, speed_profile};
 use dmp_planner::activities::{builtin, generate_demonstration, Grid, Scene, SyntheticConfig};
 use dmp_planner::cli::adl::upload_json;
@@ -26,6 +26,16 @@ const REFUSALS: [&str; 4] = [
 /// service's segmentation, each subtask would be cut where the hand slows through 10 % of the
 /// trial's peak speed, still moving, and a plan, which starts and ends every subtask at rest,
 /// would not keep a speed profile that starts and ends moving.
+/// A server with one clinic whose patient's drinking is learned from the default scene's
+/// demonstration of `seed`.
+async fn drinking_learned(clinic: &str, seed: u64) -> (TestApp, Setup, Scene) {
+    let (app, s) = spawn_clinic(clinic).await;
+    let scene = Scene::default();
+    app.upload(&s, "drinking", &demonstration("drinking", &scene, seed))
+        .await;
+    (app, s, scene)
+}
+
 fn demonstration(activity: &str, scene: &Scene, seed: u64) -> Value {
     let cfg = SyntheticConfig::default();
     let trials = generate_demonstration(&builtin(activity).unwrap(), scene, 5, seed, &cfg)
@@ -103,8 +113,7 @@ fn assert_successes_meet_the_criteria(report: &Value, n_sub: usize) {
 #[tokio::test]
 async fn every_grid_position_succeeds_for_every_activity_and_the_check_judges_the_plans_a_bridge_gets(
 ) {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic ADL").await;
+    let (app, s) = spawn_clinic("Clinic ADL").await;
     let scene = Scene::default();
     for (activity, object) in [
         ("drinking", "glass"),
@@ -222,11 +231,7 @@ async fn every_grid_position_succeeds_for_every_activity_and_the_check_judges_th
 /// and it is a plan or a refusal with reasons at every grid position.
 #[tokio::test]
 async fn joint_plans_for_moved_objects_are_planned_or_refused_with_reasons() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic joint ADL").await;
-    let scene = Scene::default();
-    app.upload(&s, "drinking", &demonstration("drinking", &scene, 2))
-        .await;
+    let (app, s, scene) = drinking_learned("Clinic joint ADL", 2).await;
     let recorded = scene.objects["glass"];
     let mut planned = 0;
     for d in Grid::default().displacements() {
@@ -296,11 +301,7 @@ fn subtask_profiles(body: &Value) -> Vec<Vec<f64>> {
 
 #[tokio::test]
 async fn a_plan_too_fast_is_slowed_subtask_by_subtask_keeping_its_shape_and_says_so() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic pace").await;
-    let scene = Scene::default();
-    app.upload(&s, "drinking", &demonstration("drinking", &scene, 1))
-        .await;
+    let (app, s, scene) = drinking_learned("Clinic pace", 1).await;
     let g = scene.objects["glass"];
     let objects = json!({ "glass": [g.x, g.y, g.z] });
     let at_pace = plan_request(&app, &s, "drinking", &json!({ "objects": objects }))
@@ -393,8 +394,7 @@ async fn a_plan_too_fast_is_slowed_subtask_by_subtask_keeping_its_shape_and_says
 
 #[tokio::test]
 async fn another_grasp_is_found_before_a_refusal_names_the_constraint_that_stands_in_the_way() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic grasp").await;
+    let (app, s) = spawn_clinic("Clinic grasp").await;
     let scene = Scene::default();
     let demo = demonstration("eating", &scene, 1);
     app.upload(&s, "eating", &demo).await;
@@ -474,8 +474,7 @@ async fn another_grasp_is_found_before_a_refusal_names_the_constraint_that_stand
 
 #[tokio::test]
 async fn the_nearest_recorded_set_is_used_and_named() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic lookup").await;
+    let (app, s) = spawn_clinic("Clinic lookup").await;
     let scene = Scene::default();
     let by = Vector3::new(-0.1, 0.0, 0.0);
     let first = app
@@ -518,11 +517,7 @@ async fn the_nearest_recorded_set_is_used_and_named() {
 
 #[tokio::test]
 async fn refusals_say_which_subtask_which_constraint_by_how_much_and_what_duration_would_do() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic refusals").await;
-    let scene = Scene::default();
-    app.upload(&s, "drinking", &demonstration("drinking", &scene, 1))
-        .await;
+    let (app, s, scene) = drinking_learned("Clinic refusals", 1).await;
     // A glass out of reach.
     let body = plan_request(
         &app,
@@ -619,8 +614,7 @@ async fn refusals_say_which_subtask_which_constraint_by_how_much_and_what_durati
 
 #[tokio::test]
 async fn clinics_define_their_own_activities() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic defs").await;
+    let (app, s) = spawn_clinic("Clinic defs").await;
     let wiping = json!({ "subtasks": [
         { "name": "reach the sponge", "goal": { "kind": "object", "object": "sponge" } },
         { "name": "wipe", "goal": { "kind": "fixed", "place": "table edge" } },
@@ -663,12 +657,7 @@ async fn clinics_define_their_own_activities() {
         .await;
 
     let list = app.json("/v1/activities", &s.clinician).await;
-    let names: Vec<&str> = list["activities"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a["name"].as_str().unwrap())
-        .collect();
+    let names = strings_of(&list, "activities", "name");
     assert_eq!(names, ["drinking", "eating", "pouring", "wiping"]);
     let drinking = app.json("/v1/activities/drinking", &s.clinician).await;
     assert_eq!(drinking["subtasks"].as_array().unwrap().len(), 4);
@@ -707,8 +696,7 @@ async fn clinics_define_their_own_activities() {
 /// single list of before still works, and what each trial was cut at is in the summary.
 #[tokio::test]
 async fn boundaries_per_trial_over_http() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic per trial").await;
+    let (app, s) = spawn_clinic("Clinic per trial").await;
     let scene = Scene::default();
     let cfg = SyntheticConfig::default();
     let trials = generate_demonstration(&builtin("drinking").unwrap(), &scene, 3, 4, &cfg).unwrap();

@@ -1,7 +1,7 @@
 //! Each kind of bad input is a 4xx problem with a stable code, and nothing is written.
 
 use crate::support::{
-    spawn_app, spawn_app_with, trial, trial_csv, upload_json, Expect, Setup, TestApp,
+    spawn_app_with, spawn_clinic, trial, trial_csv, upload_json, Expect, Setup, TestApp,
 };
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
@@ -48,8 +48,7 @@ async fn nothing_written(app: &TestApp, s: &Setup) {
 
 #[tokio::test]
 async fn every_kind_of_bad_upload_is_a_4xx_problem_and_writes_nothing() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Bad").await;
+    let (app, s) = spawn_clinic("Bad").await;
     let (k, p) = (s.clinician.as_str(), s.patient.as_str());
 
     let cases: Vec<(&str, Value, u16, &str)> = vec![
@@ -393,8 +392,7 @@ async fn every_kind_of_bad_upload_is_a_4xx_problem_and_writes_nothing() {
 
 #[tokio::test]
 async fn unknown_patient_task_and_bad_ids() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Unknown").await;
+    let (app, s) = spawn_clinic("Unknown").await;
     let ghost = "00000000-0000-4000-8000-00000000abcd";
     app.post(
         &format!("/v1/patients/{ghost}/tasks/drinking/demonstrations"),

@@ -2,7 +2,7 @@
 //! (`DMP_SOAK_SECS`, default 3 s; the required figure is 10): no 5xx, no "database is locked",
 //! and every acknowledged upload is readable afterwards, also after a restart.
 
-use crate::support::{spawn_app, spawn_in, trial_json, Expect, TestApp};
+use crate::support::{spawn_clinic, spawn_in, trial_json, Expect, TestApp};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 use std::sync::Arc;
@@ -110,8 +110,7 @@ async fn client(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn thirty_two_clients_upload_and_plan_at_once() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Busy").await;
+    let (app, s) = spawn_clinic("Busy").await;
     let mut patients = vec![s.patient.clone()];
     for _ in 1..PATIENTS {
         patients.push(app.create_patient(&s.clinician).await);
@@ -196,8 +195,7 @@ async fn thirty_two_clients_upload_and_plan_at_once() {
 
 #[tokio::test]
 async fn shutdown_finishes_the_upload_in_flight() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Shutdown").await;
+    let (app, s) = spawn_clinic("Shutdown").await;
     let path = format!("/v1/patients/{}/tasks/eating/demonstrations", s.patient);
     let body = serde_json::to_vec(&crate::support::upload_json(5)).unwrap();
     // The request by hand, asking `Expect: 100-continue`: the server answers `100 Continue`

@@ -2,7 +2,7 @@
 //! with the robot's, and its address answers with it (its tracking figure and cancel say why
 //! they cannot apply), not 404.
 
-use crate::support::{spawn_app, Expect};
+use crate::support::{spawn_app, strings_of, Expect};
 use serde_json::json;
 
 #[tokio::test]
@@ -16,12 +16,7 @@ async fn an_execution_recorded_by_its_outcome_can_be_fetched() {
         .expect_json(201)
         .await;
     let listed = app.json(&format!("{task}/executions"), &s.bridge).await;
-    let ids: Vec<&str> = listed["executions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e["id"].as_str().unwrap())
-        .collect();
+    let ids = strings_of(&listed, "executions", "id");
     assert_eq!(ids, vec![created["id"].as_str().unwrap()]);
     for key in [&s.bridge, &s.clinician] {
         let fetched = app

@@ -3,7 +3,9 @@
 //! characters, counts beyond a signed 64-bit integer. A 422 `invalid_field`, nothing written,
 //! a job left as it was; what is accepted reads back as it was sent.
 
-use crate::support::{spawn_app, text_of, trial_csv, upload_json, Expect, Setup, TestApp};
+use crate::support::{
+    spawn_app, spawn_clinic, text_of, trial_csv, upload_json, Expect, Setup, TestApp,
+};
 use serde_json::json;
 
 const ROBOT: &str = "lwr-1";
@@ -132,8 +134,7 @@ async fn a_bridge_report_with_bad_text_or_counts_is_refused_and_the_job_kept() {
 
 #[tokio::test]
 async fn column_names_with_control_characters_are_refused_in_json_and_csv() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Fields names").await;
+    let (app, s) = spawn_clinic("Fields names").await;
     let path = format!("{}/demonstrations", s.task("drinking"));
     for names in [
         json!(["j1\u{0}", "j2", "j3", "j4", "j5", "j6", "j7"]),

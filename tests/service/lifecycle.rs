@@ -2,7 +2,9 @@
 //! One test per stage, each on its own server, so that the first failure does not hide the
 //! rest.
 
-use crate::support::{f32_rows, spawn_app, trial_csv, upload_json, Expect, Setup, TestApp};
+use crate::support::{
+    f32_rows, spawn_clinic, strings_of, trial_csv, upload_json, Expect, Setup, TestApp,
+};
 use serde_json::{json, Value};
 
 /// A new start and goal for the patient's drinking, inside the joint limits.
@@ -12,8 +14,7 @@ const GOAL: [f64; 7] = [0.1, 0.25, 0.05, -1.25, -0.05, 0.65, -0.05];
 /// A server with a clinic whose patient's `drinking` is learned from five trials; the upload's
 /// answer (the learned summary) with it.
 async fn uploaded(clinic: &str) -> (TestApp, Setup, String, Value) {
-    let app = spawn_app().await;
-    let s = app.clinic_setup(clinic).await;
+    let (app, s) = spawn_clinic(clinic).await;
     let base = s.task("drinking");
     let created = app
         .post_json(
@@ -234,12 +235,7 @@ async fn csv_and_f32_uploads_learn_other_tasks_and_bad_ones_are_refused() {
     .expect_status(201)
     .await;
     let detail = app.json(&s.patient_path(), &s.clinician).await;
-    let tasks: Vec<&str> = detail["tasks"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| t["task"].as_str().unwrap())
-        .collect();
+    let tasks = strings_of(&detail, "tasks", "task");
     assert_eq!(tasks, ["drinking", "pouring"], "{detail}");
 
     // A raw little-endian f32 upload: rows of 7 joints, the time step in a header.
@@ -327,12 +323,7 @@ async fn erasure_removes_everything_and_the_audit_log_says_who() {
         .expect_problem(404, "unknown_patient")
         .await;
     let audit = app.json("/v1/audit", &s.clinician).await;
-    let actions: Vec<&str> = audit["entries"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|e| e["action"].as_str().unwrap())
-        .collect();
+    let actions = strings_of(&audit, "entries", "action");
     for a in ["create", "read", "plan", "relearn", "export", "erase"] {
         assert!(actions.contains(&a), "no {a} in {actions:?}");
     }

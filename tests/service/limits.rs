@@ -2,7 +2,7 @@
 //! by inverse kinematics) and on the samples a learn fits; and a learn that misses its own
 //! error threshold is refused with its figures unless the upload asks to keep it.
 
-use crate::support::{spawn_app, spawn_app_with, trial, upload_json, Expect};
+use crate::support::{spawn_app, spawn_app_with, spawn_clinic, trial, upload_json, Expect};
 use dmp_planner::ServiceConfig;
 use serde_json::{json, Value};
 
@@ -114,8 +114,7 @@ fn short_upload(n: usize) -> Value {
 
 #[tokio::test]
 async fn a_learn_that_misses_its_threshold_is_refused_with_its_figures() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Poor").await;
+    let (app, s) = spawn_clinic("Poor").await;
     let url = format!("{}/demonstrations", s.task("drinking"));
     // 35 subtasks of 10 or 11 samples each.
     let (t, q) = trial(100.0, 0.0);

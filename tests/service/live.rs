@@ -3,7 +3,7 @@
 //! (roles, clinics, stale sequences, unknown objects, streamed and ended executions), and the
 //! coupling constants as learning settings. (The robot tests run one end to end.)
 
-use crate::support::{floats, spawn_app, upload_json, Expect, Setup, TestApp};
+use crate::support::{floats, spawn_clinic, upload_json, Expect, Setup, TestApp};
 use dmp_planner::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
 use serde_json::{json, Value};
 
@@ -33,8 +33,7 @@ async fn start_live(app: &TestApp, s: &Setup, body: Value) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn live_executions_are_checked_and_their_objects_move_only_as_they_may() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Live routes").await;
+    let (app, s) = spawn_clinic("Live routes").await;
     let scene = Scene::default();
     let glass = scene.objects["glass"];
     let at = json!([glass.x, glass.y, glass.z]);
@@ -235,8 +234,7 @@ async fn live_executions_are_checked_and_their_objects_move_only_as_they_may() {
 /// gives it: each live subtask lasts what the same request's plan makes it last.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_live_movement_keeps_the_pace_of_the_plan() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Live pace").await;
+    let (app, s) = spawn_clinic("Live pace").await;
     let scene = Scene::default();
     let glass = scene.objects["glass"];
     let mut upload = drinking(&scene, json!({}));

@@ -1,7 +1,7 @@
 //! The figures over HTTP: valid SVG with the series they promise, scoped like the data, and
 //! the background learn with its progress; the page and its assets.
 
-use crate::support::{lasa_as_joints, spawn_app, Expect, Setup, TestApp};
+use crate::support::{lasa_as_joints, spawn_app, spawn_clinic, Expect, Setup, TestApp};
 use serde_json::Value;
 use std::time::Duration;
 
@@ -88,8 +88,7 @@ fn upload_snake(app: &TestApp, s: &Setup, query: &str) -> reqwest::RequestBuilde
 }
 
 async fn learned_snake() -> Learned {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic A").await;
+    let (app, s) = spawn_clinic("Clinic A").await;
     let base = s.task("snake");
     let summary = upload_snake(&app, &s, "").expect_json(201).await;
     Learned {
@@ -315,8 +314,7 @@ async fn the_fan_of_a_task_without_objects_moves_its_final_position() {
 #[tokio::test]
 async fn an_activity_is_drawn_per_subtask_and_its_fan_moves_the_object() {
     use dmp_planner::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic ADL").await;
+    let (app, s) = spawn_clinic("Clinic ADL").await;
     let trials = generate_demonstration(
         &builtin("drinking").unwrap(),
         &Scene::default(),
@@ -429,8 +427,7 @@ async fn figures_are_scoped_like_the_data() {
 
 #[tokio::test]
 async fn a_background_learn_reports_progress_then_the_summary() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic A").await;
+    let (app, s) = spawn_clinic("Clinic A").await;
     let base = s.task("snake");
     // A fixed, large search bound and the LWR regression: many fits per dimension.
     let res = upload_snake(&app, &s, "?regression=lwr&max_nde=0.001&max_kernels=300")
@@ -541,8 +538,7 @@ async fn the_page_and_its_assets_are_served_from_the_binary() {
 
 #[tokio::test]
 async fn an_execution_shows_commanded_against_measured_once_the_bridge_reports_its_trace() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic A").await;
+    let (app, s) = spawn_clinic("Clinic A").await;
     let base = s.task("snake");
     upload_snake(&app, &s, "?spaces=joint")
         .expect_status(201)

@@ -1,7 +1,7 @@
 //! A robot's FRI link as its bridge reports it: who may report and read it, what is refused,
 //! and that one clinic never sees another's.
 
-use crate::support::{spawn_app, Expect, TestApp};
+use crate::support::{spawn_app, spawn_clinic, Expect, TestApp};
 use serde_json::{json, Value};
 
 fn report(state: &str) -> Value {
@@ -31,8 +31,7 @@ fn put(app: &TestApp, robot: &str, key: &str, body: &Value) -> reqwest::RequestB
 
 #[tokio::test]
 async fn the_bridge_reports_and_clinicians_read_the_newest() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Link").await;
+    let (app, s) = spawn_clinic("Link").await;
     assert_eq!(
         app.get("/v1/robots/lwr-1/link", &s.clinician)
             .problem_code(404)

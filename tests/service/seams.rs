@@ -4,7 +4,7 @@
 //! the hand far from the recorded path, and a Cartesian plan is checked against the joint limits
 //! whether or not it was asked for its joint setpoints.
 
-use crate::support::{lasa_as_joints, plan_request, spawn_app, Expect, Setup, TestApp};
+use crate::support::{lasa_as_joints, plan_request, spawn_clinic, Expect, Setup, TestApp};
 use dmp_planner::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
 use dmp_planner::cli::adl::upload_json;
 use dmp_planner::kinematics::{forward, JointLimits};
@@ -83,8 +83,7 @@ async fn plan_ok(app: &TestApp, s: &Setup, task: &str, body: &Value) -> Value {
 
 #[tokio::test]
 async fn an_activitys_chained_plan_has_no_seams_and_ends_on_its_goal_at_rest() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic seams").await;
+    let (app, s) = spawn_clinic("Clinic seams").await;
     let scene = Scene::default();
     let trials = generate_demonstration(
         &builtin("drinking").unwrap(),
@@ -140,8 +139,7 @@ async fn upload_snake(app: &TestApp, s: &Setup) {
 
 #[tokio::test]
 async fn a_joint_plan_for_a_requested_goal_ends_on_it_at_rest() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic snake").await;
+    let (app, s) = spawn_clinic("Clinic snake").await;
     upload_snake(&app, &s).await;
     let recorded = plan_ok(&app, &s, "snake", &json!({})).await;
     assert_eq!(
@@ -182,8 +180,7 @@ async fn a_joint_plan_for_a_requested_goal_ends_on_it_at_rest() {
 
 #[tokio::test]
 async fn a_cartesian_plan_of_a_task_without_objects_ends_on_a_moved_goal_near_the_recorded_path() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic snake grid").await;
+    let (app, s) = spawn_clinic("Clinic snake grid").await;
     upload_snake(&app, &s).await;
     let recorded = plan_ok(&app, &s, "snake", &json!({ "space": "cartesian" })).await;
     let n = recorded["samples"].as_u64().unwrap() as usize;
@@ -256,8 +253,7 @@ async fn a_cartesian_plan_of_a_task_without_objects_ends_on_a_moved_goal_near_th
 
 #[tokio::test]
 async fn a_cartesian_plan_is_checked_against_the_joint_limits_without_being_asked_for_setpoints() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Clinic unasked").await;
+    let (app, s) = spawn_clinic("Clinic unasked").await;
     upload_snake(&app, &s).await;
     // A tenth of a second: far too fast for the joints, though nobody asked for them.
     let fast = json!({ "space": "cartesian", "joint_setpoints": false, "duration": 0.1 });

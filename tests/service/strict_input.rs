@@ -3,7 +3,7 @@
 //! the same whatever the upload's format, nulls and unknown members the schema does not allow
 //! are refused, and `q=0` in `Accept` means "not this".
 
-use crate::support::{f32_rows, problem, spawn_app, trial_csv, upload_json, Expect};
+use crate::support::{f32_rows, problem, spawn_app, spawn_clinic, trial_csv, upload_json, Expect};
 use serde_json::{json, Value};
 
 #[tokio::test]
@@ -61,8 +61,7 @@ async fn a_list_with_an_empty_item_or_a_trailing_comma_is_refused() {
 #[tokio::test]
 async fn a_path_that_cannot_be_read_is_a_problem_on_every_route() {
     use dmp_planner::http::auth::Access;
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Paths").await;
+    let (app, s) = spawn_clinic("Paths").await;
     let mut probed = 0;
     for route in dmp_planner::http::routes() {
         if !route.path.contains('{') {
@@ -111,8 +110,7 @@ async fn a_path_that_cannot_be_read_is_a_problem_on_every_route() {
 /// of a CSV or raw f32 upload (which used to turn `cutoff_hz=-1` or `NaN` into "no filter").
 #[tokio::test]
 async fn learn_options_are_validated_alike_for_every_upload_format() {
-    let app = spawn_app().await;
-    let s = app.clinic_setup("Options").await;
+    let (app, s) = spawn_clinic("Options").await;
     let url = format!("{}/demonstrations", s.task("drinking"));
     let (t, q) = crate::support::trial(100.0, 0.0);
     let f32_body = f32_rows(&q);

@@ -58,6 +58,14 @@ pub async fn spawn_app() -> TestApp {
     spawn_app_with(ServiceConfig::default()).await
 }
 
+/// A server and one clinic on it, with a clinician key, a bridge key and one patient (see
+/// [`TestApp::clinic_setup`]).
+pub async fn spawn_clinic(name: &str) -> (TestApp, Setup) {
+    let app = spawn_app().await;
+    let s = app.clinic_setup(name).await;
+    (app, s)
+}
+
 pub async fn spawn_app_with(config: ServiceConfig) -> TestApp {
     spawn_in(TestData::new().await, config).await
 }
@@ -345,6 +353,21 @@ impl Setup {
 }
 
 /// A JSON array of numbers as numbers.
+/// The string `field` of every element of the array `list` of `v` (the ids of a listing, the
+/// names of a catalogue), in order.
+pub fn strings_of<'a>(v: &'a Value, list: &str, field: &str) -> Vec<&'a str> {
+    v[list]
+        .as_array()
+        .unwrap_or_else(|| panic!("no array {list} in {v}"))
+        .iter()
+        .map(|e| {
+            e[field]
+                .as_str()
+                .unwrap_or_else(|| panic!("no string {field} in {e}"))
+        })
+        .collect()
+}
+
 pub fn floats(v: &Value) -> Vec<f64> {
     v.as_array()
         .unwrap_or_else(|| panic!("not an array: {v}"))

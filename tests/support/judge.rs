@@ -76,6 +76,15 @@ const MOVING: f64 = 0.05;
 /// of a millimetre at the hand) differenced over 1 ms would read as centimetres per second.
 const HALF_BASE_S: f64 = 0.01;
 
+/// [`movement_profile`] of the hand that `joints` put where they are (forward kinematics).
+pub fn joints_profile(times: &[f64], joints: &[[f64; JOINTS]]) -> Vec<f64> {
+    let hand: Vec<Vector3<f64>> = joints
+        .iter()
+        .map(|q| forward(q).translation.vector)
+        .collect();
+    movement_profile(times, &hand)
+}
+
 /// The hand's speed profile over the movement within `times`/`positions` (see the module):
 /// positions averaged over 20 ms, speeds by differences over 20 ms, resampled to the service's
 /// profile length over normalised time and scaled to a peak of 1.
