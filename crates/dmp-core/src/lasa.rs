@@ -121,28 +121,17 @@ pub fn evaluate_pair(
             layout_params: params,
             ..Default::default()
         };
-        let fixed = learn(
-            &demo.trajectory,
-            &LearnOptions {
-                kernels: KernelCount::Fixed(cmp.fixed_kernels),
-                ..base
-            },
-        )?;
+        let learn_with = |kernels| learn(&demo.trajectory, &LearnOptions { kernels, ..base });
+        let fixed = learn_with(KernelCount::Fixed(cmp.fixed_kernels))?;
         for d in &fixed.report {
             r.nde_max_fixed.push(d.nde_max);
             r.nde_rms_fixed.push(d.nde_rms);
             r.msi_fixed.push(d.msi);
         }
-        let searched = learn(
-            &demo.trajectory,
-            &LearnOptions {
-                kernels: KernelCount::Search {
-                    max_nde: cmp.max_nde,
-                    max_kernels: cmp.max_kernels,
-                },
-                ..base
-            },
-        )?;
+        let searched = learn_with(KernelCount::Search {
+            max_nde: cmp.max_nde,
+            max_kernels: cmp.max_kernels,
+        })?;
         for d in &searched.report {
             r.kernels_needed.push(d.kernels);
             r.met.push(d.met_threshold);

@@ -11,6 +11,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::derivatives::central_neighbours;
+
 /// What kind of critical point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -167,13 +169,7 @@ fn gradient(s: &[f64], y: &[f64]) -> Vec<f64> {
     let n = y.len();
     (0..n)
         .map(|k| {
-            let (a, b) = if k == 0 {
-                (0, 1)
-            } else if k == n - 1 {
-                (n - 2, n - 1)
-            } else {
-                (k - 1, k + 1)
-            };
+            let (a, b) = central_neighbours(k, n);
             (y[b] - y[a]) / (s[b] - s[a])
         })
         .collect()

@@ -8,6 +8,18 @@
 //! forcing-term target of eq. 10; a generic central gradient would leave an error floor of several
 //! percent of the range of motion that no kernel count removes.
 
+/// The samples a central difference at sample `k` of `n` (at least two) is taken between: its
+/// two neighbours, or the sample and its one neighbour at either end.
+pub(crate) fn central_neighbours(k: usize, n: usize) -> (usize, usize) {
+    if k == 0 {
+        (0, 1)
+    } else if k == n - 1 {
+        (n - 2, n - 1)
+    } else {
+        (k - 1, k + 1)
+    }
+}
+
 /// Velocity and acceleration of `y` sampled at `t`.
 pub fn derivatives(t: &[f64], y: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let n = y.len();

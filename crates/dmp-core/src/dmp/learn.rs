@@ -136,27 +136,9 @@ pub fn fit_weights(demo: &Trajectory, opts: &LearnOptions) -> Result<Primitive, 
     let KernelCount::Fixed(n) = opts.kernels else {
         return learn(demo, opts).map(|l| l.primitive);
     };
-    validate(demo, opts)?;
-    let s = demo.normalised_times();
-    let x = phases(&s, &opts.phase);
-    let settings = opts.settings();
-    let shared = DesignCache::new(&s, &x, settings, opts.phase, Vec::new());
-    let fits: Vec<DimensionFit> = demo
-        .names
-        .iter()
-        .zip(&demo.columns)
-        .map(|(name, y)| {
-            DimensionFit::new(
-                name,
-                &demo.times,
-                &s,
-                &x,
-                y,
-                opts.system,
-                opts.critical_point_options(),
-            )
-        })
-        .collect();
+    let (s, x) = prepare(demo, opts)?;
+    let shared = DesignCache::new(&s, &x, opts.settings(), opts.phase, Vec::new());
+    let fits: Vec<DimensionFit> = dimension_fits(demo, &s, &x, opts).collect();
     let dims = if opts.layout != LayoutKind::Optimized && opts.regression == RegressionKind::Ls {
         // One design and one factorisation for every dimension: solve them together.
         let design = shared.get(n)?;
@@ -171,14 +153,7 @@ pub fn fit_weights(demo: &Trajectory, opts: &LearnOptions) -> Result<Primitive, 
     } else {
         let mut dims = Vec::with_capacity(fits.len());
         for fit in &fits {
-            let own;
-            let cache = if opts.layout == LayoutKind::Optimized {
-                own = fit.own_cache(settings, opts.phase);
-                &own
-            } else {
-                &shared
-            };
-            dims.push(fit.weights_only(n, cache)?.0);
+            dims.push(with_cache(fit, &shared, opts, |cache| fit.weights_only(n, cache))?.0);
         }
         dims
     };
@@ -204,32 +179,15 @@ pub fn learn_each(
     opts: &LearnOptions,
     learned: &mut dyn FnMut(usize) -> std::ops::ControlFlow<()>,
 ) -> Result<Learned, DmpError> {
-    validate(demo, opts)?;
-    let s = demo.normalised_times();
-    let x = phases(&s, &opts.phase);
+    let (s, x) = prepare(demo, opts)?;
     let mut dims = Vec::with_capacity(demo.dims());
     let mut report = Vec::with_capacity(demo.dims());
-    let settings = opts.settings();
     // Equal layouts do not depend on the values: every dimension shares one cache of designs.
-    let shared = DesignCache::new(&s, &x, settings, opts.phase, Vec::new());
-    for (name, y) in demo.names.iter().zip(&demo.columns) {
-        let fit = DimensionFit::new(
-            name,
-            &demo.times,
-            &s,
-            &x,
-            y,
-            opts.system,
-            opts.critical_point_options(),
-        );
-        let own;
-        let cache = if opts.layout == LayoutKind::Optimized {
-            own = fit.own_cache(settings, opts.phase);
-            &own
-        } else {
-            &shared
-        };
-        let (dim, eval, fits, met) = learn_dimension(&fit, cache, demo.len(), opts)?;
+    let shared = DesignCache::new(&s, &x, opts.settings(), opts.phase, Vec::new());
+    for (name, fit) in demo.names.iter().zip(dimension_fits(demo, &s, &x, opts)) {
+        let (dim, eval, fits, met) = with_cache(&fit, &shared, opts, |cache| {
+            learn_dimension(&fit, cache, demo.len(), opts)
+        })?;
         report.push(DimensionReport {
             name: name.clone(),
             kernels: dim.parameter_count(),
@@ -257,6 +215,52 @@ pub fn learn_each(
         },
         report,
     })
+}
+
+/// Checks `demo` against `opts` and gives its normalised times and their phases: where every
+/// dimension's fit starts.
+fn prepare(demo: &Trajectory, opts: &LearnOptions) -> Result<(Vec<f64>, Vec<f64>), DmpError> {
+    validate(demo, opts)?;
+    let s = demo.normalised_times();
+    let x = phases(&s, &opts.phase);
+    Ok((s, x))
+}
+
+/// The forcing-term target of each dimension of `demo`, in order, at normalised times `s` and
+/// phases `x`.
+fn dimension_fits<'a>(
+    demo: &'a Trajectory,
+    s: &'a [f64],
+    x: &'a [f64],
+    opts: &'a LearnOptions,
+) -> impl Iterator<Item = DimensionFit<'a>> + 'a {
+    demo.names.iter().zip(&demo.columns).map(move |(name, y)| {
+        DimensionFit::new(
+            name,
+            &demo.times,
+            s,
+            x,
+            y,
+            opts.system,
+            opts.critical_point_options(),
+        )
+    })
+}
+
+/// Calls `f` with the design cache `fit` uses: the optimized layout places kernels at the
+/// dimension's own critical points and so needs a cache of its own; the other layouts share
+/// `shared`.
+fn with_cache<T>(
+    fit: &DimensionFit,
+    shared: &DesignCache,
+    opts: &LearnOptions,
+    f: impl FnOnce(&DesignCache) -> T,
+) -> T {
+    if opts.layout == LayoutKind::Optimized {
+        f(&fit.own_cache(opts.settings(), opts.phase))
+    } else {
+        f(shared)
+    }
 }
 
 /// Fits one dimension with a fixed count or by searching the count.

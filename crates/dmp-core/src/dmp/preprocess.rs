@@ -5,6 +5,7 @@ use std::ops::Range;
 
 use serde::{Deserialize, Serialize};
 
+use super::derivatives::central_neighbours;
 use super::trajectory::{Trajectory, MIN_SAMPLES};
 use super::DmpError;
 
@@ -80,13 +81,7 @@ pub fn segment(traj: &Trajectory, opts: &SegmentOptions) -> Vec<Range<usize>> {
     let n = traj.len();
     let speed: Vec<f64> = (0..n)
         .map(|k| {
-            let (a, b) = if k == 0 {
-                (0, 1)
-            } else if k == n - 1 {
-                (n - 2, n - 1)
-            } else {
-                (k - 1, k + 1)
-            };
+            let (a, b) = central_neighbours(k, n);
             let dt = traj.times[b] - traj.times[a];
             traj.columns
                 .iter()
