@@ -18,7 +18,7 @@ use dmp_fri::{FriState, SafetyConfig};
 use dmp_krc_sim::SimReport;
 use dmp_krc_sim::{ForceSegment, KrcSim, ObjectPoint, ObjectScript, PushConfig, SimConfig};
 use dmp_planning::live::{LiveExecutor, LiveProgram, LiveSettings};
-use dmp_planning::{compile, learn_synthetic};
+use dmp_planning::live_synthetic;
 use dmp_wire::object_update::{ObjectUpdate, UpdateGate, UpdateKey};
 use nalgebra::Vector3;
 use std::net::UdpSocket;
@@ -41,9 +41,7 @@ fn drinking() -> &'static (LiveProgram, Scene) {
     static PROGRAM: OnceLock<(LiveProgram, Scene)> = OnceLock::new();
     PROGRAM.get_or_init(|| {
         let scene = Scene::default();
-        let model = learn_synthetic("drinking", &scene, 3, 1).unwrap();
-        let program = LiveProgram::from_compiled(&compile(&model).unwrap()).unwrap();
-        (program, scene)
+        (live_synthetic("drinking", &scene, 3, 1).unwrap(), scene)
     })
 }
 

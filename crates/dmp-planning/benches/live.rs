@@ -7,16 +7,15 @@
 
 use criterion::{criterion_group, Criterion};
 use dmp_core::activities::Scene;
-use dmp_planning::live::{LiveExecutor, LiveProgram, LiveSettings, Measurement, Step};
-use dmp_planning::{compile, learn_synthetic};
+use dmp_planning::live::{LiveExecutor, LiveSettings, Measurement, Step};
+use dmp_planning::live_synthetic;
 use nalgebra::Vector3;
 use std::hint::black_box;
 use std::time::Instant;
 
 fn executor() -> (LiveExecutor, Vector3<f64>) {
     let scene = Scene::default();
-    let model = learn_synthetic("drinking", &scene, 3, 1).unwrap();
-    let program = LiveProgram::from_compiled(&compile(&model).unwrap()).unwrap();
+    let program = live_synthetic("drinking", &scene, 3, 1).unwrap();
     let exec = LiveExecutor::new(
         program,
         LiveSettings::default(),

@@ -32,7 +32,7 @@ pub use learn::{
 pub use plan::{plan, plan_checked, Plan, PlanSpec, PlannedActivity, Selection, DEFAULT_DT};
 pub use refusal::{Refusal, RefusalFields, SubtaskRef};
 pub use settings::{LearnSettings, MAX_KERNELS};
-pub use synthetic::{learn_synthetic, SyntheticLearnError};
+pub use synthetic::{learn_synthetic, live_synthetic, SyntheticLearnError};
 
 /// Column names of a Cartesian pose: position (m), then the unit quaternion.
 pub const CARTESIAN_COLUMNS: [&str; 7] = ["x", "y", "z", "qw", "qx", "qy", "qz"];

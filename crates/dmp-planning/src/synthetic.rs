@@ -4,8 +4,9 @@
 //! live executor's tests and benchmark and the bridge's live tests start from, in one place so
 //! that they all learn the same movement.
 
+use crate::live::{LiveError, LiveProgram};
 use crate::model::{Boundaries, LearnedModel, RawTrial};
-use crate::{learn, ActivityContext, LearnSettings, PlanError};
+use crate::{compile, learn, ActivityContext, LearnSettings, PlanError};
 use dmp_core::activities::SyntheticError;
 use dmp_core::activities::{builtin, generate_demonstration, Scene, SyntheticConfig};
 use dmp_core::kinematics::JOINTS;
@@ -20,6 +21,8 @@ pub enum SyntheticLearnError {
     Generate(#[from] SyntheticError),
     #[error("the demonstration could not be learned: {0}")]
     Learn(#[from] PlanError),
+    #[error("the learned activity cannot run live: {0}")]
+    Live(#[from] LiveError),
 }
 
 /// The built-in `activity` learned from trials `first_seed..first_seed + trials` of the
@@ -59,6 +62,17 @@ pub fn learn_synthetic(
         &LearnSettings::default(),
         Some(&context),
     )?)
+}
+
+/// [`learn_synthetic`] compiled into the program the live executor runs.
+pub fn live_synthetic(
+    activity: &str,
+    scene: &Scene,
+    trials: usize,
+    first_seed: u64,
+) -> Result<LiveProgram, SyntheticLearnError> {
+    let model = learn_synthetic(activity, scene, trials, first_seed)?;
+    Ok(LiveProgram::from_compiled(&compile(&model)?)?)
 }
 
 #[cfg(test)]
