@@ -2,7 +2,7 @@
 //! planner's learning entry point.
 
 use super::*;
-use crate::{compile, learn_synthetic};
+use crate::live_synthetic;
 use dmp_core::activities::Scene;
 use dmp_core::kinematics::{forward, JOINTS};
 use nalgebra::Vector3;
@@ -14,9 +14,7 @@ pub(crate) fn drinking() -> &'static (LiveProgram, Scene) {
     static PROGRAM: OnceLock<(LiveProgram, Scene)> = OnceLock::new();
     PROGRAM.get_or_init(|| {
         let scene = Scene::default();
-        let model = learn_synthetic("drinking", &scene, 3, 1).unwrap();
-        let program = LiveProgram::from_compiled(&compile(&model).unwrap()).unwrap();
-        (program, scene)
+        (live_synthetic("drinking", &scene, 3, 1).unwrap(), scene)
     })
 }
 
@@ -240,22 +238,23 @@ fn push_at(fraction: f64) -> Push {
         .map(|s| (s.hand.position - at_pause).norm())
         .fold(0.0, f64::max);
     let joint_speed = run.largest_step(k_onset - 2..k_onset) / 0.001;
-    Push {
+    let p = Push {
         to_pause_s: paused - onset,
         travelled_m: (at_pause - run.setpoints[k_onset].hand.position).norm(),
         held_m,
         resumed_after_s: resumed - (onset + 1.0),
         joint_speed,
-    }
+    };
+    eprintln!(
+        "push at {:.0} %: joints up to {:.2} rad/s, paused {:.1} ms after it, {:.2} mm on, moved {:.3} mm while held, resumed {:.0} ms after it ended",
+        fraction * 1e2, p.joint_speed, p.to_pause_s * 1e3, p.travelled_m * 1e3, p.held_m * 1e3, p.resumed_after_s * 1e3
+    );
+    p
 }
 
 #[test]
 fn a_push_early_in_the_reach_pauses_within_20_ms_holds_within_2_mm_then_resumes_to_the_end() {
     let p = push_at(0.1);
-    eprintln!(
-        "push at 10 %: joints up to {:.2} rad/s, paused {:.1} ms after it, {:.2} mm on, moved {:.3} mm while held, resumed {:.0} ms after it ended",
-        p.joint_speed, p.to_pause_s * 1e3, p.travelled_m * 1e3, p.held_m * 1e3, p.resumed_after_s * 1e3
-    );
     assert!(
         p.to_pause_s <= 0.020,
         "paused {:.1} ms after the push",
@@ -274,10 +273,6 @@ fn a_push_early_in_the_reach_pauses_within_20_ms_holds_within_2_mm_then_resumes_
 #[test]
 fn a_push_at_the_reachs_fastest_pauses_as_fast_as_the_acceleration_limits_allow() {
     let p = push_at(0.5);
-    eprintln!(
-        "push at 50 %: joints up to {:.2} rad/s, paused {:.1} ms after it, {:.2} mm on, moved {:.3} mm while held, resumed {:.0} ms after it ended",
-        p.joint_speed, p.to_pause_s * 1e3, p.travelled_m * 1e3, p.held_m * 1e3, p.resumed_after_s * 1e3
-    );
     // Stopping the fastest joint at the share of its limit the executor allows takes at least
     // v / (share a); every joint's limit is at least the shoulder's 19.2 rad/s^2.
     let a = LiveSettings::default().coupling.slow_down_s;

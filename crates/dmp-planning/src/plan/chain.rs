@@ -76,8 +76,6 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, PlanError> {
     let samples: usize = steps.iter().sum::<usize>() + 1;
     let columns = |n: usize| (0..n).map(|_| Vec::with_capacity(samples)).collect();
     let mut plan = Plan {
-        space: chain.space,
-        dt: chain.dt,
         times: Vec::with_capacity(samples),
         position: columns(dims),
         velocity: columns(velocity_names.len()),
@@ -85,13 +83,7 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, PlanError> {
         names,
         velocity_names,
         acceleration_names,
-        subtask_starts: Vec::new(),
-        setpoints: None,
-        activity: None,
-        selection: None,
-        path_bend_m: None,
-        time_scale: Vec::new(),
-        joint_space_subtasks: Vec::new(),
+        ..Plan::empty(chain.space, chain.dt)
     };
     let mut start: Option<Vec<f64>> = chain.start.map(<[f64]>::to_vec);
     for (i, sub) in model.subtasks.iter().enumerate() {

@@ -147,9 +147,33 @@ pub fn stretched(duration: f64, ratio: f64) -> f64 {
 mod tests {
     use super::*;
 
-    fn track(q: Vec<Vec<f64>>, v: Vec<Vec<f64>>) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    /// The columns of a track sampled every 10 ms, owned, for a [`JointTrack`] to borrow.
+    struct Columns {
+        times: Vec<f64>,
+        position: Vec<Vec<f64>>,
+        velocity: Vec<Vec<f64>>,
+        acceleration: Vec<Vec<f64>>,
+    }
+
+    impl Columns {
+        fn track(&self) -> JointTrack<'_> {
+            JointTrack {
+                times: &self.times,
+                position: &self.position,
+                velocity: &self.velocity,
+                acceleration: &self.acceleration,
+            }
+        }
+    }
+
+    fn columns(q: Vec<Vec<f64>>, v: Vec<Vec<f64>>, a: Vec<Vec<f64>>) -> Columns {
         let n = q[0].len();
-        ((0..n).map(|k| k as f64 * 0.01).collect(), q, v)
+        Columns {
+            times: (0..n).map(|k| k as f64 * 0.01).collect(),
+            position: q,
+            velocity: v,
+            acceleration: a,
+        }
     }
 
     fn still(n: usize) -> Vec<Vec<f64>> {
@@ -163,14 +187,8 @@ mod tests {
         let mut v = vec![vec![0.0; 5]; 7];
         v[0][1] = 3.0; // joint 1 over 110 deg/s early
         q[3][4] = 2.2; // joint 4 beyond 120 deg late
-        let (t, q, v) = track(q, v);
-        let a = still(5);
-        let tr = JointTrack {
-            times: &t,
-            position: &q,
-            velocity: &v,
-            acceleration: &a,
-        };
+        let c = columns(q, v, still(5));
+        let tr = c.track();
         let e = tr.check(&limits).unwrap_err();
         assert_eq!(e.sample, 4);
         assert!(matches!(e.limit, LimitViolation::Position { joint: 4, .. }));
@@ -185,11 +203,15 @@ mod tests {
             .map(|j| vec![0.0, limits.upper(j, 0.0), limits.lower(j, 0.0)])
             .collect();
         let v: Vec<Vec<f64>> = (0..7).map(|j| vec![limits.velocity_rad_s[j]; 3]).collect();
-        let (t, q, v) = track(q, v);
-        let a = still(3);
+        let Columns {
+            times,
+            position: q,
+            velocity: v,
+            acceleration: a,
+        } = columns(q, v, still(3));
         let tr = |q: &[Vec<f64>], v: &[Vec<f64>]| {
             JointTrack {
-                times: &t,
+                times: &times,
                 position: q,
                 velocity: v,
                 acceleration: &a,
@@ -221,15 +243,10 @@ mod tests {
         let q = vec![vec![0.0; 3]; 7];
         let mut v = vec![vec![0.0; 3]; 7];
         v[4][2] = -4.0;
-        let (t, q, v) = track(q, v);
         let mut a = still(3);
         a[1][0] = 2.0 * limits.acceleration_rad_s2[1];
-        let tr = JointTrack {
-            times: &t,
-            position: &q,
-            velocity: &v,
-            acceleration: &a,
-        };
+        let c = columns(q, v, a);
+        let tr = c.track();
         let e = tr.check(&limits).unwrap_err();
         assert!(matches!(e.limit, LimitViolation::Velocity { joint: 5, .. }));
         assert_eq!(stretched(2.0, 1.5), 3.1);

@@ -184,6 +184,30 @@ pub struct Selection {
 }
 
 impl Plan {
+    /// A plan in `space` sampled every `dt` with no columns and no samples yet, and nothing of
+    /// the stages after the rollout (setpoints, activity, selection, path bends, slowing): what
+    /// chaining the subtasks' rollouts fills in.
+    pub(crate) fn empty(space: Space, dt: f64) -> Plan {
+        Plan {
+            space,
+            dt,
+            times: Vec::new(),
+            names: Vec::new(),
+            position: Vec::new(),
+            velocity_names: Vec::new(),
+            velocity: Vec::new(),
+            acceleration_names: Vec::new(),
+            acceleration: Vec::new(),
+            subtask_starts: Vec::new(),
+            setpoints: None,
+            activity: None,
+            selection: None,
+            path_bend_m: None,
+            time_scale: Vec::new(),
+            joint_space_subtasks: Vec::new(),
+        }
+    }
+
     /// A Cartesian plan of one subtask with only its positions and velocities, as the unit
     /// tests of the plan's stages build them.
     #[cfg(test)]
@@ -194,22 +218,11 @@ impl Plan {
         velocity: Vec<Vec<f64>>,
     ) -> Plan {
         Plan {
-            space: Space::Cartesian,
-            dt,
             times,
-            names: Vec::new(),
             position,
-            velocity_names: Vec::new(),
             velocity,
-            acceleration_names: Vec::new(),
-            acceleration: Vec::new(),
             subtask_starts: vec![0],
-            setpoints: None,
-            activity: None,
-            selection: None,
-            path_bend_m: None,
-            time_scale: Vec::new(),
-            joint_space_subtasks: Vec::new(),
+            ..Plan::empty(Space::Cartesian, dt)
         }
     }
 

@@ -712,6 +712,30 @@ mod tests {
             .collect()
     }
 
+    /// The hand poses of `posture`, each moved by `adjust` (given the sample's index), with
+    /// samples 80 to 119 lifted 2 m out of the arm's reach, planned and solved with the default
+    /// IK settings: the subtask can only be followed in joint space.
+    fn solved_out_of_reach_mid_way(
+        posture: &[Vec<f64>],
+        adjust: impl Fn(usize, &mut Isometry3<f64>),
+    ) -> (Plan, IkConfig, JointSetpoints) {
+        let hand: Vec<Isometry3<f64>> = (0..posture[0].len())
+            .map(|k| {
+                let q: [f64; 7] = std::array::from_fn(|j| posture[j][k]);
+                let mut h = forward(&q);
+                adjust(k, &mut h);
+                if (80..120).contains(&k) {
+                    h.translation.vector.z += 2.0;
+                }
+                h
+            })
+            .collect();
+        let plan = plan_along(&hand);
+        let ik = IkConfig::default();
+        let s = solve_pulled_to(&plan, posture, &ik);
+        (plan, ik, s)
+    }
+
     /// A posture whose elbow (joint 4) folds, mid-way, past its mechanical limit (120 deg)
     /// while both ends are well inside the margin, and a hand path that leaves the arm's reach
     /// in the middle: the subtask is followed in joint space, and its elbow kept in range.
@@ -726,19 +750,7 @@ mod tests {
         });
         let limits = JointLimits::default();
         assert!(posture[3].iter().any(|q| *q > limits.upper(3, 0.0)));
-        let hand: Vec<Isometry3<f64>> = (0..n)
-            .map(|k| {
-                let q: [f64; 7] = std::array::from_fn(|j| posture[j][k]);
-                let mut h = forward(&q);
-                if (80..120).contains(&k) {
-                    h.translation.vector.z += 2.0;
-                }
-                h
-            })
-            .collect();
-        let plan = plan_along(&hand);
-        let ik = IkConfig::default();
-        let s = solve_pulled_to(&plan, &posture, &ik);
+        let (_, ik, s) = solved_out_of_reach_mid_way(&posture, |_, _| {});
         assert_eq!(s.joint_space_subtasks, vec![0]);
         for k in 0..n {
             limits
@@ -767,20 +779,9 @@ mod tests {
             5 => 0.6,
             _ => 0.0,
         });
-        let hand: Vec<Isometry3<f64>> = (0..n)
-            .map(|k| {
-                let q: [f64; 7] = std::array::from_fn(|j| posture[j][k]);
-                let mut h = forward(&q);
-                h.translation.vector.x += 0.001 * ramp(k as f64 / (n - 1) as f64).0;
-                if (80..120).contains(&k) {
-                    h.translation.vector.z += 2.0;
-                }
-                h
-            })
-            .collect();
-        let plan = plan_along(&hand);
-        let ik = IkConfig::default();
-        let s = solve_pulled_to(&plan, &posture, &ik);
+        let (plan, ik, s) = solved_out_of_reach_mid_way(&posture, |k, h| {
+            h.translation.vector.x += 0.001 * ramp(k as f64 / (n - 1) as f64).0;
+        });
         assert_eq!(s.joint_space_subtasks, vec![0]);
         let end = forward(&s.at(n - 1));
         let e = pose_error(&pose_at(&plan, n - 1), &end);
