@@ -297,12 +297,7 @@ pub fn inverse_detailed(
     limits: &JointLimits,
     cfg: &IkConfig,
 ) -> Result<IkSolution, IkError> {
-    let Prepared {
-        seed,
-        posture,
-        lo,
-        hi,
-    } = prepare(target, seed, posture, limits, cfg)?;
+    let Prepared { seed, held } = prepare(target, seed, posture, limits, cfg)?;
 
     let mut best: Option<Attempt> = None;
     let mut iterations = 0;
@@ -314,10 +309,11 @@ pub fn inverse_detailed(
             let mut state = 0x5EED_u64.wrapping_add(attempt as u64);
             for i in 0..JOINTS {
                 let u = splitmix(&mut state);
-                q0[i] = (q0[i] + cfg.restart_spread_rad * (2.0 * u - 1.0)).clamp(lo[i], hi[i]);
+                q0[i] = (q0[i] + cfg.restart_spread_rad * (2.0 * u - 1.0))
+                    .clamp(held.lo[i], held.hi[i]);
             }
         }
-        let result = solve_from(target, q0, &posture, &lo, &hi, cfg);
+        let result = solve_from(target, q0, &held, cfg);
         iterations += result.iterations;
         if let Some(mut sol) = result.solution {
             sol.iterations = iterations;
@@ -334,12 +330,30 @@ pub fn inverse_detailed(
 }
 
 /// A request checked and ready to iterate: the seed clamped into the margin-reduced limits,
-/// those limits and the posture.
+/// and what every iterate is held to.
 struct Prepared {
     seed: VectorQ,
+    held: Held,
+}
+
+/// What every iterate of one solve is held to: the posture the redundant DoF is pulled
+/// toward and the margin-reduced joint limits.
+#[derive(Debug, Clone)]
+struct Held {
     posture: VectorQ,
     lo: [f64; JOINTS],
     hi: [f64; JOINTS],
+}
+
+impl Held {
+    /// `posture` within `limits` less `margin` rad at either end.
+    fn new(posture: &[f64; JOINTS], limits: &JointLimits, margin: f64) -> Held {
+        Held {
+            posture: VectorQ::from(*posture),
+            lo: std::array::from_fn(|i| limits.lower(i, margin)),
+            hi: std::array::from_fn(|i| limits.upper(i, margin)),
+        }
+    }
 }
 
 /// Checks a request's numbers and the cheap reach test of [`check_reach`], widened by what an
@@ -358,9 +372,7 @@ fn prepare(
     let margin = cfg.limit_margin_rad;
     Ok(Prepared {
         seed: VectorQ::from(limits.clamp_position(seed, margin)),
-        posture: VectorQ::from(*posture),
-        lo: std::array::from_fn(|i| limits.lower(i, margin)),
-        hi: std::array::from_fn(|i| limits.upper(i, margin)),
+        held: Held::new(posture, limits, margin),
     })
 }
 
@@ -392,15 +404,8 @@ impl Attempt {
 /// stretched-elbow saddle `q4 = 0`, from which DLS cannot escape).
 const STALL_ITERATIONS: usize = 30;
 
-fn solve_from(
-    target: &Isometry3<f64>,
-    q: VectorQ,
-    posture: &VectorQ,
-    lo: &[f64; JOINTS],
-    hi: &[f64; JOINTS],
-    cfg: &IkConfig,
-) -> Attempt {
-    let mut descent = Descent::new(*target, q, *posture, *lo, *hi, *cfg);
+fn solve_from(target: &Isometry3<f64>, q: VectorQ, held: &Held, cfg: &IkConfig) -> Attempt {
+    let mut descent = Descent::new(*target, q, held.clone(), *cfg);
     while !descent.advance(usize::MAX) {}
     descent.out
 }
@@ -412,9 +417,7 @@ fn solve_from(
 struct Descent {
     target: Isometry3<f64>,
     q: VectorQ,
-    posture: VectorQ,
-    lo: [f64; JOINTS],
-    hi: [f64; JOINTS],
+    held: Held,
     cfg: IkConfig,
     /// The next iteration's index.
     it: usize,
@@ -424,20 +427,11 @@ struct Descent {
 }
 
 impl Descent {
-    fn new(
-        target: Isometry3<f64>,
-        q: VectorQ,
-        posture: VectorQ,
-        lo: [f64; JOINTS],
-        hi: [f64; JOINTS],
-        cfg: IkConfig,
-    ) -> Self {
+    fn new(target: Isometry3<f64>, q: VectorQ, held: Held, cfg: IkConfig) -> Self {
         Self {
             target,
             q,
-            posture,
-            lo,
-            hi,
+            held,
             cfg,
             it: 0,
             last_improvement: 0,
@@ -493,15 +487,16 @@ impl Descent {
             }
 
             let j = jacobian_from_frames(&fr);
-            let z = nullspace_gradient(&self.q, &self.posture, &self.lo, &self.hi, cfg);
-            let dq = clamped_step(&j, &e, &z, &self.q, &self.lo, &self.hi, cfg);
+            let held = &self.held;
+            let z = nullspace_gradient(&self.q, held, cfg);
+            let dq = clamped_step(&j, &e, &z, &self.q, &held.lo, &held.hi, cfg);
             if ok && dq.norm() < cfg.nullspace_tolerance_rad {
                 self.done = true;
                 break;
             }
             self.q += dq;
             for i in 0..JOINTS {
-                self.q[i] = self.q[i].clamp(self.lo[i], self.hi[i]);
+                self.q[i] = self.q[i].clamp(self.held.lo[i], self.held.hi[i]);
             }
         }
         self.done
@@ -539,7 +534,7 @@ impl IkRun {
     ) -> Result<Self, IkError> {
         let p = prepare(target, seed, posture, limits, cfg)?;
         Ok(Self {
-            descent: Descent::new(*target, p.seed, p.posture, p.lo, p.hi, *cfg),
+            descent: Descent::new(*target, p.seed, p.held, *cfg),
         })
     }
 
@@ -665,18 +660,12 @@ fn validate(
 }
 
 /// `−∇H` of the secondary objective (posture attraction + limit repulsion).
-fn nullspace_gradient(
-    q: &VectorQ,
-    posture: &VectorQ,
-    lo: &[f64; JOINTS],
-    hi: &[f64; JOINTS],
-    cfg: &IkConfig,
-) -> VectorQ {
+fn nullspace_gradient(q: &VectorQ, held: &Held, cfg: &IkConfig) -> VectorQ {
     let b = cfg.limit_activation_rad;
-    let mut z = (posture - q) * cfg.posture_gain;
+    let mut z = (held.posture - q) * cfg.posture_gain;
     for i in 0..JOINTS {
-        let d_lo = q[i] - lo[i];
-        let d_hi = hi[i] - q[i];
+        let d_lo = q[i] - held.lo[i];
+        let d_hi = held.hi[i] - q[i];
         if d_lo < b {
             z[i] += cfg.limit_gain * (b - d_lo);
         }
@@ -888,8 +877,7 @@ mod tests {
     fn clamping_loop_keeps_bounds_and_compensates() {
         let limits = JointLimits::default();
         let cfg = IkConfig::default();
-        let lo: [f64; JOINTS] = std::array::from_fn(|i| limits.lower(i, cfg.limit_margin_rad));
-        let hi: [f64; JOINTS] = std::array::from_fn(|i| limits.upper(i, cfg.limit_margin_rad));
+        let Held { lo, hi, .. } = Held::new(&Q, &limits, cfg.limit_margin_rad);
         // Joint 4 sits on its upper bound; ask for a motion that a free
         // joint 4 would mostly perform.
         let mut q = VectorQ::from(Q);
