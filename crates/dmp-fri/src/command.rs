@@ -1,8 +1,8 @@
 //! The command datagram, remote -> KRC: 376 bytes, id 0x1005.
 
-use super::header::SeqCounters;
+use super::header::{self, Datagram, SeqCounters};
 use super::krl::KrlData;
-use super::reject::{check_frame, DecodeError};
+use super::reject::DecodeError;
 use super::wire::{Field, Reader, Walk, Writer, CART_VEC, CMD_ID, CMD_SIZE, FRAME_DIM, JOINTS};
 
 /// Which parts of a command the KRC should use. Flags may only change in monitor mode.
@@ -73,8 +73,14 @@ pub struct Command {
     pub cart_damping: [f32; CART_VEC],
 }
 
-impl Command {
-    /// The fields after the header in wire order, for either direction of the codec.
+impl Datagram for Command {
+    const SIZE: usize = CMD_SIZE;
+    const ID: u16 = CMD_ID;
+
+    fn seq_mut(&mut self) -> &mut SeqCounters {
+        &mut self.seq
+    }
+
     fn walk<W: Walk>(&mut self, w: &mut W) -> Result<(), W::Error> {
         self.krl.walk(w)?;
         w.field(&mut self.flags)?;
@@ -87,29 +93,17 @@ impl Command {
         w.field(&mut self.cart_stiffness)?;
         w.field(&mut self.cart_damping)
     }
+}
 
+impl Command {
     /// Decodes a datagram (the simulator's side), or says why it is refused (unsupported
     /// flags among them: see [`CmdFlags`]).
     pub fn decode(bytes: &[u8]) -> Result<Command, DecodeError> {
-        check_frame(bytes, CMD_SIZE, CMD_ID)?;
-        let mut r = Reader::new(bytes);
-        let (seq, _, _) = SeqCounters::read(&mut r);
-        let mut c = Command {
-            seq,
-            ..Command::default()
-        };
-        c.walk(&mut r)?;
-        debug_assert_eq!(r.position(), CMD_SIZE);
-        Ok(c)
+        header::decode(bytes)
     }
 
     /// Encodes into a datagram buffer, writing the size and id fields itself.
     pub fn encode(&self, out: &mut [u8; CMD_SIZE]) {
-        let mut w = Writer::new(out);
-        self.seq.write(&mut w, CMD_SIZE, CMD_ID);
-        // The walk takes the fields by `&mut` for the reader; the writer only reads them.
-        let mut copy = *self;
-        let Ok(()) = copy.walk(&mut w);
-        debug_assert_eq!(w.position(), CMD_SIZE);
+        header::encode(self, out)
     }
 }

@@ -1,8 +1,8 @@
 //! The measurement datagram, KRC -> remote: 916 bytes, id 0x2006.
 
-use super::header::SeqCounters;
+use super::header::{self, Datagram, SeqCounters};
 use super::krl::KrlData;
-use super::reject::{check_frame, DecodeError};
+use super::reject::DecodeError;
 use super::wire::{Field, Reader, Walk, Writer, CART_VEC, FRAME_DIM, JOINTS, MSR_ID, MSR_SIZE};
 use serde::{Deserialize, Serialize};
 
@@ -203,8 +203,14 @@ impl Default for Measurement {
     }
 }
 
-impl Measurement {
-    /// The fields after the header in wire order, for either direction of the codec.
+impl Datagram for Measurement {
+    const SIZE: usize = MSR_SIZE;
+    const ID: u16 = MSR_ID;
+
+    fn seq_mut(&mut self) -> &mut SeqCounters {
+        &mut self.seq
+    }
+
     fn walk<W: Walk>(&mut self, w: &mut W) -> Result<(), W::Error> {
         self.krl.walk(w)?;
         w.field(&mut self.timestamp)?;
@@ -236,31 +242,19 @@ impl Measurement {
         w.field(&mut self.mass_matrix)?;
         w.field(&mut self.gravity)
     }
+}
 
+impl Measurement {
     /// Decodes a datagram, or says why it is refused. Length, id and packet size are
     /// checked before any field is read; state, quality and control before anything is
     /// returned.
     pub fn decode(bytes: &[u8]) -> Result<Measurement, DecodeError> {
-        check_frame(bytes, MSR_SIZE, MSR_ID)?;
-        let mut r = Reader::new(bytes);
-        let (seq, _, _) = SeqCounters::read(&mut r);
-        let mut m = Measurement {
-            seq,
-            ..Measurement::default()
-        };
-        m.walk(&mut r)?;
-        debug_assert_eq!(r.position(), MSR_SIZE);
-        Ok(m)
+        header::decode(bytes)
     }
 
     /// Encodes into a datagram buffer, writing the size and id fields itself.
     pub fn encode(&self, out: &mut [u8; MSR_SIZE]) {
-        let mut w = Writer::new(out);
-        self.seq.write(&mut w, MSR_SIZE, MSR_ID);
-        // The walk takes the fields by `&mut` for the reader; the writer only reads them.
-        let mut copy = *self;
-        let Ok(()) = copy.walk(&mut w);
-        debug_assert_eq!(w.position(), MSR_SIZE);
+        header::encode(self, out)
     }
 
     /// A measurement of a KRC holding the arm still at `q` (rad): measured and commanded
