@@ -29,25 +29,25 @@ impl ErrorOverTime {
         if self.curves.is_empty() {
             return Err(PlotError::Empty("no error curves".into()));
         }
-        let mut lines: Vec<Line> = self
+        // Each curve's line and its legend entry, in one stroke.
+        let (mut lines, mut legend): (Vec<Line>, Vec<LegendEntry>) = self
             .curves
             .iter()
             .enumerate()
-            .map(|(i, c)| Line {
-                x: c.s.clone(),
-                y: c.percent.clone(),
-                stroke: Stroke::solid(Colour::nth(i), 2),
+            .map(|(i, c)| {
+                let stroke = Stroke::solid(Colour::nth(i), 2);
+                let line = Line {
+                    x: c.s.clone(),
+                    y: c.percent.clone(),
+                    stroke,
+                };
+                let entry = LegendEntry {
+                    label: c.name.clone(),
+                    key: Key::Line(stroke),
+                };
+                (line, entry)
             })
-            .collect();
-        let mut legend: Vec<LegendEntry> = self
-            .curves
-            .iter()
-            .enumerate()
-            .map(|(i, c)| LegendEntry {
-                label: c.name.clone(),
-                key: Key::Line(Stroke::solid(Colour::nth(i), 2)),
-            })
-            .collect();
+            .unzip();
         let peak = self
             .curves
             .iter()
