@@ -50,7 +50,6 @@ pub use session::{LinkState, LinkStats, PeerAddress, SessionConfig};
 pub use source::{LiveRun, Next, Source, UpdateCounts};
 
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::atomic::Ordering;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -158,25 +157,18 @@ impl BridgeLoop {
 
     /// Stops the loop thread (if running) and returns its final figures.
     pub fn halt(&mut self) -> LoopStats {
-        self.shutdown();
+        dmp_rt::thread::stop(&self.shared.stop, &mut self.thread);
         self.shared
             .stats
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .clone()
     }
-
-    fn shutdown(&mut self) {
-        self.shared.stop.store(true, Ordering::SeqCst);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
 }
 
 impl Drop for BridgeLoop {
     fn drop(&mut self) {
-        self.shutdown();
+        dmp_rt::thread::stop(&self.shared.stop, &mut self.thread);
     }
 }
 

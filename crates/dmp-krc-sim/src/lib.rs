@@ -248,21 +248,14 @@ impl KrcSim {
 
     /// Stops the thread and returns the report.
     pub fn stop(mut self) -> SimReport {
-        self.shutdown();
+        dmp_rt::thread::stop(&self.shared.stop, &mut self.thread);
         self.handle().report()
-    }
-
-    fn shutdown(&mut self) {
-        self.shared.stop.store(true, Ordering::SeqCst);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
     }
 }
 
 impl Drop for KrcSim {
     fn drop(&mut self) {
-        self.shutdown();
+        dmp_rt::thread::stop(&self.shared.stop, &mut self.thread);
     }
 }
 
