@@ -14,7 +14,7 @@ use auth::{authorize, Access};
 use axum::extract::DefaultBodyLimit;
 use axum::http::{Method, Request};
 use axum::middleware::from_fn_with_state;
-use axum::routing::{delete, get, post, put, MethodRouter};
+use axum::routing::{on, MethodFilter, MethodRouter};
 use axum::Router;
 use error::ApiError;
 use std::time::Duration;
@@ -30,277 +30,75 @@ pub struct Route {
     pub handler: MethodRouter<AppState>,
 }
 
-fn r(method: Method, path: &'static str, access: Access, handler: MethodRouter<AppState>) -> Route {
-    Route {
-        method,
-        path,
-        access,
-        handler,
-    }
+/// The route table, one route a line as `METHOD "path" Access => handler`: the method is named
+/// once, for the table the contract test reads and for the router that calls the handler.
+macro_rules! route_table {
+    ($($method:ident $path:literal $access:ident => $handler:path,)*) => {
+        vec![$(Route {
+            method: Method::$method,
+            path: $path,
+            access: Access::$access,
+            handler: on(MethodFilter::$method, $handler),
+        }),*]
+    };
 }
 
 /// Every route of the service.
 pub fn routes() -> Vec<Route> {
     use routes::{activities, admin, ops, patients, plots, robot_link, robots, tasks, ui};
-    use Access::*;
-    vec![
-        r(Method::GET, "/", Public, get(ui::page)),
-        r(Method::GET, "/ui/app.js", Public, get(ui::script)),
-        r(Method::GET, "/ui/app.css", Public, get(ui::style)),
-        r(Method::GET, "/healthz", Public, get(ops::healthz)),
-        r(Method::GET, "/readyz", Public, get(ops::readyz)),
-        r(Method::GET, "/metrics", Public, get(ops::metrics)),
-        r(Method::GET, "/openapi.yaml", Public, get(ops::openapi)),
-        r(
-            Method::POST,
-            "/v1/clinics",
-            Admin,
-            post(admin::create_clinic),
-        ),
-        r(Method::GET, "/v1/clinics", Admin, get(admin::list_clinics)),
-        r(
-            Method::POST,
-            "/v1/clinics/{clinic_id}/keys",
-            Admin,
-            post(admin::create_key),
-        ),
-        r(
-            Method::GET,
-            "/v1/clinics/{clinic_id}/keys",
-            Admin,
-            get(admin::list_keys),
-        ),
-        r(
-            Method::DELETE,
-            "/v1/clinics/{clinic_id}/keys/{key_id}",
-            Admin,
-            delete(admin::revoke_key),
-        ),
-        r(
-            Method::GET,
-            "/v1/clinics/{clinic_id}/audit",
-            Admin,
-            get(admin::clinic_audit),
-        ),
-        r(Method::GET, "/v1/audit", Clinician, get(patients::audit)),
-        r(
-            Method::GET,
-            "/v1/activities",
-            Clinician,
-            get(activities::list),
-        ),
-        r(
-            Method::GET,
-            "/v1/activities/{activity}",
-            Clinician,
-            get(activities::show),
-        ),
-        r(
-            Method::PUT,
-            "/v1/activities/{activity}",
-            Clinician,
-            put(activities::put),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients",
-            Clinician,
-            post(patients::create),
-        ),
-        r(Method::GET, "/v1/patients", Clinician, get(patients::list)),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}",
-            Clinician,
-            get(patients::show),
-        ),
-        r(
-            Method::DELETE,
-            "/v1/patients/{patient_id}",
-            Clinician,
-            delete(patients::erase),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/export",
-            Clinician,
-            get(patients::export),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks",
-            Clinician,
-            get(tasks::list),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}",
-            Clinician,
-            get(tasks::summary),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/demonstrations",
-            Clinician,
-            post(tasks::upload),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/learn-jobs/{job_id}",
-            Clinician,
-            get(tasks::learn_job),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/plots/reproduction.svg",
-            Clinician,
-            get(plots::reproduction),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/plots/error.svg",
-            Clinician,
-            get(plots::error),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/plots/kernels.svg",
-            Clinician,
-            get(plots::kernels),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/plots/plan.svg",
-            Clinician,
-            get(plots::plan),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/plots/fan.svg",
-            Clinician,
-            get(plots::fan),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/relearn",
-            Clinician,
-            post(tasks::relearn),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/plan",
-            Planning,
-            get(tasks::plan_get),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/plan",
-            Planning,
-            post(tasks::plan_post),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/generalisation",
-            Clinician,
-            post(activities::generalisation),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/executions",
-            Planning,
-            post(robots::post_execution),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/executions",
-            Planning,
-            get(tasks::list_executions),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}",
-            Planning,
-            get(robots::get_execution),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/tracking.svg",
-            Clinician,
-            get(plots::tracking),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/cancel",
-            Planning,
-            post(robots::cancel_execution),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/objects",
-            Planning,
-            post(robots::post_objects),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/recordings",
-            Clinician,
-            post(robots::post_recording),
-        ),
-        r(
-            Method::GET,
-            "/v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}",
-            Clinician,
-            get(robots::get_recording),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}/stop",
-            Clinician,
-            post(robots::stop_recording),
-        ),
-        r(
-            Method::POST,
-            "/v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}/marks",
-            Clinician,
-            post(robots::mark_recording),
-        ),
-        r(
-            Method::GET,
-            "/v1/robots/{robot}/work",
-            Bridge,
-            get(robots::work),
-        ),
-        r(
-            Method::PUT,
-            "/v1/robots/{robot}/executions/{execution_id}",
-            Bridge,
-            put(robots::report_execution),
-        ),
-        r(
-            Method::GET,
-            "/v1/robots/{robot}/executions/{execution_id}/live",
-            Bridge,
-            get(robots::live_start),
-        ),
-        r(
-            Method::PUT,
-            "/v1/robots/{robot}/recordings/{recording_id}",
-            Bridge,
-            put(robots::report_recording),
-        ),
-        r(
-            Method::PUT,
-            "/v1/robots/{robot}/link",
-            Bridge,
-            put(robot_link::put_link),
-        ),
-        r(
-            Method::GET,
-            "/v1/robots/{robot}/link",
-            Planning,
-            get(robot_link::get_link),
-        ),
-    ]
+    route_table! {
+        GET    "/" Public => ui::page,
+        GET    "/ui/app.js" Public => ui::script,
+        GET    "/ui/app.css" Public => ui::style,
+        GET    "/healthz" Public => ops::healthz,
+        GET    "/readyz" Public => ops::readyz,
+        GET    "/metrics" Public => ops::metrics,
+        GET    "/openapi.yaml" Public => ops::openapi,
+        POST   "/v1/clinics" Admin => admin::create_clinic,
+        GET    "/v1/clinics" Admin => admin::list_clinics,
+        POST   "/v1/clinics/{clinic_id}/keys" Admin => admin::create_key,
+        GET    "/v1/clinics/{clinic_id}/keys" Admin => admin::list_keys,
+        DELETE "/v1/clinics/{clinic_id}/keys/{key_id}" Admin => admin::revoke_key,
+        GET    "/v1/clinics/{clinic_id}/audit" Admin => admin::clinic_audit,
+        GET    "/v1/audit" Clinician => patients::audit,
+        GET    "/v1/activities" Clinician => activities::list,
+        GET    "/v1/activities/{activity}" Clinician => activities::show,
+        PUT    "/v1/activities/{activity}" Clinician => activities::put,
+        POST   "/v1/patients" Clinician => patients::create,
+        GET    "/v1/patients" Clinician => patients::list,
+        GET    "/v1/patients/{patient_id}" Clinician => patients::show,
+        DELETE "/v1/patients/{patient_id}" Clinician => patients::erase,
+        GET    "/v1/patients/{patient_id}/export" Clinician => patients::export,
+        GET    "/v1/patients/{patient_id}/tasks" Clinician => tasks::list,
+        GET    "/v1/patients/{patient_id}/tasks/{task}" Clinician => tasks::summary,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/demonstrations" Clinician => tasks::upload,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/learn-jobs/{job_id}" Clinician => tasks::learn_job,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/plots/reproduction.svg" Clinician => plots::reproduction,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/plots/error.svg" Clinician => plots::error,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/plots/kernels.svg" Clinician => plots::kernels,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/plots/plan.svg" Clinician => plots::plan,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/plots/fan.svg" Clinician => plots::fan,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/relearn" Clinician => tasks::relearn,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/plan" Planning => tasks::plan_get,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/plan" Planning => tasks::plan_post,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/generalisation" Clinician => activities::generalisation,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/executions" Planning => robots::post_execution,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/executions" Planning => tasks::list_executions,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}" Planning => robots::get_execution,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/tracking.svg" Clinician => plots::tracking,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/cancel" Planning => robots::cancel_execution,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/executions/{execution_id}/objects" Planning => robots::post_objects,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/recordings" Clinician => robots::post_recording,
+        GET    "/v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}" Clinician => robots::get_recording,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}/stop" Clinician => robots::stop_recording,
+        POST   "/v1/patients/{patient_id}/tasks/{task}/recordings/{recording_id}/marks" Clinician => robots::mark_recording,
+        GET    "/v1/robots/{robot}/work" Bridge => robots::work,
+        PUT    "/v1/robots/{robot}/executions/{execution_id}" Bridge => robots::report_execution,
+        GET    "/v1/robots/{robot}/executions/{execution_id}/live" Bridge => robots::live_start,
+        PUT    "/v1/robots/{robot}/recordings/{recording_id}" Bridge => robots::report_recording,
+        PUT    "/v1/robots/{robot}/link" Bridge => robot_link::put_link,
+        GET    "/v1/robots/{robot}/link" Planning => robot_link::get_link,
+    }
 }
 
 /// The service's router with its middleware: request ids, tracing, metrics, panics as 500
