@@ -205,18 +205,11 @@ fn unusable_parts(e: &PlanError) -> (StatusCode, &'static str, &'static str) {
     (StatusCode::UNPROCESSABLE_ENTITY, e.code(), title)
 }
 
-/// Errors of the modules below the service that handlers meet directly: each goes through
-/// the service's meaning of it.
-macro_rules! through_service {
-    ($($t:ty),*) => {$(
-        impl From<$t> for ApiError {
-            fn from(e: $t) -> Self {
-                ServiceError::from(e).into()
-            }
-        }
-    )*};
-}
-through_service!(
+// Errors of the modules below the service that handlers meet directly: each goes through
+// the service's meaning of it.
+crate::service::error::convert_through!(
+    ApiError,
+    via ServiceError:
     crate::service::learning::PlanError,
     StorageError,
     crate::plots::PlotError,

@@ -147,15 +147,19 @@ impl From<PlanError> for ServiceError {
     }
 }
 
-/// What the planner's own conversions say about these, for the service's code that meets them
-/// directly.
-macro_rules! through_planner {
-    ($($t:ty),*) => {$(
-        impl From<$t> for ServiceError {
+/// `From` conversions of errors into `$to` that go through the meaning `$via` gives them, for
+/// code that meets errors of the layers below directly: `convert_through!(To, via Via: A, B)`.
+macro_rules! convert_through {
+    ($to:ty, via $via:ty: $($t:ty),*) => {$(
+        impl From<$t> for $to {
             fn from(e: $t) -> Self {
-                PlanError::from(e).into()
+                <$via>::from(e).into()
             }
         }
     )*};
 }
-through_planner!(Refusal, BindError, TemplateError, GridError);
+pub(crate) use convert_through;
+
+// What the planner's own conversions say about these, for the service's code that meets them
+// directly.
+convert_through!(ServiceError, via PlanError: Refusal, BindError, TemplateError, GridError);
