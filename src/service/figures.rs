@@ -21,6 +21,7 @@ use crate::service::learning::plan::{plan, Plan, PlanSpec};
 use crate::service::learning::{LearnSettings, PlanError};
 use crate::storage::{Boundaries, Demonstration, Space, StoredModel};
 use nalgebra::Vector3;
+use std::sync::Arc;
 
 /// Why a figure cannot be made from this model.
 fn unusable(m: impl Into<String>) -> ServiceError {
@@ -136,12 +137,17 @@ fn reproduce(
     }
 }
 
-fn reproduced(
-    model: &StoredModel,
-    compiled: &Compiled,
-    demonstration: &Demonstration,
-    space: Space,
-) -> Result<Vec<Reproduced>, ServiceError> {
+/// What every figure of a learned task is drawn from: its stored model, rebuilt, and its
+/// newest demonstration (the one the model was learned from, unless it is being learned).
+pub struct Learned {
+    pub stored: Arc<StoredModel>,
+    pub compiled: Arc<Compiled>,
+    pub demonstration: Demonstration,
+}
+
+fn reproduced(learned: &Learned, space: Space) -> Result<Vec<Reproduced>, ServiceError> {
+    let (model, compiled, demonstration) =
+        (&learned.stored, &learned.compiled, &learned.demonstration);
     if demonstration.id != model.demonstration_id {
         return Err(ServiceError::Conflict(
             "The task's newest demonstration is being learned; try again in a moment.".into(),
@@ -254,13 +260,9 @@ fn space_title(space: Space) -> &'static str {
 }
 
 /// Demonstration against learned reproduction, per dimension (paper Fig. 5, 6).
-pub fn reproduction_figure(
-    model: &StoredModel,
-    compiled: &Compiled,
-    demonstration: &Demonstration,
-    space: Space,
-) -> Result<Comparison, ServiceError> {
-    let subs = reproduced(model, compiled, demonstration, space)?;
+pub fn reproduction_figure(learned: &Learned, space: Space) -> Result<Comparison, ServiceError> {
+    let (model, demonstration) = (&learned.stored, &learned.demonstration);
+    let subs = reproduced(learned, space)?;
     let names = subs[0].names.clone();
     let dims = names
         .iter()
@@ -312,13 +314,9 @@ pub fn reproduction_figure(
 
 /// Reproduction error over the task's normalised time, in percent of each dimension's NDE
 /// normaliser (eq. 13). Cartesian space shows the position; orientation has its own measure.
-pub fn error_figure(
-    model: &StoredModel,
-    compiled: &Compiled,
-    demonstration: &Demonstration,
-    space: Space,
-) -> Result<ErrorOverTime, ServiceError> {
-    let subs = reproduced(model, compiled, demonstration, space)?;
+pub fn error_figure(learned: &Learned, space: Space) -> Result<ErrorOverTime, ServiceError> {
+    let model = &learned.stored;
+    let subs = reproduced(learned, space)?;
     let total = subs
         .last()
         .map(|s| s.t_start + s.times[s.times.len() - 1])
@@ -410,13 +408,12 @@ fn dimension_of<'a>(
 /// Kernel centres and widths of one dimension of one subtask (paper Fig. 2), with the layout
 /// not in use computed for the same kernel count beside it.
 pub fn kernel_figure(
-    model: &StoredModel,
-    compiled: &Compiled,
-    demonstration: &Demonstration,
+    learned: &Learned,
     space: Space,
     subtask: usize,
     dimension: Option<&str>,
 ) -> Result<KernelLayouts, ServiceError> {
+    let (model, compiled) = (&learned.stored, &learned.compiled);
     let sub = compiled.subtasks.get(subtask).ok_or_else(|| {
         ServiceError::InvalidParameter(format!(
             "subtask {subtask} does not exist; this task has {} (numbered from 0).",
@@ -424,7 +421,7 @@ pub fn kernel_figure(
         ))
     })?;
     let (i, dim, phase) = dimension_of(sub, space, dimension)?;
-    let subs = reproduced(model, compiled, demonstration, space)?;
+    let subs = reproduced(learned, space)?;
     let demo = &subs[subtask];
     let s = normalised(&demo.times);
     let opts = core_options(model)?;

@@ -7,10 +7,34 @@ use crate::service::error::ServiceResult;
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, PlanSpec, Selection};
 use crate::service::{metrics, AppState};
-use crate::storage::Role;
+use crate::storage::{Role, StoredModel};
 use std::sync::Arc;
 use std::time::Instant;
 use uuid::Uuid;
+
+/// The task's current model, as stored and rebuilt.
+pub async fn current_model(
+    state: &AppState,
+    clinic: Uuid,
+    pid: Uuid,
+    task: &str,
+) -> ServiceResult<(Arc<StoredModel>, Arc<learning::Compiled>)> {
+    let stored = state.storage.current_model(clinic, pid, task).await?;
+    let compiled = state.models.get(&stored)?;
+    Ok((stored, compiled))
+}
+
+/// The most samples `role` may have planned of `model` for `spec`: fewer when every one is
+/// solved by inverse kinematics.
+pub fn plan_samples(
+    state: &AppState,
+    role: Role,
+    model: &learning::Compiled,
+    spec: &PlanSpec,
+) -> usize {
+    let every_sample_solved = learning::plan::request::solves_every_sample(model, spec);
+    state.config.limits.of(role).plan(every_sample_solved)
+}
 
 /// The model to plan from: with objects, the demonstration recorded nearest to them (the
 /// lookup table); without, the task's current one.
@@ -59,8 +83,7 @@ pub async fn choose_model(
             ))
         }
         None => {
-            let stored = state.storage.current_model(clinic, pid, task).await?;
-            let model = state.models.get(&stored)?;
+            let (stored, model) = current_model(state, clinic, pid, task).await?;
             let selection = Selection {
                 demonstration_id: stored.demonstration_id,
                 primitive_id: stored.primitive_id,
@@ -81,12 +104,7 @@ pub async fn roll_out(
     model: Arc<learning::Compiled>,
     spec: &PlanSpec,
 ) -> ServiceResult<learning::Plan> {
-    // The role's cost limit: fewer samples when every one is solved by inverse kinematics.
-    let max_samples = state
-        .config
-        .limits
-        .of(role)
-        .plan(learning::plan::request::solves_every_sample(&model, spec));
+    let max_samples = plan_samples(state, role, &model, spec);
     let request = learning::plan::request::check(&model, spec, max_samples)?;
     let request_is_light = request.is_light(&model);
     let compute = move || {

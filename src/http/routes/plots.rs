@@ -5,22 +5,18 @@
 use super::audited_task;
 use super::robots::execution_of;
 use super::tasks::PlanQuery;
-use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
 use crate::http::extract::{self, ApiPath, ApiQuery};
 use crate::http::scope::TaskScope;
 use crate::plots::Figure;
-use crate::service::learning::{self, Compiled};
-use crate::service::plans::choose_model;
+use crate::service::figures::{self, Learned};
 use crate::service::robots::{self, ExecutionTrace};
-use crate::service::{figures, AppState};
-use crate::storage::{Demonstration, Space, StoredModel};
+use crate::service::{plans, AppState};
+use crate::storage::Space;
 use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
-use std::sync::Arc;
-use uuid::Uuid;
 
 /// An SVG answer. Patient data: not cached; and no script or remote resource may run in it if
 /// it is opened on its own.
@@ -35,42 +31,6 @@ pub fn svg(body: String) -> Response {
         (header::X_CONTENT_TYPE_OPTIONS, "nosniff"),
     ];
     (headers, body).into_response()
-}
-
-/// What every figure of a learned task needs: its model, rebuilt, and its demonstration.
-struct Learned {
-    stored: Arc<StoredModel>,
-    compiled: Arc<Compiled>,
-    demonstration: Demonstration,
-}
-
-async fn learned(
-    state: &AppState,
-    caller: &Caller,
-    clinic: Uuid,
-    pid: Uuid,
-    task: &str,
-    what: &str,
-) -> ApiResult<Learned> {
-    let stored = state.storage.current_model(clinic, pid, task).await?;
-    let compiled = state.models.get(&stored)?;
-    let demonstration = state
-        .storage
-        .latest_demonstration(clinic, pid, task)
-        .await?;
-    audited_task(
-        state,
-        caller,
-        (clinic, pid, task),
-        "read",
-        &format!("/plots/{what}"),
-    )
-    .await?;
-    Ok(Learned {
-        stored,
-        compiled,
-        demonstration,
-    })
 }
 
 /// Draw on the blocking pool (a figure of a long recording takes a few milliseconds).
@@ -96,19 +56,42 @@ pub struct SpaceQuery {
     space: Option<String>,
 }
 
+/// A figure of the task's model and its demonstration (`what`: its name under `/plots`) in
+/// the `space` asked for: the read is audited once the model and demonstration are found,
+/// then `make` draws.
+async fn learned_figure<F>(
+    state: &AppState,
+    TaskScope(caller, clinic, pid, task): TaskScope,
+    (what, space_asked): (&str, Option<String>),
+    make: F,
+) -> ApiResult<Response>
+where
+    F: FnOnce(&Learned, Space) -> ApiResult<Figure> + Send + 'static,
+{
+    let space = space(space_asked.as_deref())?;
+    let (stored, compiled) = plans::current_model(state, clinic, pid, &task).await?;
+    let demonstration = state
+        .storage
+        .latest_demonstration(clinic, pid, &task)
+        .await?;
+    let below = format!("/plots/{what}");
+    audited_task(state, &caller, (clinic, pid, &task), "read", &below).await?;
+    let learned = Learned {
+        stored,
+        compiled,
+        demonstration,
+    };
+    draw(state, move || make(&learned, space)).await
+}
+
 /// Demonstration against learned primitive, per dimension, the error between them shaded.
 pub async fn reproduction(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
+    scope: TaskScope,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
-    let space = space(q.space.as_deref())?;
-    let l = learned(&state, &caller, clinic, pid, &task, "reproduction").await?;
-    draw(&state, move || {
-        Ok(
-            figures::reproduction_figure(&l.stored, &l.compiled, &l.demonstration, space)?
-                .figure()?,
-        )
+    learned_figure(&state, scope, ("reproduction", q.space), |l, space| {
+        Ok(figures::reproduction_figure(l, space)?.figure()?)
     })
     .await
 }
@@ -116,13 +99,11 @@ pub async fn reproduction(
 /// The reproduction error over normalised time.
 pub async fn error(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
+    scope: TaskScope,
     ApiQuery(q): ApiQuery<SpaceQuery>,
 ) -> ApiResult<Response> {
-    let space = space(q.space.as_deref())?;
-    let l = learned(&state, &caller, clinic, pid, &task, "error").await?;
-    draw(&state, move || {
-        Ok(figures::error_figure(&l.stored, &l.compiled, &l.demonstration, space)?.figure()?)
+    learned_figure(&state, scope, ("error", q.space), |l, space| {
+        Ok(figures::error_figure(l, space)?.figure()?)
     })
     .await
 }
@@ -141,21 +122,17 @@ pub struct KernelQuery {
 /// beside the other one with the same count.
 pub async fn kernels(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
+    scope: TaskScope,
     ApiQuery(q): ApiQuery<KernelQuery>,
 ) -> ApiResult<Response> {
-    let space = space(q.space.as_deref())?;
-    let l = learned(&state, &caller, clinic, pid, &task, "kernels").await?;
-    draw(&state, move || {
-        Ok(figures::kernel_figure(
-            &l.stored,
-            &l.compiled,
-            &l.demonstration,
-            space,
-            q.subtask.unwrap_or(0),
-            q.dimension.as_deref(),
-        )?
-        .figure()?)
+    let KernelQuery {
+        space: space_asked,
+        subtask,
+        dimension,
+    } = q;
+    learned_figure(&state, scope, ("kernels", space_asked), move |l, space| {
+        let subtask = subtask.unwrap_or(0);
+        Ok(figures::kernel_figure(l, space, subtask, dimension.as_deref())?.figure()?)
     })
     .await
 }
@@ -168,16 +145,10 @@ pub async fn plan(
     ApiQuery(q): ApiQuery<PlanQuery>,
 ) -> ApiResult<Response> {
     let spec = q.into_spec()?;
-    let (compiled, _) = choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
+    let objects = spec.objects.as_ref();
+    let (compiled, _) = plans::choose_model(&state, clinic, pid, &task, objects).await?;
     audited_task(&state, &caller, (clinic, pid, &task), "plan", "/plots/plan").await?;
-    let max =
-        state
-            .config
-            .limits
-            .of(caller.role)
-            .plan(learning::plan::request::solves_every_sample(
-                &compiled, &spec,
-            ));
+    let max = plans::plan_samples(&state, caller.role, &compiled, &spec);
     draw(&state, move || {
         Ok(figures::plan_figure(&task, &compiled, &spec, max)?.figure()?)
     })
@@ -206,8 +177,7 @@ pub async fn fan(
         spacing: q.spacing,
         space: q.space.as_deref().map(|s| space(Some(s))).transpose()?,
     };
-    let stored = state.storage.current_model(clinic, pid, &task).await?;
-    let compiled = state.models.get(&stored)?;
+    let (stored, compiled) = plans::current_model(&state, clinic, pid, &task).await?;
     audited_task(&state, &caller, (clinic, pid, &task), "plan", "/plots/fan").await?;
     let max = state.config.limits.of(caller.role).plan(true);
     draw(&state, move || {
