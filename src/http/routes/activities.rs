@@ -2,7 +2,7 @@
 //! ending at a fixed place or at a named object), and the generalisation check of a patient's
 //! learned activity over a grid of object positions.
 
-use super::{audited_task, plan_action};
+use super::audited_plan;
 use crate::activities::{builtin, template::BUILTIN, ActivityTemplate, SubtaskTemplate};
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
@@ -10,7 +10,7 @@ use crate::http::extract::{task_name, ApiPath, Body};
 use crate::http::scope::TaskScope;
 use crate::service::activities::{self, Definition};
 use crate::service::learning::generalise::{self, CheckReport, CheckSpec};
-use crate::service::AppState;
+use crate::service::{plans, AppState};
 use crate::storage::ActivityRecord;
 use axum::extract::State;
 use axum::http::StatusCode;
@@ -121,20 +121,13 @@ pub async fn generalisation(
     } else {
         body.json()?
     };
-    let stored = state.storage.current_model(clinic, pid, &task).await?;
-    let model = state.models.get(&stored)?;
+    let (_, model) = plans::current_model(&state, clinic, pid, &task).await?;
     // Every plan of the check is solved sample by sample.
     let max_samples = state.config.limits.of(caller.role).plan(true);
     let report = state
         .plan_compute(move || Ok(generalise::check(&model, &spec, max_samples)?))
         .await;
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        plan_action(&report),
-        "/generalisation",
-    )
-    .await?;
-    Ok(Json(report?))
+    let scope = (clinic, pid, task.as_str());
+    let report = audited_plan(&state, &caller, scope, "/generalisation", report).await?;
+    Ok(Json(report))
 }

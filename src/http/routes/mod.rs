@@ -1,7 +1,7 @@
 //! Handlers, one module per audience.
 
 use crate::http::auth::Caller;
-use crate::http::error::ApiResult;
+use crate::http::error::{ApiError, ApiResult};
 use crate::service::AppState;
 use uuid::Uuid;
 
@@ -30,6 +30,19 @@ pub(crate) async fn audited(
         .await?)
 }
 
+/// [`audited`] for what lies under a patient: the resource is `patients/{pid}` followed by
+/// `below` (empty, or starting with `/`).
+pub(crate) async fn audited_patient(
+    state: &AppState,
+    caller: &Caller,
+    (clinic, pid): (Uuid, Uuid),
+    action: &str,
+    below: &str,
+) -> ApiResult<()> {
+    let resource = format!("patients/{pid}{below}");
+    audited(state, caller, clinic, action, &resource).await
+}
+
 /// [`audited`] for what lies under a patient's task: the resource is
 /// `patients/{pid}/tasks/{task}` followed by `below` (empty, or starting with `/`).
 pub(crate) async fn audited_task(
@@ -39,15 +52,28 @@ pub(crate) async fn audited_task(
     action: &str,
     below: &str,
 ) -> ApiResult<()> {
-    let resource = format!("patients/{pid}/tasks/{task}{below}");
-    audited(state, caller, clinic, action, &resource).await
+    let below = format!("/tasks/{task}{below}");
+    audited_patient(state, caller, (clinic, pid), action, &below).await
 }
 
-/// The audit action of a plan, made or refused: the model was read either way.
-pub(crate) fn plan_action<T, E>(planned: &Result<T, E>) -> &'static str {
-    if planned.is_ok() {
+/// A plan of the patient's task, made or refused, audited either way (the model was read
+/// either way: `plan` or `plan_refused` on what lies at `below`); then the plan, or why it
+/// was refused.
+pub(crate) async fn audited_plan<T, E>(
+    state: &AppState,
+    caller: &Caller,
+    scope: (Uuid, Uuid, &str),
+    below: &str,
+    planned: Result<T, E>,
+) -> ApiResult<T>
+where
+    ApiError: From<E>,
+{
+    let action = if planned.is_ok() {
         "plan"
     } else {
         "plan_refused"
-    }
+    };
+    audited_task(state, caller, scope, action, below).await?;
+    Ok(planned?)
 }

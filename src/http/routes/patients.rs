@@ -1,7 +1,7 @@
 //! Clinicians: patients, their export and erasure, and the clinic's audit log.
 
 use super::admin::{audit_page, Audit, AuditQuery};
-use super::audited;
+use super::{audited, audited_patient};
 use crate::http::auth::Caller;
 use crate::http::error::ApiResult;
 use crate::http::extract::ApiQuery;
@@ -78,7 +78,7 @@ pub async fn show(
     let patient = state.storage.get_patient(clinic, pid).await?;
     let tasks = state.storage.list_tasks(clinic, pid).await?;
     let database_bytes = state.storage.patient_file_bytes(clinic, pid).await?;
-    audited(&state, &caller, clinic, "read", &format!("patients/{pid}")).await?;
+    audited_patient(&state, &caller, (clinic, pid), "read", "").await?;
     Ok(Json(PatientDetail {
         parameter_bytes: tasks.iter().map(|t| t.parameter_bytes).sum(),
         patient,

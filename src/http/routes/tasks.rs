@@ -1,7 +1,7 @@
 //! A patient's tasks: uploading demonstrations (learned on arrival), the learned summary,
 //! relearning, plans, and the executions the bridge reports.
 
-use super::{audited, audited_task, plan_action};
+use super::{audited_patient, audited_plan, audited_task};
 use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
@@ -37,14 +37,7 @@ pub async fn list(
     PatientScope(caller, clinic, pid): PatientScope,
 ) -> ApiResult<Json<Tasks>> {
     let tasks = state.storage.list_tasks(clinic, pid).await?;
-    audited(
-        &state,
-        &caller,
-        clinic,
-        "read",
-        &format!("patients/{pid}/tasks"),
-    )
-    .await?;
+    audited_patient(&state, &caller, (clinic, pid), "read", "/tasks").await?;
     Ok(Json(Tasks { tasks }))
 }
 
@@ -473,19 +466,8 @@ async fn plan(
     let (pid, task) = ids(&patient_id, &task)?;
     let (model, selection) =
         plans::choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
-    let planned = plans::roll_out(&state, caller.role, model, &spec)
-        .await
-        .map_err(ApiError::from);
-    // The model was read whether or not the plan is refused: both are audited.
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        plan_action(&planned),
-        "",
-    )
-    .await?;
-    let mut planned = planned?;
+    let planned = plans::roll_out(&state, caller.role, model, &spec).await;
+    let mut planned = audited_plan(&state, &caller, (clinic, pid, &task), "", planned).await?;
     planned.selection = Some(selection);
     Ok(formats::render(&planned, format))
 }
