@@ -140,3 +140,13 @@ pub fn task_name(s: &str) -> Result<String, ApiError> {
     }
     Ok(s.to_string())
 }
+
+/// Robot names: what a clinic calls the arm its bridge drives (lwr-1, ...).
+pub fn robot_name(s: &str) -> Result<String, ApiError> {
+    if !crate::service::robots::valid_robot_name(s) {
+        return Err(ApiError::InvalidParameter(
+            "Robot names are 1 to 64 characters: lower-case letters, digits, '-' and '_' (e.g. lwr-1).".into(),
+        ));
+    }
+    Ok(s.to_string())
+}

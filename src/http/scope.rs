@@ -1,12 +1,12 @@
-//! What a route under `/v1/patients/{patient_id}[/tasks/{task}]` is about, read once for every
-//! handler: the caller (for the audit), its clinic, the patient's id and the task's name. The
-//! checks come in the order every handler made them by hand: a clinic key (403 for an operator
-//! key), then the patient's id (404 when it is not a UUID: no such patient), then the task's
-//! name (400). A handler then only translates the request into a call to the service.
+//! What a route is about, read once for every handler: the caller (for the audit), its clinic
+//! and what the path names in it (a patient and a task, a robot, an activity). The checks come
+//! in the order every handler made them by hand: a clinic key (403 for an operator key), then
+//! the path (a patient's id: 404 when it is not a UUID, no such patient; a name: 400). A
+//! handler then only translates the request into a call to the service.
 
 use super::auth::Caller;
 use super::error::ApiError;
-use super::extract::{id, task_name};
+use super::extract::{id, robot_name, task_name};
 use axum::extract::{FromRequestParts, RawPathParams};
 use axum::http::request::Parts;
 use uuid::Uuid;
@@ -19,13 +19,33 @@ pub struct PatientScope(pub Caller, pub Uuid, pub Uuid);
 /// task), named in one line as `TaskScope(caller, clinic, pid, task): TaskScope`.
 pub struct TaskScope(pub Caller, pub Uuid, pub Uuid, pub String);
 
-/// The caller, its clinic, the patient and (with `with_task`) the task, checked in that order,
-/// reading the matched path once.
+/// The robot a route is about, in the caller's clinic: (caller, clinic, robot), named in one
+/// line as `RobotScope(caller, clinic, robot): RobotScope`.
+pub struct RobotScope(pub Caller, pub Uuid, pub String);
+
+/// The activity a route is about, in the caller's clinic: (caller, clinic, activity), named in
+/// one line as `ActivityScope(caller, clinic, name): ActivityScope`.
+pub struct ActivityScope(pub Caller, pub Uuid, pub String);
+
+/// The matched path of a request, read once: its parameters by name.
+struct Path(RawPathParams);
+
+impl Path {
+    /// The parameter `name`, which the route's template has.
+    fn get(&self, name: &str) -> Result<&str, ApiError> {
+        self.0
+            .iter()
+            .find(|(k, _)| *k == name)
+            .map(|(_, v)| v)
+            .ok_or_else(|| ApiError::Internal(format!("route has no {{{name}}} parameter")))
+    }
+}
+
+/// The caller and its clinic, then the matched path.
 async fn read<S: Send + Sync>(
     parts: &mut Parts,
     state: &S,
-    with_task: bool,
-) -> Result<(Caller, Uuid, Uuid, Option<String>), ApiError> {
+) -> Result<(Caller, Uuid, Path), ApiError> {
     let caller = Caller::from_request_parts(parts, state).await?;
     let clinic = caller.clinic()?;
     let params = RawPathParams::from_request_parts(parts, state)
@@ -36,37 +56,55 @@ async fn read<S: Send + Sync>(
                 e.body_text()
             ))
         })?;
-    let param = |name: &str| {
-        params
-            .iter()
-            .find(|(k, _)| *k == name)
-            .map(|(_, v)| v)
-            .ok_or_else(|| ApiError::Internal(format!("route has no {{{name}}} parameter")))
-    };
-    let patient = id(param("patient_id")?, "patient")?;
-    let task = if with_task {
-        Some(task_name(param("task")?)?)
-    } else {
-        None
-    };
-    Ok((caller, clinic, patient, task))
+    Ok((caller, clinic, Path(params)))
 }
 
-impl<S: Send + Sync> FromRequestParts<S> for PatientScope {
-    type Rejection = ApiError;
-
-    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
-        let (caller, clinic, patient, _) = read(parts, state, false).await?;
+impl PatientScope {
+    fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
+        let patient = id(path.get("patient_id")?, "patient")?;
         Ok(PatientScope(caller, clinic, patient))
     }
 }
 
-impl<S: Send + Sync> FromRequestParts<S> for TaskScope {
-    type Rejection = ApiError;
-
-    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
-        let (caller, clinic, patient, task) = read(parts, state, true).await?;
-        let task = task.ok_or_else(|| ApiError::Internal("task scope without a task".into()))?;
+impl TaskScope {
+    fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
+        let patient = id(path.get("patient_id")?, "patient")?;
+        let task = task_name(path.get("task")?)?;
         Ok(TaskScope(caller, clinic, patient, task))
     }
 }
+
+impl RobotScope {
+    fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
+        Ok(RobotScope(caller, clinic, robot_name(path.get("robot")?)?))
+    }
+}
+
+impl ActivityScope {
+    fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
+        Ok(ActivityScope(
+            caller,
+            clinic,
+            task_name(path.get("activity")?)?,
+        ))
+    }
+}
+
+/// Each scope is an extractor: the caller and clinic first, then what its `of` reads from
+/// the path.
+macro_rules! scope_extractors {
+    ($($scope:ty),*) => {$(
+        impl<S: Send + Sync> FromRequestParts<S> for $scope {
+            type Rejection = ApiError;
+
+            async fn from_request_parts(
+                parts: &mut Parts,
+                state: &S,
+            ) -> Result<Self, Self::Rejection> {
+                let (caller, clinic, path) = read(parts, state).await?;
+                <$scope>::of(caller, clinic, &path)
+            }
+        }
+    )*};
+}
+scope_extractors!(PatientScope, TaskScope, RobotScope, ActivityScope);

@@ -6,8 +6,8 @@ use super::audited_plan;
 use crate::activities::{builtin, template::BUILTIN, ActivityTemplate, SubtaskTemplate};
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{task_name, ApiPath, Body};
-use crate::http::scope::TaskScope;
+use crate::http::extract::Body;
+use crate::http::scope::{ActivityScope, TaskScope};
 use crate::service::activities::{self, Definition};
 use crate::service::learning::generalise::{self, CheckReport, CheckSpec};
 use crate::service::{plans, AppState};
@@ -72,11 +72,8 @@ pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Js
 
 pub async fn show(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(name): ApiPath<String>,
+    ActivityScope(_, clinic, name): ActivityScope,
 ) -> ApiResult<Json<Activity>> {
-    let clinic = caller.clinic()?;
-    let name = task_name(&name)?;
     if let Some(t) = builtin(&name) {
         return Ok(Json(from_template(&t, None)));
     }
@@ -88,12 +85,9 @@ pub async fn show(
 /// the definition they were learned with.
 pub async fn put(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(name): ApiPath<String>,
+    ActivityScope(caller, clinic, name): ActivityScope,
     body: Body,
 ) -> ApiResult<(StatusCode, Json<Activity>)> {
-    let clinic = caller.clinic()?;
-    let name = task_name(&name)?;
     let definition: Definition = body.json()?;
     let template = activities::template_from(&name, definition)?;
     let stored = serde_json::json!({ "subtasks": template.subtasks });

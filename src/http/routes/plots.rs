@@ -3,7 +3,7 @@
 //! and every figure of patient data is an audited read.
 
 use super::audited_task;
-use super::robots::execution_of;
+use super::robots::{execution_of, job_path};
 use super::tasks::PlanQuery;
 use crate::http::error::{code, ApiError, ApiResult};
 use crate::http::extract::{self, ApiPath, ApiQuery};
@@ -191,20 +191,14 @@ pub async fn tracking(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
-    let job = execution_of(&state, clinic, pid, &task, &execution_id)
+    let job = execution_of(&state, (clinic, pid, &task), &execution_id)
         .await?
         .job_or(|| ApiError::invalid(
             code::FIGURE_UNAVAILABLE,
             "This execution was recorded by its outcome only, without a robot: there is no trace of what was commanded and measured to draw.",
         ))?;
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        "read",
-        &format!("/executions/{}/tracking", job.id),
-    )
-    .await?;
+    let below = format!("{}/tracking", job_path(job.kind, job.id));
+    audited_task(&state, &caller, (clinic, pid, &task), "read", &below).await?;
     let trace: ExecutionTrace = match job.trace.as_deref() {
         None => {
             return Err(ApiError::invalid(

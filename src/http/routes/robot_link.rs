@@ -1,10 +1,9 @@
 //! A robot's FRI link: its bridge reports it, clinicians read it (what and why:
 //! [`crate::service::robot_link`]).
 
-use super::robots::robot_name;
-use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{ApiJson, ApiPath};
+use crate::http::extract::ApiJson;
+use crate::http::scope::RobotScope;
 use crate::service::robot_link::{view, LinkReport, LinkView};
 use crate::service::AppState;
 use crate::storage::now;
@@ -15,12 +14,9 @@ use axum::Json;
 /// The bridge replaces its robot's link report.
 pub async fn put_link(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(robot): ApiPath<String>,
+    RobotScope(_, clinic, robot): RobotScope,
     ApiJson(report): ApiJson<LinkReport>,
 ) -> ApiResult<Json<LinkView>> {
-    let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
     report.check().map_err(|m| {
         ApiError::invalid(
             "invalid_field",
@@ -41,11 +37,8 @@ pub async fn put_link(
 /// The robot's link as its bridge last reported it (404 `unknown_robot` before any report).
 pub async fn get_link(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(robot): ApiPath<String>,
+    RobotScope(_, clinic, robot): RobotScope,
 ) -> ApiResult<Json<LinkView>> {
-    let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
     let stored = state
         .storage
         .get_robot_link(clinic, &robot)

@@ -6,16 +6,16 @@ use super::audited_task;
 use super::tasks;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
-use crate::http::extract::{id, task_name, ApiJson, ApiPath};
-use crate::http::scope::TaskScope;
+use crate::http::extract::{id, robot_name, ApiJson, ApiPath};
+use crate::http::scope::{RobotScope, TaskScope};
 use crate::service::error::{ServiceError, ServiceResult};
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
-    execution_transition, recording_boundaries, recording_transition, seconds_since,
-    valid_robot_name, ExecutionMode, ExecutionReport, JobState, ObjectsUpdate, RecordingReport,
-    StartExecution, StartRecording, MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
+    execution_transition, recording_boundaries, recording_transition, seconds_since, ExecutionMode,
+    ExecutionReport, JobState, ObjectsUpdate, RecordingReport, StartExecution, StartRecording,
+    MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
 };
-use crate::service::{activities, upload, AppState};
+use crate::service::{activities, plans, upload, AppState};
 use crate::storage::robot_jobs::{JobKind, JobPatch, ObjectAt, RobotJob};
 use crate::storage::{now, Boundaries, Execution, Outcome};
 use axum::extract::State;
@@ -25,15 +25,6 @@ use axum::Json;
 use dmp_planning::live::{LiveError, LiveExecutor, LiveProgram, LiveSettings, LiveStart};
 use serde::Serialize;
 use uuid::Uuid;
-
-pub(super) fn robot_name(s: &str) -> ApiResult<String> {
-    if !valid_robot_name(s) {
-        return Err(ApiError::InvalidParameter(
-            "Robot names are 1 to 64 characters: lower-case letters, digits, '-' and '_' (e.g. lwr-1).".into(),
-        ));
-    }
-    Ok(s.to_string())
-}
 
 fn new_job(
     kind: JobKind,
@@ -78,14 +69,20 @@ fn noun(kind: JobKind) -> &'static str {
     }
 }
 
-/// The job `job_id` of this patient's task and kind, or the right 404.
-pub(super) async fn job_of(
+/// Where an execution or a recording lies under its patient's task (`/executions/{id}`,
+/// `/recordings/{id}`): its address there and the resource its audit records name.
+pub(super) fn job_path(kind: JobKind, id: Uuid) -> String {
+    format!("/{}s/{id}", noun(kind))
+}
+
+/// The stored job `job_id` of `kind`, if it is the one the route names (`named`), or the
+/// right 404: a job of another patient, task or robot is no such job.
+async fn stored_job(
     state: &AppState,
     clinic: Uuid,
-    pid: Uuid,
-    task: &str,
     job_id: &str,
     kind: JobKind,
+    named: impl FnOnce(&RobotJob) -> bool,
 ) -> ApiResult<RobotJob> {
     let what = noun(kind);
     let jid = id(job_id, what)?;
@@ -94,31 +91,33 @@ pub(super) async fn job_of(
         .get_robot_job(clinic, jid)
         .await
         .map_err(|_| ApiError::not_found(what))?;
-    if job.patient_id != pid || job.task != task || job.kind != kind {
+    if job.kind != kind || !named(&job) {
         return Err(ApiError::not_found(what));
     }
     Ok(job)
 }
 
+/// The job `job_id` of this patient's task and kind, or the right 404.
+async fn job_of(
+    state: &AppState,
+    (clinic, pid, task): (Uuid, Uuid, &str),
+    job_id: &str,
+    kind: JobKind,
+) -> ApiResult<RobotJob> {
+    stored_job(state, clinic, job_id, kind, |j| {
+        j.patient_id == pid && j.task == task
+    })
+    .await
+}
+
 /// The job `job_id` of `kind` on `robot` (the bridge's routes), or the right 404.
 async fn robot_job(
     state: &AppState,
-    clinic: Uuid,
-    (robot, job_id): (&str, &str),
+    (clinic, robot): (Uuid, &str),
+    job_id: &str,
     kind: JobKind,
 ) -> ApiResult<RobotJob> {
-    let robot = robot_name(robot)?;
-    let what = noun(kind);
-    let jid = id(job_id, what)?;
-    let job = state
-        .storage
-        .get_robot_job(clinic, jid)
-        .await
-        .map_err(|_| ApiError::not_found(what))?;
-    if job.kind != kind || job.robot != robot {
-        return Err(ApiError::not_found(what));
-    }
-    Ok(job)
+    stored_job(state, clinic, job_id, kind, |j| j.robot == robot).await
 }
 
 /// Store a new job for the bridge to pick up (a write that finishes whatever happens to the
@@ -138,11 +137,10 @@ async fn queue_job(
         .write_storage(move |s| async move { s.create_robot_job(&actor, clinic, &stored).await })
         .await?;
     let location = format!(
-        "/v1/patients/{}/tasks/{}/{}s/{}",
+        "/v1/patients/{}/tasks/{}{}",
         job.patient_id,
         job.task,
-        noun(job.kind),
-        job.id
+        job_path(job.kind, job.id)
     );
     let mut body = serde_json::to_value(&job).map_err(|e| ApiError::Internal(e.to_string()))?;
     if let Some(key) = update_key {
@@ -253,9 +251,7 @@ async fn planned(
     (pid, task): (Uuid, &str),
     start: &StartExecution,
 ) -> ApiResult<(std::sync::Arc<learning::Compiled>, learning::Plan)> {
-    let (model, _) =
-        crate::service::plans::choose_model(state, clinic, pid, task, start.objects.as_ref())
-            .await?;
+    let (model, _) = plans::choose_model(state, clinic, pid, task, start.objects.as_ref()).await?;
     let spec = PlanSpec {
         start_joints: start.start.clone(),
         goal: start.goal.clone(),
@@ -264,11 +260,7 @@ async fn planned(
         duration: start.duration,
         ..Default::default()
     };
-    let max = state
-        .config
-        .limits
-        .of(caller.role)
-        .plan(learning::plan::request::solves_every_sample(&model, &spec));
+    let max = plans::plan_samples(state, caller.role, &model, &spec);
     let planning = model.clone();
     let plan = state
         .plan_compute(move || Ok(learning::plan(&planning, &spec, max)?))
@@ -335,29 +327,38 @@ impl ExecutionOf {
 /// The execution `execution_id` of this patient's task, of either kind, or the right 404.
 pub(super) async fn execution_of(
     state: &AppState,
-    clinic: Uuid,
-    pid: Uuid,
-    task: &str,
+    scope: (Uuid, Uuid, &str),
     execution_id: &str,
 ) -> ApiResult<ExecutionOf> {
-    match job_of(state, clinic, pid, task, execution_id, JobKind::Execution).await {
+    match job_of(state, scope, execution_id, JobKind::Execution).await {
         Ok(job) => Ok(ExecutionOf::Job(Box::new(job))),
-        Err(ApiError::NotFound { .. }) => {
-            recorded_execution(state, clinic, pid, task, execution_id)
-                .await
-                .map(ExecutionOf::Recorded)
-        }
+        Err(ApiError::NotFound { .. }) => recorded_execution(state, scope, execution_id)
+            .await
+            .map(ExecutionOf::Recorded),
         Err(e) => Err(e),
     }
+}
+
+/// The execution job `execution_id` of this patient's task that a clinician acts on (`act`:
+/// cancel it, move its objects), or a conflict for one recorded by its outcome only.
+async fn execution_job(
+    state: &AppState,
+    scope: (Uuid, Uuid, &str),
+    execution_id: &str,
+    act: &str,
+) -> ApiResult<RobotJob> {
+    execution_of(state, scope, execution_id)
+        .await?
+        .job_or(|| ApiError::Conflict(format!(
+            "This execution was recorded after it had ended (by its outcome); there is nothing to {act}."
+        )))
 }
 
 /// An execution as the list of the task's executions shows it, when it is not a job on a
 /// robot.
 async fn recorded_execution(
     state: &AppState,
-    clinic: Uuid,
-    pid: Uuid,
-    task: &str,
+    (clinic, pid, task): (Uuid, Uuid, &str),
     execution_id: &str,
 ) -> ApiResult<Execution> {
     let eid = id(execution_id, "execution")?;
@@ -377,18 +378,13 @@ pub async fn get_execution(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Response> {
-    let (eid, body) = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
+    let scope = (clinic, pid, task.as_str());
+    let (eid, body) = match execution_of(&state, scope, &execution_id).await? {
         ExecutionOf::Job(job) => (job.id, Json(with_trace_events(&job)?).into_response()),
         ExecutionOf::Recorded(e) => (e.id, Json(e).into_response()),
     };
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        "read",
-        &format!("/executions/{eid}"),
-    )
-    .await?;
+    let below = job_path(JobKind::Execution, eid);
+    audited_task(&state, &caller, scope, "read", &below).await?;
     Ok(body)
 }
 
@@ -424,11 +420,7 @@ pub async fn cancel_execution(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = execution_of(&state, clinic, pid, &task, &execution_id)
-        .await?
-        .job_or(|| ApiError::Conflict(
-            "This execution was recorded after it had ended (by its outcome); there is nothing to cancel.".into(),
-        ))?;
+    let job = execution_job(&state, (clinic, pid, &task), &execution_id, "cancel").await?;
     let stop = Stop {
         waiting: JobState::Queued,
         ended: JobState::Cancelled,
@@ -581,19 +573,13 @@ pub async fn post_recording(
     queue_job(&state, &caller, clinic, job, None).await
 }
 
-/// The caller's clinic and the recording a clinician's request names, or the right 4xx.
-async fn recording_named(
+/// The recording `recording_id` of this patient's task, or the right 404.
+async fn recording_of(
     state: &AppState,
-    caller: &Caller,
-    patient_id: &str,
-    task: &str,
+    scope: (Uuid, Uuid, &str),
     recording_id: &str,
-) -> ApiResult<(Uuid, RobotJob)> {
-    let clinic = caller.clinic()?;
-    let pid = id(patient_id, "patient")?;
-    let task = task_name(task)?;
-    let job = job_of(state, clinic, pid, &task, recording_id, JobKind::Recording).await?;
-    Ok((clinic, job))
+) -> ApiResult<RobotJob> {
+    job_of(state, scope, recording_id, JobKind::Recording).await
 }
 
 /// How many subtasks the recording's activity has, if it records one (it was started with
@@ -620,11 +606,11 @@ async fn recording_subtasks(
 /// allow.
 pub async fn mark_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
+    TaskScope(caller, clinic, pid, task): TaskScope,
+    ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
     let at = time::OffsetDateTime::now_utc();
-    let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
+    let job = recording_of(&state, (clinic, pid, &task), &recording_id).await?;
     if job.state != JobState::Recording {
         return Err(ApiError::Conflict(match job.state {
             JobState::Requested => "The robot has not begun to record yet; marks are set while it records (state recording).".into(),
@@ -681,23 +667,9 @@ pub async fn get_recording(
     TaskScope(caller, clinic, pid, task): TaskScope,
     ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = job_of(
-        &state,
-        clinic,
-        pid,
-        &task,
-        &recording_id,
-        JobKind::Recording,
-    )
-    .await?;
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        "read",
-        &format!("/recordings/{}", job.id),
-    )
-    .await?;
+    let scope = (clinic, pid, task.as_str());
+    let job = recording_of(&state, scope, &recording_id).await?;
+    audited_task(&state, &caller, scope, "read", &job_path(job.kind, job.id)).await?;
     Ok(Json(job))
 }
 
@@ -705,10 +677,10 @@ pub async fn get_recording(
 /// uploads what it has.
 pub async fn stop_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
+    TaskScope(caller, clinic, pid, task): TaskScope,
+    ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
 ) -> ApiResult<Json<RobotJob>> {
-    let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
+    let job = recording_of(&state, (clinic, pid, &task), &recording_id).await?;
     let stop = Stop {
         waiting: JobState::Requested,
         ended: JobState::Failed,
@@ -728,11 +700,8 @@ pub struct Work {
 /// The robot's unfinished jobs, oldest first: what the bridge polls.
 pub async fn work(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(robot): ApiPath<String>,
+    RobotScope(_, clinic, robot): RobotScope,
 ) -> ApiResult<Json<Work>> {
-    let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
     let jobs = state.storage.robot_work(clinic, &robot).await?;
     let (executions, recordings) = jobs.into_iter().partition(|j| j.kind == JobKind::Execution);
     Ok(Json(Work {
@@ -753,12 +722,10 @@ fn outcome_of(state: JobState) -> Option<Outcome> {
 /// The bridge reports an execution's state and figures.
 pub async fn report_execution(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((robot, execution_id)): ApiPath<(String, String)>,
+    RobotScope(caller, clinic, robot): RobotScope,
+    ApiPath((_, execution_id)): ApiPath<(String, String)>,
     ApiJson(r): ApiJson<ExecutionReport>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
     let jid = id(&execution_id, "execution")?;
     r.check_fields()?;
     for (name, v) in [
@@ -820,13 +787,12 @@ pub async fn report_execution(
 /// then learned and stored as a demonstration like an upload.
 pub async fn report_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((robot, recording_id)): ApiPath<(String, String)>,
+    RobotScope(caller, clinic, robot): RobotScope,
+    ApiPath((_, recording_id)): ApiPath<(String, String)>,
     ApiJson(r): ApiJson<RecordingReport>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
     r.check_fields()?;
-    let job = robot_job(&state, clinic, (&robot, &recording_id), JobKind::Recording).await?;
+    let job = robot_job(&state, (clinic, &robot), &recording_id, JobKind::Recording).await?;
     let jid = job.id;
     recording_transition(job.state, r.state).map_err(ApiError::Conflict)?;
     let mut patch = JobPatch {
@@ -980,16 +946,11 @@ pub async fn post_objects(
     ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
     ApiJson(update): ApiJson<ObjectsUpdate>,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = execution_of(&state, clinic, pid, &task, &execution_id)
-        .await?
-        .job_or(|| ApiError::Conflict(
-            "This execution was recorded after it had ended (by its outcome); there is nothing to move.".into(),
-        ))?;
+    let job = execution_job(&state, (clinic, pid, &task), &execution_id, "move").await?;
     let start = start_of(&job)?;
     check_movable(&job, &start).map_err(ApiError::Conflict)?;
-    let (model, _) =
-        crate::service::plans::choose_model(&state, clinic, pid, &task, start.objects.as_ref())
-            .await?;
+    let objects = start.objects.as_ref();
+    let (model, _) = plans::choose_model(&state, clinic, pid, &task, objects).await?;
     // Moving an object no goal follows changes nothing, so naming one is a mistake worth
     // saying.
     let known = model
@@ -1026,14 +987,8 @@ pub async fn post_objects(
         Ok(())
     };
     let updated = update_job(&state, &caller, clinic, job.id, patch, check, None).await?;
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        "update",
-        &format!("/executions/{}/objects", job.id),
-    )
-    .await?;
+    let below = format!("{}/objects", job_path(job.kind, job.id));
+    audited_task(&state, &caller, (clinic, pid, &task), "update", &below).await?;
     Ok(Json(updated))
 }
 
@@ -1050,11 +1005,10 @@ pub async fn post_objects(
 /// does not know yet; the executor's own rate bound and limit checks still hold every cycle.
 pub async fn live_start(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((robot, execution_id)): ApiPath<(String, String)>,
+    RobotScope(caller, clinic, robot): RobotScope,
+    ApiPath((_, execution_id)): ApiPath<(String, String)>,
 ) -> ApiResult<Json<LiveStart>> {
-    let clinic = caller.clinic()?;
-    let job = robot_job(&state, clinic, (&robot, &execution_id), JobKind::Execution).await?;
+    let job = robot_job(&state, (clinic, &robot), &execution_id, JobKind::Execution).await?;
     let start = start_of(&job)?;
     check_movable(&job, &start).map_err(ApiError::Conflict)?;
     let (model, plan) =

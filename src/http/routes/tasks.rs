@@ -5,7 +5,7 @@ use super::{audited_patient, audited_plan, audited_task};
 use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{self, id, task_name, ApiJson, ApiPath, ApiQuery, Body};
+use crate::http::extract::{self, id, ApiJson, ApiPath, ApiQuery, Body};
 use crate::http::formats::{self, Format};
 use crate::http::params::{number_list, object_list, UploadQuery};
 use crate::http::scope::{PatientScope, TaskScope};
@@ -22,10 +22,6 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::{Deserialize, Serialize};
 use uuid::Uuid;
-
-pub(super) fn ids(patient_id: &str, task: &str) -> ApiResult<(Uuid, String)> {
-    Ok((id(patient_id, "patient")?, task_name(task)?))
-}
 
 #[derive(Serialize)]
 pub struct Tasks {
@@ -456,14 +452,10 @@ impl PlanQuery {
 
 async fn plan(
     state: AppState,
-    caller: Caller,
-    patient_id: String,
-    task: String,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     format: Format,
     spec: PlanSpec,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let (model, selection) =
         plans::choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
     let planned = plans::roll_out(&state, caller.role, model, &spec).await;
@@ -474,23 +466,21 @@ async fn plan(
 
 pub async fn plan_get(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    scope: TaskScope,
     ApiQuery(q): ApiQuery<PlanQuery>,
     format: Format,
 ) -> ApiResult<Response> {
     let spec = q.into_spec()?;
-    plan(state, caller, patient_id, task, format, spec).await
+    plan(state, scope, format, spec).await
 }
 
 pub async fn plan_post(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    scope: TaskScope,
     format: Format,
     ApiJson(spec): ApiJson<PlanSpec>,
 ) -> ApiResult<Response> {
-    plan(state, caller, patient_id, task, format, spec).await
+    plan(state, scope, format, spec).await
 }
 
 #[derive(Deserialize)]
