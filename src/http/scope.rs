@@ -19,9 +19,20 @@ pub struct PatientScope(pub Caller, pub Uuid, pub Uuid);
 /// task), named in one line as `TaskScope(caller, clinic, pid, task): TaskScope`.
 pub struct TaskScope(pub Caller, pub Uuid, pub Uuid, pub String);
 
+/// What a route under a patient's task is about (an execution, a recording, a learn job), in
+/// the caller's clinic: the task's scope and the id the path gives it (the path's last
+/// parameter), as written, for each kind to read with its own 404. Named in one line as
+/// `TaskItemScope(caller, clinic, pid, task, id): TaskItemScope`.
+pub struct TaskItemScope(pub Caller, pub Uuid, pub Uuid, pub String, pub String);
+
 /// The robot a route is about, in the caller's clinic: (caller, clinic, robot), named in one
 /// line as `RobotScope(caller, clinic, robot): RobotScope`.
 pub struct RobotScope(pub Caller, pub Uuid, pub String);
+
+/// What a bridge's route under its robot is about (an execution, a recording), in the
+/// caller's clinic: the robot and the id the path gives it (its last parameter), as written.
+/// Named in one line as `RobotItemScope(caller, clinic, robot, id): RobotItemScope`.
+pub struct RobotItemScope(pub Caller, pub Uuid, pub String, pub String);
 
 /// The activity a route is about, in the caller's clinic: (caller, clinic, activity), named in
 /// one line as `ActivityScope(caller, clinic, name): ActivityScope`.
@@ -38,6 +49,15 @@ impl Path {
             .find(|(k, _)| *k == name)
             .map(|(_, v)| v)
             .ok_or_else(|| ApiError::Internal(format!("route has no {{{name}}} parameter")))
+    }
+
+    /// The last parameter: what a route names below what the others name.
+    fn last(&self) -> Result<&str, ApiError> {
+        self.0
+            .iter()
+            .last()
+            .map(|(_, v)| v)
+            .ok_or_else(|| ApiError::Internal("route has no parameter".into()))
     }
 }
 
@@ -74,9 +94,25 @@ impl TaskScope {
     }
 }
 
+impl TaskItemScope {
+    fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
+        let TaskScope(caller, clinic, patient, task) = TaskScope::of(caller, clinic, path)?;
+        let item = path.last()?.to_string();
+        Ok(TaskItemScope(caller, clinic, patient, task, item))
+    }
+}
+
 impl RobotScope {
     fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
         Ok(RobotScope(caller, clinic, robot_name(path.get("robot")?)?))
+    }
+}
+
+impl RobotItemScope {
+    fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
+        let RobotScope(caller, clinic, robot) = RobotScope::of(caller, clinic, path)?;
+        let item = path.last()?.to_string();
+        Ok(RobotItemScope(caller, clinic, robot, item))
     }
 }
 
@@ -107,4 +143,11 @@ macro_rules! scope_extractors {
         }
     )*};
 }
-scope_extractors!(PatientScope, TaskScope, RobotScope, ActivityScope);
+scope_extractors!(
+    PatientScope,
+    TaskScope,
+    TaskItemScope,
+    RobotScope,
+    RobotItemScope,
+    ActivityScope
+);

@@ -6,8 +6,8 @@ use super::audited_task;
 use super::robots::{execution_of, job_path};
 use super::tasks::PlanQuery;
 use crate::http::error::{code, ApiError, ApiResult};
-use crate::http::extract::{self, ApiPath, ApiQuery};
-use crate::http::scope::TaskScope;
+use crate::http::extract::{self, ApiQuery};
+use crate::http::scope::{TaskItemScope, TaskScope};
 use crate::plots::Figure;
 use crate::service::figures::{self, Learned};
 use crate::service::robots::{self, ExecutionTrace};
@@ -188,8 +188,7 @@ pub async fn fan(
 /// What an execution commanded against what the robot measured, per joint.
 pub async fn tracking(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, execution_id): TaskItemScope,
 ) -> ApiResult<Response> {
     let job = execution_of(&state, (clinic, pid, &task), &execution_id)
         .await?

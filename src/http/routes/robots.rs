@@ -6,8 +6,8 @@ use super::audited_task;
 use super::tasks;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
-use crate::http::extract::{id, robot_name, ApiJson, ApiPath};
-use crate::http::scope::{RobotScope, TaskScope};
+use crate::http::extract::{id, robot_name, ApiJson};
+use crate::http::scope::{RobotItemScope, RobotScope, TaskItemScope, TaskScope};
 use crate::service::error::{ServiceError, ServiceResult};
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
@@ -26,16 +26,21 @@ use dmp_planning::live::{LiveError, LiveExecutor, LiveProgram, LiveSettings, Liv
 use serde::Serialize;
 use uuid::Uuid;
 
+/// A new job of `kind` on `robot` for the patient's task, as `request` asks for it, in its
+/// first state: an execution `queued`, a recording `requested` (of the bridge).
 fn new_job(
     kind: JobKind,
     robot: String,
-    patient: Uuid,
-    task: &str,
-    request: serde_json::Value,
-    state: JobState,
-) -> RobotJob {
+    (patient, task): (Uuid, &str),
+    request: &impl Serialize,
+) -> ApiResult<RobotJob> {
+    let request = serde_json::to_value(request).map_err(|e| ApiError::Internal(e.to_string()))?;
+    let state = match kind {
+        JobKind::Execution => JobState::Queued,
+        JobKind::Recording => JobState::Requested,
+    };
     let at = now();
-    RobotJob {
+    Ok(RobotJob {
         id: Uuid::new_v4(),
         kind,
         robot,
@@ -58,7 +63,7 @@ fn new_job(
         began_at: None,
         marks: Vec::new(),
         objects: Default::default(),
-    }
+    })
 }
 
 /// What a job of `kind` is called: `execution` or `recording`.
@@ -229,15 +234,7 @@ pub async fn post_execution(
             })
             .await?;
     }
-    let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let job = new_job(
-        JobKind::Execution,
-        robot,
-        pid,
-        &task,
-        request,
-        JobState::Queued,
-    );
+    let job = new_job(JobKind::Execution, robot, (pid, &task), &start)?;
     let key = live.then(|| state.config.update_master_key.secret_of(job.id).to_hex());
     queue_job(&state, &caller, clinic, job, key).await
 }
@@ -375,8 +372,7 @@ async fn recorded_execution(
 /// outcome only, the recorded execution (every id the list shows can be fetched).
 pub async fn get_execution(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, execution_id): TaskItemScope,
 ) -> ApiResult<Response> {
     let scope = (clinic, pid, task.as_str());
     let (eid, body) = match execution_of(&state, scope, &execution_id).await? {
@@ -417,8 +413,7 @@ fn with_trace_events(job: &RobotJob) -> ApiResult<serde_json::Value> {
 /// its next poll, holds position and reports it `cancelled`.
 pub async fn cancel_execution(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, execution_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
     let job = execution_job(&state, (clinic, pid, &task), &execution_id, "cancel").await?;
     let stop = Stop {
@@ -561,15 +556,7 @@ pub async fn post_recording(
         start.boundaries = Some(serde_json::json!(list));
     }
     state.storage.get_patient(clinic, pid).await?;
-    let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let job = new_job(
-        JobKind::Recording,
-        robot,
-        pid,
-        &task,
-        request,
-        JobState::Requested,
-    );
+    let job = new_job(JobKind::Recording, robot, (pid, &task), &start)?;
     queue_job(&state, &caller, clinic, job, None).await
 }
 
@@ -606,8 +593,7 @@ async fn recording_subtasks(
 /// allow.
 pub async fn mark_recording(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, recording_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
     let at = time::OffsetDateTime::now_utc();
     let job = recording_of(&state, (clinic, pid, &task), &recording_id).await?;
@@ -664,8 +650,7 @@ pub async fn mark_recording(
 
 pub async fn get_recording(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, recording_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
     let scope = (clinic, pid, task.as_str());
     let job = recording_of(&state, scope, &recording_id).await?;
@@ -677,8 +662,7 @@ pub async fn get_recording(
 /// uploads what it has.
 pub async fn stop_recording(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, recording_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
     let job = recording_of(&state, (clinic, pid, &task), &recording_id).await?;
     let stop = Stop {
@@ -722,8 +706,7 @@ fn outcome_of(state: JobState) -> Option<Outcome> {
 /// The bridge reports an execution's state and figures.
 pub async fn report_execution(
     State(state): State<AppState>,
-    RobotScope(caller, clinic, robot): RobotScope,
-    ApiPath((_, execution_id)): ApiPath<(String, String)>,
+    RobotItemScope(caller, clinic, robot, execution_id): RobotItemScope,
     ApiJson(r): ApiJson<ExecutionReport>,
 ) -> ApiResult<Json<RobotJob>> {
     let jid = id(&execution_id, "execution")?;
@@ -787,8 +770,7 @@ pub async fn report_execution(
 /// then learned and stored as a demonstration like an upload.
 pub async fn report_recording(
     State(state): State<AppState>,
-    RobotScope(caller, clinic, robot): RobotScope,
-    ApiPath((_, recording_id)): ApiPath<(String, String)>,
+    RobotItemScope(caller, clinic, robot, recording_id): RobotItemScope,
     ApiJson(r): ApiJson<RecordingReport>,
 ) -> ApiResult<Json<RobotJob>> {
     r.check_fields()?;
@@ -942,8 +924,7 @@ fn now_micros() -> u64 {
 /// re-target. A target out of the arm's reach stops the execution there (with its reason).
 pub async fn post_objects(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, execution_id): TaskItemScope,
     ApiJson(update): ApiJson<ObjectsUpdate>,
 ) -> ApiResult<Json<RobotJob>> {
     let job = execution_job(&state, (clinic, pid, &task), &execution_id, "move").await?;
@@ -1005,8 +986,7 @@ pub async fn post_objects(
 /// does not know yet; the executor's own rate bound and limit checks still hold every cycle.
 pub async fn live_start(
     State(state): State<AppState>,
-    RobotScope(caller, clinic, robot): RobotScope,
-    ApiPath((_, execution_id)): ApiPath<(String, String)>,
+    RobotItemScope(caller, clinic, robot, execution_id): RobotItemScope,
 ) -> ApiResult<Json<LiveStart>> {
     let job = robot_job(&state, (clinic, &robot), &execution_id, JobKind::Execution).await?;
     let start = start_of(&job)?;

@@ -5,10 +5,10 @@ use super::{audited_patient, audited_plan, audited_task};
 use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{self, id, ApiJson, ApiPath, ApiQuery, Body};
+use crate::http::extract::{self, id, ApiJson, ApiQuery, Body};
 use crate::http::formats::{self, Format};
 use crate::http::params::{number_list, object_list, UploadQuery};
-use crate::http::scope::{PatientScope, TaskScope};
+use crate::http::scope::{PatientScope, TaskItemScope, TaskScope};
 use crate::service::error::ServiceResult;
 use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::{self, LearnSettings, PlanSpec};
@@ -336,8 +336,7 @@ pub async fn upload(
 /// A background learn's progress, and its summary or problem once it has finished.
 pub async fn learn_job(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, job_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, job_id): TaskItemScope,
 ) -> ApiResult<Json<crate::service::learn_jobs::JobView>> {
     let jid = id(&job_id, "learn job")?;
     // A finished job holds the whole summary: reading it is a read like the summary's.
