@@ -98,7 +98,8 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
 
 /// Path parameters with a problem+json rejection (axum's `Path` answers `400 text/plain`, for
 /// instance to a segment that is not UTF-8 once percent-decoded, such as `%C0%AE`). Every handler
-/// takes its path through this, so no route can answer a path it cannot read with plain text.
+/// takes its path through this or a scope ([`super::scope`], which reads it the same way), so no
+/// route can answer a path it cannot read with plain text.
 pub struct ApiPath<T>(pub T);
 
 impl<T: DeserializeOwned + Send, S: Send + Sync> FromRequestParts<S> for ApiPath<T> {

@@ -1,8 +1,9 @@
 //! What a route is about, read once for every handler: the caller (for the audit), its clinic
-//! and what the path names in it (a patient and a task, a robot, an activity). The checks come
-//! in the order every handler made them by hand: a clinic key (403 for an operator key), then
-//! the path (a patient's id: 404 when it is not a UUID, no such patient; a name: 400). A
-//! handler then only translates the request into a call to the service.
+//! and what the path names in it (a patient, a task and what lies under it, a robot and its
+//! jobs, an activity). The checks come in the order every handler made them by hand: a clinic
+//! key (403 for an operator key), then the path (a patient's id: 404 when it is not a UUID, no
+//! such patient; a name: 400). A handler then only translates the request into a call to the
+//! service.
 
 use super::auth::Caller;
 use super::error::ApiError;
