@@ -6,16 +6,16 @@ use super::audited_task;
 use super::tasks;
 use crate::http::auth::Caller;
 use crate::http::error::{code, ApiError, ApiResult};
-use crate::http::extract::{id, task_name, ApiJson, ApiPath};
-use crate::http::scope::TaskScope;
+use crate::http::extract::{id, robot_name, ApiJson};
+use crate::http::scope::{RobotItemScope, RobotScope, TaskItemScope, TaskScope};
 use crate::service::error::{ServiceError, ServiceResult};
 use crate::service::learning::{self, PlanSpec};
 use crate::service::robots::{
-    execution_transition, recording_boundaries, recording_transition, seconds_since,
-    valid_robot_name, ExecutionMode, ExecutionReport, JobState, ObjectsUpdate, RecordingReport,
-    StartExecution, StartRecording, MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
+    execution_transition, recording_boundaries, recording_transition, seconds_since, ExecutionMode,
+    ExecutionReport, JobState, ObjectsUpdate, RecordingReport, StartExecution, StartRecording,
+    MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
 };
-use crate::service::{activities, upload, AppState};
+use crate::service::{activities, plans, upload, AppState};
 use crate::storage::robot_jobs::{JobKind, JobPatch, ObjectAt, RobotJob};
 use crate::storage::{now, Boundaries, Execution, Outcome};
 use axum::extract::State;
@@ -26,25 +26,21 @@ use dmp_planning::live::{LiveError, LiveExecutor, LiveProgram, LiveSettings, Liv
 use serde::Serialize;
 use uuid::Uuid;
 
-pub(super) fn robot_name(s: &str) -> ApiResult<String> {
-    if !valid_robot_name(s) {
-        return Err(ApiError::InvalidParameter(
-            "Robot names are 1 to 64 characters: lower-case letters, digits, '-' and '_' (e.g. lwr-1).".into(),
-        ));
-    }
-    Ok(s.to_string())
-}
-
+/// A new job of `kind` on `robot` for the patient's task, as `request` asks for it, in its
+/// first state: an execution `queued`, a recording `requested` (of the bridge).
 fn new_job(
     kind: JobKind,
     robot: String,
-    patient: Uuid,
-    task: &str,
-    request: serde_json::Value,
-    state: JobState,
-) -> RobotJob {
+    (patient, task): (Uuid, &str),
+    request: &impl Serialize,
+) -> ApiResult<RobotJob> {
+    let request = serde_json::to_value(request).map_err(|e| ApiError::Internal(e.to_string()))?;
+    let state = match kind {
+        JobKind::Execution => JobState::Queued,
+        JobKind::Recording => JobState::Requested,
+    };
     let at = now();
-    RobotJob {
+    Ok(RobotJob {
         id: Uuid::new_v4(),
         kind,
         robot,
@@ -67,7 +63,7 @@ fn new_job(
         began_at: None,
         marks: Vec::new(),
         objects: Default::default(),
-    }
+    })
 }
 
 /// What a job of `kind` is called: `execution` or `recording`.
@@ -78,14 +74,20 @@ fn noun(kind: JobKind) -> &'static str {
     }
 }
 
-/// The job `job_id` of this patient's task and kind, or the right 404.
-pub(super) async fn job_of(
+/// Where an execution or a recording lies under its patient's task (`/executions/{id}`,
+/// `/recordings/{id}`): its address there and the resource its audit records name.
+pub(super) fn job_path(kind: JobKind, id: Uuid) -> String {
+    format!("/{}s/{id}", noun(kind))
+}
+
+/// The stored job `job_id` of `kind`, if it is the one the route names (`named`), or the
+/// right 404: a job of another patient, task or robot is no such job.
+async fn stored_job(
     state: &AppState,
     clinic: Uuid,
-    pid: Uuid,
-    task: &str,
     job_id: &str,
     kind: JobKind,
+    named: impl FnOnce(&RobotJob) -> bool,
 ) -> ApiResult<RobotJob> {
     let what = noun(kind);
     let jid = id(job_id, what)?;
@@ -94,31 +96,33 @@ pub(super) async fn job_of(
         .get_robot_job(clinic, jid)
         .await
         .map_err(|_| ApiError::not_found(what))?;
-    if job.patient_id != pid || job.task != task || job.kind != kind {
+    if job.kind != kind || !named(&job) {
         return Err(ApiError::not_found(what));
     }
     Ok(job)
 }
 
+/// The job `job_id` of this patient's task and kind, or the right 404.
+async fn job_of(
+    state: &AppState,
+    (clinic, pid, task): (Uuid, Uuid, &str),
+    job_id: &str,
+    kind: JobKind,
+) -> ApiResult<RobotJob> {
+    stored_job(state, clinic, job_id, kind, |j| {
+        j.patient_id == pid && j.task == task
+    })
+    .await
+}
+
 /// The job `job_id` of `kind` on `robot` (the bridge's routes), or the right 404.
 async fn robot_job(
     state: &AppState,
-    clinic: Uuid,
-    (robot, job_id): (&str, &str),
+    (clinic, robot): (Uuid, &str),
+    job_id: &str,
     kind: JobKind,
 ) -> ApiResult<RobotJob> {
-    let robot = robot_name(robot)?;
-    let what = noun(kind);
-    let jid = id(job_id, what)?;
-    let job = state
-        .storage
-        .get_robot_job(clinic, jid)
-        .await
-        .map_err(|_| ApiError::not_found(what))?;
-    if job.kind != kind || job.robot != robot {
-        return Err(ApiError::not_found(what));
-    }
-    Ok(job)
+    stored_job(state, clinic, job_id, kind, |j| j.robot == robot).await
 }
 
 /// Store a new job for the bridge to pick up (a write that finishes whatever happens to the
@@ -138,11 +142,10 @@ async fn queue_job(
         .write_storage(move |s| async move { s.create_robot_job(&actor, clinic, &stored).await })
         .await?;
     let location = format!(
-        "/v1/patients/{}/tasks/{}/{}s/{}",
+        "/v1/patients/{}/tasks/{}{}",
         job.patient_id,
         job.task,
-        noun(job.kind),
-        job.id
+        job_path(job.kind, job.id)
     );
     let mut body = serde_json::to_value(&job).map_err(|e| ApiError::Internal(e.to_string()))?;
     if let Some(key) = update_key {
@@ -231,15 +234,7 @@ pub async fn post_execution(
             })
             .await?;
     }
-    let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let job = new_job(
-        JobKind::Execution,
-        robot,
-        pid,
-        &task,
-        request,
-        JobState::Queued,
-    );
+    let job = new_job(JobKind::Execution, robot, (pid, &task), &start)?;
     let key = live.then(|| state.config.update_master_key.secret_of(job.id).to_hex());
     queue_job(&state, &caller, clinic, job, key).await
 }
@@ -253,9 +248,7 @@ async fn planned(
     (pid, task): (Uuid, &str),
     start: &StartExecution,
 ) -> ApiResult<(std::sync::Arc<learning::Compiled>, learning::Plan)> {
-    let (model, _) =
-        crate::service::plans::choose_model(state, clinic, pid, task, start.objects.as_ref())
-            .await?;
+    let (model, _) = plans::choose_model(state, clinic, pid, task, start.objects.as_ref()).await?;
     let spec = PlanSpec {
         start_joints: start.start.clone(),
         goal: start.goal.clone(),
@@ -264,11 +257,7 @@ async fn planned(
         duration: start.duration,
         ..Default::default()
     };
-    let max = state
-        .config
-        .limits
-        .of(caller.role)
-        .plan(learning::plan::request::solves_every_sample(&model, &spec));
+    let max = plans::plan_samples(state, caller.role, &model, &spec);
     let planning = model.clone();
     let plan = state
         .plan_compute(move || Ok(learning::plan(&planning, &spec, max)?))
@@ -335,29 +324,38 @@ impl ExecutionOf {
 /// The execution `execution_id` of this patient's task, of either kind, or the right 404.
 pub(super) async fn execution_of(
     state: &AppState,
-    clinic: Uuid,
-    pid: Uuid,
-    task: &str,
+    scope: (Uuid, Uuid, &str),
     execution_id: &str,
 ) -> ApiResult<ExecutionOf> {
-    match job_of(state, clinic, pid, task, execution_id, JobKind::Execution).await {
+    match job_of(state, scope, execution_id, JobKind::Execution).await {
         Ok(job) => Ok(ExecutionOf::Job(Box::new(job))),
-        Err(ApiError::NotFound { .. }) => {
-            recorded_execution(state, clinic, pid, task, execution_id)
-                .await
-                .map(ExecutionOf::Recorded)
-        }
+        Err(ApiError::NotFound { .. }) => recorded_execution(state, scope, execution_id)
+            .await
+            .map(ExecutionOf::Recorded),
         Err(e) => Err(e),
     }
+}
+
+/// The execution job `execution_id` of this patient's task that a clinician acts on (`act`:
+/// cancel it, move its objects), or a conflict for one recorded by its outcome only.
+async fn execution_job(
+    state: &AppState,
+    scope: (Uuid, Uuid, &str),
+    execution_id: &str,
+    act: &str,
+) -> ApiResult<RobotJob> {
+    execution_of(state, scope, execution_id)
+        .await?
+        .job_or(|| ApiError::Conflict(format!(
+            "This execution was recorded after it had ended (by its outcome); there is nothing to {act}."
+        )))
 }
 
 /// An execution as the list of the task's executions shows it, when it is not a job on a
 /// robot.
 async fn recorded_execution(
     state: &AppState,
-    clinic: Uuid,
-    pid: Uuid,
-    task: &str,
+    (clinic, pid, task): (Uuid, Uuid, &str),
     execution_id: &str,
 ) -> ApiResult<Execution> {
     let eid = id(execution_id, "execution")?;
@@ -374,21 +372,15 @@ async fn recorded_execution(
 /// outcome only, the recorded execution (every id the list shows can be fetched).
 pub async fn get_execution(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, execution_id): TaskItemScope,
 ) -> ApiResult<Response> {
-    let (eid, body) = match execution_of(&state, clinic, pid, &task, &execution_id).await? {
+    let scope = (clinic, pid, task.as_str());
+    let (eid, body) = match execution_of(&state, scope, &execution_id).await? {
         ExecutionOf::Job(job) => (job.id, Json(with_trace_events(&job)?).into_response()),
         ExecutionOf::Recorded(e) => (e.id, Json(e).into_response()),
     };
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        "read",
-        &format!("/executions/{eid}"),
-    )
-    .await?;
+    let below = job_path(JobKind::Execution, eid);
+    audited_task(&state, &caller, scope, "read", &below).await?;
     Ok(body)
 }
 
@@ -421,14 +413,9 @@ fn with_trace_events(job: &RobotJob) -> ApiResult<serde_json::Value> {
 /// its next poll, holds position and reports it `cancelled`.
 pub async fn cancel_execution(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, execution_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = execution_of(&state, clinic, pid, &task, &execution_id)
-        .await?
-        .job_or(|| ApiError::Conflict(
-            "This execution was recorded after it had ended (by its outcome); there is nothing to cancel.".into(),
-        ))?;
+    let job = execution_job(&state, (clinic, pid, &task), &execution_id, "cancel").await?;
     let stop = Stop {
         waiting: JobState::Queued,
         ended: JobState::Cancelled,
@@ -569,31 +556,17 @@ pub async fn post_recording(
         start.boundaries = Some(serde_json::json!(list));
     }
     state.storage.get_patient(clinic, pid).await?;
-    let request = serde_json::to_value(&start).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let job = new_job(
-        JobKind::Recording,
-        robot,
-        pid,
-        &task,
-        request,
-        JobState::Requested,
-    );
+    let job = new_job(JobKind::Recording, robot, (pid, &task), &start)?;
     queue_job(&state, &caller, clinic, job, None).await
 }
 
-/// The caller's clinic and the recording a clinician's request names, or the right 4xx.
-async fn recording_named(
+/// The recording `recording_id` of this patient's task, or the right 404.
+async fn recording_of(
     state: &AppState,
-    caller: &Caller,
-    patient_id: &str,
-    task: &str,
+    scope: (Uuid, Uuid, &str),
     recording_id: &str,
-) -> ApiResult<(Uuid, RobotJob)> {
-    let clinic = caller.clinic()?;
-    let pid = id(patient_id, "patient")?;
-    let task = task_name(task)?;
-    let job = job_of(state, clinic, pid, &task, recording_id, JobKind::Recording).await?;
-    Ok((clinic, job))
+) -> ApiResult<RobotJob> {
+    job_of(state, scope, recording_id, JobKind::Recording).await
 }
 
 /// How many subtasks the recording's activity has, if it records one (it was started with
@@ -620,11 +593,10 @@ async fn recording_subtasks(
 /// allow.
 pub async fn mark_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, recording_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
     let at = time::OffsetDateTime::now_utc();
-    let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
+    let job = recording_of(&state, (clinic, pid, &task), &recording_id).await?;
     if job.state != JobState::Recording {
         return Err(ApiError::Conflict(match job.state {
             JobState::Requested => "The robot has not begun to record yet; marks are set while it records (state recording).".into(),
@@ -678,26 +650,11 @@ pub async fn mark_recording(
 
 pub async fn get_recording(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, recording_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, recording_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = job_of(
-        &state,
-        clinic,
-        pid,
-        &task,
-        &recording_id,
-        JobKind::Recording,
-    )
-    .await?;
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        "read",
-        &format!("/recordings/{}", job.id),
-    )
-    .await?;
+    let scope = (clinic, pid, task.as_str());
+    let job = recording_of(&state, scope, &recording_id).await?;
+    audited_task(&state, &caller, scope, "read", &job_path(job.kind, job.id)).await?;
     Ok(Json(job))
 }
 
@@ -705,10 +662,9 @@ pub async fn get_recording(
 /// uploads what it has.
 pub async fn stop_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task, recording_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, recording_id): TaskItemScope,
 ) -> ApiResult<Json<RobotJob>> {
-    let (clinic, job) = recording_named(&state, &caller, &patient_id, &task, &recording_id).await?;
+    let job = recording_of(&state, (clinic, pid, &task), &recording_id).await?;
     let stop = Stop {
         waiting: JobState::Requested,
         ended: JobState::Failed,
@@ -728,11 +684,8 @@ pub struct Work {
 /// The robot's unfinished jobs, oldest first: what the bridge polls.
 pub async fn work(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(robot): ApiPath<String>,
+    RobotScope(_, clinic, robot): RobotScope,
 ) -> ApiResult<Json<Work>> {
-    let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
     let jobs = state.storage.robot_work(clinic, &robot).await?;
     let (executions, recordings) = jobs.into_iter().partition(|j| j.kind == JobKind::Execution);
     Ok(Json(Work {
@@ -753,12 +706,9 @@ fn outcome_of(state: JobState) -> Option<Outcome> {
 /// The bridge reports an execution's state and figures.
 pub async fn report_execution(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((robot, execution_id)): ApiPath<(String, String)>,
+    RobotItemScope(caller, clinic, robot, execution_id): RobotItemScope,
     ApiJson(r): ApiJson<ExecutionReport>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
-    let robot = robot_name(&robot)?;
     let jid = id(&execution_id, "execution")?;
     r.check_fields()?;
     for (name, v) in [
@@ -820,13 +770,11 @@ pub async fn report_execution(
 /// then learned and stored as a demonstration like an upload.
 pub async fn report_recording(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((robot, recording_id)): ApiPath<(String, String)>,
+    RobotItemScope(caller, clinic, robot, recording_id): RobotItemScope,
     ApiJson(r): ApiJson<RecordingReport>,
 ) -> ApiResult<Json<RobotJob>> {
-    let clinic = caller.clinic()?;
     r.check_fields()?;
-    let job = robot_job(&state, clinic, (&robot, &recording_id), JobKind::Recording).await?;
+    let job = robot_job(&state, (clinic, &robot), &recording_id, JobKind::Recording).await?;
     let jid = job.id;
     recording_transition(job.state, r.state).map_err(ApiError::Conflict)?;
     let mut patch = JobPatch {
@@ -976,20 +924,14 @@ fn now_micros() -> u64 {
 /// re-target. A target out of the arm's reach stops the execution there (with its reason).
 pub async fn post_objects(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, execution_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, execution_id): TaskItemScope,
     ApiJson(update): ApiJson<ObjectsUpdate>,
 ) -> ApiResult<Json<RobotJob>> {
-    let job = execution_of(&state, clinic, pid, &task, &execution_id)
-        .await?
-        .job_or(|| ApiError::Conflict(
-            "This execution was recorded after it had ended (by its outcome); there is nothing to move.".into(),
-        ))?;
+    let job = execution_job(&state, (clinic, pid, &task), &execution_id, "move").await?;
     let start = start_of(&job)?;
     check_movable(&job, &start).map_err(ApiError::Conflict)?;
-    let (model, _) =
-        crate::service::plans::choose_model(&state, clinic, pid, &task, start.objects.as_ref())
-            .await?;
+    let objects = start.objects.as_ref();
+    let (model, _) = plans::choose_model(&state, clinic, pid, &task, objects).await?;
     // Moving an object no goal follows changes nothing, so naming one is a mistake worth
     // saying.
     let known = model
@@ -1026,14 +968,8 @@ pub async fn post_objects(
         Ok(())
     };
     let updated = update_job(&state, &caller, clinic, job.id, patch, check, None).await?;
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        "update",
-        &format!("/executions/{}/objects", job.id),
-    )
-    .await?;
+    let below = format!("{}/objects", job_path(job.kind, job.id));
+    audited_task(&state, &caller, (clinic, pid, &task), "update", &below).await?;
     Ok(Json(updated))
 }
 
@@ -1050,11 +986,9 @@ pub async fn post_objects(
 /// does not know yet; the executor's own rate bound and limit checks still hold every cycle.
 pub async fn live_start(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((robot, execution_id)): ApiPath<(String, String)>,
+    RobotItemScope(caller, clinic, robot, execution_id): RobotItemScope,
 ) -> ApiResult<Json<LiveStart>> {
-    let clinic = caller.clinic()?;
-    let job = robot_job(&state, clinic, (&robot, &execution_id), JobKind::Execution).await?;
+    let job = robot_job(&state, (clinic, &robot), &execution_id, JobKind::Execution).await?;
     let start = start_of(&job)?;
     check_movable(&job, &start).map_err(ApiError::Conflict)?;
     let (model, plan) =

@@ -1,14 +1,14 @@
 //! A patient's tasks: uploading demonstrations (learned on arrival), the learned summary,
 //! relearning, plans, and the executions the bridge reports.
 
-use super::{audited, audited_task, plan_action};
+use super::{audited_patient, audited_plan, audited_task};
 use crate::dmp::GoalScaling;
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
-use crate::http::extract::{self, id, task_name, ApiJson, ApiPath, ApiQuery, Body};
+use crate::http::extract::{self, id, ApiJson, ApiQuery, Body};
 use crate::http::formats::{self, Format};
 use crate::http::params::{number_list, object_list, UploadQuery};
-use crate::http::scope::{PatientScope, TaskScope};
+use crate::http::scope::{PatientScope, TaskItemScope, TaskScope};
 use crate::service::error::ServiceResult;
 use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::{self, LearnSettings, PlanSpec};
@@ -23,10 +23,6 @@ use axum::Json;
 use serde::{Deserialize, Serialize};
 use uuid::Uuid;
 
-pub(super) fn ids(patient_id: &str, task: &str) -> ApiResult<(Uuid, String)> {
-    Ok((id(patient_id, "patient")?, task_name(task)?))
-}
-
 #[derive(Serialize)]
 pub struct Tasks {
     tasks: Vec<TaskListing>,
@@ -37,14 +33,7 @@ pub async fn list(
     PatientScope(caller, clinic, pid): PatientScope,
 ) -> ApiResult<Json<Tasks>> {
     let tasks = state.storage.list_tasks(clinic, pid).await?;
-    audited(
-        &state,
-        &caller,
-        clinic,
-        "read",
-        &format!("patients/{pid}/tasks"),
-    )
-    .await?;
+    audited_patient(&state, &caller, (clinic, pid), "read", "/tasks").await?;
     Ok(Json(Tasks { tasks }))
 }
 
@@ -347,8 +336,7 @@ pub async fn upload(
 /// A background learn's progress, and its summary or problem once it has finished.
 pub async fn learn_job(
     State(state): State<AppState>,
-    TaskScope(caller, clinic, pid, task): TaskScope,
-    ApiPath((_, _, job_id)): ApiPath<(String, String, String)>,
+    TaskItemScope(caller, clinic, pid, task, job_id): TaskItemScope,
 ) -> ApiResult<Json<crate::service::learn_jobs::JobView>> {
     let jid = id(&job_id, "learn job")?;
     // A finished job holds the whole summary: reading it is a read like the summary's.
@@ -463,52 +451,35 @@ impl PlanQuery {
 
 async fn plan(
     state: AppState,
-    caller: Caller,
-    patient_id: String,
-    task: String,
+    TaskScope(caller, clinic, pid, task): TaskScope,
     format: Format,
     spec: PlanSpec,
 ) -> ApiResult<Response> {
-    let clinic = caller.clinic()?;
-    let (pid, task) = ids(&patient_id, &task)?;
     let (model, selection) =
         plans::choose_model(&state, clinic, pid, &task, spec.objects.as_ref()).await?;
-    let planned = plans::roll_out(&state, caller.role, model, &spec)
-        .await
-        .map_err(ApiError::from);
-    // The model was read whether or not the plan is refused: both are audited.
-    audited_task(
-        &state,
-        &caller,
-        (clinic, pid, &task),
-        plan_action(&planned),
-        "",
-    )
-    .await?;
-    let mut planned = planned?;
+    let planned = plans::roll_out(&state, caller.role, model, &spec).await;
+    let mut planned = audited_plan(&state, &caller, (clinic, pid, &task), "", planned).await?;
     planned.selection = Some(selection);
     Ok(formats::render(&planned, format))
 }
 
 pub async fn plan_get(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    scope: TaskScope,
     ApiQuery(q): ApiQuery<PlanQuery>,
     format: Format,
 ) -> ApiResult<Response> {
     let spec = q.into_spec()?;
-    plan(state, caller, patient_id, task, format, spec).await
+    plan(state, scope, format, spec).await
 }
 
 pub async fn plan_post(
     State(state): State<AppState>,
-    caller: Caller,
-    ApiPath((patient_id, task)): ApiPath<(String, String)>,
+    scope: TaskScope,
     format: Format,
     ApiJson(spec): ApiJson<PlanSpec>,
 ) -> ApiResult<Response> {
-    plan(state, caller, patient_id, task, format, spec).await
+    plan(state, scope, format, spec).await
 }
 
 #[derive(Deserialize)]
