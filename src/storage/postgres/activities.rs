@@ -2,8 +2,9 @@
 //! function runs inside a clinic transaction ([`super::tx`]) and names the clinic as well.
 
 use super::audit::{self, Log};
-use super::glue::{self, bind};
-use crate::storage::rows::{self, ACTIVITY_COLUMNS};
+use super::glue::{self, with_clinic};
+use crate::storage::rows::{self, Value, ACTIVITY_COLUMNS};
+use crate::storage::statements::{all, execute, one, Connection};
 use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
 use crate::storage::{resources, Missing};
 use sqlx::PgConnection;
@@ -12,10 +13,7 @@ use uuid::Uuid;
 /// Insert a definition as it was, times included (for `dmp-planner migrate`).
 pub async fn insert(conn: &mut PgConnection, clinic: Uuid, a: &ActivityRecord) -> Result<()> {
     let sql = glue::insert("activities", &format!("clinic_id, {ACTIVITY_COLUMNS}"));
-    bind(sqlx::query(&sql).bind(clinic), rows::activity_values(a))
-        .execute(conn)
-        .await?;
-    Ok(())
+    execute(conn, &sql, with_clinic(clinic, rows::activity_values(a))).await
 }
 
 /// Create or replace `name` with its audit row (in the caller's transaction).
@@ -39,13 +37,8 @@ pub async fn put(
         glue::insert("activities", &format!("clinic_id, {ACTIVITY_COLUMNS}")),
         rows::set_excluded("definition, updated_at")
     );
-    let written = bind(
-        sqlx::query(&sql).bind(clinic),
-        rows::activity_values(&record),
-    )
-    .execute(&mut *conn)
-    .await;
-    match written {
+    let values = with_clinic(clinic, rows::activity_values(&record));
+    match (&mut *conn).run(&sql, values).await {
         Err(sqlx::Error::Database(d)) if d.is_foreign_key_violation() => {
             return Err(StorageError::NotFound(Missing::Clinic))
         }
@@ -58,23 +51,16 @@ pub async fn put(
 }
 
 pub async fn get(conn: &mut PgConnection, clinic: Uuid, name: &str) -> Result<ActivityRecord> {
-    let row = sqlx::query(&format!(
-        "SELECT {ACTIVITY_COLUMNS} FROM activities WHERE clinic_id = $1 AND name = $2"
-    ))
-    .bind(clinic)
-    .bind(name)
-    .fetch_optional(conn)
-    .await?
-    .ok_or(StorageError::NotFound(Missing::Activity))?;
-    rows::activity(&row)
+    let sql =
+        format!("SELECT {ACTIVITY_COLUMNS} FROM activities WHERE clinic_id = $1 AND name = $2");
+    let values = vec![Value::Id(clinic), Value::Text(name.into())];
+    one(conn, &sql, values, rows::activity)
+        .await?
+        .ok_or(StorageError::NotFound(Missing::Activity))
 }
 
 pub async fn list(conn: &mut PgConnection, clinic: Uuid) -> Result<Vec<ActivityRecord>> {
-    let found = sqlx::query(&format!(
-        "SELECT {ACTIVITY_COLUMNS} FROM activities WHERE clinic_id = $1 ORDER BY name"
-    ))
-    .bind(clinic)
-    .fetch_all(conn)
-    .await?;
-    found.iter().map(rows::activity).collect()
+    let sql =
+        format!("SELECT {ACTIVITY_COLUMNS} FROM activities WHERE clinic_id = $1 ORDER BY name");
+    all(conn, &sql, vec![Value::Id(clinic)], rows::activity).await
 }

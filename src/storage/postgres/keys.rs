@@ -1,22 +1,12 @@
-//! Key rows: admin keys (deployment) and clinic keys (under row-level security).
+//! Clinic key rows, under row-level security (admin keys are the deployment's, the same
+//! table on either backend: [`crate::storage::statements`]).
 
-use super::glue::{bind, insert};
-use crate::storage::rows::{self, ADMIN_KEY_COLUMNS, KEY_COLUMNS};
+use super::glue::{insert, with_clinic};
+use crate::storage::rows::{self, Value, KEY_COLUMNS};
+use crate::storage::statements::{all, execute, one};
 use crate::storage::{Result, StoredKey};
 use sqlx::PgConnection;
 use uuid::Uuid;
-
-pub async fn find_admin(conn: &mut PgConnection, id: &str) -> Result<Option<StoredKey>> {
-    let sql = format!("SELECT {ADMIN_KEY_COLUMNS} FROM admin_keys WHERE id = $1");
-    let row = sqlx::query(&sql).bind(id).fetch_optional(conn).await?;
-    row.as_ref().map(rows::admin_key).transpose()
-}
-
-pub async fn all_admin(conn: &mut PgConnection) -> Result<Vec<StoredKey>> {
-    let sql = format!("SELECT {ADMIN_KEY_COLUMNS} FROM admin_keys ORDER BY created_at, id");
-    let found = sqlx::query(&sql).fetch_all(conn).await?;
-    found.iter().map(rows::admin_key).collect()
-}
 
 pub async fn find_clinic(
     conn: &mut PgConnection,
@@ -24,26 +14,18 @@ pub async fn find_clinic(
     id: &str,
 ) -> Result<Option<StoredKey>> {
     let sql = format!("SELECT {KEY_COLUMNS} FROM keys WHERE clinic_id = $1 AND id = $2");
-    let row = sqlx::query(&sql)
-        .bind(clinic)
-        .bind(id)
-        .fetch_optional(conn)
-        .await?;
-    row.as_ref().map(rows::clinic_key).transpose()
+    let values = vec![Value::Id(clinic), Value::Text(id.into())];
+    one(conn, &sql, values, rows::clinic_key).await
 }
 
 pub async fn insert_clinic(conn: &mut PgConnection, clinic: Uuid, key: &StoredKey) -> Result<()> {
     let sql = insert("keys", &format!("clinic_id, {KEY_COLUMNS}"));
-    bind(sqlx::query(&sql).bind(clinic), rows::key_values(key))
-        .execute(conn)
-        .await?;
-    Ok(())
+    execute(conn, &sql, with_clinic(clinic, rows::key_values(key))).await
 }
 
 /// Every key of the clinic with its hash, oldest first.
 pub async fn all_clinic(conn: &mut PgConnection, clinic: Uuid) -> Result<Vec<StoredKey>> {
     let sql =
         format!("SELECT {KEY_COLUMNS} FROM keys WHERE clinic_id = $1 ORDER BY created_at, id");
-    let found = sqlx::query(&sql).bind(clinic).fetch_all(conn).await?;
-    found.iter().map(rows::clinic_key).collect()
+    all(conn, &sql, vec![Value::Id(clinic)], rows::clinic_key).await
 }

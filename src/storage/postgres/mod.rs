@@ -40,9 +40,9 @@ use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::resources;
 use crate::storage::robot_jobs::{JobCheck, JobPatch, RobotJob};
 use crate::storage::robot_links::StoredLink;
-use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
+use crate::storage::rows::{self, Value, PATIENT_COLUMNS};
 use crate::storage::sqlite::records::write_patient_file;
-use crate::storage::statements::insert_admin_key;
+use crate::storage::statements::{self, insert_admin_key};
 use crate::storage::*;
 use async_trait::async_trait;
 use audit::Log;
@@ -289,10 +289,7 @@ impl Storage for PostgresStorage {
 #[async_trait]
 impl Operators for PostgresStorage {
     async fn admin_key_count(&self) -> Result<u64> {
-        let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM admin_keys WHERE revoked_at IS NULL")
-            .fetch_one(&self.pool)
-            .await?;
-        Ok(n as u64)
+        statements::admin_key_count(&self.pool).await
     }
 
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool> {
@@ -309,10 +306,7 @@ impl Operators for PostgresStorage {
 
     async fn find_admin_key(&self, key_id: &str) -> Result<Option<StoredKey>> {
         self.check_open()?;
-        let load = async {
-            let mut conn = self.pool.acquire().await?;
-            keys::find_admin(&mut conn, key_id).await
-        };
+        let load = statements::find_admin_key(&self.pool, key_id);
         let key = (None, key_id.to_string());
         self.caches
             .keys
@@ -324,16 +318,7 @@ impl Operators for PostgresStorage {
         self.check_open()?;
         let clinic = Clinic::new(name);
         let mut tx = tx::begin_deployment(&self.pool).await?;
-        let sql = glue::insert("clinics", CLINIC_COLUMNS);
-        let inserted = glue::bind(sqlx::query(&sql), rows::clinic_values(&clinic))
-            .execute(&mut *tx)
-            .await;
-        match inserted {
-            Err(sqlx::Error::Database(d)) if d.is_unique_violation() => {
-                return Err(Clinic::name_taken(name))
-            }
-            other => other?,
-        };
+        statements::insert_clinic(&mut *tx, &clinic).await?;
         audit::append(
             &mut tx,
             Log::Operators,
@@ -349,9 +334,7 @@ impl Operators for PostgresStorage {
 
     async fn list_clinics(&self) -> Result<Vec<Clinic>> {
         self.check_open()?;
-        let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics ORDER BY created_at, name");
-        let found = sqlx::query(&sql).fetch_all(&self.pool).await?;
-        found.iter().map(rows::clinic).collect()
+        statements::list_clinics(&self.pool).await
     }
 
     async fn clinic_exists(&self, clinic: Uuid) -> Result<bool> {
@@ -403,17 +386,14 @@ impl Operators for PostgresStorage {
     async fn revoke_key(&self, actor: &Actor, clinic: Uuid, key_id: &str) -> Result<()> {
         let (mut tx, pending) = self.begin_change(clinic).await?;
         Self::clinic_known(&mut tx, clinic).await?;
-        let done = sqlx::query(
-            "UPDATE keys SET revoked_at = $1 WHERE clinic_id = $2 AND id = $3 AND revoked_at IS NULL",
-        )
-        .bind(now())
-        .bind(clinic)
-        .bind(key_id)
-        .execute(&mut *tx)
-        .await?;
-        if done.rows_affected() == 0 {
-            return Err(StorageError::NotFound(Missing::Key));
-        }
+        let sql =
+            "UPDATE keys SET revoked_at = $1 WHERE clinic_id = $2 AND id = $3 AND revoked_at IS NULL";
+        let values = vec![
+            Value::Text(now().into()),
+            Value::Id(clinic),
+            Value::Text(key_id.into()),
+        ];
+        statements::change_one(&mut *tx, sql, values, Missing::Key).await?;
         let (log, resource) = (Log::Clinic(clinic), resources::key(key_id));
         audit::append(&mut tx, log, actor, "revoke", &resource, None).await?;
         tx.commit().await?;
@@ -472,21 +452,17 @@ impl Patients for PostgresStorage {
         let sql = format!(
             "SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 ORDER BY created_at, id"
         );
-        let found = sqlx::query(&sql).bind(clinic).fetch_all(&mut *tx).await?;
-        found.iter().map(rows::patient).collect()
+        statements::all(&mut *tx, &sql, vec![Value::Id(clinic)], rows::patient).await
     }
 
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
         let sql =
             format!("SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 AND id = $2");
-        let row = sqlx::query(&sql)
-            .bind(clinic)
-            .bind(patient)
-            .fetch_optional(&mut *tx)
+        let values = vec![Value::Id(clinic), Value::Id(patient)];
+        statements::one(&mut *tx, &sql, values, rows::patient)
             .await?
-            .ok_or(StorageError::NotFound(Missing::Patient))?;
-        rows::patient(&row)
+            .ok_or(StorageError::NotFound(Missing::Patient))
     }
 
     async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64> {
@@ -502,14 +478,9 @@ impl Patients for PostgresStorage {
         let (mut tx, pending) = self.begin_change(clinic).await?;
         // Waits for the writes to this patient in flight.
         patient::lock_only(&mut tx, scope(clinic, patient)).await?;
-        let done = sqlx::query("DELETE FROM patients WHERE clinic_id = $1 AND id = $2")
-            .bind(clinic)
-            .bind(patient)
-            .execute(&mut *tx)
-            .await?;
-        if done.rows_affected() == 0 {
-            return Err(StorageError::NotFound(Missing::Patient));
-        }
+        let sql = "DELETE FROM patients WHERE clinic_id = $1 AND id = $2";
+        let values = vec![Value::Id(clinic), Value::Id(patient)];
+        statements::change_one(&mut *tx, sql, values, Missing::Patient).await?;
         let (log, resource) = (Log::Clinic(clinic), resources::patient(patient));
         audit::append(&mut tx, log, actor, "erase", &resource, None).await?;
         tx.commit().await?;

@@ -11,7 +11,7 @@ use super::patient::{self, PrimitiveHead, Scope};
 use super::robot_jobs;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
-use crate::storage::statements::insert_admin_key;
+use crate::storage::statements::{self, insert_admin_key};
 use crate::storage::Missing;
 use crate::storage::{Actor, AuditEntry, Result, Role, StorageError};
 use sqlx::PgConnection;
@@ -41,7 +41,7 @@ async fn append_all(conn: &mut PgConnection, log: Log, entries: &[AuditEntry]) -
 
 pub async fn read_operators(conn: &mut PgConnection) -> Result<OperatorRecords> {
     Ok(OperatorRecords {
-        admin_keys: keys::all_admin(conn).await?,
+        admin_keys: statements::all_admin_keys(&mut *conn).await?,
         audit: audit::whole(conn, Log::Operators).await?,
     })
 }
@@ -49,7 +49,7 @@ pub async fn read_operators(conn: &mut PgConnection) -> Result<OperatorRecords> 
 /// Admin keys already present are kept as they are; the audit rows are appended.
 pub async fn write_operators(conn: &mut PgConnection, records: &OperatorRecords) -> Result<()> {
     for k in &records.admin_keys {
-        insert_admin_key(conn, k).await?;
+        insert_admin_key(&mut *conn, k).await?;
     }
     append_all(conn, Log::Operators, &records.audit).await
 }

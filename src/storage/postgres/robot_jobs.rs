@@ -2,9 +2,10 @@
 //! (`migrations/postgres/0002_robot_jobs.sql`). Every function runs inside a clinic
 //! transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
-use super::glue::{self, bind};
+use super::glue::{self, with_clinic};
 use crate::storage::robot_jobs::{JobState, RobotJob};
-use crate::storage::rows::{self, JOB_COLUMNS, JOB_UPDATE_COLUMNS};
+use crate::storage::rows::{self, Value, JOB_COLUMNS, JOB_UPDATE_COLUMNS};
+use crate::storage::statements::{all as all_rows, execute, one, Connection};
 use crate::storage::Missing;
 use crate::storage::{Result, StorageError};
 use sqlx::PgConnection;
@@ -13,10 +14,10 @@ use uuid::Uuid;
 /// Insert a job of `clinic`. A patient that is not (or no longer) there is `NotFound`.
 pub async fn insert(conn: &mut PgConnection, clinic: Uuid, j: &RobotJob) -> Result<()> {
     let sql = glue::insert("robot_jobs", &format!("clinic_id, {JOB_COLUMNS}"));
-    let inserted = bind(sqlx::query(&sql).bind(clinic), rows::job_values(j)?)
-        .execute(conn)
-        .await;
-    match inserted {
+    match conn
+        .run(&sql, with_clinic(clinic, rows::job_values(j)?))
+        .await
+    {
         Err(sqlx::Error::Database(d)) if d.is_foreign_key_violation() => {
             Err(StorageError::NotFound(Missing::Patient))
         }
@@ -36,14 +37,15 @@ pub async fn get(
     for_update: bool,
 ) -> Result<Option<RobotJob>> {
     let lock = if for_update { " FOR UPDATE" } else { "" };
-    let row = sqlx::query(&format!(
-        "SELECT {JOB_COLUMNS} FROM robot_jobs WHERE clinic_id = $1 AND id = $2{lock}"
-    ))
-    .bind(clinic)
-    .bind(id)
-    .fetch_optional(conn)
-    .await?;
-    row.as_ref().map(rows::job).transpose()
+    let sql =
+        format!("SELECT {JOB_COLUMNS} FROM robot_jobs WHERE clinic_id = $1 AND id = $2{lock}");
+    one(
+        conn,
+        &sql,
+        vec![Value::Id(clinic), Value::Id(id)],
+        rows::job,
+    )
+    .await
 }
 
 /// The patient a job is for (which never changes), without locking the job.
@@ -82,13 +84,8 @@ pub async fn active_for(
 
 /// Every job of the clinic, in the order they were created (for `dmp-planner migrate`).
 pub async fn all(conn: &mut PgConnection, clinic: Uuid) -> Result<Vec<RobotJob>> {
-    let found = sqlx::query(&format!(
-        "SELECT {JOB_COLUMNS} FROM robot_jobs WHERE clinic_id = $1 ORDER BY ord"
-    ))
-    .bind(clinic)
-    .fetch_all(conn)
-    .await?;
-    found.iter().map(rows::job).collect()
+    let sql = format!("SELECT {JOB_COLUMNS} FROM robot_jobs WHERE clinic_id = $1 ORDER BY ord");
+    all_rows(conn, &sql, vec![Value::Id(clinic)], rows::job).await
 }
 
 /// Write what may change of a job (everything but what the job is).
@@ -105,10 +102,7 @@ pub async fn update(conn: &mut PgConnection, clinic: Uuid, j: &RobotJob) -> Resu
         n + 1,
         n + 2
     );
-    bind(sqlx::query(&sql), rows::job_update_values(j)?)
-        .bind(clinic)
-        .bind(j.id)
-        .execute(conn)
-        .await?;
-    Ok(())
+    let mut values = rows::job_update_values(j)?;
+    values.extend([Value::Id(clinic), Value::Id(j.id)]);
+    execute(conn, &sql, values).await
 }

@@ -2,8 +2,9 @@
 
 use super::audit;
 use super::db::Db;
-use super::glue::{bind, insert};
-use crate::storage::rows::{self, ACTIVITY_COLUMNS};
+use super::glue::insert;
+use crate::storage::rows::{self, Value, ACTIVITY_COLUMNS};
+use crate::storage::statements::{all as all_rows, execute, one};
 use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
 use crate::storage::{resources, Missing};
 
@@ -26,9 +27,7 @@ pub async fn put(
         insert("activities", ACTIVITY_COLUMNS),
         rows::set_excluded("definition, updated_at")
     );
-    bind(sqlx::query(&sql), rows::activity_values(&record))
-        .execute(&mut *tx.tx)
-        .await?;
+    execute(&mut *tx.tx, &sql, rows::activity_values(&record)).await?;
     let action = if created { "create" } else { "update" };
     audit::append(&mut tx.tx, actor, action, &resources::activity(name), None).await?;
     tx.commit().await?;
@@ -36,24 +35,21 @@ pub async fn put(
 }
 
 pub async fn get(catalog: &Db, name: &str) -> Result<ActivityRecord> {
-    let row = sqlx::query(&format!(
-        "SELECT {ACTIVITY_COLUMNS} FROM activities WHERE name = ?"
-    ))
-    .bind(name)
-    .fetch_optional(&catalog.pool)
+    let sql = format!("SELECT {ACTIVITY_COLUMNS} FROM activities WHERE name = ?");
+    one(
+        &catalog.pool,
+        &sql,
+        vec![Value::Text(name.into())],
+        rows::activity,
+    )
     .await?
-    .ok_or(StorageError::NotFound(Missing::Activity))?;
-    rows::activity(&row)
+    .ok_or(StorageError::NotFound(Missing::Activity))
 }
 
 /// Every definition of a catalog, by name (for `dmp-planner migrate`, and listed).
 pub async fn all(pool: &sqlx::SqlitePool) -> Result<Vec<ActivityRecord>> {
-    let found = sqlx::query(&format!(
-        "SELECT {ACTIVITY_COLUMNS} FROM activities ORDER BY name"
-    ))
-    .fetch_all(pool)
-    .await?;
-    found.iter().map(rows::activity).collect()
+    let sql = format!("SELECT {ACTIVITY_COLUMNS} FROM activities ORDER BY name");
+    all_rows(pool, &sql, Vec::new(), rows::activity).await
 }
 
 pub async fn list(catalog: &Db) -> Result<Vec<ActivityRecord>> {

@@ -30,8 +30,8 @@ use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
 use crate::storage::resources;
 use crate::storage::robot_jobs::{JobCheck, JobPatch, RobotJob};
 use crate::storage::robot_links::StoredLink;
-use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
-use crate::storage::statements::insert_admin_key;
+use crate::storage::rows::{self, Value, PATIENT_COLUMNS};
+use crate::storage::statements::{self, insert_admin_key};
 use crate::storage::*;
 use async_trait::async_trait;
 use catalogs::Catalogs;
@@ -100,10 +100,6 @@ const KEY_CACHE_ENTRIES: usize = 4096;
 
 /// Models of tasks kept in memory (of each kind); beyond this the cache starts over.
 const MODEL_CACHE_ENTRIES: usize = 4096;
-
-fn unique_violation(e: &sqlx::Error) -> bool {
-    matches!(e, sqlx::Error::Database(d) if d.is_unique_violation())
-}
 
 impl SqliteStorage {
     /// Open the data directory, creating and migrating what is missing.
@@ -289,10 +285,7 @@ impl Storage for SqliteStorage {
 #[async_trait]
 impl Operators for SqliteStorage {
     async fn admin_key_count(&self) -> Result<u64> {
-        let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM admin_keys WHERE revoked_at IS NULL")
-            .fetch_one(&self.deployment.pool)
-            .await?;
-        Ok(n as u64)
+        statements::admin_key_count(&self.deployment.pool).await
     }
 
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool> {
@@ -309,7 +302,7 @@ impl Operators for SqliteStorage {
 
     async fn find_admin_key(&self, key_id: &str) -> Result<Option<StoredKey>> {
         self.check_open()?;
-        let load = keys::find_admin(&self.deployment.pool, key_id);
+        let load = statements::find_admin_key(&self.deployment.pool, key_id);
         self.keys
             .get_or_load((None, key_id.to_string()), true, unrevoked, load)
             .await
@@ -319,14 +312,7 @@ impl Operators for SqliteStorage {
         self.check_open()?;
         let clinic = Clinic::new(name);
         let mut tx = self.deployment.begin_write().await?;
-        let sql = glue::insert("clinics", CLINIC_COLUMNS);
-        let inserted = glue::bind(sqlx::query(&sql), rows::clinic_values(&clinic))
-            .execute(&mut *tx.tx)
-            .await;
-        match inserted {
-            Err(e) if unique_violation(&e) => return Err(Clinic::name_taken(name)),
-            other => other?,
-        };
+        statements::insert_clinic(&mut *tx.tx, &clinic).await?;
         let resource = resources::clinic(clinic.id);
         audit::append(&mut tx.tx, actor, "create", &resource, Some(name)).await?;
         // Create the catalog before the clinic becomes visible, so a half-made clinic never is.
@@ -341,9 +327,7 @@ impl Operators for SqliteStorage {
 
     async fn list_clinics(&self) -> Result<Vec<Clinic>> {
         self.check_open()?;
-        let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics ORDER BY created_at, name");
-        let found = sqlx::query(&sql).fetch_all(&self.deployment.pool).await?;
-        found.iter().map(rows::clinic).collect()
+        statements::list_clinics(&self.deployment.pool).await
     }
 
     async fn clinic_exists(&self, clinic: Uuid) -> Result<bool> {
@@ -377,15 +361,9 @@ impl Operators for SqliteStorage {
     async fn revoke_key(&self, actor: &Actor, clinic: Uuid, key_id: &str) -> Result<()> {
         let catalog = self.catalog(clinic).await?;
         let mut tx = catalog.begin_write().await?;
-        let done =
-            sqlx::query("UPDATE keys SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL")
-                .bind(now())
-                .bind(key_id)
-                .execute(&mut *tx.tx)
-                .await?;
-        if done.rows_affected() == 0 {
-            return Err(StorageError::NotFound(Missing::Key));
-        }
+        let sql = "UPDATE keys SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL";
+        let values = vec![Value::Text(now().into()), Value::Text(key_id.into())];
+        statements::change_one(&mut *tx.tx, sql, values, Missing::Key).await?;
         audit::append(&mut tx.tx, actor, "revoke", &resources::key(key_id), None).await?;
         tx.commit().await?;
         self.keys.remove(&(Some(clinic), key_id.to_string()));
@@ -423,9 +401,7 @@ impl Patients for SqliteStorage {
         let result = async {
             let mut tx = catalog.begin_write().await?;
             let sql = glue::insert("patients", PATIENT_COLUMNS);
-            glue::bind(sqlx::query(&sql), rows::patient_values(&p))
-                .execute(&mut *tx.tx)
-                .await?;
+            statements::execute(&mut *tx.tx, &sql, rows::patient_values(&p)).await?;
             let resource = resources::patient(p.id);
             audit::append(&mut tx.tx, actor, "create", &resource, None).await?;
             tx.commit().await
@@ -445,19 +421,15 @@ impl Patients for SqliteStorage {
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>> {
         let catalog = self.catalog(clinic).await?;
         let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients ORDER BY created_at, id");
-        let found = sqlx::query(&sql).fetch_all(&catalog.pool).await?;
-        found.iter().map(rows::patient).collect()
+        statements::all(&catalog.pool, &sql, Vec::new(), rows::patient).await
     }
 
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {
         let catalog = self.catalog(clinic).await?;
         let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients WHERE id = ?");
-        let row = sqlx::query(&sql)
-            .bind(patient.to_string())
-            .fetch_optional(&catalog.pool)
+        statements::one(&catalog.pool, &sql, vec![Value::Id(patient)], rows::patient)
             .await?
-            .ok_or(StorageError::NotFound(Missing::Patient))?;
-        rows::patient(&row)
+            .ok_or(StorageError::NotFound(Missing::Patient))
     }
 
     async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64> {

@@ -10,6 +10,7 @@ use super::db::PATIENT;
 use super::{activities, audit, keys, patient, robot_jobs};
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
+use crate::storage::statements;
 use crate::storage::Missing;
 use crate::storage::{Clinic, Result, StorageError};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
@@ -60,7 +61,7 @@ impl DataDir {
 
     pub async fn operators(&self) -> Result<OperatorRecords> {
         Ok(OperatorRecords {
-            admin_keys: keys::all_admin(&self.deployment).await?,
+            admin_keys: statements::all_admin_keys(&self.deployment).await?,
             audit: audit::whole(&self.deployment).await?,
         })
     }
