@@ -491,6 +491,18 @@ pub fn dimension_values(
     ])
 }
 
+/// The rows a primitive heads, in the order [`primitive`] takes them: each table's columns
+/// and the order its rows are read in (the order the model lists them).
+pub const PRIMITIVE_PARTS: [(&str, &str, &str); 3] = [
+    (SUBTASK_COLUMNS, "subtasks", "idx"),
+    (SPACE_COLUMNS, "spaces", "subtask_idx, space DESC"),
+    (
+        DIMENSION_COLUMNS,
+        "dimensions",
+        "subtask_idx, space DESC, idx",
+    ),
+];
+
 fn space(r: &impl StoredRow, i: usize) -> Result<Space> {
     Space::parse(&r.text(i)?).ok_or_else(|| corrupt("space"))
 }

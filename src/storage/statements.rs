@@ -166,3 +166,22 @@ pub async fn list_clinics<C: Connection>(conn: C) -> Result<Vec<Clinic>> {
     let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics ORDER BY created_at, name");
     all(conn, &sql, Vec::new(), rows::clinic).await
 }
+
+/// Each row of `heads` read whole by `whole` (an expression of `row` that awaits), in order,
+/// one after the other (they share one connection), stopping at the first error: a row that
+/// heads rows of other tables, a demonstration its trials or a primitive its subtasks,
+/// spaces and dimensions. A macro rather than a function taking an async closure: the
+/// compiler cannot show such a function's future `Send` for every lifetime the closure
+/// borrows for, and the service's handlers need it to be.
+macro_rules! each_whole {
+    ($heads:expr, |$row:ident| $whole:expr) => {{
+        let heads = $heads;
+        let mut out = Vec::with_capacity(heads.len());
+        for $row in &heads {
+            out.push($whole?);
+        }
+        Ok(out)
+    }};
+}
+
+pub(crate) use each_whole;

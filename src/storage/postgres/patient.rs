@@ -3,10 +3,11 @@
 //! SQLite patient file, each keyed by (clinic, patient) first. Every function runs inside a
 //! clinic transaction ([`super::tx`]) and names the clinic in its own queries as well.
 
-use super::glue::{self, bind};
+use super::glue;
 use crate::storage::blob;
 use crate::storage::records::PrimitiveRecord;
-use crate::storage::rows::{self, StoredRow};
+use crate::storage::rows::{self, StoredRow, Value};
+use crate::storage::statements::{all, each_whole, execute, Connection};
 use crate::storage::Missing;
 use crate::storage::{
     now, Demonstration, DimensionModel, Execution, LearnedModel, Result, StorageError, StoredModel,
@@ -27,6 +28,14 @@ pub struct Scope {
 /// first), then `columns`.
 fn insert_sql(table: &str, columns: &str) -> String {
     glue::insert(table, &format!("clinic_id, patient_id, {columns}"))
+}
+
+/// `values` after the patient's clinic and id, as every query of the patient's rows binds
+/// them first.
+fn scoped(s: Scope, values: Vec<Value<'_>>) -> Vec<Value<'_>> {
+    let mut all = vec![Value::Id(s.clinic), Value::Id(s.patient)];
+    all.extend(values);
+    all
 }
 
 /// Does the patient exist? Read inside the caller's transaction.
@@ -71,16 +80,16 @@ pub async fn insert_demonstration(
     demo: &Demonstration,
 ) -> Result<()> {
     let sql = insert_sql("demonstrations", rows::DEMONSTRATION_INSERT_COLUMNS);
-    let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
-    bind(q, rows::demonstration_values(demo)?)
-        .execute(&mut *conn)
-        .await?;
+    execute(
+        &mut *conn,
+        &sql,
+        scoped(s, rows::demonstration_values(demo)?),
+    )
+    .await?;
     let sql = insert_sql("trials", rows::TRIAL_INSERT_COLUMNS);
     for (idx, t) in demo.trials.iter().enumerate() {
-        let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
-        bind(q, rows::trial_values(demo.id, idx, t)?)
-            .execute(&mut *conn)
-            .await?;
+        let values = scoped(s, rows::trial_values(demo.id, idx, t)?);
+        execute(&mut *conn, &sql, values).await?;
     }
     Ok(())
 }
@@ -139,20 +148,15 @@ pub async fn insert_primitive(
         head.seq,
         model,
     );
-    let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
-    bind(q, values).execute(&mut *conn).await?;
+    execute(&mut *conn, &sql, scoped(s, values)).await?;
     let subtask_sql = insert_sql("subtasks", rows::SUBTASK_INSERT_COLUMNS);
     let space_sql = insert_sql("spaces", rows::SPACE_INSERT_COLUMNS);
     for (s_idx, sub) in model.subtasks.iter().enumerate() {
-        let q = sqlx::query(&subtask_sql).bind(s.clinic).bind(s.patient);
-        bind(q, rows::subtask_values(head.id, s_idx, sub)?)
-            .execute(&mut *conn)
-            .await?;
+        let values = scoped(s, rows::subtask_values(head.id, s_idx, sub)?);
+        execute(&mut *conn, &subtask_sql, values).await?;
         for sp in &sub.spaces {
-            let q = sqlx::query(&space_sql).bind(s.clinic).bind(s.patient);
-            bind(q, rows::space_values(head.id, s_idx, sp)?)
-                .execute(&mut *conn)
-                .await?;
+            let values = scoped(s, rows::space_values(head.id, s_idx, sp)?);
+            execute(&mut *conn, &space_sql, values).await?;
         }
         insert_dimensions(conn, s, head.id, s_idx as i32, &sub.dimensions).await?;
     }
@@ -222,49 +226,38 @@ pub async fn latest_demonstration(
     s: Scope,
     task: &str,
 ) -> Result<Demonstration> {
-    let row = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM demonstrations \
          WHERE clinic_id = $1 AND patient_id = $2 AND task = $3 \
          ORDER BY created_at DESC, ord DESC LIMIT 1",
         rows::DEMONSTRATION_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(task)
-    .fetch_optional(&mut *conn)
-    .await?
-    .ok_or(StorageError::NotFound(Missing::Task))?;
+    );
+    let row = (&mut *conn)
+        .fetch_optional(&sql, scoped(s, vec![Value::Text(task.into())]))
+        .await?
+        .ok_or(StorageError::NotFound(Missing::Task))?;
     demonstration(conn, s, &row).await
 }
 
 /// Every demonstration of the patient with its trials, in the order they were stored.
 pub async fn all_demonstrations(conn: &mut PgConnection, s: Scope) -> Result<Vec<Demonstration>> {
-    let heads = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM demonstrations WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord",
         rows::DEMONSTRATION_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .fetch_all(&mut *conn)
-    .await?;
-    let mut all = Vec::with_capacity(heads.len());
-    for row in &heads {
-        all.push(demonstration(conn, s, row).await?);
-    }
-    Ok(all)
+    );
+    let heads = (&mut *conn).fetch_all(&sql, scoped(s, Vec::new())).await?;
+    each_whole!(heads, |row| demonstration(conn, s, row).await)
 }
 
 async fn demonstration(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result<Demonstration> {
-    let trials = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM trials \
          WHERE clinic_id = $1 AND patient_id = $2 AND demonstration_id = $3 ORDER BY idx",
         rows::TRIAL_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(row.id(0)?)
-    .fetch_all(conn)
-    .await?;
+    );
+    let trials = conn
+        .fetch_all(&sql, scoped(s, vec![Value::Id(row.id(0)?)]))
+        .await?;
     rows::demonstration(row, &trials)
 }
 
@@ -293,16 +286,14 @@ pub async fn primitive_by_id(
     s: Scope,
     id: Uuid,
 ) -> Result<PrimitiveRecord> {
-    let row = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM primitives WHERE clinic_id = $1 AND patient_id = $2 AND id = $3",
         rows::PRIMITIVE_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(id)
-    .fetch_optional(&mut *conn)
-    .await?
-    .ok_or(StorageError::NotFound(Missing::Task))?;
+    );
+    let row = (&mut *conn)
+        .fetch_optional(&sql, scoped(s, vec![Value::Id(id)]))
+        .await?
+        .ok_or(StorageError::NotFound(Missing::Task))?;
     primitive(conn, s, &row).await
 }
 
@@ -313,69 +304,44 @@ pub async fn task_models(
     s: Scope,
     task: &str,
 ) -> Result<Vec<StoredModel>> {
-    let heads = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM primitives p \
          WHERE clinic_id = $1 AND patient_id = $2 AND task = $3 AND seq = \
            (SELECT MAX(q.seq) FROM primitives q WHERE q.clinic_id = p.clinic_id \
               AND q.patient_id = p.patient_id AND q.demonstration_id = p.demonstration_id) \
          ORDER BY seq DESC",
         rows::PRIMITIVE_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(task)
-    .fetch_all(&mut *conn)
-    .await?;
+    );
+    let values = scoped(s, vec![Value::Text(task.into())]);
+    let heads = (&mut *conn).fetch_all(&sql, values).await?;
     if heads.is_empty() {
         return Err(StorageError::NotFound(Missing::Task));
     }
-    let mut out = Vec::with_capacity(heads.len());
-    for row in &heads {
-        out.push(primitive(conn, s, row).await?.stored);
-    }
-    Ok(out)
+    each_whole!(heads, |row| primitive(conn, s, row).await.map(|p| p.stored))
 }
 
 /// Every primitive of the patient, every task, oldest first.
 pub async fn all_primitives(conn: &mut PgConnection, s: Scope) -> Result<Vec<PrimitiveRecord>> {
-    let heads = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM primitives WHERE clinic_id = $1 AND patient_id = $2 ORDER BY seq",
         rows::PRIMITIVE_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .fetch_all(&mut *conn)
-    .await?;
-    let mut all = Vec::with_capacity(heads.len());
-    for row in &heads {
-        all.push(primitive(conn, s, row).await?);
-    }
-    Ok(all)
+    );
+    let heads = (&mut *conn).fetch_all(&sql, scoped(s, Vec::new())).await?;
+    each_whole!(heads, |row| primitive(conn, s, row).await)
 }
 
 /// A primitive from its row and its subtask, space and dimension rows.
 async fn primitive(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result<PrimitiveRecord> {
     let id = row.id(0)?;
     let mut parts = Vec::with_capacity(3);
-    for (columns, table, order) in [
-        (rows::SUBTASK_COLUMNS, "subtasks", "idx"),
-        (rows::SPACE_COLUMNS, "spaces", "subtask_idx, space DESC"),
-        (
-            rows::DIMENSION_COLUMNS,
-            "dimensions",
-            "subtask_idx, space DESC, idx",
-        ),
-    ] {
+    for (columns, table, order) in rows::PRIMITIVE_PARTS {
         let sql = format!(
             "SELECT {columns} FROM {table} \
              WHERE clinic_id = $1 AND patient_id = $2 AND primitive_id = $3 ORDER BY {order}"
         );
         parts.push(
-            sqlx::query(&sql)
-                .bind(s.clinic)
-                .bind(s.patient)
-                .bind(id)
-                .fetch_all(&mut *conn)
+            (&mut *conn)
+                .fetch_all(&sql, scoped(s, vec![Value::Id(id)]))
                 .await?,
         );
     }
@@ -400,9 +366,7 @@ pub async fn list_tasks(conn: &mut PgConnection, s: Scope) -> Result<Vec<TaskLis
 
 pub async fn insert_execution(conn: &mut PgConnection, s: Scope, e: &Execution) -> Result<()> {
     let sql = insert_sql("executions", rows::EXECUTION_COLUMNS);
-    let q = sqlx::query(&sql).bind(s.clinic).bind(s.patient);
-    bind(q, rows::execution_values(e)).execute(conn).await?;
-    Ok(())
+    execute(conn, &sql, scoped(s, rows::execution_values(e))).await
 }
 
 pub async fn list_executions(
@@ -410,30 +374,22 @@ pub async fn list_executions(
     s: Scope,
     task: &str,
 ) -> Result<Vec<Execution>> {
-    let found = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM executions \
          WHERE clinic_id = $1 AND patient_id = $2 AND task = $3 ORDER BY created_at, ord",
         rows::EXECUTION_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .bind(task)
-    .fetch_all(conn)
-    .await?;
-    found.iter().map(rows::execution).collect()
+    );
+    let values = scoped(s, vec![Value::Text(task.into())]);
+    all(conn, &sql, values, rows::execution).await
 }
 
 /// Every execution of the patient, in the order they were reported.
 pub async fn all_executions(conn: &mut PgConnection, s: Scope) -> Result<Vec<Execution>> {
-    let found = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM executions WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord",
         rows::EXECUTION_COLUMNS
-    ))
-    .bind(s.clinic)
-    .bind(s.patient)
-    .fetch_all(conn)
-    .await?;
-    found.iter().map(rows::execution).collect()
+    );
+    all(conn, &sql, scoped(s, Vec::new()), rows::execution).await
 }
 
 /// Bytes the patient's rows take (PostgreSQL's own size of each row, TOAST-compressed

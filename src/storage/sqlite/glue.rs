@@ -3,8 +3,6 @@
 use crate::storage::dialect;
 use sqlx::Sqlite;
 
-pub use crate::storage::dialect::bind;
-
 /// `INSERT INTO table (columns) VALUES (?, ...)`.
 pub fn insert(table: &str, columns: &str) -> String {
     dialect::insert::<Sqlite>(table, columns)

@@ -3,9 +3,10 @@
 //! `all_*` readers and [`insert_primitive`] keep ids, times and order as stored, for copies
 //! between backends ([`crate::storage::records`]).
 
-use super::glue::{bind, insert};
+use super::glue::insert;
 use crate::storage::records::PrimitiveRecord;
-use crate::storage::rows::{self, StoredRow};
+use crate::storage::rows::{self, StoredRow, Value};
+use crate::storage::statements::{all, each_whole, execute, Connection};
 use crate::storage::Missing;
 use crate::storage::{
     now, Demonstration, Execution, LearnedModel, Result, StorageError, StoredModel, TaskListing,
@@ -16,14 +17,10 @@ use uuid::Uuid;
 
 pub async fn insert_demonstration(conn: &mut SqliteConnection, demo: &Demonstration) -> Result<()> {
     let sql = insert("demonstrations", rows::DEMONSTRATION_INSERT_COLUMNS);
-    bind(sqlx::query(&sql), rows::demonstration_values(demo)?)
-        .execute(&mut *conn)
-        .await?;
+    execute(&mut *conn, &sql, rows::demonstration_values(demo)?).await?;
     let sql = insert("trials", rows::TRIAL_INSERT_COLUMNS);
     for (idx, t) in demo.trials.iter().enumerate() {
-        bind(sqlx::query(&sql), rows::trial_values(demo.id, idx, t)?)
-            .execute(&mut *conn)
-            .await?;
+        execute(&mut *conn, &sql, rows::trial_values(demo.id, idx, t)?).await?;
     }
     Ok(())
 }
@@ -56,7 +53,7 @@ pub async fn insert_primitive(
 ) -> Result<()> {
     let sql = insert("primitives", rows::PRIMITIVE_COLUMNS);
     let head = rows::primitive_values(id, task, demonstration, created_at, seq, model);
-    bind(sqlx::query(&sql), head).execute(&mut *conn).await?;
+    execute(&mut *conn, &sql, head).await?;
     let subtask_sql = insert("subtasks", rows::SUBTASK_INSERT_COLUMNS);
     let space_sql = insert("spaces", rows::SPACE_INSERT_COLUMNS);
     let dimension_sql = insert(
@@ -64,23 +61,21 @@ pub async fn insert_primitive(
         &format!("primitive_id, {}", rows::DIMENSION_COLUMNS),
     );
     for (s_idx, s) in model.subtasks.iter().enumerate() {
-        bind(
-            sqlx::query(&subtask_sql),
+        execute(
+            &mut *conn,
+            &subtask_sql,
             rows::subtask_values(id, s_idx, s)?,
         )
-        .execute(&mut *conn)
         .await?;
         for sp in &s.spaces {
-            bind(sqlx::query(&space_sql), rows::space_values(id, s_idx, sp)?)
-                .execute(&mut *conn)
-                .await?;
+            execute(&mut *conn, &space_sql, rows::space_values(id, s_idx, sp)?).await?;
         }
         for d in &s.dimensions {
-            bind(
-                sqlx::query(&dimension_sql),
+            execute(
+                &mut *conn,
+                &dimension_sql,
                 rows::dimension_values(id, s_idx, d)?,
             )
-            .execute(&mut *conn)
             .await?;
         }
     }
@@ -96,117 +91,91 @@ pub async fn demonstration_task(pool: &SqlitePool, demonstration: Uuid) -> Resul
     )
 }
 
+/// The newest row `sql` selects of `task` (its demonstrations or its primitives, newest
+/// first); a task with none is not found.
+async fn newest(pool: &SqlitePool, sql: &str, task: &str) -> Result<SqliteRow> {
+    pool.fetch_optional(sql, vec![Value::Text(task.into())])
+        .await?
+        .ok_or(StorageError::NotFound(Missing::Task))
+}
+
 pub async fn latest_demonstration(pool: &SqlitePool, task: &str) -> Result<Demonstration> {
-    let row = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM demonstrations WHERE task = ? ORDER BY created_at DESC, rowid DESC LIMIT 1",
         rows::DEMONSTRATION_COLUMNS
-    ))
-    .bind(task)
-    .fetch_optional(pool)
-    .await?
-    .ok_or(StorageError::NotFound(Missing::Task))?;
-    demonstration(pool, &row).await
+    );
+    demonstration(pool, &newest(pool, &sql, task).await?).await
 }
 
 /// Every demonstration of the patient with its trials, in the order they were stored.
 pub async fn all_demonstrations(pool: &SqlitePool) -> Result<Vec<Demonstration>> {
-    let heads = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM demonstrations ORDER BY rowid",
         rows::DEMONSTRATION_COLUMNS
-    ))
-    .fetch_all(pool)
-    .await?;
-    let mut all = Vec::with_capacity(heads.len());
-    for row in &heads {
-        all.push(demonstration(pool, row).await?);
-    }
-    Ok(all)
+    );
+    let heads = pool.fetch_all(&sql, Vec::new()).await?;
+    each_whole!(heads, |row| demonstration(pool, row).await)
 }
 
 /// A demonstration from its row and its trials' rows.
 async fn demonstration(pool: &SqlitePool, row: &SqliteRow) -> Result<Demonstration> {
-    let trials = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM trials WHERE demonstration_id = ? ORDER BY idx",
         rows::TRIAL_COLUMNS
-    ))
-    .bind(row.text(0)?)
-    .fetch_all(pool)
-    .await?;
+    );
+    let trials = pool
+        .fetch_all(&sql, vec![Value::Text(row.text(0)?.into())])
+        .await?;
     rows::demonstration(row, &trials)
 }
 
 pub async fn current_model(pool: &SqlitePool, task: &str) -> Result<StoredModel> {
-    let row = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM primitives WHERE task = ? ORDER BY seq DESC LIMIT 1",
         rows::PRIMITIVE_COLUMNS
-    ))
-    .bind(task)
-    .fetch_optional(pool)
-    .await?
-    .ok_or(StorageError::NotFound(Missing::Task))?;
-    Ok(primitive(pool, &row).await?.stored)
+    );
+    Ok(primitive(pool, &newest(pool, &sql, task).await?)
+        .await?
+        .stored)
 }
 
 /// The newest primitive of every demonstration of `task`, newest first.
 pub async fn task_models(pool: &SqlitePool, task: &str) -> Result<Vec<StoredModel>> {
-    let heads = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM primitives p WHERE task = ? AND seq = \
            (SELECT MAX(q.seq) FROM primitives q WHERE q.demonstration_id = p.demonstration_id) \
          ORDER BY seq DESC",
         rows::PRIMITIVE_COLUMNS
-    ))
-    .bind(task)
-    .fetch_all(pool)
-    .await?;
+    );
+    let heads = pool.fetch_all(&sql, vec![Value::Text(task.into())]).await?;
     if heads.is_empty() {
         return Err(StorageError::NotFound(Missing::Task));
     }
-    let mut out = Vec::with_capacity(heads.len());
-    for row in &heads {
-        out.push(primitive(pool, row).await?.stored);
-    }
-    Ok(out)
+    each_whole!(heads, |row| primitive(pool, row).await.map(|p| p.stored))
 }
 
 /// Every primitive of the patient, every task, oldest first.
 pub async fn all_primitives(pool: &SqlitePool) -> Result<Vec<PrimitiveRecord>> {
-    let heads = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM primitives ORDER BY seq",
         rows::PRIMITIVE_COLUMNS
-    ))
-    .fetch_all(pool)
-    .await?;
-    let mut all = Vec::with_capacity(heads.len());
-    for row in &heads {
-        all.push(primitive(pool, row).await?);
-    }
-    Ok(all)
+    );
+    let heads = pool.fetch_all(&sql, Vec::new()).await?;
+    each_whole!(heads, |row| primitive(pool, row).await)
 }
 
 /// A primitive from its row and its subtask, space and dimension rows.
 async fn primitive(pool: &SqlitePool, row: &SqliteRow) -> Result<PrimitiveRecord> {
     let id = row.text(0)?;
-    let of = |columns: &str, table: &str, order: &str| {
-        format!("SELECT {columns} FROM {table} WHERE primitive_id = ? ORDER BY {order}")
-    };
-    let subtasks = sqlx::query(&of(rows::SUBTASK_COLUMNS, "subtasks", "idx"))
-        .bind(&id)
-        .fetch_all(pool)
-        .await?;
-    let spaces = sqlx::query(&of(
-        rows::SPACE_COLUMNS,
-        "spaces",
-        "subtask_idx, space DESC",
-    ))
-    .bind(&id)
-    .fetch_all(pool)
-    .await?;
-    let order = "subtask_idx, space DESC, idx";
-    let dimensions = sqlx::query(&of(rows::DIMENSION_COLUMNS, "dimensions", order))
-        .bind(&id)
-        .fetch_all(pool)
-        .await?;
-    rows::primitive(row, &subtasks, &spaces, &dimensions)
+    let mut parts = Vec::with_capacity(3);
+    for (columns, table, order) in rows::PRIMITIVE_PARTS {
+        let sql = format!("SELECT {columns} FROM {table} WHERE primitive_id = ? ORDER BY {order}");
+        parts.push(
+            pool.fetch_all(&sql, vec![Value::Text((&id).into())])
+                .await?,
+        );
+    }
+    rows::primitive(row, &parts[0], &parts[1], &parts[2])
 }
 
 pub async fn list_tasks(pool: &SqlitePool) -> Result<Vec<TaskListing>> {
@@ -224,30 +193,22 @@ pub async fn list_tasks(pool: &SqlitePool) -> Result<Vec<TaskListing>> {
 
 pub async fn insert_execution(conn: &mut SqliteConnection, e: &Execution) -> Result<()> {
     let sql = insert("executions", rows::EXECUTION_COLUMNS);
-    bind(sqlx::query(&sql), rows::execution_values(e))
-        .execute(conn)
-        .await?;
-    Ok(())
+    execute(conn, &sql, rows::execution_values(e)).await
 }
 
 pub async fn list_executions(pool: &SqlitePool, task: &str) -> Result<Vec<Execution>> {
-    let found = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM executions WHERE task = ? ORDER BY created_at, rowid",
         rows::EXECUTION_COLUMNS
-    ))
-    .bind(task)
-    .fetch_all(pool)
-    .await?;
-    found.iter().map(rows::execution).collect()
+    );
+    all(pool, &sql, vec![Value::Text(task.into())], rows::execution).await
 }
 
 /// Every execution of the patient, in the order they were reported.
 pub async fn all_executions(pool: &SqlitePool) -> Result<Vec<Execution>> {
-    let found = sqlx::query(&format!(
+    let sql = format!(
         "SELECT {} FROM executions ORDER BY rowid",
         rows::EXECUTION_COLUMNS
-    ))
-    .fetch_all(pool)
-    .await?;
-    found.iter().map(rows::execution).collect()
+    );
+    all(pool, &sql, Vec::new(), rows::execution).await
 }
