@@ -14,7 +14,7 @@
 //! A cache holds at most `capacity` entries; a fill beyond that empties it first (the working
 //! set of a deployment is its active patients' tasks, far fewer).
 
-use crate::storage::{Result, StoredKey, StoredModel};
+use crate::storage::{Missing, Result, StorageError, StoredKey, StoredModel};
 use std::collections::HashMap;
 use std::future::Future;
 use std::hash::Hash;
@@ -146,25 +146,36 @@ impl ModelCache {
         }
     }
 
-    /// The current model of a task, cached or `load`ed ([`Cache::get_or_load`]).
-    pub async fn current<F>(
+    /// The current model of a task, cached or `load`ed ([`Cache::get_or_load`]); a task
+    /// without one is the load's `NotFound`.
+    pub async fn current(
         &self,
         key: TaskKey,
         usable: bool,
-        load: F,
-    ) -> Result<Option<Arc<StoredModel>>>
-    where
-        F: Future<Output = Result<Option<Arc<StoredModel>>>>,
-    {
-        self.current.get_or_load(key, usable, |_| true, load).await
+        load: impl Future<Output = Result<StoredModel>>,
+    ) -> Result<Arc<StoredModel>> {
+        let load = async { Ok(Some(Arc::new(load.await?))) };
+        let found = self
+            .current
+            .get_or_load(key, usable, |_| true, load)
+            .await?;
+        found.ok_or(StorageError::NotFound(Missing::Task))
     }
 
     /// The models of every demonstration of a task, cached or `load`ed.
-    pub async fn set<F>(&self, key: TaskKey, usable: bool, load: F) -> Result<Option<ModelSet>>
-    where
-        F: Future<Output = Result<Option<ModelSet>>>,
-    {
-        self.sets.get_or_load(key, usable, |_| true, load).await
+    pub async fn set(
+        &self,
+        key: TaskKey,
+        usable: bool,
+        load: impl Future<Output = Result<Vec<StoredModel>>>,
+    ) -> Result<ModelSet> {
+        let load = async {
+            Ok(Some(Arc::new(
+                load.await?.into_iter().map(Arc::new).collect(),
+            )))
+        };
+        let found = self.sets.get_or_load(key, usable, |_| true, load).await?;
+        found.ok_or(StorageError::NotFound(Missing::Task))
     }
 
     /// A model of the task was stored: drop what is cached of it, and keep `stored` as its

@@ -665,6 +665,20 @@ pub mod prelude {
     };
 }
 
+/// An export snapshot written at `path`, handed out once `audited` has written the export's
+/// audit row: without its row the file is removed and the export fails, so no patient's data
+/// leaves unaudited.
+pub(crate) async fn audited_export(
+    path: PathBuf,
+    audited: impl std::future::Future<Output = Result<()>>,
+) -> Result<PathBuf> {
+    if let Err(e) = audited.await {
+        let _ = tokio::fs::remove_file(&path).await;
+        return Err(e);
+    }
+    Ok(path)
+}
+
 /// RFC 3339 timestamp of now, UTC.
 pub fn now() -> String {
     time::OffsetDateTime::now_utc()

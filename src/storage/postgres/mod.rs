@@ -501,11 +501,7 @@ impl Patients for PostgresStorage {
         };
         let path = self.export_dir.join(format!("{}.db", Uuid::new_v4()));
         write_patient_file(&path, &records).await?;
-        if let Err(e) = self.audit_export(actor, s).await {
-            let _ = tokio::fs::remove_file(&path).await;
-            return Err(e);
-        }
-        Ok(path)
+        audited_export(path, self.audit_export(actor, s)).await
     }
 }
 
@@ -569,15 +565,13 @@ impl Demonstrations for PostgresStorage {
             let s = scope(clinic, patient);
             let mut tx = self.begin(clinic, Mode::Read).await?;
             let id = patient::current_primitive_id(&mut tx, s, task).await?;
-            let m = patient::primitive_by_id(&mut tx, s, id).await?.stored;
-            Ok(Some(Arc::new(m)))
+            Ok(patient::primitive_by_id(&mut tx, s, id).await?.stored)
         };
         let key = (clinic, patient, task.to_string());
         self.caches
             .models
             .current(key, self.changes.fresh(), load)
-            .await?
-            .ok_or(StorageError::NotFound(Missing::Task))
+            .await
     }
 
     async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
@@ -587,15 +581,13 @@ impl Demonstrations for PostgresStorage {
             if !patient::exists(&mut tx, s).await? {
                 return Err(StorageError::NotFound(Missing::Patient));
             }
-            let models = patient::task_models(&mut tx, s, task).await?;
-            Ok(Some(Arc::new(models.into_iter().map(Arc::new).collect())))
+            patient::task_models(&mut tx, s, task).await
         };
         let key = (clinic, patient, task.to_string());
         self.caches
             .models
             .set(key, self.changes.fresh(), load)
-            .await?
-            .ok_or(StorageError::NotFound(Missing::Task))
+            .await
     }
 }
 

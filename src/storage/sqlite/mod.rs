@@ -485,11 +485,7 @@ impl Patients for SqliteStorage {
             .bind(tmp_str)
             .execute(&h.db.pool)
             .await?;
-        if let Err(e) = self.audit_export(actor, clinic, patient).await {
-            let _ = tokio::fs::remove_file(&tmp).await;
-            return Err(e);
-        }
-        Ok(tmp)
+        audited_export(tmp, self.audit_export(actor, clinic, patient)).await
     }
 }
 
@@ -549,26 +545,16 @@ impl Demonstrations for SqliteStorage {
         task: &str,
     ) -> Result<Arc<StoredModel>> {
         let h = self.live_patient(clinic, patient).await?;
-        let load = async {
-            let m = patient::current_model(&h.db.pool, task).await?;
-            Ok(Some(Arc::new(m)))
-        };
-        self.models
-            .current((clinic, patient, task.to_string()), true, load)
-            .await?
-            .ok_or(StorageError::NotFound(Missing::Task))
+        let load = patient::current_model(&h.db.pool, task);
+        let key = (clinic, patient, task.to_string());
+        self.models.current(key, true, load).await
     }
 
     async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
         let h = self.live_patient(clinic, patient).await?;
-        let load = async {
-            let models = patient::task_models(&h.db.pool, task).await?;
-            Ok(Some(Arc::new(models.into_iter().map(Arc::new).collect())))
-        };
-        self.models
-            .set((clinic, patient, task.to_string()), true, load)
-            .await?
-            .ok_or(StorageError::NotFound(Missing::Task))
+        let load = patient::task_models(&h.db.pool, task);
+        let key = (clinic, patient, task.to_string());
+        self.models.set(key, true, load).await
     }
 }
 
@@ -748,15 +734,21 @@ mod tests {
         }
     }
 
+    fn config(dir: &Path, max_open_patients: usize) -> SqliteConfig {
+        SqliteConfig {
+            data_dir: dir.into(),
+            max_open_patients,
+        }
+    }
+
+    async fn open(config: SqliteConfig) -> SqliteStorage {
+        SqliteStorage::open(config).await.unwrap()
+    }
+
     #[tokio::test]
     async fn audit_logs_refuse_update_and_delete() {
         let dir = tempfile::tempdir().unwrap();
-        let s = SqliteStorage::open(SqliteConfig {
-            data_dir: dir.path().into(),
-            max_open_patients: 4,
-        })
-        .await
-        .unwrap();
+        let s = open(config(dir.path(), 4)).await;
         let clinic = s.create_clinic(&actor(), "C").await.unwrap();
         s.create_patient(&actor(), clinic.id, "p").await.unwrap();
         let catalog = s.catalog(clinic.id).await.unwrap();
@@ -779,11 +771,8 @@ mod tests {
     #[tokio::test]
     async fn reopening_keeps_clinics_and_patients() {
         let dir = tempfile::tempdir().unwrap();
-        let config = SqliteConfig {
-            data_dir: dir.path().into(),
-            max_open_patients: 1,
-        };
-        let s = SqliteStorage::open(config.clone()).await.unwrap();
+        let config = config(dir.path(), 1);
+        let s = open(config.clone()).await;
         let clinic = s.create_clinic(&actor(), "C").await.unwrap();
         let a = s.create_patient(&actor(), clinic.id, "a").await.unwrap();
         let b = s.create_patient(&actor(), clinic.id, "b").await.unwrap();
@@ -791,7 +780,7 @@ mod tests {
         s.list_tasks(clinic.id, a.id).await.unwrap();
         s.list_tasks(clinic.id, b.id).await.unwrap();
         s.close().await;
-        let s = SqliteStorage::open(config).await.unwrap();
+        let s = open(config).await;
         assert!(s.clinic_exists(clinic.id).await.unwrap());
         assert_eq!(s.list_patients(clinic.id).await.unwrap().len(), 2);
         assert!(s.list_tasks(clinic.id, a.id).await.unwrap().is_empty());
@@ -801,12 +790,7 @@ mod tests {
     #[tokio::test]
     async fn erasure_drops_the_patients_cached_models() {
         let dir = tempfile::tempdir().unwrap();
-        let s = SqliteStorage::open(SqliteConfig {
-            data_dir: dir.path().into(),
-            max_open_patients: 4,
-        })
-        .await
-        .unwrap();
+        let s = open(config(dir.path(), 4)).await;
         let clinic = s.create_clinic(&actor(), "C").await.unwrap();
         let p = s.create_patient(&actor(), clinic.id, "p").await.unwrap();
         let demo = Demonstration {
