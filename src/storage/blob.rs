@@ -1,36 +1,38 @@
 //! Little-endian encodings of numeric arrays as BLOBs. DMP weights are f32 (4 bytes per
 //! parameter, the paper's eq. 14); raw trials are f64 so relearning sees the data as recorded.
 
+/// Each value's `N` little-endian bytes, in order.
+fn to_le<T, const N: usize>(values: impl IntoIterator<Item = T>, le: fn(T) -> [u8; N]) -> Vec<u8> {
+    values.into_iter().flat_map(le).collect()
+}
+
+/// The values of `N` little-endian bytes each; `None` unless `bytes` holds whole values.
+fn from_le<T, const N: usize>(bytes: &[u8], value: fn([u8; N]) -> T) -> Option<Vec<T>> {
+    if bytes.len() % N != 0 {
+        return None;
+    }
+    Some(
+        bytes
+            .chunks_exact(N)
+            .map(|c| value(c.try_into().expect("chunk of N")))
+            .collect(),
+    )
+}
+
 pub fn f32_to_le(values: &[f32]) -> Vec<u8> {
-    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+    to_le(values.iter().copied(), f32::to_le_bytes)
 }
 
 pub fn f32_from_le(bytes: &[u8]) -> Option<Vec<f32>> {
-    if bytes.len() % 4 != 0 {
-        return None;
-    }
-    Some(
-        bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect(),
-    )
+    from_le(bytes, f32::from_le_bytes)
 }
 
 pub fn f64_to_le<'a>(values: impl IntoIterator<Item = &'a f64>) -> Vec<u8> {
-    values.into_iter().flat_map(|v| v.to_le_bytes()).collect()
+    to_le(values.into_iter().copied(), f64::to_le_bytes)
 }
 
 pub fn f64_from_le(bytes: &[u8]) -> Option<Vec<f64>> {
-    if bytes.len() % 8 != 0 {
-        return None;
-    }
-    Some(
-        bytes
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("chunk of 8")))
-            .collect(),
-    )
+    from_le(bytes, f64::from_le_bytes)
 }
 
 /// Rows of 7 values, row-major.

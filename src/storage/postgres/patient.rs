@@ -30,6 +30,14 @@ fn insert_sql(table: &str, columns: &str) -> String {
     glue::insert(table, &format!("clinic_id, patient_id, {columns}"))
 }
 
+/// Every row of the patient in `table` (its `columns`), in `order`: the whole patient's,
+/// for copies and the export. Bound with [`scoped`].
+fn every(columns: &str, table: &str, order: &str) -> String {
+    format!(
+        "SELECT {columns} FROM {table} WHERE clinic_id = $1 AND patient_id = $2 ORDER BY {order}"
+    )
+}
+
 /// `values` after the patient's clinic and id, as every query of the patient's rows binds
 /// them first.
 fn scoped(s: Scope, values: Vec<Value<'_>>) -> Vec<Value<'_>> {
@@ -241,10 +249,7 @@ pub async fn latest_demonstration(
 
 /// Every demonstration of the patient with its trials, in the order they were stored.
 pub async fn all_demonstrations(conn: &mut PgConnection, s: Scope) -> Result<Vec<Demonstration>> {
-    let sql = format!(
-        "SELECT {} FROM demonstrations WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord",
-        rows::DEMONSTRATION_COLUMNS
-    );
+    let sql = every(rows::DEMONSTRATION_COLUMNS, "demonstrations", "ord");
     let heads = (&mut *conn).fetch_all(&sql, scoped(s, Vec::new())).await?;
     each_whole!(heads, |row| demonstration(conn, s, row).await)
 }
@@ -322,10 +327,7 @@ pub async fn task_models(
 
 /// Every primitive of the patient, every task, oldest first.
 pub async fn all_primitives(conn: &mut PgConnection, s: Scope) -> Result<Vec<PrimitiveRecord>> {
-    let sql = format!(
-        "SELECT {} FROM primitives WHERE clinic_id = $1 AND patient_id = $2 ORDER BY seq",
-        rows::PRIMITIVE_COLUMNS
-    );
+    let sql = every(rows::PRIMITIVE_COLUMNS, "primitives", "seq");
     let heads = (&mut *conn).fetch_all(&sql, scoped(s, Vec::new())).await?;
     each_whole!(heads, |row| primitive(conn, s, row).await)
 }
@@ -385,10 +387,7 @@ pub async fn list_executions(
 
 /// Every execution of the patient, in the order they were reported.
 pub async fn all_executions(conn: &mut PgConnection, s: Scope) -> Result<Vec<Execution>> {
-    let sql = format!(
-        "SELECT {} FROM executions WHERE clinic_id = $1 AND patient_id = $2 ORDER BY ord",
-        rows::EXECUTION_COLUMNS
-    );
+    let sql = every(rows::EXECUTION_COLUMNS, "executions", "ord");
     all(conn, &sql, scoped(s, Vec::new()), rows::execution).await
 }
 

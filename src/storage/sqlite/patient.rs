@@ -91,6 +91,11 @@ pub async fn demonstration_task(pool: &SqlitePool, demonstration: Uuid) -> Resul
     )
 }
 
+/// Every row of `table` (its `columns`) in `order`: the whole file's, for copies.
+fn every(columns: &str, table: &str, order: &str) -> String {
+    format!("SELECT {columns} FROM {table} ORDER BY {order}")
+}
+
 /// The newest row `sql` selects of `task` (its demonstrations or its primitives, newest
 /// first); a task with none is not found.
 async fn newest(pool: &SqlitePool, sql: &str, task: &str) -> Result<SqliteRow> {
@@ -109,10 +114,7 @@ pub async fn latest_demonstration(pool: &SqlitePool, task: &str) -> Result<Demon
 
 /// Every demonstration of the patient with its trials, in the order they were stored.
 pub async fn all_demonstrations(pool: &SqlitePool) -> Result<Vec<Demonstration>> {
-    let sql = format!(
-        "SELECT {} FROM demonstrations ORDER BY rowid",
-        rows::DEMONSTRATION_COLUMNS
-    );
+    let sql = every(rows::DEMONSTRATION_COLUMNS, "demonstrations", "rowid");
     let heads = pool.fetch_all(&sql, Vec::new()).await?;
     each_whole!(heads, |row| demonstration(pool, row).await)
 }
@@ -156,10 +158,7 @@ pub async fn task_models(pool: &SqlitePool, task: &str) -> Result<Vec<StoredMode
 
 /// Every primitive of the patient, every task, oldest first.
 pub async fn all_primitives(pool: &SqlitePool) -> Result<Vec<PrimitiveRecord>> {
-    let sql = format!(
-        "SELECT {} FROM primitives ORDER BY seq",
-        rows::PRIMITIVE_COLUMNS
-    );
+    let sql = every(rows::PRIMITIVE_COLUMNS, "primitives", "seq");
     let heads = pool.fetch_all(&sql, Vec::new()).await?;
     each_whole!(heads, |row| primitive(pool, row).await)
 }
@@ -206,9 +205,6 @@ pub async fn list_executions(pool: &SqlitePool, task: &str) -> Result<Vec<Execut
 
 /// Every execution of the patient, in the order they were reported.
 pub async fn all_executions(pool: &SqlitePool) -> Result<Vec<Execution>> {
-    let sql = format!(
-        "SELECT {} FROM executions ORDER BY rowid",
-        rows::EXECUTION_COLUMNS
-    );
+    let sql = every(rows::EXECUTION_COLUMNS, "executions", "rowid");
     all(pool, &sql, Vec::new(), rows::execution).await
 }
