@@ -21,6 +21,33 @@
 use super::AuditEntry;
 use sha2::{Digest, Sha256};
 
+/// Rows of a log read at once by [`whole`].
+const PAGE: u32 = 10_000;
+
+/// A log as a backend reads it, a page at a time.
+pub trait LogPages {
+    /// At most `limit` rows numbered after `after`, in order.
+    fn page(
+        &mut self,
+        after: i64,
+        limit: u32,
+    ) -> impl std::future::Future<Output = super::Result<Vec<AuditEntry>>> + Send;
+}
+
+/// Every row of a log, oldest first, read in pages.
+pub async fn whole(mut log: impl LogPages) -> super::Result<Vec<AuditEntry>> {
+    let mut all: Vec<AuditEntry> = Vec::new();
+    loop {
+        let after = all.last().map_or(0, |e| e.seq);
+        let rows = log.page(after, PAGE).await?;
+        let done = rows.len() < PAGE as usize;
+        all.extend(rows);
+        if done {
+            return Ok(all);
+        }
+    }
+}
+
 /// What the first row of a log is chained to.
 pub const GENESIS: [u8; 32] = [0; 32];
 

@@ -7,7 +7,8 @@
 use super::tx::{self, Mode};
 use crate::storage::audit_chain;
 use crate::storage::read_audit::{write_each, ReadRun, ReadSink};
-use crate::storage::rows::{self, AUDIT_COLUMNS};
+use crate::storage::rows::{self, Value, AUDIT_COLUMNS};
+use crate::storage::statements::all;
 use crate::storage::{now, Actor, AuditEntry, Result};
 use async_trait::async_trait;
 use sqlx::{PgConnection, PgPool};
@@ -84,43 +85,31 @@ pub async fn list(
     after: i64,
     limit: u32,
 ) -> Result<Vec<AuditEntry>> {
-    let found = match log {
-        Log::Operators => {
-            sqlx::query(&format!(
-                "SELECT {AUDIT_COLUMNS} FROM operator_audit WHERE seq > $1 ORDER BY seq LIMIT $2"
-            ))
-            .bind(after)
-            .bind(i64::from(limit))
-            .fetch_all(conn)
-            .await?
-        }
+    let mut values = vec![Value::Int(after), Value::Int(i64::from(limit))];
+    let sql = match log {
+        Log::Operators => format!(
+            "SELECT {AUDIT_COLUMNS} FROM operator_audit WHERE seq > $1 ORDER BY seq LIMIT $2"
+        ),
         Log::Clinic(clinic) => {
-            sqlx::query(&format!(
-            "SELECT {AUDIT_COLUMNS} FROM audit WHERE clinic_id = $3 AND seq > $1 ORDER BY seq LIMIT $2"
-        ))
-            .bind(after)
-            .bind(i64::from(limit))
-            .bind(clinic)
-            .fetch_all(conn)
-            .await?
+            values.push(Value::Id(clinic));
+            format!(
+                "SELECT {AUDIT_COLUMNS} FROM audit WHERE clinic_id = $3 AND seq > $1 ORDER BY seq LIMIT $2"
+            )
         }
     };
-    found.iter().map(rows::audit_entry).collect()
+    all(conn, &sql, values, rows::audit_entry).await
+}
+
+/// A log, read by [`list`] on a connection.
+impl audit_chain::LogPages for (&mut PgConnection, Log) {
+    async fn page(&mut self, after: i64, limit: u32) -> Result<Vec<AuditEntry>> {
+        list(self.0, self.1, after, limit).await
+    }
 }
 
 /// Every row of a log, oldest first, read in pages.
 pub async fn whole(conn: &mut PgConnection, log: Log) -> Result<Vec<AuditEntry>> {
-    const PAGE: u32 = 10_000;
-    let mut all: Vec<AuditEntry> = Vec::new();
-    loop {
-        let after = all.last().map_or(0, |e| e.seq);
-        let page = list(conn, log, after, PAGE).await?;
-        let done = page.len() < PAGE as usize;
-        all.extend(page);
-        if done {
-            return Ok(all);
-        }
-    }
+    audit_chain::whole((conn, log)).await
 }
 
 /// Verify a log's chain ([`audit_chain::verify`]; seq numbers are shared by every clinic's

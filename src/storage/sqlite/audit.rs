@@ -7,7 +7,8 @@
 
 use crate::storage::audit_chain::{self, Fields};
 use crate::storage::read_audit::ReadRun;
-use crate::storage::rows::{self, AUDIT_COLUMNS};
+use crate::storage::rows::{self, Value, AUDIT_COLUMNS};
+use crate::storage::statements::all;
 use crate::storage::Missing;
 use crate::storage::{now, Actor, AuditEntry, Result, StorageError};
 use sqlx::{SqliteConnection, SqlitePool};
@@ -154,29 +155,21 @@ pub async fn append_reads(conn: &mut SqliteConnection, runs: &[ReadRun]) -> Resu
 }
 
 pub async fn list(pool: &SqlitePool, after: i64, limit: u32) -> Result<Vec<AuditEntry>> {
-    let found = sqlx::query(&format!(
-        "SELECT {AUDIT_COLUMNS} FROM audit WHERE seq > ? ORDER BY seq LIMIT ?"
-    ))
-    .bind(after)
-    .bind(limit as i64)
-    .fetch_all(pool)
-    .await?;
-    found.iter().map(rows::audit_entry).collect()
+    let sql = format!("SELECT {AUDIT_COLUMNS} FROM audit WHERE seq > ? ORDER BY seq LIMIT ?");
+    let values = vec![Value::Int(after), Value::Int(i64::from(limit))];
+    all(pool, &sql, values, rows::audit_entry).await
+}
+
+/// A database's log, read by [`list`].
+impl audit_chain::LogPages for &SqlitePool {
+    async fn page(&mut self, after: i64, limit: u32) -> Result<Vec<AuditEntry>> {
+        list(self, after, limit).await
+    }
 }
 
 /// Every row of a log, oldest first, read in pages.
 pub async fn whole(pool: &SqlitePool) -> Result<Vec<AuditEntry>> {
-    const PAGE: u32 = 10_000;
-    let mut all: Vec<AuditEntry> = Vec::new();
-    loop {
-        let after = all.last().map_or(0, |e| e.seq);
-        let page = list(pool, after, PAGE).await?;
-        let done = page.len() < PAGE as usize;
-        all.extend(page);
-        if done {
-            return Ok(all);
-        }
-    }
+    audit_chain::whole(pool).await
 }
 
 /// Verify a log's chain ([`audit_chain::verify`]): SQLite numbers a log's rows without gaps.
