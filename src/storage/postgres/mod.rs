@@ -449,10 +449,7 @@ impl Patients for PostgresStorage {
 
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
-        let sql = format!(
-            "SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 ORDER BY created_at, id"
-        );
-        statements::all(&mut *tx, &sql, vec![Value::Id(clinic)], rows::patient).await
+        records::patients(&mut tx, clinic).await
     }
 
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {

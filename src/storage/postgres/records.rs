@@ -10,10 +10,10 @@ use super::keys;
 use super::patient::{self, PrimitiveHead, Scope};
 use super::robot_jobs;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
-use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
+use crate::storage::rows::{self, Value, CLINIC_COLUMNS, PATIENT_COLUMNS};
 use crate::storage::statements::{self, insert_admin_key};
 use crate::storage::Missing;
-use crate::storage::{Actor, AuditEntry, Result, Role, StorageError};
+use crate::storage::{Actor, AuditEntry, Patient, Result, Role, StorageError};
 use sqlx::PgConnection;
 use uuid::Uuid;
 
@@ -54,6 +54,14 @@ pub async fn write_operators(conn: &mut PgConnection, records: &OperatorRecords)
     append_all(conn, Log::Operators, &records.audit).await
 }
 
+/// Every patient of the clinic, oldest first, as clinicians list them and copies keep them.
+pub async fn patients(conn: &mut PgConnection, clinic: Uuid) -> Result<Vec<Patient>> {
+    let sql = format!(
+        "SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 ORDER BY created_at, id"
+    );
+    statements::all(conn, &sql, vec![Value::Id(clinic)], rows::patient).await
+}
+
 /// A clinic with its keys, patients and audit log (in a transaction of that clinic).
 pub async fn read_clinic(conn: &mut PgConnection, clinic: Uuid) -> Result<ClinicRecords> {
     let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics WHERE id = $1");
@@ -62,13 +70,9 @@ pub async fn read_clinic(conn: &mut PgConnection, clinic: Uuid) -> Result<Clinic
         .fetch_optional(&mut *conn)
         .await?
         .ok_or(StorageError::NotFound(Missing::Clinic))?;
-    let sql = format!(
-        "SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 ORDER BY created_at, id"
-    );
-    let found = sqlx::query(&sql).bind(clinic).fetch_all(&mut *conn).await?;
     Ok(ClinicRecords {
         clinic: rows::clinic(&row)?,
-        patients: found.iter().map(rows::patient).collect::<Result<_>>()?,
+        patients: patients(conn, clinic).await?,
         keys: keys::all_clinic(conn, clinic).await?,
         audit: audit::whole(conn, Log::Clinic(clinic)).await?,
         robot_jobs: robot_jobs::all(conn, clinic).await?,

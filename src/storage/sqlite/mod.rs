@@ -420,8 +420,7 @@ impl Patients for SqliteStorage {
 
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>> {
         let catalog = self.catalog(clinic).await?;
-        let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients ORDER BY created_at, id");
-        statements::all(&catalog.pool, &sql, Vec::new(), rows::patient).await
+        records::patients(&catalog.pool).await
     }
 
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {

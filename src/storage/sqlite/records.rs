@@ -12,10 +12,16 @@ use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
 use crate::storage::statements;
 use crate::storage::Missing;
-use crate::storage::{Clinic, Result, StorageError};
+use crate::storage::{Clinic, Patient, Result, StorageError};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions};
 use std::path::{Path, PathBuf};
 use uuid::Uuid;
+
+/// Every patient of a catalog, oldest first, as clinicians list them and copies keep them.
+pub(super) async fn patients(catalog: &SqlitePool) -> Result<Vec<Patient>> {
+    let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients ORDER BY created_at, id");
+    statements::all(catalog, &sql, Vec::new(), rows::patient).await
+}
 
 pub(crate) async fn open_read_only(path: &Path) -> Result<SqlitePool> {
     if !path.exists() {
@@ -84,9 +90,7 @@ impl DataDir {
         let pool = open_read_only(&path).await?;
         let result = async {
             records.keys = keys::all_clinic(&pool).await?;
-            let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients ORDER BY created_at, id");
-            let found = sqlx::query(&sql).fetch_all(&pool).await?;
-            records.patients = found.iter().map(rows::patient).collect::<Result<_>>()?;
+            records.patients = patients(&pool).await?;
             records.audit = audit::whole(&pool).await?;
             records.robot_jobs = robot_jobs::all(&pool).await?;
             records.activities = activities::all(&pool).await?;
