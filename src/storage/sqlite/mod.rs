@@ -30,8 +30,8 @@ use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
 use crate::storage::resources;
 use crate::storage::robot_jobs::{JobCheck, JobPatch, RobotJob};
 use crate::storage::robot_links::StoredLink;
-use crate::storage::rows::{self, CLINIC_COLUMNS, PATIENT_COLUMNS};
-use crate::storage::statements::insert_admin_key;
+use crate::storage::rows::{self, Value, PATIENT_COLUMNS};
+use crate::storage::statements::{self, insert_admin_key};
 use crate::storage::*;
 use async_trait::async_trait;
 use catalogs::Catalogs;
@@ -100,10 +100,6 @@ const KEY_CACHE_ENTRIES: usize = 4096;
 
 /// Models of tasks kept in memory (of each kind); beyond this the cache starts over.
 const MODEL_CACHE_ENTRIES: usize = 4096;
-
-fn unique_violation(e: &sqlx::Error) -> bool {
-    matches!(e, sqlx::Error::Database(d) if d.is_unique_violation())
-}
 
 impl SqliteStorage {
     /// Open the data directory, creating and migrating what is missing.
@@ -289,10 +285,7 @@ impl Storage for SqliteStorage {
 #[async_trait]
 impl Operators for SqliteStorage {
     async fn admin_key_count(&self) -> Result<u64> {
-        let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM admin_keys WHERE revoked_at IS NULL")
-            .fetch_one(&self.deployment.pool)
-            .await?;
-        Ok(n as u64)
+        statements::admin_key_count(&self.deployment.pool).await
     }
 
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool> {
@@ -309,7 +302,7 @@ impl Operators for SqliteStorage {
 
     async fn find_admin_key(&self, key_id: &str) -> Result<Option<StoredKey>> {
         self.check_open()?;
-        let load = keys::find_admin(&self.deployment.pool, key_id);
+        let load = statements::find_admin_key(&self.deployment.pool, key_id);
         self.keys
             .get_or_load((None, key_id.to_string()), true, unrevoked, load)
             .await
@@ -319,14 +312,7 @@ impl Operators for SqliteStorage {
         self.check_open()?;
         let clinic = Clinic::new(name);
         let mut tx = self.deployment.begin_write().await?;
-        let sql = glue::insert("clinics", CLINIC_COLUMNS);
-        let inserted = glue::bind(sqlx::query(&sql), rows::clinic_values(&clinic))
-            .execute(&mut *tx.tx)
-            .await;
-        match inserted {
-            Err(e) if unique_violation(&e) => return Err(Clinic::name_taken(name)),
-            other => other?,
-        };
+        statements::insert_clinic(&mut *tx.tx, &clinic).await?;
         let resource = resources::clinic(clinic.id);
         audit::append(&mut tx.tx, actor, "create", &resource, Some(name)).await?;
         // Create the catalog before the clinic becomes visible, so a half-made clinic never is.
@@ -341,9 +327,7 @@ impl Operators for SqliteStorage {
 
     async fn list_clinics(&self) -> Result<Vec<Clinic>> {
         self.check_open()?;
-        let sql = format!("SELECT {CLINIC_COLUMNS} FROM clinics ORDER BY created_at, name");
-        let found = sqlx::query(&sql).fetch_all(&self.deployment.pool).await?;
-        found.iter().map(rows::clinic).collect()
+        statements::list_clinics(&self.deployment.pool).await
     }
 
     async fn clinic_exists(&self, clinic: Uuid) -> Result<bool> {
@@ -377,15 +361,9 @@ impl Operators for SqliteStorage {
     async fn revoke_key(&self, actor: &Actor, clinic: Uuid, key_id: &str) -> Result<()> {
         let catalog = self.catalog(clinic).await?;
         let mut tx = catalog.begin_write().await?;
-        let done =
-            sqlx::query("UPDATE keys SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL")
-                .bind(now())
-                .bind(key_id)
-                .execute(&mut *tx.tx)
-                .await?;
-        if done.rows_affected() == 0 {
-            return Err(StorageError::NotFound(Missing::Key));
-        }
+        let sql = "UPDATE keys SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL";
+        let values = vec![Value::Text(now().into()), Value::Text(key_id.into())];
+        statements::change_one(&mut *tx.tx, sql, values, Missing::Key).await?;
         audit::append(&mut tx.tx, actor, "revoke", &resources::key(key_id), None).await?;
         tx.commit().await?;
         self.keys.remove(&(Some(clinic), key_id.to_string()));
@@ -423,9 +401,7 @@ impl Patients for SqliteStorage {
         let result = async {
             let mut tx = catalog.begin_write().await?;
             let sql = glue::insert("patients", PATIENT_COLUMNS);
-            glue::bind(sqlx::query(&sql), rows::patient_values(&p))
-                .execute(&mut *tx.tx)
-                .await?;
+            statements::execute(&mut *tx.tx, &sql, rows::patient_values(&p)).await?;
             let resource = resources::patient(p.id);
             audit::append(&mut tx.tx, actor, "create", &resource, None).await?;
             tx.commit().await
@@ -444,20 +420,15 @@ impl Patients for SqliteStorage {
 
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>> {
         let catalog = self.catalog(clinic).await?;
-        let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients ORDER BY created_at, id");
-        let found = sqlx::query(&sql).fetch_all(&catalog.pool).await?;
-        found.iter().map(rows::patient).collect()
+        records::patients(&catalog.pool).await
     }
 
     async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {
         let catalog = self.catalog(clinic).await?;
         let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients WHERE id = ?");
-        let row = sqlx::query(&sql)
-            .bind(patient.to_string())
-            .fetch_optional(&catalog.pool)
+        statements::one(&catalog.pool, &sql, vec![Value::Id(patient)], rows::patient)
             .await?
-            .ok_or(StorageError::NotFound(Missing::Patient))?;
-        rows::patient(&row)
+            .ok_or(StorageError::NotFound(Missing::Patient))
     }
 
     async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64> {
@@ -513,11 +484,7 @@ impl Patients for SqliteStorage {
             .bind(tmp_str)
             .execute(&h.db.pool)
             .await?;
-        if let Err(e) = self.audit_export(actor, clinic, patient).await {
-            let _ = tokio::fs::remove_file(&tmp).await;
-            return Err(e);
-        }
-        Ok(tmp)
+        audited_export(tmp, self.audit_export(actor, clinic, patient)).await
     }
 }
 
@@ -577,26 +544,16 @@ impl Demonstrations for SqliteStorage {
         task: &str,
     ) -> Result<Arc<StoredModel>> {
         let h = self.live_patient(clinic, patient).await?;
-        let load = async {
-            let m = patient::current_model(&h.db.pool, task).await?;
-            Ok(Some(Arc::new(m)))
-        };
-        self.models
-            .current((clinic, patient, task.to_string()), true, load)
-            .await?
-            .ok_or(StorageError::NotFound(Missing::Task))
+        let load = patient::current_model(&h.db.pool, task);
+        let key = (clinic, patient, task.to_string());
+        self.models.current(key, true, load).await
     }
 
     async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
         let h = self.live_patient(clinic, patient).await?;
-        let load = async {
-            let models = patient::task_models(&h.db.pool, task).await?;
-            Ok(Some(Arc::new(models.into_iter().map(Arc::new).collect())))
-        };
-        self.models
-            .set((clinic, patient, task.to_string()), true, load)
-            .await?
-            .ok_or(StorageError::NotFound(Missing::Task))
+        let load = patient::task_models(&h.db.pool, task);
+        let key = (clinic, patient, task.to_string());
+        self.models.set(key, true, load).await
     }
 }
 
@@ -776,15 +733,21 @@ mod tests {
         }
     }
 
+    fn config(dir: &Path, max_open_patients: usize) -> SqliteConfig {
+        SqliteConfig {
+            data_dir: dir.into(),
+            max_open_patients,
+        }
+    }
+
+    async fn open(config: SqliteConfig) -> SqliteStorage {
+        SqliteStorage::open(config).await.unwrap()
+    }
+
     #[tokio::test]
     async fn audit_logs_refuse_update_and_delete() {
         let dir = tempfile::tempdir().unwrap();
-        let s = SqliteStorage::open(SqliteConfig {
-            data_dir: dir.path().into(),
-            max_open_patients: 4,
-        })
-        .await
-        .unwrap();
+        let s = open(config(dir.path(), 4)).await;
         let clinic = s.create_clinic(&actor(), "C").await.unwrap();
         s.create_patient(&actor(), clinic.id, "p").await.unwrap();
         let catalog = s.catalog(clinic.id).await.unwrap();
@@ -807,11 +770,8 @@ mod tests {
     #[tokio::test]
     async fn reopening_keeps_clinics_and_patients() {
         let dir = tempfile::tempdir().unwrap();
-        let config = SqliteConfig {
-            data_dir: dir.path().into(),
-            max_open_patients: 1,
-        };
-        let s = SqliteStorage::open(config.clone()).await.unwrap();
+        let config = config(dir.path(), 1);
+        let s = open(config.clone()).await;
         let clinic = s.create_clinic(&actor(), "C").await.unwrap();
         let a = s.create_patient(&actor(), clinic.id, "a").await.unwrap();
         let b = s.create_patient(&actor(), clinic.id, "b").await.unwrap();
@@ -819,7 +779,7 @@ mod tests {
         s.list_tasks(clinic.id, a.id).await.unwrap();
         s.list_tasks(clinic.id, b.id).await.unwrap();
         s.close().await;
-        let s = SqliteStorage::open(config).await.unwrap();
+        let s = open(config).await;
         assert!(s.clinic_exists(clinic.id).await.unwrap());
         assert_eq!(s.list_patients(clinic.id).await.unwrap().len(), 2);
         assert!(s.list_tasks(clinic.id, a.id).await.unwrap().is_empty());
@@ -829,12 +789,7 @@ mod tests {
     #[tokio::test]
     async fn erasure_drops_the_patients_cached_models() {
         let dir = tempfile::tempdir().unwrap();
-        let s = SqliteStorage::open(SqliteConfig {
-            data_dir: dir.path().into(),
-            max_open_patients: 4,
-        })
-        .await
-        .unwrap();
+        let s = open(config(dir.path(), 4)).await;
         let clinic = s.create_clinic(&actor(), "C").await.unwrap();
         let p = s.create_patient(&actor(), clinic.id, "p").await.unwrap();
         let demo = Demonstration {
