@@ -4,6 +4,11 @@
 //! key (403 for an operator key), then the path (a patient's id: 404 when it is not a UUID, no
 //! such patient; a name: 400). A handler then only translates the request into a call to the
 //! service.
+//!
+//! **Choice: the path before the rest of the request.** A scope is an extractor of the
+//! request's parts, so it runs before the query, the `Accept` header and the body are read: a
+//! request wrong in its path and in its body is answered about its path, on every route that
+//! takes a scope (some routes read their body first when each parsed its path by hand).
 
 use super::auth::Caller;
 use super::error::ApiError;
