@@ -422,6 +422,28 @@ async fn unknown_patient_task_and_bad_ids() {
     .await;
 }
 
+/// A request wrong in its path and in its body is answered about its path, on every kind of
+/// route that reads a scope: a patient's task, a robot, an activity.
+#[tokio::test]
+async fn a_wrong_path_is_reported_before_a_wrong_body() {
+    let (app, s) = spawn_clinic("Path first").await;
+    let broken =
+        |r: reqwest::RequestBuilder| r.header("content-type", "application/json").body("{");
+    broken(app.post("/v1/patients/not-a-uuid/tasks/drinking/plan", &s.bridge))
+        .expect_problem(404, "unknown_patient")
+        .await;
+    broken(app.put("/v1/activities/Bad%20Name", &s.clinician))
+        .expect_problem(400, "invalid_parameter")
+        .await;
+    broken(app.put("/v1/robots/Bad%20Name/link", &s.bridge))
+        .expect_problem(400, "invalid_parameter")
+        .await;
+    // The same body on a right path is refused for what it is.
+    broken(app.put("/v1/activities/wiping", &s.clinician))
+        .expect_problem(400, "malformed_json")
+        .await;
+}
+
 #[tokio::test]
 async fn bodies_over_the_limit_are_413() {
     let app = spawn_app_with(ServiceConfig {
