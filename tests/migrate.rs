@@ -106,29 +106,8 @@ mod with_postgres {
     }
 
     fn job(kind: JobKind, robot: &str, patient: Uuid, task: &str) -> RobotJob {
-        let at = now();
+        let request = serde_json::json!({ "robot": robot, "duration": 4.5 });
         RobotJob {
-            id: Uuid::new_v4(),
-            kind,
-            robot: robot.into(),
-            patient_id: patient,
-            task: task.into(),
-            request: serde_json::json!({ "robot": robot, "duration": 4.5 }),
-            state: match kind {
-                JobKind::Execution => JobState::Queued,
-                JobKind::Recording => JobState::Requested,
-            },
-            stop_requested: false,
-            progress: 0.0,
-            tracking_error: None,
-            tracking_error_max: None,
-            missed_cycles: 0,
-            krc_missed_answers: 0,
-            reason: None,
-            detail: None,
-            demonstration_id: None,
-            created_at: at.clone(),
-            updated_at: at,
             trace: Some(r#"{"t":[0.0,0.01],"commanded":[[0,0,0,0,0,0,0],[0,0,0,0,0,0,0]],"measured":[[0,0,0,0,0,0,0],[0,0,0,0,0,0,0]]}"#.into()),
             began_at: (kind == JobKind::Recording).then(now),
             marks: match kind {
@@ -147,6 +126,7 @@ mod with_postgres {
                 .collect(),
                 JobKind::Recording => Default::default(),
             },
+            ..RobotJob::new(kind, robot.into(), (patient, task), request)
         }
     }
 

@@ -147,6 +147,46 @@ pub struct RobotJob {
     pub objects: ObjectUpdates,
 }
 
+impl RobotJob {
+    /// A new job of `kind` for `robot`, a patient's task, in its first state (an execution
+    /// `queued`, a recording `requested` of the bridge), nothing reported yet, created now.
+    pub fn new(
+        kind: JobKind,
+        robot: String,
+        (patient, task): (Uuid, &str),
+        request: serde_json::Value,
+    ) -> RobotJob {
+        let at = super::now();
+        RobotJob {
+            id: Uuid::new_v4(),
+            kind,
+            robot,
+            patient_id: patient,
+            task: task.to_string(),
+            request,
+            state: match kind {
+                JobKind::Execution => JobState::Queued,
+                JobKind::Recording => JobState::Requested,
+            },
+            stop_requested: false,
+            progress: 0.0,
+            tracking_error: None,
+            tracking_error_max: None,
+            missed_cycles: 0,
+            krc_missed_answers: 0,
+            reason: None,
+            detail: None,
+            demonstration_id: None,
+            created_at: at.clone(),
+            updated_at: at,
+            trace: None,
+            began_at: None,
+            marks: Vec::new(),
+            objects: Default::default(),
+        }
+    }
+}
+
 /// What decides whether a job may change as it is: `Err` with the reason it may not.
 pub type JobCheck = dyn for<'j> Fn(&'j RobotJob) -> std::result::Result<(), String> + Send + Sync;
 

@@ -35,35 +35,7 @@ fn new_job(
     request: &impl Serialize,
 ) -> ApiResult<RobotJob> {
     let request = serde_json::to_value(request).map_err(|e| ApiError::Internal(e.to_string()))?;
-    let state = match kind {
-        JobKind::Execution => JobState::Queued,
-        JobKind::Recording => JobState::Requested,
-    };
-    let at = now();
-    Ok(RobotJob {
-        id: Uuid::new_v4(),
-        kind,
-        robot,
-        patient_id: patient,
-        task: task.to_string(),
-        request,
-        state,
-        stop_requested: false,
-        progress: 0.0,
-        tracking_error: None,
-        tracking_error_max: None,
-        missed_cycles: 0,
-        krc_missed_answers: 0,
-        reason: None,
-        detail: None,
-        demonstration_id: None,
-        created_at: at.clone(),
-        updated_at: at,
-        trace: None,
-        began_at: None,
-        marks: Vec::new(),
-        objects: Default::default(),
-    })
+    Ok(RobotJob::new(kind, robot, (patient, task), request))
 }
 
 /// What a job of `kind` is called: `execution` or `recording`.
