@@ -121,9 +121,13 @@ impl TrackingMemo {
         let j = (1..count)
             .rev()
             .find(|&j| last.same_before(plan, posture, asked, j))?;
+        let a = plan.subtask_starts[j];
+        // Nothing before a first sample to go on from.
+        if a == 0 {
+            return None;
+        }
         self.reused += j;
         let last = self.last.as_ref()?;
-        let a = plan.subtask_starts[j];
         // A subtask followed in joint space ends on the next one's first sample.
         let end = if last.joint_space_subtasks.contains(&(j - 1)) {
             a + 1
