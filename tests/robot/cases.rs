@@ -899,9 +899,8 @@ async fn a_live_execution_pauses_for_the_patient_and_follows_a_glass_moved_over_
     assert_eq!(done["updates"]["accepted"], 1, "{done}");
     let svg = app
         .get(&format!("{path}/tracking.svg"), &s.clinician)
-        .send()
+        .expect_status(200)
         .await
-        .unwrap()
         .text()
         .await
         .unwrap();

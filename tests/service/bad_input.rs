@@ -427,21 +427,36 @@ async fn unknown_patient_task_and_bad_ids() {
 #[tokio::test]
 async fn a_wrong_path_is_reported_before_a_wrong_body() {
     let (app, s) = spawn_clinic("Path first").await;
-    let broken =
-        |r: reqwest::RequestBuilder| r.header("content-type", "application/json").body("{");
-    broken(app.post("/v1/patients/not-a-uuid/tasks/drinking/plan", &s.bridge))
-        .expect_problem(404, "unknown_patient")
-        .await;
-    broken(app.put("/v1/activities/Bad%20Name", &s.clinician))
-        .expect_problem(400, "invalid_parameter")
-        .await;
-    broken(app.put("/v1/robots/Bad%20Name/link", &s.bridge))
-        .expect_problem(400, "invalid_parameter")
-        .await;
-    // The same body on a right path is refused for what it is.
-    broken(app.put("/v1/activities/wiping", &s.clinician))
-        .expect_problem(400, "malformed_json")
-        .await;
+    let cases = [
+        (
+            app.post("/v1/patients/not-a-uuid/tasks/drinking/plan", &s.bridge),
+            404,
+            "unknown_patient",
+        ),
+        (
+            app.put("/v1/activities/Bad%20Name", &s.clinician),
+            400,
+            "invalid_parameter",
+        ),
+        (
+            app.put("/v1/robots/Bad%20Name/link", &s.bridge),
+            400,
+            "invalid_parameter",
+        ),
+        // The same body on a right path is refused for what it is.
+        (
+            app.put("/v1/activities/wiping", &s.clinician),
+            400,
+            "malformed_json",
+        ),
+    ];
+    for (request, status, code) in cases {
+        request
+            .header("content-type", "application/json")
+            .body("{")
+            .expect_problem(status, code)
+            .await;
+    }
 }
 
 #[tokio::test]

@@ -156,11 +156,11 @@ pub fn solve(
     let end = plan.times[n - 1];
     let mut k = 0;
     if let Some(r) = memo.prefix(plan, seed, posture, &asked) {
+        k = r.next_sample();
         for (c, s) in position.iter_mut().zip(&r.joints) {
             c.extend_from_slice(s);
         }
-        joint_space_subtasks = r.joint_space_subtasks.clone();
-        k = r.next_sample();
+        joint_space_subtasks = r.joint_space_subtasks;
         prev = std::array::from_fn(|j| position[j][k - 1]);
     }
     while k < n {
