@@ -2,6 +2,11 @@
 //! directly (no service): streaming, aborts, faults, Cartesian mode, recording; and the link's
 //! robustness: spoofed datagrams from another socket (one, a burst, a replay with a raised
 //! counter), the simulator restarted mid-session, flipped bits.
+//!
+//! The tests run side by side (as many as the test harness runs at once): each real-time pair
+//! is mostly waiting for its next cycle (the three real-time test targets took 5 s of CPU over
+//! 80 s when they ran one at a time), and the checks of late answers and missed cycles below
+//! are what would catch a machine too loaded for it.
 
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
@@ -18,14 +23,6 @@ use std::net::UdpSocket;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use uuid::Uuid;
-
-/// These tests run real-time loops on loopback and share the machine's cores: one at a time, so
-/// that none misses cycles because another test is running.
-static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    REAL_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 const CYCLE: f64 = 0.002;
 const START: [f64; 7] = [0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0];
@@ -135,7 +132,6 @@ fn streams_a_plan_to_the_goal_with_both_sides_spinning() {
 }
 
 fn streams_to_the_goal(realtime: RealtimeConfig) -> SimReport {
-    let _real_time = serial();
     let (b, sim) = pair_with(realtime);
     let id = execute(&b, min_jerk_plan(START, GOAL, 1.0, CYCLE));
     match outcome(&b, id, 10.0) {
@@ -170,7 +166,6 @@ fn streams_to_the_goal(realtime: RealtimeConfig) -> SimReport {
 
 #[test]
 fn cartesian_impedance_mode_reaches_the_goal_frame() {
-    let _real_time = serial();
     let b = bridge(ControlStrategy::CartesianImpedance);
     let sim = sim_for(
         &b,
@@ -195,7 +190,6 @@ fn cartesian_impedance_mode_reaches_the_goal_frame() {
 
 #[test]
 fn drop_to_mon_mid_motion_aborts_cleanly() {
-    let _real_time = serial();
     let b = bridge(ControlStrategy::JointPosition);
     let mut cfg = SimConfig::default();
     cfg.faults.drop_to_mon_after_cmd_cycles = Some(150);
@@ -226,7 +220,6 @@ fn drop_to_mon_mid_motion_aborts_cleanly() {
 
 #[test]
 fn loss_reorder_duplicates_and_garbage_never_give_an_unsafe_command() {
-    let _real_time = serial();
     for seed in [1, 2] {
         let b = bridge(ControlStrategy::JointPosition);
         let mut cfg = SimConfig::default();
@@ -286,7 +279,6 @@ fn measurements_stopping_abort_a_spinning_loop_too() {
 }
 
 fn measurements_stop_mid_motion(realtime: RealtimeConfig) {
-    let _real_time = serial();
     let (b, sim) = pair_with(realtime);
     let id = execute(&b, min_jerk_plan(START, GOAL, 2.0, CYCLE));
     let h = sim.handle();
@@ -303,7 +295,6 @@ fn measurements_stop_mid_motion(realtime: RealtimeConfig) {
 
 #[test]
 fn a_plan_away_from_the_measured_pose_is_replanned_or_refused() {
-    let _real_time = serial();
     let b = bridge(ControlStrategy::JointPosition);
     let sim = sim_for(&b, SimConfig::default());
     let mut elsewhere = START;
@@ -356,7 +347,6 @@ fn a_plan_away_from_the_measured_pose_is_replanned_or_refused() {
 
 #[test]
 fn records_a_guided_demonstration_in_monitor_mode() {
-    let _real_time = serial();
     let b = bridge(ControlStrategy::JointPosition);
     let sim = KrcSim::spawn(SimConfig {
         remote: b.local_addr(),
@@ -516,7 +506,6 @@ fn assert_went_on(b: BridgeLoop, sim: KrcSim, id: Uuid) -> LoopStats {
 /// execution goes on to the goal, zero interpolation errors.
 #[test]
 fn a_single_spoofed_datagram_changes_nothing() {
-    let _real_time = serial();
     for dq in [0.3f32, 0.0] {
         let (b, sim) = pair_with(RealtimeConfig::default());
         let id = streaming(&b);
@@ -534,7 +523,6 @@ fn a_single_spoofed_datagram_changes_nothing() {
 /// execution goes on, zero interpolation errors.
 #[test]
 fn a_burst_of_spoofed_datagrams_changes_nothing() {
-    let _real_time = serial();
     let (b, sim) = pair_with(RealtimeConfig::default());
     let id = streaming(&b);
     let s = spoofer();
@@ -571,7 +559,6 @@ fn a_burst_of_spoofed_datagrams_changes_nothing() {
 /// answered, and the KRC's session begins as usual.
 #[test]
 fn a_configured_krc_address_keeps_out_a_spoofer_that_comes_first() {
-    let _real_time = serial();
     let krc = UdpSocket::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -615,7 +602,6 @@ fn a_configured_krc_address_keeps_out_a_spoofer_that_comes_first() {
 /// new friStart, and a new execution runs to its goal with zero interpolation errors.
 #[test]
 fn the_simulator_restarted_mid_session_is_followed_within_a_second() {
-    let _real_time = serial();
     for same_port in [false, true] {
         let b = bridge(ControlStrategy::JointPosition);
         let first = sim_for(&b, SimConfig::default());
@@ -676,7 +662,6 @@ fn the_simulator_restarted_mid_session_is_followed_within_a_second() {
 /// could explain), the bridge counts them, zero interpolation errors.
 #[test]
 fn bit_flipped_measurements_are_never_mirrored() {
-    let _real_time = serial();
     for (p, bytes) in [(0.1, [144usize, 444]), (0.5, [0, MSR_SIZE])] {
         let b = bridge(ControlStrategy::JointPosition);
         let mut cfg = SimConfig::default();
@@ -747,7 +732,6 @@ fn own_counter_errors(r: &SimReport) -> Vec<String> {
 /// reason `implausible_measurement` and holds.
 #[test]
 fn bit_flips_during_a_motion_stop_it_safely_with_a_reason() {
-    let _real_time = serial();
     let b = bridge(ControlStrategy::JointPosition);
     let mut cfg = SimConfig::default();
     cfg.faults.bit_flip = 0.05;

@@ -1,8 +1,7 @@
 //! The robot cases (see `main.rs`), on the backend of the including target.
+//!
+//! They run side by side, as the bridge's loopback tests do (`tests/bridge_loop.rs` says why).
 
-// The real-time lock is held for a whole test on purpose (tests run one at a time); nothing
-// else takes it, so holding it across awaits cannot deadlock.
-#![allow(clippy::await_holding_lock)]
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
 /// The helpers the single-file targets share (`tests/support/mod.rs`).
@@ -23,14 +22,6 @@ use nalgebra::{Isometry3, Translation3};
 use serde_json::{json, Value};
 use std::time::{Duration, Instant};
 use support::{spawn_clinic, strings_of, upload_json, Setup, TestApp};
-
-/// These tests run real-time loops on loopback and share the machine's cores: one at a time, so
-/// that none misses cycles because another test is running.
-static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    REAL_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 const CYCLE: f64 = 0.004;
 const ROBOT: &str = "lwr-1";
@@ -160,7 +151,6 @@ fn moved_object_goal() -> ([f64; 7], nalgebra::Vector3<f64>) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn record_by_playback_learn_plan_for_a_moved_object_and_execute() {
-    let _real_time = serial();
     let Cell {
         app,
         s,
@@ -288,7 +278,6 @@ fn xyz(v: &Value) -> nalgebra::Vector3<f64> {
 /// the glass where the moved glass is, at the hand-glass offset the trial really showed.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_recording_with_objects_and_marks_plans_for_a_moved_glass() {
-    let _real_time = serial();
     let scene = Scene::default();
     let drinking = builtin("drinking").unwrap();
     let cfg = SyntheticConfig {
@@ -479,7 +468,6 @@ async fn finished(c: &Cell, path: &str) -> Value {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn loss_reorder_and_garbage_give_no_unsafe_command_and_a_right_ending() {
-    let _real_time = serial();
     let faults = FaultConfig {
         seed: 7,
         // 20 % of datagrams lost: measurements and commands, 10 % each way.
@@ -520,7 +508,6 @@ async fn loss_reorder_and_garbage_give_no_unsafe_command_and_a_right_ending() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn dropping_to_mon_mid_motion_aborts_cleanly() {
-    let _real_time = serial();
     let faults = FaultConfig {
         drop_to_mon_after_cmd_cycles: Some(300),
         ..FaultConfig::default()
@@ -558,7 +545,6 @@ async fn dropping_to_mon_mid_motion_aborts_cleanly() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_running_execution_is_cancelled_and_holds_position() {
-    let _real_time = serial();
     let c = cell(FaultConfig::default()).await;
     let path = execute_uploaded(&c, 3.0).await;
     until(&c.app, &c.s.clinician, &path, 30.0, |v| {
@@ -584,7 +570,6 @@ async fn a_running_execution_is_cancelled_and_holds_position() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn robot_routes_check_roles_and_ids() {
-    let _real_time = serial();
     let (app, s) = spawn_clinic("Roles").await;
     // The bridge's routes refuse a clinician key, and the clinician's recording route a bridge key.
     app.get(&format!("/v1/robots/{ROBOT}/work"), &s.clinician)
@@ -638,7 +623,6 @@ async fn robot_routes_check_roles_and_ids() {
 /// last quality it saw).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_bridge_reports_its_link_as_it_is() {
-    let _real_time = serial();
     let c = cell(FaultConfig::default()).await;
     let link = format!("/v1/robots/{ROBOT}/link");
     let krc = c.sim.local_addr().to_string();
@@ -676,7 +660,6 @@ async fn the_bridge_reports_its_link_as_it_is() {
 /// where they could not cut the trial, left out past its end, and the trial cut at the rest.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn marks_cut_a_recording_where_they_can_and_are_refused_where_they_cannot() {
-    let _real_time = serial();
     let (app, s) = spawn_clinic("Marks").await;
     let task = s.task("reach");
     let start = |body: Value| {
@@ -765,7 +748,6 @@ async fn a_live_execution_pauses_for_the_patient_and_follows_a_glass_moved_over_
     use dmp_planner::krc_sim::{ForceSegment, PushConfig};
     use dmp_planner::service::learning::live::LiveStart;
 
-    let _real_time = serial();
     let scene = Scene::default();
     let drinking = builtin("drinking").unwrap();
     let trials =

@@ -7,6 +7,8 @@
 //! The cycle is 2 ms (the simulator's default, as in the streamed-plan loopback tests): at
 //! 1 kHz the two loops, sharing the machine's cores with other builds, would miss cycles and
 //! the watchdog would end the session for reasons that are not the executor's.
+//!
+//! The tests run side by side, as the workspace's `tests/bridge_loop.rs` (which says why).
 
 #![allow(clippy::needless_range_loop)] // joint-by-joint checks read best indexed
 
@@ -25,13 +27,6 @@ use std::net::UdpSocket;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 use uuid::Uuid;
-
-/// One real-time pair at a time: the tests share the machine's cores.
-static REAL_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    REAL_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 const CYCLE: f64 = 0.002;
 const KEY: [u8; 32] = [0x5a; 32];
@@ -143,7 +138,6 @@ fn glass_script(id: Uuid, at_s: f64, moved: Vector3<f64>) -> ObjectScript {
 /// `part` of drinking executed live, the simulator moving the glass to `to` at 40 % of the
 /// reach: the execution's end and what the simulator saw.
 fn glass_moved_at_40_percent_of_the_reach(to: Vector3<f64>, part: Part) -> (Event, SimReport) {
-    let _rt = serial();
     let id = Uuid::new_v4();
     let (b, sim) = pair(
         PushConfig::default(),
@@ -266,7 +260,6 @@ fn a_glass_moved_10_cm_at_40_percent_of_the_reach_is_reached_within_1_cm_within_
 /// arrives a cycle late.
 #[test]
 fn a_patient_force_for_one_second_pauses_holds_and_resumes_to_the_end() {
-    let _rt = serial();
     let (_, scene) = drinking();
     let from_s = 0.2 * reach_s();
     let hand = forward(&scene.rest_joints).translation.vector;
@@ -335,7 +328,6 @@ fn an_unreachable_update_stops_with_the_executors_reason() {
 /// the hand reaches the glass where the one valid update put it.
 #[test]
 fn stale_and_foreign_datagrams_are_refused_and_change_nothing() {
-    let _rt = serial();
     let (_, scene) = drinking();
     let id = Uuid::new_v4();
     let (b, sim) = pair(PushConfig::default(), None);
