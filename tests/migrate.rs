@@ -22,10 +22,13 @@ mod with_postgres {
     use dmp_planner::service::learning::{learn, LearnSettings};
     use dmp_planner::storage::postgres::PostgresStorage;
     use dmp_planner::storage::prelude::*;
-    use dmp_planner::storage::robot_jobs::{JobKind, JobPatch, JobState, RobotJob};
+    use dmp_planner::storage::robot_jobs::{JobKind, JobPatch, JobState, JobUpdate, RobotJob};
     use dmp_planner::storage::sqlite::records::DataDir;
     use dmp_planner::storage::sqlite::{SqliteConfig, SqliteStorage};
-    use dmp_planner::storage::{now, Actor, Demonstration, Outcome, RawTrial, Role};
+    use dmp_planner::storage::{
+        now, ActivityWrite, Actor, AuditedRead, Demonstration, ExecutionReport, KeyWrite,
+        ModelWrite, Outcome, PatientRef, RawTrial, Role, TaskRef,
+    };
     use std::collections::BTreeMap;
     use uuid::Uuid;
 
@@ -99,7 +102,8 @@ mod with_postgres {
             objects: Some(serde_json::json!({ "cup": [0.4, 0.1, 0.2] })),
             trials,
         };
-        s.store_demonstration(&actor(Role::Clinician), clinic, patient, &demo, &model)
+        let write = ModelWrite::upload(PatientRef::new(clinic, patient), &demo, &model);
+        s.store_model(&actor(Role::Clinician), write)
             .await
             .expect("stored");
         demo.id
@@ -145,16 +149,16 @@ mod with_postgres {
         patch: JobPatch,
         history: Option<(Outcome, Option<String>)>,
     ) {
-        s.update_robot_job(
-            &actor(Role::Bridge),
+        let update = JobUpdate {
             clinic,
             id,
             patch,
-            &|_| Ok(()),
+            check: &|_| Ok(()),
             history,
-        )
-        .await
-        .expect("job updated");
+        };
+        s.update_robot_job(&actor(Role::Bridge), update)
+            .await
+            .expect("job updated");
     }
 
     #[tokio::test]
@@ -182,10 +186,13 @@ mod with_postgres {
             for (k, role) in [Role::Clinician, Role::Bridge].into_iter().enumerate() {
                 let hash = vec![c as u8 * 16 + k as u8; 32];
                 let id = format!("key-{c}-{k}");
-                sqlite
-                    .create_key(&admin, clinic.id, &id, &hash, role, "")
-                    .await
-                    .unwrap();
+                let key = KeyWrite {
+                    id: &id,
+                    hash: &hash,
+                    role,
+                    label: "",
+                };
+                sqlite.create_key(&admin, clinic.id, key).await.unwrap();
                 key_hashes.push((clinic.id, id, hash));
             }
             sqlite
@@ -202,10 +209,12 @@ mod with_postgres {
                     { "name": format!("reach the {object}"), "goal": { "kind": "object", "object": object } },
                     { "name": "return to rest", "goal": { "kind": "fixed", "place": "rest" } }
                 ] });
-                sqlite
-                    .put_activity(&clinician, clinic.id, name, &definition)
-                    .await
-                    .unwrap();
+                let write = ActivityWrite {
+                    clinic: clinic.id,
+                    name: name.into(),
+                    definition,
+                };
+                sqlite.put_activity(&clinician, write).await.unwrap();
             }
             // 7 + 7 + 6 patients, and one more in each clinic that is erased before the move.
             let count = if c == 2 { 6 } else { 7 };
@@ -218,7 +227,7 @@ mod with_postgres {
                     let gone = job(JobKind::Execution, "lwr-erased", patient.id, "drinking");
                     create(&sqlite, clinic.id, &gone).await;
                     sqlite
-                        .delete_patient(&clinician, clinic.id, patient.id)
+                        .delete_patient(&clinician, PatientRef::new(clinic.id, patient.id))
                         .await
                         .unwrap();
                     continue;
@@ -231,27 +240,22 @@ mod with_postgres {
             let wobble = 0.01 * i as f64;
             let demo = upload(&sqlite, *clinic, *patient, "drinking", wobble, 8).await;
             // A relearned version: two primitives of one demonstration.
-            let trials = sqlite
-                .latest_demonstration(*clinic, *patient, "drinking")
-                .await
-                .unwrap()
-                .trials;
+            let drinking = TaskRef::new(*clinic, *patient, "drinking");
+            let trials = sqlite.latest_demonstration(drinking).await.unwrap().trials;
             let relearned = learn(&trials, None, &settings(12), None).unwrap();
             sqlite
-                .store_relearned(&clinician, *clinic, *patient, demo, "drinking", &relearned)
+                .store_model(&clinician, ModelWrite::relearn(drinking, demo, &relearned))
                 .await
                 .unwrap();
             if i % 2 == 0 {
                 upload(&sqlite, *clinic, *patient, "pouring", wobble, 6).await;
+                let report = ExecutionReport {
+                    task: TaskRef::new(*clinic, *patient, "pouring"),
+                    outcome: Outcome::Aborted,
+                    notes: Some("stopped by the therapist".into()),
+                };
                 sqlite
-                    .record_execution(
-                        &actor(Role::Bridge),
-                        *clinic,
-                        *patient,
-                        "pouring",
-                        Outcome::Aborted,
-                        Some("stopped by the therapist"),
-                    )
+                    .record_execution(&actor(Role::Bridge), report)
                     .await
                     .unwrap();
             }
@@ -299,8 +303,12 @@ mod with_postgres {
                 };
                 report(&sqlite, *clinic, r.id, uploaded, None).await;
             }
+            let read = AuditedRead {
+                action: "plan",
+                resource: "drinking",
+            };
             sqlite
-                .audit_read(&actor(Role::Bridge), *clinic, "plan", "drinking")
+                .audit_read(&actor(Role::Bridge), *clinic, read)
                 .await
                 .unwrap();
         }
@@ -315,11 +323,9 @@ mod with_postgres {
         // What plans are made from, before the move.
         let mut current = BTreeMap::new();
         for (clinic, patient) in &patients {
-            for task in sqlite.list_tasks(*clinic, *patient).await.unwrap() {
-                let m = sqlite
-                    .current_model(*clinic, *patient, &task.task)
-                    .await
-                    .unwrap();
+            let p = PatientRef::new(*clinic, *patient);
+            for task in sqlite.list_tasks(p).await.unwrap() {
+                let m = sqlite.current_model(p.task(&task.task)).await.unwrap();
                 current.insert((*clinic, *patient, task.task), (*m).clone());
             }
         }
@@ -427,7 +433,10 @@ mod with_postgres {
         // Through the storage trait, as the service sees them: the same current models,
         // the same keys (revoked stays revoked), nothing of the erased patients.
         for ((clinic, patient, task), model) in &current {
-            let m = pg.current_model(*clinic, *patient, task).await.unwrap();
+            let m = pg
+                .current_model(TaskRef::new(*clinic, *patient, task))
+                .await
+                .unwrap();
             assert_eq!(*m, *model, "{patient}/{task}");
         }
         for ((clinic, robot), jobs) in &work {

@@ -3,15 +3,15 @@
 //! service runs on, then the bridge's plan of the same kind of task in each, one request at
 //! a time from the lean client.
 //!
-//! A clinic of N primitives has 10 patients with N/10 each: one upload through the API (one
-//! 4 s trial at 100 Hz, default options), then that demonstration relearned N/10 - 1 times,
-//! each relearn a primitive (the same learned model stored again, as `Storage::store_relearned`
-//! stores any). The planned patient's task `drinking` holds N/10 of them, the other patients'
+//! A clinic of N primitives has 10 patients with N/10 each: one upload through the API (one 4 s
+//! trial at 100 Hz, default options), then that demonstration relearned N/10 - 1 times, each
+//! relearn a primitive (the same learned model stored again, as `Storage::store_model` stores
+//! any relearn). The planned patient's task `drinking` holds N/10 of them, the other patients'
 //! tasks the rest. The clinics are measured in turns (10 rounds of a tenth of the level's
 //! seconds each), so that what else the shared machine does falls on every size alike.
 
 use crate::raw_http;
-use dmp_planner::storage::{Actor, Role};
+use dmp_planner::storage::{Actor, ModelWrite, Role, TaskRef};
 use dmp_planner::AppState;
 use serde_json::json;
 use std::net::SocketAddr;
@@ -69,29 +69,16 @@ async fn fill(
         let state = state.clone();
         fills.push(tokio::spawn(async move {
             let patient = Uuid::parse_str(&patient).unwrap();
-            let stored = state
-                .storage
-                .current_model(clinic, patient, &task)
-                .await
-                .unwrap();
+            let task = TaskRef::new(clinic, patient, &task);
+            let stored = state.storage.current_model(task).await.unwrap();
             let actor = Actor {
                 key_id: "benchmark-fill".into(),
                 role: Role::Clinician,
                 request_id: None,
             };
             for _ in 1..per {
-                state
-                    .storage
-                    .store_relearned(
-                        &actor,
-                        clinic,
-                        patient,
-                        stored.demonstration_id,
-                        &task,
-                        &stored.model,
-                    )
-                    .await
-                    .unwrap();
+                let write = ModelWrite::relearn(task, stored.demonstration_id, &stored.model);
+                state.storage.store_model(&actor, write).await.unwrap();
             }
         }));
     }

@@ -13,13 +13,15 @@
 use super::auth::Caller;
 use super::error::ApiError;
 use super::extract::{id, robot_name, task_name};
+use crate::storage::PatientRef;
 use axum::extract::{FromRequestParts, RawPathParams};
 use axum::http::request::Parts;
 use uuid::Uuid;
 
-/// The patient a route is about, in the caller's clinic: (caller, clinic, patient), so that a
-/// handler names them in one line (`PatientScope(caller, clinic, pid): PatientScope`).
-pub struct PatientScope(pub Caller, pub Uuid, pub Uuid);
+/// The patient a route is about, in the caller's clinic: (caller, patient), so that a handler
+/// names them in one line (`PatientScope(caller, p): PatientScope`) and hands the patient to
+/// the storage as it takes it.
+pub struct PatientScope(pub Caller, pub PatientRef);
 
 /// The task of a patient a route is about, in the caller's clinic: (caller, clinic, patient,
 /// task), named in one line as `TaskScope(caller, clinic, pid, task): TaskScope`.
@@ -88,7 +90,7 @@ async fn read<S: Send + Sync>(
 impl PatientScope {
     fn of(caller: Caller, clinic: Uuid, path: &Path) -> Result<Self, ApiError> {
         let patient = id(path.get("patient_id")?, "patient")?;
-        Ok(PatientScope(caller, clinic, patient))
+        Ok(PatientScope(caller, PatientRef::new(clinic, patient)))
     }
 }
 

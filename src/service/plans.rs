@@ -7,7 +7,7 @@ use crate::service::error::ServiceResult;
 use crate::service::learning::select::{self, Candidate};
 use crate::service::learning::{self, PlanSpec, Selection};
 use crate::service::{metrics, AppState};
-use crate::storage::{Role, StoredModel};
+use crate::storage::{Role, StoredModel, TaskRef};
 use std::sync::Arc;
 use std::time::Instant;
 use uuid::Uuid;
@@ -19,7 +19,10 @@ pub async fn current_model(
     pid: Uuid,
     task: &str,
 ) -> ServiceResult<(Arc<StoredModel>, Arc<learning::Compiled>)> {
-    let stored = state.storage.current_model(clinic, pid, task).await?;
+    let stored = state
+        .storage
+        .current_model(TaskRef::new(clinic, pid, task))
+        .await?;
     let compiled = state.models.get(&stored)?;
     Ok((stored, compiled))
 }
@@ -59,7 +62,10 @@ pub async fn choose_model(
     match objects {
         Some(objects) => {
             let objects = learning::plan::request::objects_of(objects)?;
-            let all = state.storage.task_models(clinic, pid, task).await?;
+            let all = state
+                .storage
+                .task_models(TaskRef::new(clinic, pid, task))
+                .await?;
             let candidates = all
                 .iter()
                 .map(|m| {

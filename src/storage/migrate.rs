@@ -14,10 +14,10 @@
 //! it is read.
 
 use super::postgres::records::{write_clinic, write_patient};
-use super::postgres::{patient::Scope, PostgresStorage};
+use super::postgres::PostgresStorage;
 use super::records::ClinicRecords;
 use super::sqlite::records::DataDir;
-use super::{AuditEntry, Result, StorageError};
+use super::{AuditEntry, PatientRef, Result, StorageError};
 use uuid::Uuid;
 
 /// What to copy.
@@ -105,15 +105,7 @@ async fn copy_clinic(
     write_clinic(&mut tx, records).await?;
     for p in &records.patients {
         let patient = source.patient(id, p.id).await?;
-        write_patient(
-            &mut tx,
-            Scope {
-                clinic: id,
-                patient: p.id,
-            },
-            &patient,
-        )
-        .await?;
+        write_patient(&mut tx, PatientRef::new(id, p.id), &patient).await?;
     }
     tx.commit().await?;
 

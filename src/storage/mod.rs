@@ -24,6 +24,8 @@ pub mod sqlite;
 pub mod statements;
 
 use async_trait::async_trait;
+use robot_jobs::{JobUpdate, RobotJob};
+use robot_links::StoredLink;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use uuid::Uuid;
@@ -117,18 +119,29 @@ pub struct StoredKey {
     pub hash: Vec<u8>,
 }
 
-impl StoredKey {
-    /// A new key, created now and not revoked.
-    pub fn new(id: &str, role: Role, label: &str, hash: &[u8]) -> StoredKey {
+/// A key to store: its id, the SHA-256 of its secret, its role and label. One value, so
+/// that creating a key ([`Operators::create_key`]) names four things that belong together
+/// once, rather than as four arguments of which two are strings easily swapped.
+#[derive(Debug, Clone, Copy)]
+pub struct KeyWrite<'a> {
+    pub id: &'a str,
+    pub hash: &'a [u8],
+    pub role: Role,
+    pub label: &'a str,
+}
+
+impl KeyWrite<'_> {
+    /// The key as stored: created now and not revoked.
+    pub fn stored(self) -> StoredKey {
         StoredKey {
             record: KeyRecord {
-                id: id.to_string(),
-                role,
-                label: label.to_string(),
+                id: self.id.to_string(),
+                role: self.role,
+                label: self.label.to_string(),
                 created_at: now(),
                 revoked_at: None,
             },
-            hash: hash.to_vec(),
+            hash: self.hash.to_vec(),
         }
     }
 }
@@ -148,6 +161,48 @@ impl Patient {
             label: label.to_string(),
             created_at: now(),
         }
+    }
+}
+
+/// Which patient of which clinic. A patient's id means nothing without its clinic (an id of
+/// another clinic is `NotFound`), so every patient-scoped storage call takes the two as one
+/// value instead of two `Uuid`s that could be passed in the wrong order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct PatientRef {
+    pub clinic: Uuid,
+    pub id: Uuid,
+}
+
+impl PatientRef {
+    pub fn new(clinic: Uuid, id: Uuid) -> PatientRef {
+        PatientRef { clinic, id }
+    }
+
+    /// The patient's task `task`.
+    pub fn task(self, task: &str) -> TaskRef<'_> {
+        TaskRef {
+            patient: self,
+            task,
+        }
+    }
+}
+
+/// Which task of which patient of which clinic: what the calls about one task's
+/// demonstrations, models and executions name, as one value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct TaskRef<'a> {
+    pub patient: PatientRef,
+    pub task: &'a str,
+}
+
+impl<'a> TaskRef<'a> {
+    pub fn new(clinic: Uuid, patient: Uuid, task: &'a str) -> TaskRef<'a> {
+        PatientRef::new(clinic, patient).task(task)
+    }
+
+    /// What the backends' model caches know the task by.
+    pub fn key(&self) -> cache::TaskKey {
+        (self.patient.clinic, self.patient.id, self.task.to_string())
     }
 }
 
@@ -180,28 +235,50 @@ pub enum LearnedFrom<'a> {
     Stored(Uuid),
 }
 
-/// A model to store as the newest primitive of `task` ([`Demonstrations`]).
+/// A model to store as the newest primitive of `task` of `patient`
+/// ([`Demonstrations::store_model`]).
 #[derive(Debug, Clone, Copy)]
 pub struct ModelWrite<'a> {
+    pub patient: PatientRef,
     pub task: &'a str,
     pub from: LearnedFrom<'a>,
     pub model: &'a LearnedModel,
 }
 
 impl<'a> ModelWrite<'a> {
-    pub fn upload(demo: &'a Demonstration, model: &'a LearnedModel) -> ModelWrite<'a> {
+    /// A model learned from `demo`, uploaded with it.
+    pub fn upload(
+        patient: PatientRef,
+        demo: &'a Demonstration,
+        model: &'a LearnedModel,
+    ) -> ModelWrite<'a> {
         ModelWrite {
+            patient,
             task: &demo.task,
             from: LearnedFrom::Upload(demo),
             model,
         }
     }
 
-    pub fn relearn(task: &'a str, demonstration: Uuid, model: &'a LearnedModel) -> ModelWrite<'a> {
+    /// A model learned again from `demonstration`, stored before for `task`.
+    pub fn relearn(
+        task: TaskRef<'a>,
+        demonstration: Uuid,
+        model: &'a LearnedModel,
+    ) -> ModelWrite<'a> {
         ModelWrite {
-            task,
+            patient: task.patient,
+            task: task.task,
             from: LearnedFrom::Stored(demonstration),
             model,
+        }
+    }
+
+    /// The task the model is stored for.
+    pub fn task(&self) -> TaskRef<'a> {
+        TaskRef {
+            patient: self.patient,
+            task: self.task,
         }
     }
 
@@ -220,11 +297,10 @@ impl<'a> ModelWrite<'a> {
         }
     }
 
-    /// The audit row's resource and detail once the model is primitive `primitive` of
-    /// patient `patient`.
-    pub fn audited(&self, patient: Uuid, primitive: Uuid) -> (String, String) {
+    /// The audit row's resource and detail once the model is primitive `primitive`.
+    pub fn audited(&self, primitive: Uuid) -> (String, String) {
         let detail = resources::model_detail(primitive, self.demonstration_id(), self.model);
-        (resources::task(patient, self.task), detail)
+        (resources::task(self.patient.id, self.task), detail)
     }
 
     /// The model as stored, primitive `primitive_id` created at `created_at`.
@@ -259,23 +335,33 @@ pub struct ActivityRecord {
     pub updated_at: String,
 }
 
-impl ActivityRecord {
-    /// What a write at `at` leaves: a new record, or the one that `existed` since then,
+/// An activity definition to store as `name` in `clinic`'s catalog
+/// ([`Activities::put_activity`]): what a write of one is about, as one value.
+#[derive(Debug, Clone)]
+pub struct ActivityWrite {
+    pub clinic: Uuid,
+    pub name: String,
+    pub definition: serde_json::Value,
+}
+
+impl ActivityWrite {
+    /// What the write at `at` leaves: a new record, or the one that `existed` since then,
     /// updated; with whether it was created.
-    pub fn written(
-        name: &str,
-        definition: &serde_json::Value,
-        existed: Option<String>,
-        at: String,
-    ) -> (ActivityRecord, bool) {
+    pub fn written(&self, existed: Option<String>, at: String) -> (ActivityRecord, bool) {
         let created = existed.is_none();
         let record = ActivityRecord {
-            name: name.to_string(),
-            definition: definition.clone(),
+            name: self.name.clone(),
+            definition: self.definition.clone(),
             created_at: existed.unwrap_or_else(|| at.clone()),
             updated_at: at,
         };
         (record, created)
+    }
+
+    /// The audit row's action and resource, given whether the write created the record.
+    pub fn audited(&self, created: bool) -> (&'static str, String) {
+        let action = if created { "create" } else { "update" };
+        (action, resources::activity(&self.name))
     }
 }
 
@@ -334,6 +420,29 @@ impl Execution {
             outcome,
             notes,
         }
+    }
+}
+
+/// An execution of a task reported by its outcome, with the operator's notes
+/// ([`Executions::record_execution`]): which task, and how it went, as one value.
+#[derive(Debug, Clone)]
+pub struct ExecutionReport<'a> {
+    pub task: TaskRef<'a>,
+    pub outcome: Outcome,
+    pub notes: Option<String>,
+}
+
+impl ExecutionReport<'_> {
+    /// The execution to record, with a new id, of the task's current primitive.
+    pub fn execution(&self, primitive_id: Uuid) -> Execution {
+        let (id, task, notes) = (Uuid::new_v4(), self.task.task, self.notes.clone());
+        Execution::new(id, task, Some(primitive_id), self.outcome, notes)
+    }
+
+    /// The audit row's resource and detail of execution `e` as recorded.
+    pub fn audited(&self, e: &Execution) -> (String, &'static str) {
+        let resource = resources::execution(self.task.patient.id, self.task.task, e.id);
+        (resource, self.outcome.as_str())
     }
 }
 
@@ -435,11 +544,22 @@ impl From<std::io::Error> for StorageError {
 
 pub type Result<T> = std::result::Result<T, StorageError>;
 
+/// A read of patient data to audit ([`Executions::audit_read`]): what was done (`read`,
+/// `plan`, ...) to which resource. Named, because as two adjacent strings of an audit row
+/// they are easily passed the wrong way round.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AuditedRead<'a> {
+    pub action: &'a str,
+    pub resource: &'a str,
+}
+
 /// Everything the service stores, as one object: the traits by concern below, plus readiness
 /// and closing. Every method that changes something also appends the audit row for it;
 /// methods that read patient data take the actor so the read is audited. Clinic-scoped
-/// methods take the caller's clinic: an id from another clinic is `NotFound`. Callers name
-/// the concerns they use (`use crate::storage::prelude::*` names them all).
+/// methods take the caller's clinic (in a [`PatientRef`] or [`TaskRef`] for what is a
+/// patient's, in the parameter struct for some writes): an id from another clinic is
+/// `NotFound`. Callers name the concerns they use (`use crate::storage::prelude::*` names
+/// them all).
 #[async_trait]
 pub trait Storage:
     Operators + Patients + Demonstrations + Activities + Executions + RobotJobs + RobotLinks
@@ -467,15 +587,8 @@ pub trait Operators: Send + Sync + 'static {
 
     async fn clinic_exists(&self, clinic: Uuid) -> Result<bool>;
 
-    async fn create_key(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        key_id: &str,
-        hash: &[u8],
-        role: Role,
-        label: &str,
-    ) -> Result<KeyRecord>;
+    async fn create_key(&self, actor: &Actor, clinic: Uuid, key: KeyWrite<'_>)
+        -> Result<KeyRecord>;
 
     async fn list_keys(&self, clinic: Uuid) -> Result<Vec<KeyRecord>>;
 
@@ -493,83 +606,48 @@ pub trait Patients: Send + Sync + 'static {
 
     async fn list_patients(&self, clinic: Uuid) -> Result<Vec<Patient>>;
 
-    async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient>;
+    async fn get_patient(&self, patient: PatientRef) -> Result<Patient>;
 
     /// Size of the patient's database file in bytes.
-    async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64>;
+    async fn patient_file_bytes(&self, patient: PatientRef) -> Result<u64>;
 
     /// Erasure: delete the patient's database file and catalog row.
-    async fn delete_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<()>;
+    async fn delete_patient(&self, actor: &Actor, patient: PatientRef) -> Result<()>;
 
     /// A consistent snapshot of the patient's database file, written to a temporary file
     /// whose path is returned (the caller streams and removes it).
-    async fn export_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<PathBuf>;
+    async fn export_patient(&self, actor: &Actor, patient: PatientRef) -> Result<PathBuf>;
 }
 
 /// Demonstrations and the primitives learned from them.
 #[async_trait]
 pub trait Demonstrations: Send + Sync + 'static {
-    /// Store the raw trials and the model learned from them, in one transaction.
-    async fn store_demonstration(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        demo: &Demonstration,
-        model: &LearnedModel,
-    ) -> Result<StoredModel>;
-
-    /// Store a model relearned from an existing demonstration.
-    async fn store_relearned(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        demonstration: Uuid,
-        task: &str,
-        model: &LearnedModel,
-    ) -> Result<StoredModel>;
+    /// Store a model as the newest primitive of its task, with its audit row: for an upload,
+    /// with the demonstration (raw trials) it was learned from, in one transaction; for a
+    /// relearn, only if the demonstration it names is one of the task's
+    /// (`NotFound(Missing::Demonstration)` otherwise).
+    async fn store_model(&self, actor: &Actor, write: ModelWrite<'_>) -> Result<StoredModel>;
 
     /// The newest demonstration of a task, with its trials.
-    async fn latest_demonstration(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Demonstration>;
+    async fn latest_demonstration(&self, task: TaskRef<'_>) -> Result<Demonstration>;
 
-    async fn list_tasks(&self, clinic: Uuid, patient: Uuid) -> Result<Vec<TaskListing>>;
+    async fn list_tasks(&self, patient: PatientRef) -> Result<Vec<TaskListing>>;
 
     /// The current model of a task (served from memory after the first read).
-    async fn current_model(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<std::sync::Arc<StoredModel>>;
+    async fn current_model(&self, task: TaskRef<'_>) -> Result<std::sync::Arc<StoredModel>>;
 
     /// The newest model of every demonstration of a task, newest first: the lookup table of
     /// demonstrations recorded at several object positions (served from memory after the
     /// first read). `NotFound(Missing::Task)` when the task has none.
-    async fn task_models(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<std::sync::Arc<Vec<std::sync::Arc<StoredModel>>>>;
+    async fn task_models(&self, task: TaskRef<'_>) -> Result<cache::ModelSet>;
 }
 
 /// The clinic's own activity definitions.
 #[async_trait]
 pub trait Activities: Send + Sync + 'static {
     /// Create or replace an activity definition (audited); `true` when it was created.
-    async fn put_activity(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        name: &str,
-        definition: &serde_json::Value,
-    ) -> Result<(ActivityRecord, bool)>;
+    async fn put_activity(&self, actor: &Actor, a: ActivityWrite)
+        -> Result<(ActivityRecord, bool)>;
 
     /// One activity definition; `NotFound(Missing::Activity)` if the clinic has none by that name.
     async fn get_activity(&self, clinic: Uuid, name: &str) -> Result<ActivityRecord>;
@@ -581,81 +659,42 @@ pub trait Activities: Send + Sync + 'static {
 #[async_trait]
 pub trait Executions: Send + Sync + 'static {
     /// Record that patient data was read (plans, summaries).
-    async fn audit_read(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        action: &str,
-        resource: &str,
-    ) -> Result<()>;
+    async fn audit_read(&self, actor: &Actor, clinic: Uuid, read: AuditedRead<'_>) -> Result<()>;
 
-    async fn record_execution(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-        outcome: Outcome,
-        notes: Option<&str>,
-    ) -> Result<Execution>;
+    /// Record an execution of the task's current primitive, with its audit row
+    /// (`NotFound(Missing::Task)` when the task has no model).
+    async fn record_execution(&self, actor: &Actor, e: ExecutionReport<'_>) -> Result<Execution>;
 
-    async fn list_executions(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Vec<Execution>>;
+    async fn list_executions(&self, task: TaskRef<'_>) -> Result<Vec<Execution>>;
 }
 
 /// Work for a clinic's robots: executions on a named robot and recordings.
 #[async_trait]
 pub trait RobotJobs: Send + Sync + 'static {
     /// Store a new job (and its audit row).
-    async fn create_robot_job(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        job: &robot_jobs::RobotJob,
-    ) -> Result<()>;
+    async fn create_robot_job(&self, actor: &Actor, clinic: Uuid, job: &RobotJob) -> Result<()>;
 
     /// A job of the clinic (`NotFound(Missing::Execution)` for any other id).
-    async fn get_robot_job(&self, clinic: Uuid, id: Uuid) -> Result<robot_jobs::RobotJob>;
+    async fn get_robot_job(&self, clinic: Uuid, id: Uuid) -> Result<RobotJob>;
 
     /// The jobs of `robot` not yet over ([`robot_jobs::JobState::is_terminal`]), oldest first.
-    async fn robot_work(&self, clinic: Uuid, robot: &str) -> Result<Vec<robot_jobs::RobotJob>>;
+    async fn robot_work(&self, clinic: Uuid, robot: &str) -> Result<Vec<RobotJob>>;
 
-    /// Applies `patch` to job `id` if `check` accepts the job as it is (checked inside the
-    /// write transaction, so two concurrent reports cannot both pass; a refusal is a
-    /// `Conflict`). State changes are audited, progress is not. With `history`, the
+    /// Applies the update's patch to its job if its check accepts the job as it is (checked
+    /// inside the write transaction, so two concurrent reports cannot both pass; a refusal
+    /// is a `Conflict`). State changes are audited, progress is not. With a history, the
     /// finished execution is also written to the patient's own database.
-    async fn update_robot_job(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        id: Uuid,
-        patch: robot_jobs::JobPatch,
-        check: &robot_jobs::JobCheck,
-        history: Option<(Outcome, Option<String>)>,
-    ) -> Result<robot_jobs::RobotJob>;
+    async fn update_robot_job(&self, actor: &Actor, update: JobUpdate<'_>) -> Result<RobotJob>;
 }
 
 /// Each robot's FRI link, as its bridge last reported it.
 #[async_trait]
 pub trait RobotLinks: Send + Sync + 'static {
     /// Replaces robot `robot`'s link report. Telemetry of a device: not audited.
-    async fn put_robot_link(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-        link: &robot_links::StoredLink,
-    ) -> Result<()>;
+    async fn put_robot_link(&self, clinic: Uuid, robot: &str, link: &StoredLink) -> Result<()>;
 
     /// The newest report of `robot`'s link, if its bridge ever sent one.
-    async fn get_robot_link(
-        &self,
-        clinic: Uuid,
-        robot: &str,
-    ) -> Result<Option<robot_links::StoredLink>>;
+    async fn get_robot_link(&self, clinic: Uuid, robot: &str) -> Result<Option<StoredLink>>;
 }
 
 /// Every storage trait, for callers that use several.

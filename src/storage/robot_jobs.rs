@@ -190,6 +190,18 @@ impl RobotJob {
 /// What decides whether a job may change as it is: `Err` with the reason it may not.
 pub type JobCheck = dyn for<'j> Fn(&'j RobotJob) -> std::result::Result<(), String> + Send + Sync;
 
+/// A change to job `id` of `clinic`, as [`crate::storage::RobotJobs::update_robot_job`]
+/// makes it: the patch, the check the job must pass as it is stored, and what the task's
+/// history records of it if it ends (outcome and notes). One value for what a report on a
+/// job says, so the backends and the routes pass it along whole.
+pub struct JobUpdate<'a> {
+    pub clinic: Uuid,
+    pub id: Uuid,
+    pub patch: JobPatch,
+    pub check: &'a JobCheck,
+    pub history: Option<(crate::storage::Outcome, Option<String>)>,
+}
+
 /// A change to a job; `None` leaves a field as it is.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct JobPatch {

@@ -11,7 +11,7 @@ use crate::http::scope::{ActivityScope, TaskScope};
 use crate::service::activities::{self, Definition};
 use crate::service::learning::generalise::{self, CheckReport, CheckSpec};
 use crate::service::{plans, AppState};
-use crate::storage::ActivityRecord;
+use crate::storage::{ActivityRecord, ActivityWrite};
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::Json;
@@ -90,10 +90,14 @@ pub async fn put(
 ) -> ApiResult<(StatusCode, Json<Activity>)> {
     let definition: Definition = body.json()?;
     let template = activities::template_from(&name, definition)?;
-    let stored = serde_json::json!({ "subtasks": template.subtasks });
+    let write = ActivityWrite {
+        clinic,
+        name,
+        definition: serde_json::json!({ "subtasks": template.subtasks }),
+    };
     let actor = caller.actor();
     let (record, created) = state
-        .write_storage(move |s| async move { s.put_activity(&actor, clinic, &name, &stored).await })
+        .write_storage(move |s| async move { s.put_activity(&actor, write).await })
         .await?;
     let status = if created {
         StatusCode::CREATED

@@ -5,7 +5,7 @@ use crate::http::error::{ApiError, ApiResult};
 use crate::http::extract::{id, ApiJson, ApiPath, ApiQuery};
 use crate::service::fields::label;
 use crate::service::AppState;
-use crate::storage::{AuditEntry, Clinic, KeyRecord, Role};
+use crate::storage::{AuditEntry, Clinic, KeyRecord, KeyWrite, Role};
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::Json;
@@ -83,8 +83,13 @@ pub async fn create_key(
     let (key_id, hash) = (key.id.clone(), key.hash.clone());
     let record = state
         .write_storage(move |s| async move {
-            s.create_key(&caller.actor(), clinic, &key_id, &hash, role, &label)
-                .await
+            let write = KeyWrite {
+                id: &key_id,
+                hash: &hash,
+                role,
+                label: &label,
+            };
+            s.create_key(&caller.actor(), clinic, write).await
         })
         .await?;
     Ok((

@@ -3,6 +3,7 @@
 use crate::http::auth::Caller;
 use crate::http::error::{ApiError, ApiResult};
 use crate::service::AppState;
+use crate::storage::{AuditedRead, PatientRef};
 use uuid::Uuid;
 
 pub mod activities;
@@ -24,23 +25,24 @@ pub(crate) async fn audited(
     action: &str,
     resource: &str,
 ) -> ApiResult<()> {
+    let read = AuditedRead { action, resource };
     Ok(state
         .storage
-        .audit_read(&caller.actor(), clinic, action, resource)
+        .audit_read(&caller.actor(), clinic, read)
         .await?)
 }
 
-/// [`audited`] for what lies under a patient: the resource is `patients/{pid}` followed by
+/// [`audited`] for what lies under patient `p`: the resource is `patients/{id}` followed by
 /// `below` (empty, or starting with `/`).
 pub(crate) async fn audited_patient(
     state: &AppState,
     caller: &Caller,
-    (clinic, pid): (Uuid, Uuid),
+    p: PatientRef,
     action: &str,
     below: &str,
 ) -> ApiResult<()> {
-    let resource = format!("patients/{pid}{below}");
-    audited(state, caller, clinic, action, &resource).await
+    let resource = format!("patients/{}{below}", p.id);
+    audited(state, caller, p.clinic, action, &resource).await
 }
 
 /// [`audited`] for what lies under a patient's task: the resource is
@@ -53,7 +55,7 @@ pub(crate) async fn audited_task(
     below: &str,
 ) -> ApiResult<()> {
     let below = format!("/tasks/{task}{below}");
-    audited_patient(state, caller, (clinic, pid), action, &below).await
+    audited_patient(state, caller, PatientRef::new(clinic, pid), action, &below).await
 }
 
 /// A plan of the patient's task, made or refused, audited either way (the model was read

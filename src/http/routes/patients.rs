@@ -73,12 +73,12 @@ pub struct PatientDetail {
 
 pub async fn show(
     State(state): State<AppState>,
-    PatientScope(caller, clinic, pid): PatientScope,
+    PatientScope(caller, p): PatientScope,
 ) -> ApiResult<Json<PatientDetail>> {
-    let patient = state.storage.get_patient(clinic, pid).await?;
-    let tasks = state.storage.list_tasks(clinic, pid).await?;
-    let database_bytes = state.storage.patient_file_bytes(clinic, pid).await?;
-    audited_patient(&state, &caller, (clinic, pid), "read", "").await?;
+    let patient = state.storage.get_patient(p).await?;
+    let tasks = state.storage.list_tasks(p).await?;
+    let database_bytes = state.storage.patient_file_bytes(p).await?;
+    audited_patient(&state, &caller, p, "read", "").await?;
     Ok(Json(PatientDetail {
         parameter_bytes: tasks.iter().map(|t| t.parameter_bytes).sum(),
         patient,
@@ -89,10 +89,10 @@ pub async fn show(
 
 pub async fn erase(
     State(state): State<AppState>,
-    PatientScope(caller, clinic, pid): PatientScope,
+    PatientScope(caller, p): PatientScope,
 ) -> ApiResult<StatusCode> {
     state
-        .write_storage(move |s| async move { s.delete_patient(&caller.actor(), clinic, pid).await })
+        .write_storage(move |s| async move { s.delete_patient(&caller.actor(), p).await })
         .await?;
     Ok(StatusCode::NO_CONTENT)
 }
@@ -100,12 +100,9 @@ pub async fn erase(
 /// The patient's SQLite database, as a consistent snapshot (`VACUUM INTO`).
 pub async fn export(
     State(state): State<AppState>,
-    PatientScope(caller, clinic, pid): PatientScope,
+    PatientScope(caller, p): PatientScope,
 ) -> ApiResult<Response> {
-    let path = state
-        .storage
-        .export_patient(&caller.actor(), clinic, pid)
-        .await?;
+    let path = state.storage.export_patient(&caller.actor(), p).await?;
     let bytes = tokio::fs::read(&path).await;
     let _ = tokio::fs::remove_file(&path).await;
     let bytes =
@@ -115,7 +112,7 @@ pub async fn export(
             (header::CONTENT_TYPE, "application/vnd.sqlite3".to_string()),
             (
                 header::CONTENT_DISPOSITION,
-                format!("attachment; filename=\"patient-{pid}.db\""),
+                format!("attachment; filename=\"patient-{}.db\"", p.id),
             ),
         ],
         Body::from(bytes),

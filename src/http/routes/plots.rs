@@ -12,7 +12,7 @@ use crate::plots::Figure;
 use crate::service::figures::{self, Learned};
 use crate::service::robots::{self, ExecutionTrace};
 use crate::service::{plans, AppState};
-use crate::storage::Space;
+use crate::storage::{Space, TaskRef};
 use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
@@ -72,7 +72,7 @@ where
     let (stored, compiled) = plans::current_model(state, clinic, pid, &task).await?;
     let demonstration = state
         .storage
-        .latest_demonstration(clinic, pid, &task)
+        .latest_demonstration(TaskRef::new(clinic, pid, &task))
         .await?;
     let below = format!("/plots/{what}");
     audited_task(state, &caller, (clinic, pid, &task), "read", &below).await?;

@@ -16,8 +16,8 @@ use crate::service::robots::{
     MAX_RECORDING_S, MIN_MARK_INTERVAL_S,
 };
 use crate::service::{activities, plans, upload, AppState};
-use crate::storage::robot_jobs::{JobKind, JobPatch, ObjectAt, RobotJob};
-use crate::storage::{now, Boundaries, Execution, Outcome};
+use crate::storage::robot_jobs::{JobKind, JobPatch, JobUpdate, ObjectAt, RobotJob};
+use crate::storage::{now, Boundaries, Execution, Outcome, PatientRef, TaskRef};
 use axum::extract::State;
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -145,8 +145,14 @@ async fn update_job(
     let actor = caller.actor();
     Ok(state
         .write_storage(move |s| async move {
-            s.update_robot_job(&actor, clinic, id, patch, &check, history)
-                .await
+            let update = JobUpdate {
+                clinic,
+                id,
+                patch,
+                check: &check,
+                history,
+            };
+            s.update_robot_job(&actor, update).await
         })
         .await?)
 }
@@ -333,7 +339,7 @@ async fn recorded_execution(
     let eid = id(execution_id, "execution")?;
     state
         .storage
-        .list_executions(clinic, pid, task)
+        .list_executions(TaskRef::new(clinic, pid, task))
         .await?
         .into_iter()
         .find(|e| e.id == eid)
@@ -527,7 +533,10 @@ pub async fn post_recording(
     if let Some(list) = recording_list(start.boundaries.as_ref(), subtasks)? {
         start.boundaries = Some(serde_json::json!(list));
     }
-    state.storage.get_patient(clinic, pid).await?;
+    state
+        .storage
+        .get_patient(PatientRef::new(clinic, pid))
+        .await?;
     let job = new_job(JobKind::Recording, robot, (pid, &task), &start)?;
     queue_job(&state, &caller, clinic, job, None).await
 }
@@ -778,9 +787,16 @@ pub async fn report_recording(
                     ..JobPatch::default()
                 };
                 let to_check = |j: &RobotJob| recording_transition(j.state, JobState::Failed);
+                let update = JobUpdate {
+                    clinic,
+                    id: jid,
+                    patch: failed,
+                    check: &to_check,
+                    history: None,
+                };
                 state
                     .storage
-                    .update_robot_job(&caller.actor(), clinic, jid, failed, &to_check, None)
+                    .update_robot_job(&caller.actor(), update)
                     .await?;
                 return Err(e);
             }

@@ -14,7 +14,8 @@ use crate::service::learning::plan::OnTooFast;
 use crate::service::learning::{self, LearnSettings, PlanSpec};
 use crate::service::{activities, fields, plans, upload, AppState};
 use crate::storage::{
-    now, Boundaries, Demonstration, Execution, Outcome, Space, StoredModel, TaskListing,
+    now, Boundaries, Demonstration, Execution, ExecutionReport, ModelWrite, Outcome, PatientRef,
+    Space, StoredModel, TaskListing, TaskRef,
 };
 use axum::extract::State;
 use axum::http::{header, HeaderMap, StatusCode};
@@ -30,10 +31,10 @@ pub struct Tasks {
 
 pub async fn list(
     State(state): State<AppState>,
-    PatientScope(caller, clinic, pid): PatientScope,
+    PatientScope(caller, p): PatientScope,
 ) -> ApiResult<Json<Tasks>> {
-    let tasks = state.storage.list_tasks(clinic, pid).await?;
-    audited_patient(&state, &caller, (clinic, pid), "read", "/tasks").await?;
+    let tasks = state.storage.list_tasks(p).await?;
+    audited_patient(&state, &caller, p, "read", "/tasks").await?;
     Ok(Json(Tasks { tasks }))
 }
 
@@ -131,8 +132,9 @@ pub async fn summary_get(
     pid: Uuid,
     task: &str,
 ) -> ApiResult<TaskSummary> {
-    let m = state.storage.current_model(clinic, pid, task).await?;
-    let bytes = state.storage.patient_file_bytes(clinic, pid).await?;
+    let t = TaskRef::new(clinic, pid, task);
+    let m = state.storage.current_model(t).await?;
+    let bytes = state.storage.patient_file_bytes(t.patient).await?;
     audited_task(state, caller, (clinic, pid, task), "read", "").await?;
     Ok(build_summary(pid, &m, bytes))
 }
@@ -245,10 +247,11 @@ pub(super) async fn learn_demonstration(
     };
     let demo_id = demo.id;
     let actor = caller.actor();
+    let patient = PatientRef::new(clinic, pid);
     let stored = state
         .write_storage(move |s| async move {
-            s.store_demonstration(&actor, clinic, pid, &demo, &model)
-                .await
+            let write = ModelWrite::upload(patient, &demo, &model);
+            s.store_model(&actor, write).await
         })
         .await?;
     Ok((demo_id, stored))
@@ -262,7 +265,10 @@ async fn summary_of(
     pid: Uuid,
     stored: &StoredModel,
 ) -> ApiResult<TaskSummary> {
-    let bytes = state.storage.patient_file_bytes(clinic, pid).await?;
+    let bytes = state
+        .storage
+        .patient_file_bytes(PatientRef::new(clinic, pid))
+        .await?;
     Ok(build_summary(pid, stored, bytes))
 }
 
@@ -281,7 +287,10 @@ pub async fn upload(
 ) -> ApiResult<Response> {
     let input = UploadInput::new(query, &headers, body)?;
     // Unknown patient before any work (and no work for another clinic's ids).
-    state.storage.get_patient(clinic, pid).await?;
+    state
+        .storage
+        .get_patient(PatientRef::new(clinic, pid))
+        .await?;
     let query = input.query_parts()?;
     let upload = state.compute(move || input.parse(query)).await?;
     // Object positions make the upload a demonstration of an activity (only JSON has them).
@@ -375,7 +384,7 @@ pub async fn relearn(
     };
     let demo = state
         .storage
-        .latest_demonstration(clinic, pid, &task)
+        .latest_demonstration(TaskRef::new(clinic, pid, &task))
         .await?;
     let activity = activities::context(&state, clinic, &task, demo.objects.as_ref()).await?;
     let demo_id = demo.id;
@@ -401,8 +410,8 @@ pub async fn relearn(
     let actor = caller.actor();
     let stored = state
         .write_storage(move |s| async move {
-            s.store_relearned(&actor, clinic, pid, demo_id, &task, &model)
-                .await
+            let write = ModelWrite::relearn(TaskRef::new(clinic, pid, &task), demo_id, &model);
+            s.store_model(&actor, write).await
         })
         .await?;
     let summary = summary_of(&state, clinic, pid, &stored).await?;
@@ -503,9 +512,12 @@ pub(super) async fn record_execution(
     fields::optional(body.notes.as_deref(), fields::text, "notes", MAX_NOTES)?;
     let e = state
         .write_storage(move |s| async move {
-            let notes = body.notes.as_deref();
-            s.record_execution(&caller.actor(), clinic, pid, &task, body.outcome, notes)
-                .await
+            let report = ExecutionReport {
+                task: TaskRef::new(clinic, pid, &task),
+                outcome: body.outcome,
+                notes: body.notes,
+            };
+            s.record_execution(&caller.actor(), report).await
         })
         .await?;
     Ok((StatusCode::CREATED, Json(e)))
@@ -520,7 +532,10 @@ pub async fn list_executions(
     State(state): State<AppState>,
     TaskScope(caller, clinic, pid, task): TaskScope,
 ) -> ApiResult<Json<Executions>> {
-    let executions = state.storage.list_executions(clinic, pid, &task).await?;
+    let executions = state
+        .storage
+        .list_executions(TaskRef::new(clinic, pid, &task))
+        .await?;
     audited_task(&state, &caller, (clinic, pid, &task), "read", "/executions").await?;
     Ok(Json(Executions { executions }))
 }

@@ -5,8 +5,8 @@ use super::audit::{self, Log};
 use super::glue::{self, with_clinic};
 use crate::storage::rows::{self, Value, ACTIVITY_COLUMNS};
 use crate::storage::statements::{all, execute, one, Connection};
-use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
-use crate::storage::{resources, Missing};
+use crate::storage::Missing;
+use crate::storage::{now, ActivityRecord, ActivityWrite, Actor, Result, StorageError};
 use sqlx::PgConnection;
 use uuid::Uuid;
 
@@ -16,22 +16,21 @@ pub async fn insert(conn: &mut PgConnection, clinic: Uuid, a: &ActivityRecord) -
     execute(conn, &sql, with_clinic(clinic, rows::activity_values(a))).await
 }
 
-/// Create or replace `name` with its audit row (in the caller's transaction).
+/// Create or replace `a.name` with its audit row (in the caller's transaction).
 pub async fn put(
     conn: &mut PgConnection,
-    clinic: Uuid,
     actor: &Actor,
-    name: &str,
-    definition: &serde_json::Value,
+    a: &ActivityWrite,
 ) -> Result<(ActivityRecord, bool)> {
+    let clinic = a.clinic;
     let existed: Option<String> = sqlx::query_scalar(
         "SELECT created_at FROM activities WHERE clinic_id = $1 AND name = $2 FOR UPDATE",
     )
     .bind(clinic)
-    .bind(name)
+    .bind(&a.name)
     .fetch_optional(&mut *conn)
     .await?;
-    let (record, created) = ActivityRecord::written(name, definition, existed, now());
+    let (record, created) = a.written(existed, now());
     let sql = format!(
         "{} ON CONFLICT (clinic_id, name) DO UPDATE SET {}",
         glue::insert("activities", &format!("clinic_id, {ACTIVITY_COLUMNS}")),
@@ -44,9 +43,8 @@ pub async fn put(
         }
         other => other?,
     };
-    let action = if created { "create" } else { "update" };
-    let (log, resource) = (Log::Clinic(clinic), resources::activity(name));
-    audit::append(conn, log, actor, action, &resource, None).await?;
+    let (action, resource) = a.audited(created);
+    audit::append(conn, Log::Clinic(clinic), actor, action, &resource, None).await?;
     Ok((record, created))
 }
 

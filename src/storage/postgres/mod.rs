@@ -38,7 +38,7 @@ use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
 use crate::storage::read_audit::ReadAudit;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::resources;
-use crate::storage::robot_jobs::{JobCheck, JobPatch, RobotJob};
+use crate::storage::robot_jobs::{JobUpdate, RobotJob};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, Value, PATIENT_COLUMNS};
 use crate::storage::sqlite::records::write_patient_file;
@@ -47,7 +47,6 @@ use crate::storage::*;
 use async_trait::async_trait;
 use audit::Log;
 use changes::{Change, Changes, Invalidate};
-use patient::Scope;
 use sqlx::postgres::PgConnectOptions;
 use sqlx::PgPool;
 use std::path::PathBuf;
@@ -123,10 +122,6 @@ pub struct PostgresStorage {
     closed: AtomicBool,
 }
 
-fn scope(clinic: Uuid, patient: Uuid) -> Scope {
-    Scope { clinic, patient }
-}
-
 impl PostgresStorage {
     /// Migrate the schema, connect the pool and check that isolation holds.
     pub async fn open(config: PostgresConfig) -> Result<PostgresStorage> {
@@ -199,45 +194,11 @@ impl PostgresStorage {
     }
 
     /// The audit row of an export of patient `s`.
-    async fn audit_export(&self, actor: &Actor, s: Scope) -> Result<()> {
+    async fn audit_export(&self, actor: &Actor, s: PatientRef) -> Result<()> {
         let mut tx = self.begin(s.clinic, Mode::Write).await?;
-        audit::append(
-            &mut tx,
-            Log::Clinic(s.clinic),
-            actor,
-            "export",
-            &resources::patient(s.patient),
-            None,
-        )
-        .await?;
+        let (log, resource) = (Log::Clinic(s.clinic), resources::patient(s.id));
+        audit::append(&mut tx, log, actor, "export", &resource, None).await?;
         Ok(tx.commit().await?)
-    }
-
-    /// Store a model (and, for an upload, its demonstration) with its audit row, under the
-    /// patient's write lock.
-    async fn store_model(&self, actor: &Actor, s: Scope, w: ModelWrite<'_>) -> Result<StoredModel> {
-        let (mut tx, pending) = self.begin_change(s.clinic).await?;
-        patient::lock(&mut tx, s).await?;
-        match w.from {
-            LearnedFrom::Upload(d) => patient::insert_demonstration(&mut tx, s, d).await?,
-            LearnedFrom::Stored(id) => match patient::demonstration_task(&mut tx, s, id).await? {
-                Some(t) if t == w.task => {}
-                _ => return Err(StorageError::NotFound(Missing::Demonstration)),
-            },
-        }
-        let (primitive_id, created_at) =
-            patient::insert_model(&mut tx, s, w.task, w.demonstration_id(), w.model).await?;
-        let (resource, detail) = w.audited(s.patient, primitive_id);
-        let log = Log::Clinic(s.clinic);
-        audit::append(&mut tx, log, actor, w.action(), &resource, Some(&detail)).await?;
-        tx.commit().await?;
-        let change = Change::Model {
-            clinic: s.clinic,
-            patient: s.patient,
-            task: w.task.to_string(),
-        };
-        self.changed(pending, change).await;
-        Ok(w.stored(primitive_id, created_at))
     }
 
     // --- whole records, for `dmp-planner migrate` and its checks --------------------------
@@ -260,29 +221,13 @@ impl PostgresStorage {
 
     pub async fn read_patient(&self, clinic: Uuid, patient: Uuid) -> Result<PatientRecords> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
-        records::read_patient(&mut tx, scope(clinic, patient)).await
+        records::read_patient(&mut tx, PatientRef::new(clinic, patient)).await
     }
 
     /// Begin a write transaction of `clinic`, for copying a clinic in whole: the caller
     /// writes with [`records::write_clinic`] and [`records::write_patient`] and commits once.
     pub async fn begin_clinic_write(&self, clinic: Uuid) -> Result<tx::Tx> {
         self.begin(clinic, Mode::Write).await
-    }
-}
-
-#[async_trait]
-impl Storage for PostgresStorage {
-    async fn ready(&self) -> Result<()> {
-        self.check_open()?;
-        let _: i32 = sqlx::query_scalar("SELECT 1").fetch_one(&self.pool).await?;
-        Ok(())
-    }
-
-    async fn close(&self) {
-        self.closed.store(true, Ordering::Release);
-        self.changes.close().await;
-        self.reads.close().await;
-        self.pool.close().await;
     }
 }
 
@@ -294,8 +239,13 @@ impl Operators for PostgresStorage {
 
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool> {
         let mut tx = tx::begin_deployment(&self.pool).await?;
-        let key = StoredKey::new(key_id, Role::Admin, label, hash);
-        let inserted = insert_admin_key(&mut *tx, &key).await?;
+        let key = KeyWrite {
+            id: key_id,
+            hash,
+            role: Role::Admin,
+            label,
+        };
+        let inserted = insert_admin_key(&mut *tx, &key.stored()).await?;
         if inserted {
             let (system, resource) = (Actor::bootstrap(), resources::admin_key(key_id));
             audit::append(&mut tx, Log::Operators, &system, "create", &resource, None).await?;
@@ -347,28 +297,14 @@ impl Operators for PostgresStorage {
         }
     }
 
-    async fn create_key(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        key_id: &str,
-        hash: &[u8],
-        role: Role,
-        label: &str,
-    ) -> Result<KeyRecord> {
-        let key = StoredKey::new(key_id, role, label, hash);
+    async fn create_key(&self, actor: &Actor, clinic: Uuid, w: KeyWrite<'_>) -> Result<KeyRecord> {
+        let key = w.stored();
         let mut tx = self.begin(clinic, Mode::Write).await?;
         Self::clinic_known(&mut tx, clinic).await?;
         keys::insert_clinic(&mut tx, clinic, &key).await?;
-        audit::append(
-            &mut tx,
-            Log::Clinic(clinic),
-            actor,
-            "create",
-            &resources::key(key_id),
-            Some(role.as_str()),
-        )
-        .await?;
+        let (log, resource) = (Log::Clinic(clinic), resources::key(w.id));
+        let role = w.role.as_str();
+        audit::append(&mut tx, log, actor, "create", &resource, Some(role)).await?;
         tx.commit().await?;
         Ok(key.record)
     }
@@ -452,45 +388,46 @@ impl Patients for PostgresStorage {
         records::patients(&mut tx, clinic).await
     }
 
-    async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {
-        let mut tx = self.begin(clinic, Mode::Read).await?;
+    async fn get_patient(&self, s: PatientRef) -> Result<Patient> {
+        let mut tx = self.begin(s.clinic, Mode::Read).await?;
         let sql =
             format!("SELECT {PATIENT_COLUMNS} FROM patients WHERE clinic_id = $1 AND id = $2");
-        let values = vec![Value::Id(clinic), Value::Id(patient)];
+        let values = vec![Value::Id(s.clinic), Value::Id(s.id)];
         statements::one(&mut *tx, &sql, values, rows::patient)
             .await?
             .ok_or(StorageError::NotFound(Missing::Patient))
     }
 
-    async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64> {
-        let s = scope(clinic, patient);
-        let mut tx = self.begin(clinic, Mode::Read).await?;
+    async fn patient_file_bytes(&self, s: PatientRef) -> Result<u64> {
+        let mut tx = self.begin(s.clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
             return Err(StorageError::NotFound(Missing::Patient));
         }
         patient::stored_bytes(&mut tx, s).await
     }
 
-    async fn delete_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<()> {
-        let (mut tx, pending) = self.begin_change(clinic).await?;
+    async fn delete_patient(&self, actor: &Actor, s: PatientRef) -> Result<()> {
+        let (mut tx, pending) = self.begin_change(s.clinic).await?;
         // Waits for the writes to this patient in flight.
-        patient::lock_only(&mut tx, scope(clinic, patient)).await?;
+        patient::lock_only(&mut tx, s).await?;
         let sql = "DELETE FROM patients WHERE clinic_id = $1 AND id = $2";
-        let values = vec![Value::Id(clinic), Value::Id(patient)];
+        let values = vec![Value::Id(s.clinic), Value::Id(s.id)];
         statements::change_one(&mut *tx, sql, values, Missing::Patient).await?;
-        let (log, resource) = (Log::Clinic(clinic), resources::patient(patient));
+        let (log, resource) = (Log::Clinic(s.clinic), resources::patient(s.id));
         audit::append(&mut tx, log, actor, "erase", &resource, None).await?;
         tx.commit().await?;
-        self.changed(pending, Change::Patient { clinic, patient })
-            .await;
+        let change = Change::Patient {
+            clinic: s.clinic,
+            patient: s.id,
+        };
+        self.changed(pending, change).await;
         Ok(())
     }
 
-    async fn export_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<PathBuf> {
-        let s = scope(clinic, patient);
+    async fn export_patient(&self, actor: &Actor, s: PatientRef) -> Result<PathBuf> {
         // One read-only transaction: the snapshot is of one moment.
         let records = {
-            let mut tx = self.begin(clinic, Mode::Read).await?;
+            let mut tx = self.begin(s.clinic, Mode::Read).await?;
             if !patient::exists(&mut tx, s).await? {
                 return Err(StorageError::NotFound(Missing::Patient));
             }
@@ -504,87 +441,73 @@ impl Patients for PostgresStorage {
 
 #[async_trait]
 impl Demonstrations for PostgresStorage {
-    async fn store_demonstration(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        demo: &Demonstration,
-        model: &LearnedModel,
-    ) -> Result<StoredModel> {
-        let w = ModelWrite::upload(demo, model);
-        self.store_model(actor, scope(clinic, patient), w).await
+    /// Store a model (and, for an upload, its demonstration) with its audit row, under the
+    /// patient's write lock.
+    async fn store_model(&self, actor: &Actor, w: ModelWrite<'_>) -> Result<StoredModel> {
+        let s = w.patient;
+        let (mut tx, pending) = self.begin_change(s.clinic).await?;
+        patient::lock(&mut tx, s).await?;
+        match w.from {
+            LearnedFrom::Upload(d) => patient::insert_demonstration(&mut tx, s, d).await?,
+            LearnedFrom::Stored(id) => match patient::demonstration_task(&mut tx, s, id).await? {
+                Some(t) if t == w.task => {}
+                _ => return Err(StorageError::NotFound(Missing::Demonstration)),
+            },
+        }
+        let (primitive_id, created_at) =
+            patient::insert_model(&mut tx, s, w.task, w.demonstration_id(), w.model).await?;
+        let (resource, detail) = w.audited(primitive_id);
+        let log = Log::Clinic(s.clinic);
+        audit::append(&mut tx, log, actor, w.action(), &resource, Some(&detail)).await?;
+        tx.commit().await?;
+        let change = Change::Model {
+            clinic: s.clinic,
+            patient: s.id,
+            task: w.task.to_string(),
+        };
+        self.changed(pending, change).await;
+        Ok(w.stored(primitive_id, created_at))
     }
 
-    async fn store_relearned(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        demonstration: Uuid,
-        task: &str,
-        model: &LearnedModel,
-    ) -> Result<StoredModel> {
-        let w = ModelWrite::relearn(task, demonstration, model);
-        self.store_model(actor, scope(clinic, patient), w).await
-    }
-
-    async fn latest_demonstration(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Demonstration> {
-        let s = scope(clinic, patient);
-        let mut tx = self.begin(clinic, Mode::Read).await?;
+    async fn latest_demonstration(&self, t: TaskRef<'_>) -> Result<Demonstration> {
+        let s = t.patient;
+        let mut tx = self.begin(s.clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
             return Err(StorageError::NotFound(Missing::Patient));
         }
-        patient::latest_demonstration(&mut tx, s, task).await
+        patient::latest_demonstration(&mut tx, s, t.task).await
     }
 
-    async fn list_tasks(&self, clinic: Uuid, patient: Uuid) -> Result<Vec<TaskListing>> {
-        let s = scope(clinic, patient);
-        let mut tx = self.begin(clinic, Mode::Read).await?;
+    async fn list_tasks(&self, s: PatientRef) -> Result<Vec<TaskListing>> {
+        let mut tx = self.begin(s.clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
             return Err(StorageError::NotFound(Missing::Patient));
         }
         patient::list_tasks(&mut tx, s).await
     }
 
-    async fn current_model(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Arc<StoredModel>> {
+    async fn current_model(&self, t: TaskRef<'_>) -> Result<Arc<StoredModel>> {
         let load = async {
-            let s = scope(clinic, patient);
-            let mut tx = self.begin(clinic, Mode::Read).await?;
-            let id = patient::current_primitive_id(&mut tx, s, task).await?;
+            let s = t.patient;
+            let mut tx = self.begin(s.clinic, Mode::Read).await?;
+            let id = patient::current_primitive_id(&mut tx, s, t.task).await?;
             Ok(patient::primitive_by_id(&mut tx, s, id).await?.stored)
         };
-        let key = (clinic, patient, task.to_string());
-        self.caches
-            .models
-            .current(key, self.changes.fresh(), load)
-            .await
+        let fresh = self.changes.fresh();
+        self.caches.models.current(t.key(), fresh, load).await
     }
 
-    async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
+    async fn task_models(&self, t: TaskRef<'_>) -> Result<ModelSet> {
         let load = async {
-            let s = scope(clinic, patient);
-            let mut tx = self.begin(clinic, Mode::Read).await?;
+            let s = t.patient;
+            let mut tx = self.begin(s.clinic, Mode::Read).await?;
             if !patient::exists(&mut tx, s).await? {
                 return Err(StorageError::NotFound(Missing::Patient));
             }
-            patient::task_models(&mut tx, s, task).await
+            patient::task_models(&mut tx, s, t.task).await
         };
-        let key = (clinic, patient, task.to_string());
-        self.caches
-            .models
-            .set(key, self.changes.fresh(), load)
-            .await
+        let fresh = self.changes.fresh();
+        self.caches.models.set(t.key(), fresh, load).await
     }
 }
 
@@ -593,12 +516,10 @@ impl Activities for PostgresStorage {
     async fn put_activity(
         &self,
         actor: &Actor,
-        clinic: Uuid,
-        name: &str,
-        definition: &serde_json::Value,
+        a: ActivityWrite,
     ) -> Result<(ActivityRecord, bool)> {
-        let mut tx = self.begin(clinic, Mode::Write).await?;
-        let put = activities::put(&mut tx, clinic, actor, name, definition).await?;
+        let mut tx = self.begin(a.clinic, Mode::Write).await?;
+        let put = activities::put(&mut tx, actor, &a).await?;
         tx.commit().await?;
         Ok(put)
     }
@@ -616,58 +537,32 @@ impl Activities for PostgresStorage {
 
 #[async_trait]
 impl Executions for PostgresStorage {
-    async fn audit_read(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        action: &str,
-        resource: &str,
-    ) -> Result<()> {
+    async fn audit_read(&self, actor: &Actor, clinic: Uuid, read: AuditedRead<'_>) -> Result<()> {
         self.check_open()?;
-        self.reads.record(clinic, actor, action, resource)
+        self.reads.record(clinic, actor, read.action, read.resource)
     }
 
-    async fn record_execution(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-        outcome: Outcome,
-        notes: Option<&str>,
-    ) -> Result<Execution> {
-        let s = scope(clinic, patient);
-        let mut tx = self.begin(clinic, Mode::Write).await?;
+    async fn record_execution(&self, actor: &Actor, r: ExecutionReport<'_>) -> Result<Execution> {
+        let s = r.task.patient;
+        let mut tx = self.begin(s.clinic, Mode::Write).await?;
         patient::lock(&mut tx, s).await?;
-        let primitive_id = patient::current_primitive_id(&mut tx, s, task).await?;
-        let notes = notes.map(str::to_string);
-        let e = Execution::new(Uuid::new_v4(), task, Some(primitive_id), outcome, notes);
+        let primitive_id = patient::current_primitive_id(&mut tx, s, r.task.task).await?;
+        let e = r.execution(primitive_id);
         patient::insert_execution(&mut tx, s, &e).await?;
-        audit::append(
-            &mut tx,
-            Log::Clinic(clinic),
-            actor,
-            "create",
-            &resources::execution(patient, task, e.id),
-            Some(outcome.as_str()),
-        )
-        .await?;
+        let (resource, detail) = r.audited(&e);
+        let log = Log::Clinic(s.clinic);
+        audit::append(&mut tx, log, actor, "create", &resource, Some(detail)).await?;
         tx.commit().await?;
         Ok(e)
     }
 
-    async fn list_executions(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Vec<Execution>> {
-        let s = scope(clinic, patient);
-        let mut tx = self.begin(clinic, Mode::Read).await?;
+    async fn list_executions(&self, t: TaskRef<'_>) -> Result<Vec<Execution>> {
+        let s = t.patient;
+        let mut tx = self.begin(s.clinic, Mode::Read).await?;
         if !patient::exists(&mut tx, s).await? {
             return Err(StorageError::NotFound(Missing::Patient));
         }
-        patient::list_executions(&mut tx, s, task).await
+        patient::list_executions(&mut tx, s, t.task).await
     }
 }
 
@@ -694,36 +589,29 @@ impl RobotJobs for PostgresStorage {
         robot_jobs::active_for(&mut tx, clinic, robot).await
     }
 
-    async fn update_robot_job(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        id: Uuid,
-        patch: JobPatch,
-        check: &JobCheck,
-        history: Option<(Outcome, Option<String>)>,
-    ) -> Result<RobotJob> {
+    async fn update_robot_job(&self, actor: &Actor, u: JobUpdate<'_>) -> Result<RobotJob> {
+        let (clinic, id) = (u.clinic, u.id);
         let mut tx = self.begin(clinic, Mode::Write).await?;
         // Writing the execution into the patient's history takes the patient's write lock,
         // and erasure takes that lock before its cascade locks the patient's jobs: so take it
         // before the job's row lock too, or the two could deadlock.
-        if history.is_some() {
+        if u.history.is_some() {
             let patient = robot_jobs::patient_of(&mut tx, clinic, id)
                 .await?
                 .ok_or(StorageError::NotFound(Missing::Execution))?;
-            patient::lock(&mut tx, scope(clinic, patient)).await?;
+            patient::lock(&mut tx, PatientRef::new(clinic, patient)).await?;
         }
         let mut job = robot_jobs::get(&mut tx, clinic, id, true)
             .await?
             .ok_or(StorageError::NotFound(Missing::Execution))?;
-        let change = patch.apply_checked(&mut job, check)?;
+        let change = u.patch.apply_checked(&mut job, u.check)?;
         robot_jobs::update(&mut tx, clinic, &job).await?;
         if let Some(change) = change {
             let (log, resource) = (Log::Clinic(clinic), resources::robot_job(&job));
             audit::append(&mut tx, log, actor, "update", &resource, Some(&change)).await?;
         }
-        if let Some((outcome, notes)) = history {
-            let s = scope(clinic, job.patient_id);
+        if let Some((outcome, notes)) = u.history {
+            let s = PatientRef::new(clinic, job.patient_id);
             let primitive_id = match patient::current_primitive_id(&mut tx, s, &job.task).await {
                 Ok(p) => Some(p),
                 Err(StorageError::NotFound(_)) => None,
@@ -748,5 +636,21 @@ impl RobotLinks for PostgresStorage {
     async fn get_robot_link(&self, clinic: Uuid, robot: &str) -> Result<Option<StoredLink>> {
         let mut tx = self.begin(clinic, Mode::Read).await?;
         robot_links::get(&mut tx, clinic, robot).await
+    }
+}
+
+#[async_trait]
+impl Storage for PostgresStorage {
+    async fn ready(&self) -> Result<()> {
+        self.check_open()?;
+        let _: i32 = sqlx::query_scalar("SELECT 1").fetch_one(&self.pool).await?;
+        Ok(())
+    }
+
+    async fn close(&self) {
+        self.closed.store(true, Ordering::Release);
+        self.changes.close().await;
+        self.reads.close().await;
+        self.pool.close().await;
     }
 }

@@ -8,21 +8,14 @@ use crate::storage::blob;
 use crate::storage::records::PrimitiveRecord;
 use crate::storage::rows::{self, StoredRow, Value};
 use crate::storage::statements::{all, each_whole, execute, Connection};
-use crate::storage::Missing;
 use crate::storage::{
     now, Demonstration, DimensionModel, Execution, LearnedModel, Result, StorageError, StoredModel,
     TaskListing,
 };
+use crate::storage::{Missing, PatientRef};
 use sqlx::postgres::PgRow;
 use sqlx::{PgConnection, Row};
 use uuid::Uuid;
-
-/// Which patient of which clinic.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct Scope {
-    pub clinic: Uuid,
-    pub patient: Uuid,
-}
 
 /// The INSERT of a row of one of the patient's tables: its clinic and patient first (bound
 /// first), then `columns`.
@@ -40,18 +33,18 @@ fn every(columns: &str, table: &str, order: &str) -> String {
 
 /// `values` after the patient's clinic and id, as every query of the patient's rows binds
 /// them first.
-fn scoped(s: Scope, values: Vec<Value<'_>>) -> Vec<Value<'_>> {
-    let mut all = vec![Value::Id(s.clinic), Value::Id(s.patient)];
+fn scoped(s: PatientRef, values: Vec<Value<'_>>) -> Vec<Value<'_>> {
+    let mut all = vec![Value::Id(s.clinic), Value::Id(s.id)];
     all.extend(values);
     all
 }
 
 /// Does the patient exist? Read inside the caller's transaction.
-pub async fn exists(conn: &mut PgConnection, s: Scope) -> Result<bool> {
+pub async fn exists(conn: &mut PgConnection, s: PatientRef) -> Result<bool> {
     let found: Option<i32> =
         sqlx::query_scalar("SELECT 1 FROM patients WHERE clinic_id = $1 AND id = $2")
             .bind(s.clinic)
-            .bind(s.patient)
+            .bind(s.id)
             .fetch_optional(conn)
             .await?;
     Ok(found.is_some())
@@ -62,7 +55,7 @@ pub async fn exists(conn: &mut PgConnection, s: Scope) -> Result<bool> {
 /// takes the same lock before it deletes, so a write after erasure finds no patient. (A
 /// transaction-scoped advisory lock rather than `SELECT ... FOR UPDATE`, which would need the
 /// UPDATE privilege on patients that the service's role does not have.)
-pub async fn lock(conn: &mut PgConnection, s: Scope) -> Result<()> {
+pub async fn lock(conn: &mut PgConnection, s: PatientRef) -> Result<()> {
     lock_only(conn, s).await?;
     if exists(conn, s).await? {
         Ok(())
@@ -72,9 +65,9 @@ pub async fn lock(conn: &mut PgConnection, s: Scope) -> Result<()> {
 }
 
 /// The patient's write lock alone (erasure checks existence by deleting).
-pub async fn lock_only(conn: &mut PgConnection, s: Scope) -> Result<()> {
+pub async fn lock_only(conn: &mut PgConnection, s: PatientRef) -> Result<()> {
     // 64 bits of the random id name the lock; a collision only makes two patients queue.
-    let key = i64::from_le_bytes(s.patient.as_bytes()[..8].try_into().expect("8 bytes"));
+    let key = i64::from_le_bytes(s.id.as_bytes()[..8].try_into().expect("8 bytes"));
     sqlx::query("SELECT pg_advisory_xact_lock($1)")
         .bind(key)
         .execute(conn)
@@ -84,7 +77,7 @@ pub async fn lock_only(conn: &mut PgConnection, s: Scope) -> Result<()> {
 
 pub async fn insert_demonstration(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     demo: &Demonstration,
 ) -> Result<()> {
     let sql = insert_sql("demonstrations", rows::DEMONSTRATION_INSERT_COLUMNS);
@@ -115,7 +108,7 @@ pub struct PrimitiveHead<'a> {
 /// returns its id and timestamp.
 pub async fn insert_model(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     task: &str,
     demonstration: Uuid,
     model: &LearnedModel,
@@ -124,7 +117,7 @@ pub async fn insert_model(
         "SELECT COALESCE(MAX(seq), 0) + 1 FROM primitives WHERE clinic_id = $1 AND patient_id = $2",
     )
     .bind(s.clinic)
-    .bind(s.patient)
+    .bind(s.id)
     .fetch_one(&mut *conn)
     .await?;
     let id = Uuid::new_v4();
@@ -143,7 +136,7 @@ pub async fn insert_model(
 /// Insert a primitive with the id, time and sequence number it already has.
 pub async fn insert_primitive(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     head: &PrimitiveHead<'_>,
     model: &LearnedModel,
 ) -> Result<()> {
@@ -174,7 +167,7 @@ pub async fn insert_primitive(
 /// The dimensions of one subtask in one statement (an upload has 11 per subtask).
 async fn insert_dimensions(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     primitive: Uuid,
     subtask: i32,
     dims: &[DimensionModel],
@@ -196,7 +189,7 @@ async fn insert_dimensions(
            $10::text[], $11::float8[], $12::float8[], $13::float8[], $14::text[])",
     )
     .bind(s.clinic)
-    .bind(s.patient)
+    .bind(s.id)
     .bind(primitive)
     .bind(subtask)
     .bind(spaces)
@@ -216,14 +209,14 @@ async fn insert_dimensions(
 
 pub async fn demonstration_task(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     demonstration: Uuid,
 ) -> Result<Option<String>> {
     Ok(sqlx::query_scalar(
         "SELECT task FROM demonstrations WHERE clinic_id = $1 AND patient_id = $2 AND id = $3",
     )
     .bind(s.clinic)
-    .bind(s.patient)
+    .bind(s.id)
     .bind(demonstration)
     .fetch_optional(conn)
     .await?)
@@ -231,7 +224,7 @@ pub async fn demonstration_task(
 
 pub async fn latest_demonstration(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     task: &str,
 ) -> Result<Demonstration> {
     let sql = format!(
@@ -248,13 +241,20 @@ pub async fn latest_demonstration(
 }
 
 /// Every demonstration of the patient with its trials, in the order they were stored.
-pub async fn all_demonstrations(conn: &mut PgConnection, s: Scope) -> Result<Vec<Demonstration>> {
+pub async fn all_demonstrations(
+    conn: &mut PgConnection,
+    s: PatientRef,
+) -> Result<Vec<Demonstration>> {
     let sql = every(rows::DEMONSTRATION_COLUMNS, "demonstrations", "ord");
     let heads = (&mut *conn).fetch_all(&sql, scoped(s, Vec::new())).await?;
     each_whole!(heads, |row| demonstration(conn, s, row).await)
 }
 
-async fn demonstration(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result<Demonstration> {
+async fn demonstration(
+    conn: &mut PgConnection,
+    s: PatientRef,
+    row: &PgRow,
+) -> Result<Demonstration> {
     let sql = format!(
         "SELECT {} FROM trials \
          WHERE clinic_id = $1 AND patient_id = $2 AND demonstration_id = $3 ORDER BY idx",
@@ -268,7 +268,11 @@ async fn demonstration(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result
 
 /// The current primitive of a task: its id, or why there is none (no such patient, or no
 /// such task), in one query.
-pub async fn current_primitive_id(conn: &mut PgConnection, s: Scope, task: &str) -> Result<Uuid> {
+pub async fn current_primitive_id(
+    conn: &mut PgConnection,
+    s: PatientRef,
+    task: &str,
+) -> Result<Uuid> {
     let row = sqlx::query(
         "SELECT pr.id FROM patients p \
          LEFT JOIN LATERAL (SELECT q.id FROM primitives q \
@@ -277,7 +281,7 @@ pub async fn current_primitive_id(conn: &mut PgConnection, s: Scope, task: &str)
          WHERE p.clinic_id = $1 AND p.id = $2",
     )
     .bind(s.clinic)
-    .bind(s.patient)
+    .bind(s.id)
     .bind(task)
     .fetch_optional(conn)
     .await?
@@ -288,7 +292,7 @@ pub async fn current_primitive_id(conn: &mut PgConnection, s: Scope, task: &str)
 
 pub async fn primitive_by_id(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     id: Uuid,
 ) -> Result<PrimitiveRecord> {
     let sql = format!(
@@ -306,7 +310,7 @@ pub async fn primitive_by_id(
 /// when there is none.
 pub async fn task_models(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     task: &str,
 ) -> Result<Vec<StoredModel>> {
     let sql = format!(
@@ -326,14 +330,17 @@ pub async fn task_models(
 }
 
 /// Every primitive of the patient, every task, oldest first.
-pub async fn all_primitives(conn: &mut PgConnection, s: Scope) -> Result<Vec<PrimitiveRecord>> {
+pub async fn all_primitives(
+    conn: &mut PgConnection,
+    s: PatientRef,
+) -> Result<Vec<PrimitiveRecord>> {
     let sql = every(rows::PRIMITIVE_COLUMNS, "primitives", "seq");
     let heads = (&mut *conn).fetch_all(&sql, scoped(s, Vec::new())).await?;
     each_whole!(heads, |row| primitive(conn, s, row).await)
 }
 
 /// A primitive from its row and its subtask, space and dimension rows.
-async fn primitive(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result<PrimitiveRecord> {
+async fn primitive(conn: &mut PgConnection, s: PatientRef, row: &PgRow) -> Result<PrimitiveRecord> {
     let id = row.id(0)?;
     let mut parts = Vec::with_capacity(3);
     for (columns, table, order) in rows::PRIMITIVE_PARTS {
@@ -350,7 +357,7 @@ async fn primitive(conn: &mut PgConnection, s: Scope, row: &PgRow) -> Result<Pri
     rows::primitive(row, &parts[0], &parts[1], &parts[2])
 }
 
-pub async fn list_tasks(conn: &mut PgConnection, s: Scope) -> Result<Vec<TaskListing>> {
+pub async fn list_tasks(conn: &mut PgConnection, s: PatientRef) -> Result<Vec<TaskListing>> {
     let listed = sqlx::query(
         "SELECT DISTINCT ON (p.task) p.task, p.id, p.demonstration_id, p.created_at, \
            (SELECT COUNT(*) FROM subtasks t WHERE t.clinic_id = p.clinic_id AND t.patient_id = p.patient_id AND t.primitive_id = p.id), \
@@ -360,20 +367,20 @@ pub async fn list_tasks(conn: &mut PgConnection, s: Scope) -> Result<Vec<TaskLis
          ORDER BY p.task, p.seq DESC",
     )
     .bind(s.clinic)
-    .bind(s.patient)
+    .bind(s.id)
     .fetch_all(conn)
     .await?;
     listed.iter().map(rows::task_listing).collect()
 }
 
-pub async fn insert_execution(conn: &mut PgConnection, s: Scope, e: &Execution) -> Result<()> {
+pub async fn insert_execution(conn: &mut PgConnection, s: PatientRef, e: &Execution) -> Result<()> {
     let sql = insert_sql("executions", rows::EXECUTION_COLUMNS);
     execute(conn, &sql, scoped(s, rows::execution_values(e))).await
 }
 
 pub async fn list_executions(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     task: &str,
 ) -> Result<Vec<Execution>> {
     let sql = format!(
@@ -386,7 +393,7 @@ pub async fn list_executions(
 }
 
 /// Every execution of the patient, in the order they were reported.
-pub async fn all_executions(conn: &mut PgConnection, s: Scope) -> Result<Vec<Execution>> {
+pub async fn all_executions(conn: &mut PgConnection, s: PatientRef) -> Result<Vec<Execution>> {
     let sql = every(rows::EXECUTION_COLUMNS, "executions", "ord");
     all(conn, &sql, scoped(s, Vec::new()), rows::execution).await
 }
@@ -394,7 +401,7 @@ pub async fn all_executions(conn: &mut PgConnection, s: Scope) -> Result<Vec<Exe
 /// Bytes the patient's rows take (PostgreSQL's own size of each row, TOAST-compressed
 /// values as stored), indexes not counted: the answer to "how big is this patient" that
 /// does not depend on what else shares the tables.
-pub async fn stored_bytes(conn: &mut PgConnection, s: Scope) -> Result<u64> {
+pub async fn stored_bytes(conn: &mut PgConnection, s: PatientRef) -> Result<u64> {
     let total: i64 = sqlx::query_scalar(
         "SELECT (SELECT COALESCE(SUM(pg_column_size(t.*)), 0) FROM patients t WHERE t.clinic_id = $1 AND t.id = $2) \
           + (SELECT COALESCE(SUM(pg_column_size(t.*)), 0) FROM demonstrations t WHERE t.clinic_id = $1 AND t.patient_id = $2) \
@@ -406,7 +413,7 @@ pub async fn stored_bytes(conn: &mut PgConnection, s: Scope) -> Result<u64> {
           + (SELECT COALESCE(SUM(pg_column_size(t.*)), 0) FROM executions t WHERE t.clinic_id = $1 AND t.patient_id = $2)",
     )
     .bind(s.clinic)
-    .bind(s.patient)
+    .bind(s.id)
     .fetch_one(conn)
     .await?;
     Ok(total as u64)

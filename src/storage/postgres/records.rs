@@ -7,13 +7,13 @@ use super::activities;
 use super::audit::{self, Event, Log};
 use super::glue::{bind, insert};
 use super::keys;
-use super::patient::{self, PrimitiveHead, Scope};
+use super::patient::{self, PrimitiveHead};
 use super::robot_jobs;
 use crate::storage::records::{ClinicRecords, OperatorRecords, PatientRecords};
 use crate::storage::rows::{self, Value, CLINIC_COLUMNS, PATIENT_COLUMNS};
 use crate::storage::statements::{self, insert_admin_key};
-use crate::storage::Missing;
 use crate::storage::{Actor, AuditEntry, Patient, Result, Role, StorageError};
+use crate::storage::{Missing, PatientRef};
 use sqlx::PgConnection;
 use uuid::Uuid;
 
@@ -116,7 +116,7 @@ pub async fn write_clinic(conn: &mut PgConnection, records: &ClinicRecords) -> R
     append_all(conn, Log::Clinic(c.id), &records.audit).await
 }
 
-pub async fn read_patient(conn: &mut PgConnection, s: Scope) -> Result<PatientRecords> {
+pub async fn read_patient(conn: &mut PgConnection, s: PatientRef) -> Result<PatientRecords> {
     Ok(PatientRecords {
         demonstrations: patient::all_demonstrations(conn, s).await?,
         primitives: patient::all_primitives(conn, s).await?,
@@ -127,7 +127,7 @@ pub async fn read_patient(conn: &mut PgConnection, s: Scope) -> Result<PatientRe
 /// Write a patient's rows (the patient itself comes with [`write_clinic`]).
 pub async fn write_patient(
     conn: &mut PgConnection,
-    s: Scope,
+    s: PatientRef,
     records: &PatientRecords,
 ) -> Result<()> {
     for d in &records.demonstrations {

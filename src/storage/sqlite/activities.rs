@@ -5,31 +5,26 @@ use super::db::Db;
 use super::glue::insert;
 use crate::storage::rows::{self, Value, ACTIVITY_COLUMNS};
 use crate::storage::statements::{all as all_rows, execute, one};
-use crate::storage::{now, ActivityRecord, Actor, Result, StorageError};
-use crate::storage::{resources, Missing};
+use crate::storage::Missing;
+use crate::storage::{now, ActivityRecord, ActivityWrite, Actor, Result, StorageError};
 
-/// Create or replace `name` and append its audit row, in one transaction.
-pub async fn put(
-    catalog: &Db,
-    actor: &Actor,
-    name: &str,
-    definition: &serde_json::Value,
-) -> Result<(ActivityRecord, bool)> {
+/// Create or replace `a.name` and append its audit row, in one transaction.
+pub async fn put(catalog: &Db, actor: &Actor, a: &ActivityWrite) -> Result<(ActivityRecord, bool)> {
     let mut tx = catalog.begin_write().await?;
     let existed: Option<String> =
         sqlx::query_scalar("SELECT created_at FROM activities WHERE name = ?")
-            .bind(name)
+            .bind(&a.name)
             .fetch_optional(&mut *tx.tx)
             .await?;
-    let (record, created) = ActivityRecord::written(name, definition, existed, now());
+    let (record, created) = a.written(existed, now());
     let sql = format!(
         "{} ON CONFLICT (name) DO UPDATE SET {}",
         insert("activities", ACTIVITY_COLUMNS),
         rows::set_excluded("definition, updated_at")
     );
     execute(&mut *tx.tx, &sql, rows::activity_values(&record)).await?;
-    let action = if created { "create" } else { "update" };
-    audit::append(&mut tx.tx, actor, action, &resources::activity(name), None).await?;
+    let (action, resource) = a.audited(created);
+    audit::append(&mut tx.tx, actor, action, &resource, None).await?;
     tx.commit().await?;
     Ok((record, created))
 }

@@ -28,7 +28,7 @@ mod robot_links;
 
 use crate::storage::cache::{unrevoked, KeyCache, ModelCache, ModelSet};
 use crate::storage::resources;
-use crate::storage::robot_jobs::{JobCheck, JobPatch, RobotJob};
+use crate::storage::robot_jobs::{JobUpdate, RobotJob};
 use crate::storage::robot_links::StoredLink;
 use crate::storage::rows::{self, Value, PATIENT_COLUMNS};
 use crate::storage::statements::{self, insert_admin_key};
@@ -90,7 +90,7 @@ pub struct SqliteStorage {
     keys: KeyCache,
     /// Models of tasks, dropped on every write of the task and on erasure of the patient.
     models: ModelCache,
-    patients: Mutex<HashMap<(Uuid, Uuid), Arc<PatientHandle>>>,
+    patients: Mutex<HashMap<PatientRef, Arc<PatientHandle>>>,
     max_open_patients: usize,
     closed: AtomicBool,
 }
@@ -140,11 +140,11 @@ impl SqliteStorage {
         Ok(())
     }
 
-    fn patient_path(&self, clinic: Uuid, patient: Uuid) -> PathBuf {
+    fn patient_path(&self, p: PatientRef) -> PathBuf {
         self.catalogs
-            .clinic_dir(clinic)
+            .clinic_dir(p.clinic)
             .join("patients")
-            .join(format!("{patient}.db"))
+            .join(format!("{}.db", p.id))
     }
 
     async fn catalog(&self, clinic: Uuid) -> Result<Arc<Db>> {
@@ -152,15 +152,15 @@ impl SqliteStorage {
         self.catalogs.get(clinic).await
     }
 
-    /// The open handle of an existing patient of `clinic`.
-    async fn patient(&self, clinic: Uuid, patient: Uuid) -> Result<Arc<PatientHandle>> {
-        let catalog = self.catalog(clinic).await?;
+    /// The open handle of an existing patient.
+    async fn patient(&self, p: PatientRef) -> Result<Arc<PatientHandle>> {
+        let catalog = self.catalog(p.clinic).await?;
         let mut map = self.patients.lock().await;
-        if let Some(h) = map.get(&(clinic, patient)) {
+        if let Some(h) = map.get(&p) {
             return Ok(h.clone());
         }
         let exists: Option<i64> = sqlx::query_scalar("SELECT 1 FROM patients WHERE id = ?")
-            .bind(patient.to_string())
+            .bind(p.id.to_string())
             .fetch_optional(&catalog.pool)
             .await?;
         if exists.is_none() {
@@ -168,19 +168,19 @@ impl SqliteStorage {
         }
         // A row without its file is a patient being erased (the row goes when the erasure
         // commits, just after the file): not found, like the erased patient it is.
-        let db = match Db::open(&self.patient_path(clinic, patient), false, &PATIENT, 4).await {
+        let db = match Db::open(&self.patient_path(p), false, &PATIENT, 4).await {
             Err(StorageError::NotFound(_)) => return Err(StorageError::NotFound(Missing::Patient)),
             other => other?,
         };
         let handle = Arc::new(PatientHandle::new(db));
         self.evict_idle(&mut map);
-        map.insert((clinic, patient), handle.clone());
+        map.insert(p, handle.clone());
         Ok(handle)
     }
 
     /// The handle of an existing patient, held shared until dropped: erasure waits for it.
-    async fn live_patient(&self, clinic: Uuid, patient: Uuid) -> Result<LivePatient> {
-        let handle = self.patient(clinic, patient).await?;
+    async fn live_patient(&self, p: PatientRef) -> Result<LivePatient> {
+        let handle = self.patient(p).await?;
         let guard = handle.alive.clone().read_owned().await;
         if !*guard {
             return Err(StorageError::NotFound(Missing::Patient));
@@ -192,7 +192,7 @@ impl SqliteStorage {
     }
 
     /// Close idle patient databases while more than the configured number are open.
-    fn evict_idle(&self, map: &mut HashMap<(Uuid, Uuid), Arc<PatientHandle>>) {
+    fn evict_idle(&self, map: &mut HashMap<PatientRef, Arc<PatientHandle>>) {
         while map.len() >= self.max_open_patients {
             let Some(key) = map
                 .iter()
@@ -207,42 +207,13 @@ impl SqliteStorage {
         }
     }
 
-    /// The audit row of an export of `patient`, in the clinic's catalog.
-    async fn audit_export(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<()> {
-        let catalog = self.catalog(clinic).await?;
+    /// The audit row of an export of patient `p`, in the clinic's catalog.
+    async fn audit_export(&self, actor: &Actor, p: PatientRef) -> Result<()> {
+        let catalog = self.catalog(p.clinic).await?;
         let mut tx = catalog.begin_write().await?;
-        let resource = resources::patient(patient);
+        let resource = resources::patient(p.id);
         audit::append(&mut tx.tx, actor, "export", &resource, None).await?;
         tx.commit().await
-    }
-
-    /// Write the model (and, for an upload, its demonstration) to the patient's database and
-    /// append the audit row to the catalog, committing catalog first, then the patient file
-    /// (see the module docs).
-    async fn store_model(
-        &self,
-        actor: &Actor,
-        (clinic, patient): (Uuid, Uuid),
-        w: ModelWrite<'_>,
-    ) -> Result<StoredModel> {
-        let catalog = self.catalog(clinic).await?;
-        let h = self.live_patient(clinic, patient).await?;
-        let mut ptx = h.db.begin_write().await?;
-        if let LearnedFrom::Upload(d) = w.from {
-            patient::insert_demonstration(&mut ptx.tx, d).await?;
-        }
-        let (primitive_id, created_at) =
-            patient::insert_model(&mut ptx.tx, w.task, w.demonstration_id(), w.model).await?;
-        let mut ctx = catalog.begin_write().await?;
-        let (resource, detail) = w.audited(patient, primitive_id);
-        audit::append(&mut ctx.tx, actor, w.action(), &resource, Some(&detail)).await?;
-        ctx.commit().await?;
-        ptx.commit().await?;
-        let stored = w.stored(primitive_id, created_at);
-        let key = (clinic, patient, w.task.to_string());
-        self.models
-            .task_changed(&key, Some(Arc::new(stored.clone())));
-        Ok(stored)
     }
 }
 
@@ -260,29 +231,6 @@ async fn remove_db_files(path: &Path) -> std::io::Result<()> {
 }
 
 #[async_trait]
-impl Storage for SqliteStorage {
-    async fn ready(&self) -> Result<()> {
-        self.check_open()?;
-        let _: i64 = sqlx::query_scalar("SELECT 1")
-            .fetch_one(&self.deployment.pool)
-            .await?;
-        Ok(())
-    }
-
-    async fn close(&self) {
-        self.closed.store(true, Ordering::Release);
-        let patients: Vec<_> = self.patients.lock().await.drain().map(|(_, h)| h).collect();
-        for h in patients {
-            let _alive = h.alive.write().await;
-            h.db.close().await;
-        }
-        self.reads.close().await;
-        self.catalogs.close().await;
-        self.deployment.close().await;
-    }
-}
-
-#[async_trait]
 impl Operators for SqliteStorage {
     async fn admin_key_count(&self) -> Result<u64> {
         statements::admin_key_count(&self.deployment.pool).await
@@ -290,8 +238,13 @@ impl Operators for SqliteStorage {
 
     async fn ensure_admin_key(&self, key_id: &str, hash: &[u8], label: &str) -> Result<bool> {
         let mut tx = self.deployment.begin_write().await?;
-        let key = StoredKey::new(key_id, Role::Admin, label, hash);
-        let inserted = insert_admin_key(&mut *tx.tx, &key).await?;
+        let key = KeyWrite {
+            id: key_id,
+            hash,
+            role: Role::Admin,
+            label,
+        };
+        let inserted = insert_admin_key(&mut *tx.tx, &key.stored()).await?;
         if inserted {
             let (system, resource) = (Actor::bootstrap(), resources::admin_key(key_id));
             audit::append(&mut tx.tx, &system, "create", &resource, None).await?;
@@ -334,21 +287,13 @@ impl Operators for SqliteStorage {
         Ok(self.catalogs.knows(clinic))
     }
 
-    async fn create_key(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        key_id: &str,
-        hash: &[u8],
-        role: Role,
-        label: &str,
-    ) -> Result<KeyRecord> {
+    async fn create_key(&self, actor: &Actor, clinic: Uuid, w: KeyWrite<'_>) -> Result<KeyRecord> {
         let catalog = self.catalog(clinic).await?;
-        let key = StoredKey::new(key_id, role, label, hash);
+        let key = w.stored();
         let mut tx = catalog.begin_write().await?;
         keys::insert_clinic(&mut tx.tx, &key).await?;
-        let resource = resources::key(key_id);
-        audit::append(&mut tx.tx, actor, "create", &resource, Some(role.as_str())).await?;
+        let (resource, role) = (resources::key(w.id), w.role.as_str());
+        audit::append(&mut tx.tx, actor, "create", &resource, Some(role)).await?;
         tx.commit().await?;
         Ok(key.record)
     }
@@ -395,7 +340,8 @@ impl Patients for SqliteStorage {
     async fn create_patient(&self, actor: &Actor, clinic: Uuid, label: &str) -> Result<Patient> {
         let catalog = self.catalog(clinic).await?;
         let p = Patient::new(label);
-        let path = self.patient_path(clinic, p.id);
+        let key = PatientRef::new(clinic, p.id);
+        let path = self.patient_path(key);
         // The file first (migrated), then the catalog row that makes it visible.
         let db = Db::open(&path, true, &PATIENT, 4).await?;
         let result = async {
@@ -414,7 +360,7 @@ impl Patients for SqliteStorage {
         }
         let mut map = self.patients.lock().await;
         self.evict_idle(&mut map);
-        map.insert((clinic, p.id), Arc::new(PatientHandle::new(db)));
+        map.insert(key, Arc::new(PatientHandle::new(db)));
         Ok(p)
     }
 
@@ -423,16 +369,16 @@ impl Patients for SqliteStorage {
         records::patients(&catalog.pool).await
     }
 
-    async fn get_patient(&self, clinic: Uuid, patient: Uuid) -> Result<Patient> {
-        let catalog = self.catalog(clinic).await?;
+    async fn get_patient(&self, p: PatientRef) -> Result<Patient> {
+        let catalog = self.catalog(p.clinic).await?;
         let sql = format!("SELECT {PATIENT_COLUMNS} FROM patients WHERE id = ?");
-        statements::one(&catalog.pool, &sql, vec![Value::Id(patient)], rows::patient)
+        statements::one(&catalog.pool, &sql, vec![Value::Id(p.id)], rows::patient)
             .await?
             .ok_or(StorageError::NotFound(Missing::Patient))
     }
 
-    async fn patient_file_bytes(&self, clinic: Uuid, patient: Uuid) -> Result<u64> {
-        let h = self.live_patient(clinic, patient).await?;
+    async fn patient_file_bytes(&self, p: PatientRef) -> Result<u64> {
+        let h = self.live_patient(p).await?;
         // page_count * page_size is the database's size as exported (WAL frames included).
         let pages: i64 = sqlx::query_scalar("PRAGMA page_count")
             .fetch_one(&h.db.pool)
@@ -443,38 +389,32 @@ impl Patients for SqliteStorage {
         Ok((pages * size) as u64)
     }
 
-    async fn delete_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<()> {
-        let catalog = self.catalog(clinic).await?;
-        let h = self.patient(clinic, patient).await?;
+    async fn delete_patient(&self, actor: &Actor, p: PatientRef) -> Result<()> {
+        let catalog = self.catalog(p.clinic).await?;
+        let h = self.patient(p).await?;
         let mut alive = h.alive.write().await;
         if !*alive {
             return Err(StorageError::NotFound(Missing::Patient));
         }
         let mut tx = catalog.begin_write().await?;
         sqlx::query("DELETE FROM patients WHERE id = ?")
-            .bind(patient.to_string())
+            .bind(p.id.to_string())
             .execute(&mut *tx.tx)
             .await?;
-        robot_jobs::delete_patient(&mut tx.tx, patient).await?;
-        audit::append(
-            &mut tx.tx,
-            actor,
-            "erase",
-            &resources::patient(patient),
-            None,
-        )
-        .await?;
+        robot_jobs::delete_patient(&mut tx.tx, p.id).await?;
+        let resource = resources::patient(p.id);
+        audit::append(&mut tx.tx, actor, "erase", &resource, None).await?;
         // Past this point the handle is unusable whatever happens: close it and forget it.
         *alive = false;
         h.db.close().await;
-        self.patients.lock().await.remove(&(clinic, patient));
-        self.models.patient_erased(clinic, patient);
+        self.patients.lock().await.remove(&p);
+        self.models.patient_erased(p.clinic, p.id);
         remove_db_files(&h.db.path).await?;
         tx.commit().await
     }
 
-    async fn export_patient(&self, actor: &Actor, clinic: Uuid, patient: Uuid) -> Result<PathBuf> {
-        let h = self.live_patient(clinic, patient).await?;
+    async fn export_patient(&self, actor: &Actor, p: PatientRef) -> Result<PathBuf> {
+        let h = self.live_patient(p).await?;
         let tmp = self.root.join("tmp").join(format!("{}.db", Uuid::new_v4()));
         let tmp_str = tmp
             .to_str()
@@ -484,76 +424,61 @@ impl Patients for SqliteStorage {
             .bind(tmp_str)
             .execute(&h.db.pool)
             .await?;
-        audited_export(tmp, self.audit_export(actor, clinic, patient)).await
+        audited_export(tmp, self.audit_export(actor, p)).await
     }
 }
 
 #[async_trait]
 impl Demonstrations for SqliteStorage {
-    async fn store_demonstration(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        demo: &Demonstration,
-        model: &LearnedModel,
-    ) -> Result<StoredModel> {
-        let w = ModelWrite::upload(demo, model);
-        self.store_model(actor, (clinic, patient), w).await
-    }
-
-    async fn store_relearned(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        demonstration: Uuid,
-        task: &str,
-        model: &LearnedModel,
-    ) -> Result<StoredModel> {
-        {
-            let h = self.patient(clinic, patient).await?;
-            match patient::demonstration_task(&h.db.pool, demonstration).await? {
-                Some(t) if t == task => {}
+    /// Write the model (and, for an upload, its demonstration) to the patient's database and
+    /// append the audit row to the catalog, committing catalog first, then the patient file
+    /// (see the module docs).
+    async fn store_model(&self, actor: &Actor, w: ModelWrite<'_>) -> Result<StoredModel> {
+        let catalog = self.catalog(w.patient.clinic).await?;
+        let h = self.live_patient(w.patient).await?;
+        if let LearnedFrom::Stored(id) = w.from {
+            match patient::demonstration_task(&h.db.pool, id).await? {
+                Some(t) if t == w.task => {}
                 _ => return Err(StorageError::NotFound(Missing::Demonstration)),
             }
         }
-        let w = ModelWrite::relearn(task, demonstration, model);
-        self.store_model(actor, (clinic, patient), w).await
+        let mut ptx = h.db.begin_write().await?;
+        if let LearnedFrom::Upload(d) = w.from {
+            patient::insert_demonstration(&mut ptx.tx, d).await?;
+        }
+        let (primitive_id, created_at) =
+            patient::insert_model(&mut ptx.tx, w.task, w.demonstration_id(), w.model).await?;
+        let mut ctx = catalog.begin_write().await?;
+        let (resource, detail) = w.audited(primitive_id);
+        audit::append(&mut ctx.tx, actor, w.action(), &resource, Some(&detail)).await?;
+        ctx.commit().await?;
+        ptx.commit().await?;
+        let stored = w.stored(primitive_id, created_at);
+        let cached = Some(Arc::new(stored.clone()));
+        self.models.task_changed(&w.task().key(), cached);
+        Ok(stored)
     }
 
-    async fn latest_demonstration(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Demonstration> {
-        let h = self.live_patient(clinic, patient).await?;
-        patient::latest_demonstration(&h.db.pool, task).await
+    async fn latest_demonstration(&self, t: TaskRef<'_>) -> Result<Demonstration> {
+        let h = self.live_patient(t.patient).await?;
+        patient::latest_demonstration(&h.db.pool, t.task).await
     }
 
-    async fn list_tasks(&self, clinic: Uuid, patient: Uuid) -> Result<Vec<TaskListing>> {
-        let h = self.live_patient(clinic, patient).await?;
+    async fn list_tasks(&self, p: PatientRef) -> Result<Vec<TaskListing>> {
+        let h = self.live_patient(p).await?;
         patient::list_tasks(&h.db.pool).await
     }
 
-    async fn current_model(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Arc<StoredModel>> {
-        let h = self.live_patient(clinic, patient).await?;
-        let load = patient::current_model(&h.db.pool, task);
-        let key = (clinic, patient, task.to_string());
-        self.models.current(key, true, load).await
+    async fn current_model(&self, t: TaskRef<'_>) -> Result<Arc<StoredModel>> {
+        let h = self.live_patient(t.patient).await?;
+        let load = patient::current_model(&h.db.pool, t.task);
+        self.models.current(t.key(), true, load).await
     }
 
-    async fn task_models(&self, clinic: Uuid, patient: Uuid, task: &str) -> Result<ModelSet> {
-        let h = self.live_patient(clinic, patient).await?;
-        let load = patient::task_models(&h.db.pool, task);
-        let key = (clinic, patient, task.to_string());
-        self.models.set(key, true, load).await
+    async fn task_models(&self, t: TaskRef<'_>) -> Result<ModelSet> {
+        let h = self.live_patient(t.patient).await?;
+        let load = patient::task_models(&h.db.pool, t.task);
+        self.models.set(t.key(), true, load).await
     }
 }
 
@@ -562,12 +487,10 @@ impl Activities for SqliteStorage {
     async fn put_activity(
         &self,
         actor: &Actor,
-        clinic: Uuid,
-        name: &str,
-        definition: &serde_json::Value,
+        a: ActivityWrite,
     ) -> Result<(ActivityRecord, bool)> {
-        let catalog = self.catalog(clinic).await?;
-        activities::put(&catalog, actor, name, definition).await
+        let catalog = self.catalog(a.clinic).await?;
+        activities::put(&catalog, actor, &a).await
     }
 
     async fn get_activity(&self, clinic: Uuid, name: &str) -> Result<ActivityRecord> {
@@ -583,61 +506,32 @@ impl Activities for SqliteStorage {
 
 #[async_trait]
 impl Executions for SqliteStorage {
-    async fn audit_read(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        action: &str,
-        resource: &str,
-    ) -> Result<()> {
+    async fn audit_read(&self, actor: &Actor, clinic: Uuid, read: AuditedRead<'_>) -> Result<()> {
         self.check_open()?;
         if !self.catalogs.knows(clinic) {
             return Err(StorageError::NotFound(Missing::Clinic));
         }
-        self.reads.record(clinic, actor, action, resource)
+        self.reads.record(clinic, actor, read.action, read.resource)
     }
 
-    async fn record_execution(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-        outcome: Outcome,
-        notes: Option<&str>,
-    ) -> Result<Execution> {
-        let primitive_id = self
-            .current_model(clinic, patient, task)
-            .await?
-            .primitive_id;
-        let catalog = self.catalog(clinic).await?;
-        let h = self.live_patient(clinic, patient).await?;
-        let notes = notes.map(str::to_string);
-        let e = Execution::new(Uuid::new_v4(), task, Some(primitive_id), outcome, notes);
+    async fn record_execution(&self, actor: &Actor, r: ExecutionReport<'_>) -> Result<Execution> {
+        let primitive_id = self.current_model(r.task).await?.primitive_id;
+        let catalog = self.catalog(r.task.patient.clinic).await?;
+        let h = self.live_patient(r.task.patient).await?;
+        let e = r.execution(primitive_id);
         let mut ptx = h.db.begin_write().await?;
         patient::insert_execution(&mut ptx.tx, &e).await?;
         let mut ctx = catalog.begin_write().await?;
-        audit::append(
-            &mut ctx.tx,
-            actor,
-            "create",
-            &resources::execution(patient, task, e.id),
-            Some(outcome.as_str()),
-        )
-        .await?;
+        let (resource, detail) = r.audited(&e);
+        audit::append(&mut ctx.tx, actor, "create", &resource, Some(detail)).await?;
         ctx.commit().await?;
         ptx.commit().await?;
         Ok(e)
     }
 
-    async fn list_executions(
-        &self,
-        clinic: Uuid,
-        patient: Uuid,
-        task: &str,
-    ) -> Result<Vec<Execution>> {
-        let h = self.live_patient(clinic, patient).await?;
-        patient::list_executions(&h.db.pool, task).await
+    async fn list_executions(&self, t: TaskRef<'_>) -> Result<Vec<Execution>> {
+        let h = self.live_patient(t.patient).await?;
+        patient::list_executions(&h.db.pool, t.task).await
     }
 }
 
@@ -662,40 +556,33 @@ impl RobotJobs for SqliteStorage {
         robot_jobs::active_for(&catalog.pool, robot).await
     }
 
-    async fn update_robot_job(
-        &self,
-        actor: &Actor,
-        clinic: Uuid,
-        id: Uuid,
-        patch: JobPatch,
-        check: &JobCheck,
-        history: Option<(Outcome, Option<String>)>,
-    ) -> Result<RobotJob> {
-        let catalog = self.catalog(clinic).await?;
+    async fn update_robot_job(&self, actor: &Actor, u: JobUpdate<'_>) -> Result<RobotJob> {
+        let catalog = self.catalog(u.clinic).await?;
         let mut ctx = catalog.begin_write().await?;
-        let mut job = robot_jobs::get_in(&mut ctx.tx, id)
+        let mut job = robot_jobs::get_in(&mut ctx.tx, u.id)
             .await?
             .ok_or(StorageError::NotFound(Missing::Execution))?;
-        let change = patch.apply_checked(&mut job, check)?;
+        let change = u.patch.apply_checked(&mut job, u.check)?;
         robot_jobs::update(&mut ctx.tx, &job).await?;
         if let Some(change) = change {
             let resource = resources::robot_job(&job);
             audit::append(&mut ctx.tx, actor, "update", &resource, Some(&change)).await?;
         }
-        match history {
+        match u.history {
             None => ctx.commit().await?,
             Some((outcome, notes)) => {
+                let p = PatientRef::new(u.clinic, job.patient_id);
                 let primitive_id = self
-                    .current_model(clinic, job.patient_id, &job.task)
+                    .current_model(p.task(&job.task))
                     .await
                     .ok()
                     .map(|m| m.primitive_id);
-                let h = self.patient(clinic, job.patient_id).await?;
+                let h = self.patient(p).await?;
                 let alive = h.alive.read().await;
                 if !*alive {
                     return Err(StorageError::NotFound(Missing::Patient));
                 }
-                let e = Execution::new(id, &job.task, primitive_id, outcome, notes);
+                let e = Execution::new(u.id, &job.task, primitive_id, outcome, notes);
                 let mut ptx = h.db.begin_write().await?;
                 patient::insert_execution(&mut ptx.tx, &e).await?;
                 ctx.commit().await?;
@@ -718,6 +605,29 @@ impl RobotLinks for SqliteStorage {
     async fn get_robot_link(&self, clinic: Uuid, robot: &str) -> Result<Option<StoredLink>> {
         let catalog = self.catalog(clinic).await?;
         robot_links::get(&catalog.pool, robot).await
+    }
+}
+
+#[async_trait]
+impl Storage for SqliteStorage {
+    async fn ready(&self) -> Result<()> {
+        self.check_open()?;
+        let _: i64 = sqlx::query_scalar("SELECT 1")
+            .fetch_one(&self.deployment.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn close(&self) {
+        self.closed.store(true, Ordering::Release);
+        let patients: Vec<_> = self.patients.lock().await.drain().map(|(_, h)| h).collect();
+        for h in patients {
+            let _alive = h.alive.write().await;
+            h.db.close().await;
+        }
+        self.reads.close().await;
+        self.catalogs.close().await;
+        self.deployment.close().await;
     }
 }
 
@@ -776,13 +686,17 @@ mod tests {
         let a = s.create_patient(&actor(), clinic.id, "a").await.unwrap();
         let b = s.create_patient(&actor(), clinic.id, "b").await.unwrap();
         // With one open patient database allowed, touching both evicts one.
-        s.list_tasks(clinic.id, a.id).await.unwrap();
-        s.list_tasks(clinic.id, b.id).await.unwrap();
+        let (a, b) = (
+            PatientRef::new(clinic.id, a.id),
+            PatientRef::new(clinic.id, b.id),
+        );
+        s.list_tasks(a).await.unwrap();
+        s.list_tasks(b).await.unwrap();
         s.close().await;
         let s = open(config).await;
         assert!(s.clinic_exists(clinic.id).await.unwrap());
         assert_eq!(s.list_patients(clinic.id).await.unwrap().len(), 2);
-        assert!(s.list_tasks(clinic.id, a.id).await.unwrap().is_empty());
+        assert!(s.list_tasks(a).await.unwrap().is_empty());
         s.close().await;
     }
 
@@ -805,21 +719,20 @@ mod tests {
             subtasks: Vec::new(),
             activity: None,
         };
-        let stored = s
-            .store_demonstration(&actor(), clinic.id, p.id, &demo, &model)
-            .await
-            .unwrap();
-        let current = s.current_model(clinic.id, p.id, "t").await.unwrap();
+        let patient = PatientRef::new(clinic.id, p.id);
+        let w = ModelWrite::upload(patient, &demo, &model);
+        let stored = s.store_model(&actor(), w).await.unwrap();
+        let current = s.current_model(patient.task("t")).await.unwrap();
         assert_eq!(current.primitive_id, stored.primitive_id);
-        s.task_models(clinic.id, p.id, "t").await.unwrap();
+        s.task_models(patient.task("t")).await.unwrap();
         assert!(s.models.holds_patient(clinic.id, p.id));
-        s.delete_patient(&actor(), clinic.id, p.id).await.unwrap();
+        s.delete_patient(&actor(), patient).await.unwrap();
         assert!(
             !s.models.holds_patient(clinic.id, p.id),
             "erasure kept models"
         );
         assert!(matches!(
-            s.current_model(clinic.id, p.id, "t").await,
+            s.current_model(patient.task("t")).await,
             Err(StorageError::NotFound(Missing::Patient))
         ));
         s.close().await;
