@@ -15,7 +15,8 @@
 //! machine shared with other work the wall clock counts the time the planner waited for a core.
 //! A model remembers the rollouts of the last time grids it planned on, so these are the times
 //! of a request the model has planned before; `grid_position_first_cpu` and `too_fast_slowed_first_cpu` time the first plan of
-//! a model just rebuilt.
+//! a model just rebuilt; `grid_cycled_cpu` and `too_fast_slowed_cycled_cpu` plan every grid
+//! position in turn with one model kept warm, as the service's model cache keeps it.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use dmp_planner::activities::{
@@ -157,6 +158,40 @@ fn full_plan(c: &mut Criterion) {
                     total += thread_cpu_time() - start;
                 }
                 total
+            })
+        });
+    }
+    // A service's model cache keeps the model between requests, and a bridge asks for the
+    // glass wherever it stands now: every position of the generalisation grid that plans, in
+    // turn, at the demonstrated pace and at 60 % of it (slowed), the model kept warm between
+    // them as the cache keeps it. A position's first plan integrates what its goals and
+    // timings need that the last positions' did not leave behind.
+    let positions: Vec<[f64; 3]> = Grid::default()
+        .displacements()
+        .into_iter()
+        .map(at)
+        .collect();
+    for (name, pace) in [("grid_cycled", None), ("too_fast_slowed_cycled", Some(0.6))] {
+        let specs: Vec<PlanSpec> = positions
+            .iter()
+            .map(|p| PlanSpec {
+                duration: pace.map(|k| k * demonstrated),
+                ..spec(*p)
+            })
+            .filter(|s| plan(&model, s, 1_000_000).is_ok())
+            .collect();
+        eprintln!("{name}: {} of {} grid positions plan", specs.len(), positions.len());
+        let warm = compile(&learned).unwrap();
+        let mut next = 0;
+        group.bench_function(format!("{name}_cpu"), |b| {
+            b.iter_custom(|iters| {
+                let start = thread_cpu_time();
+                for _ in 0..iters {
+                    let s = &specs[next % specs.len()];
+                    next += 1;
+                    black_box(plan(black_box(&warm), black_box(s), 1_000_000).unwrap());
+                }
+                thread_cpu_time() - start
             })
         });
     }
