@@ -180,7 +180,11 @@ fn full_plan(c: &mut Criterion) {
             })
             .filter(|s| plan(&model, s, 1_000_000).is_ok())
             .collect();
-        eprintln!("{name}: {} of {} grid positions plan", specs.len(), positions.len());
+        eprintln!(
+            "{name}: {} of {} grid positions plan",
+            specs.len(),
+            positions.len()
+        );
         let warm = compile(&learned).unwrap();
         let mut next = 0;
         group.bench_function(format!("{name}_cpu"), |b| {
