@@ -5,7 +5,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use dmp_planner::dmp::superposition::UnitResponses;
-use dmp_planner::dmp::transformation::{Boundary, Forcing, TransformationSystem};
+use dmp_planner::dmp::transformation::{Boundary, EulerBatch, Forcing, TransformationSystem};
 use dmp_planner::dmp::{
     fit_weights, learn, KernelCount, LayoutKind, LearnOptions, RegressionKind, RolloutSpec,
     Trajectory,
@@ -109,17 +109,20 @@ fn integrate(c: &mut Criterion) {
         })
         .collect();
     let amplitudes = vec![1.0; 7];
-    let forcing = Forcing {
-        profiles: &profiles,
-        amplitudes: &amplitudes,
+    let batch = EulerBatch {
+        tau: 2.0,
+        boundaries: &bounds,
+        forcing: Forcing::new(&profiles, &amplitudes),
+        h: 2.0 / (samples - 1) as f64,
+        samples,
+        stride: 7,
     };
-    let h = 2.0 / (samples - 1) as f64;
     let mut group = c.benchmark_group("euler_7x1000_keep_every_7th");
     group.bench_function("blocked", |b| {
-        b.iter(|| system.euler_many::<true>(2.0, black_box(&bounds), h, &forcing, samples, 7))
+        b.iter(|| system.euler_many::<true>(black_box(&batch)))
     });
     group.bench_function("plain-loop", |b| {
-        b.iter(|| system.euler_many_reference(2.0, black_box(&bounds), h, &forcing, samples, 7))
+        b.iter(|| system.euler_many_reference(black_box(&batch)))
     });
     group.finish();
 
@@ -135,13 +138,15 @@ fn integrate(c: &mut Criterion) {
                     .collect()
             })
             .collect();
-        let forcing = Forcing {
-            profiles: &profiles,
-            amplitudes: &amplitudes,
+        let batch = EulerBatch {
+            forcing: Forcing::new(&profiles, &amplitudes),
+            h: 2.0 / (samples - 1) as f64,
+            samples,
+            stride: m,
+            ..batch
         };
-        let h = 2.0 / (samples - 1) as f64;
-        group.bench_with_input(BenchmarkId::new("integrated", m), &m, |b, &m| {
-            b.iter(|| system.euler_many::<true>(2.0, black_box(&bounds), h, &forcing, samples, m))
+        group.bench_with_input(BenchmarkId::new("integrated", m), &m, |b, _| {
+            b.iter(|| system.euler_many::<true>(black_box(&batch)))
         });
         let responses = UnitResponses::integrate(&system, &profiles, samples, m);
         group.bench_with_input(BenchmarkId::new("superposed", m), &m, |b, _| {

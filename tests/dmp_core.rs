@@ -244,12 +244,14 @@ fn orientation_stays_on_the_unit_sphere_and_reaches_a_new_goal() {
     let goal = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.6, 0.9));
     let grid = TimeGrid::new(2.0, 0.002).unwrap();
     let r = learned.primitive.rollout_in(
-        &o,
-        duration,
-        None,
-        Some(goal),
-        &grid,
-        1,
+        &quaternion::OrientationSpec {
+            opts: o,
+            demo_duration: duration,
+            start: None,
+            goal: Some(goal),
+            grid,
+            substeps: 1,
+        },
         &quaternion::OrientationMemo::default(),
     );
     for qk in &r.orientation {
@@ -614,13 +616,13 @@ fn offset_orientation_stays_unit_and_reaches_the_moved_pose() {
     goal.position.x += 0.3;
     goal.orientation = UnitQuaternion::from_euler_angles(-0.4, 0.2, 0.0) * goal.orientation;
     let r = p
-        .rollout_with(
-            Some(start),
-            Some(goal),
-            None,
-            Some(0.001),
-            GoalScaling::Offset,
-        )
+        .rollout_with(&CartesianSpec {
+            start: Some(start),
+            goal: Some(goal),
+            dt: Some(0.001),
+            scaling: GoalScaling::Offset,
+            ..Default::default()
+        })
         .unwrap();
     let plain = p.rollout(None, None, None, Some(0.001)).unwrap();
     let last = r.poses.len() - 1;

@@ -408,7 +408,7 @@ fn near_row_positions_past_the_elbow_are_planned() {
 #[test]
 #[ignore = "a diagnostic: run with --ignored --nocapture"]
 fn shape_losses() {
-    use dmp_planner::dmp::GoalScaling;
+    use dmp_planner::dmp::{CartesianSpec, GoalScaling};
     use dmp_planner::service::learning::DEFAULT_DT;
     let profile = |times: &[f64], xyz: [&[f64]; 3]| {
         let p: Vec<Vector3<f64>> = (0..times.len())
@@ -484,7 +484,11 @@ fn shape_losses() {
             ));
             let cart = sub.cartesian.as_ref().unwrap();
             let mut roll = cart
-                .rollout_with(None, None, None, Some(DEFAULT_DT), GoalScaling::Similarity)
+                .rollout_with(&CartesianSpec {
+                    dt: Some(DEFAULT_DT),
+                    scaling: GoalScaling::Similarity,
+                    ..Default::default()
+                })
                 .unwrap();
             let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
                 let cols: Vec<Vec<f64>> = (0..3)
@@ -536,8 +540,8 @@ fn shape_losses() {
 #[test]
 #[ignore = "a diagnostic: run with --ignored --nocapture"]
 fn moved_shape() {
-    use dmp_planner::dmp::generalisation::{extent, Similarity};
-    use dmp_planner::dmp::{GoalScaling, Pose};
+    use dmp_planner::dmp::generalisation::{extent, Ends, Similarity};
+    use dmp_planner::dmp::{CartesianSpec, GoalScaling, Pose};
     let positions: Vec<usize> = numbers("DMP_SHAPE_POSITIONS", "0,5,12,18,23");
     println!("| case | position | subtask | roll | held | plan | FK | time_scale | joint space | bend mm | scale |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
@@ -583,13 +587,13 @@ fn moved_shape() {
                 let cart = sub.cartesian.as_ref().unwrap();
                 let (s, e) = (pose_at(a0), pose_at(b0));
                 let mut roll = cart
-                    .rollout_with(
-                        Some(s),
-                        Some(e),
-                        Some(span[span.len() - 1] - span[0]),
-                        Some(plan.dt),
-                        GoalScaling::Similarity,
-                    )
+                    .rollout_with(&CartesianSpec {
+                        start: Some(s),
+                        goal: Some(e),
+                        duration: Some(span[span.len() - 1] - span[0]),
+                        dt: Some(plan.dt),
+                        scaling: GoalScaling::Similarity,
+                    })
                     .unwrap();
                 let xyz = |roll: &dmp_planner::dmp::CartesianRollout| {
                     let p: Vec<Vector3<f64>> = roll.poses.iter().map(|p| p.position).collect();
@@ -599,20 +603,23 @@ fn moved_shape() {
                 roll.settle(e);
                 let held = xyz(&roll);
                 let own = cart
-                    .rollout_with(None, None, None, None, GoalScaling::Similarity)
+                    .rollout_with(&CartesianSpec {
+                        scaling: GoalScaling::Similarity,
+                        ..Default::default()
+                    })
                     .unwrap();
                 let cols: Vec<Vec<f64>> = (0..3)
                     .map(|j| own.poses.iter().map(|p| p.position[j]).collect())
                     .collect();
                 let (ds, dg) = (cart.start().position, cart.goal().position);
-                let sim = Similarity::within_scale_range(
-                    ds.as_slice(),
-                    dg.as_slice(),
-                    s.position.as_slice(),
-                    e.position.as_slice(),
-                    extent(&cols),
-                    Some(2),
-                );
+                let sim = Similarity::within_scale_range(&Ends {
+                    start: ds.as_slice(),
+                    goal: dg.as_slice(),
+                    new_start: s.position.as_slice(),
+                    new_goal: e.position.as_slice(),
+                    extent: extent(&cols),
+                    up: Some(2),
+                });
                 let p: Vec<Vector3<f64>> = (a0..=b0).map(|k| pose_at(k).position).collect();
                 let planned = r(judge::movement_profile(span, &p));
                 let by_fk = r(judge::joints_profile(span, &fk.joints[a0..=b0]));

@@ -151,15 +151,23 @@ pub fn validate_plan(plan: &JointPlan, safety: &SafetyConfig) -> Result<(), Safe
     Ok(())
 }
 
+/// The client's ends of the real-time loop: the channel it sends commands into, the channel
+/// the loop's events come out of, and the state the loop shares (its snapshot of the link).
+///
+/// The only ways the client reaches the loop, handed to [`Client::new`] as one value.
+pub struct LoopHandles {
+    pub control: SyncSender<ToLoop>,
+    pub events: Receiver<Event>,
+    pub shared: Arc<LoopShared>,
+}
+
 /// The service side of one bridge.
 pub struct Client {
     http: reqwest::Client,
     link: ServiceLink,
     stream: StreamConfig,
     safety: SafetyConfig,
-    control: SyncSender<ToLoop>,
-    events: Receiver<Event>,
-    shared: Arc<LoopShared>,
+    rt: LoopHandles,
     current: Option<Current>,
     finished: HashSet<Uuid>,
     recordings: HashMap<Uuid, RecordingLocal>,
@@ -171,9 +179,7 @@ impl Client {
         link: ServiceLink,
         stream: StreamConfig,
         safety: SafetyConfig,
-        control: SyncSender<ToLoop>,
-        events: Receiver<Event>,
-        shared: Arc<LoopShared>,
+        rt: LoopHandles,
     ) -> Client {
         Client {
             link_reporter: LinkReporter::new(Duration::from_millis(link.link_report_ms)),
@@ -184,9 +190,7 @@ impl Client {
             link,
             stream,
             safety,
-            control,
-            events,
-            shared,
+            rt,
             current: None,
             finished: HashSet::new(),
             recordings: HashMap::new(),
@@ -203,7 +207,7 @@ impl Client {
                 _ = &mut shutdown => break,
                 _ = tick.tick() => {}
             }
-            while let Ok(e) = self.events.try_recv() {
+            while let Ok(e) = self.rt.events.try_recv() {
                 if let Err(err) = self.on_event(e).await {
                     tracing::warn!(error = %err, "report to the service failed");
                 }
@@ -236,6 +240,7 @@ impl Client {
     /// The loop's newest snapshot of the link.
     fn snapshot(&self) -> super::messages::Snapshot {
         *self
+            .rt
             .shared
             .snapshot
             .lock()
@@ -359,7 +364,7 @@ impl Client {
                 let (patient, task, request) = (c.patient, c.task.clone(), c.request.clone());
                 match self.plan(patient, &task, &request, measured).await {
                     Ok(plan) => {
-                        let _ = self.control.try_send(ToLoop::Execute {
+                        let _ = self.rt.control.try_send(ToLoop::Execute {
                             id,
                             plan: Arc::new(plan),
                         });
@@ -408,7 +413,7 @@ impl Client {
 
     async fn fail(&mut self, id: Uuid, reason: &str, detail: String) -> Result<(), ClientError> {
         self.end(id);
-        let _ = self.control.try_send(ToLoop::Cancel { id });
+        let _ = self.rt.control.try_send(ToLoop::Cancel { id });
         self.report(
             id,
             json!({ "state": "failed", "reason": reason, "detail": detail }),
@@ -426,7 +431,7 @@ impl Client {
             let listed = work.executions.iter().find(|j| j.id == c.id);
             if listed.is_none_or(|j| j.stop_requested) && !c.cancel_sent {
                 let id = c.id;
-                let _ = self.control.try_send(ToLoop::Cancel { id });
+                let _ = self.rt.control.try_send(ToLoop::Cancel { id });
                 if let Some(c) = &mut self.current {
                     c.cancel_sent = true;
                 }
@@ -480,6 +485,7 @@ impl Client {
                 Ok(u) => {
                     let datagram = u.encode(key);
                     if self
+                        .rt
                         .control
                         .try_send(ToLoop::ObjectUpdate { datagram })
                         .is_err()
@@ -501,7 +507,10 @@ impl Client {
             match self.recordings.get_mut(&job.id) {
                 Some(r) if job.stop_requested && !r.stop_sent => {
                     r.stop_sent = true;
-                    let _ = self.control.try_send(ToLoop::StopRecording { id: job.id });
+                    let _ = self
+                        .rt
+                        .control
+                        .try_send(ToLoop::StopRecording { id: job.id });
                 }
                 Some(_) => {}
                 None if job.state == "requested" && !job.stop_requested => {
@@ -516,7 +525,7 @@ impl Client {
                         .unwrap_or(60.0)
                         .min(self.link.max_recording_s);
                     let capacity = (seconds / cycle).ceil() as usize + 1;
-                    let sent = self.control.try_send(ToLoop::StartRecording {
+                    let sent = self.rt.control.try_send(ToLoop::StartRecording {
                         id: job.id,
                         buffer: Vec::with_capacity(capacity),
                     });
@@ -537,7 +546,7 @@ impl Client {
         for (id, r) in self.recordings.iter_mut() {
             if !r.dropped && !listed.iter().any(|j| j.id == *id) {
                 r.dropped = true;
-                let _ = self.control.try_send(ToLoop::StopRecording { id: *id });
+                let _ = self.rt.control.try_send(ToLoop::StopRecording { id: *id });
             }
         }
     }
@@ -583,6 +592,7 @@ impl Client {
                         c.live = Some((key, sequence));
                     }
                     let sent = self
+                        .rt
                         .control
                         .try_send(ToLoop::ExecuteLive { id: job.id, live });
                     if sent.is_err() {
@@ -598,7 +608,7 @@ impl Client {
             .await
         {
             Ok(plan) => {
-                let sent = self.control.try_send(ToLoop::Execute {
+                let sent = self.rt.control.try_send(ToLoop::Execute {
                     id: job.id,
                     plan: Arc::new(plan),
                 });

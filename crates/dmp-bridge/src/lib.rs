@@ -197,9 +197,11 @@ impl Bridge {
                     link,
                     stream,
                     safety,
-                    rt_loop.control.clone(),
-                    events,
-                    rt_loop.shared.clone(),
+                    client::LoopHandles {
+                        control: rt_loop.control.clone(),
+                        events,
+                        shared: rt_loop.shared.clone(),
+                    },
                 );
                 let (tx, rx) = tokio::sync::oneshot::channel::<()>();
                 let runtime = tokio::runtime::Builder::new_current_thread()

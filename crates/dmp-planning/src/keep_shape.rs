@@ -22,8 +22,8 @@
 use dmp_core::activities::shape::{correlation, speed_profile};
 use dmp_core::dmp::learn::max_kernels_for;
 use dmp_core::dmp::{
-    learn_cartesian, CartesianDemo, CartesianPrimitive, DmpError, GoalScaling, KernelCount,
-    LearnOptions, LearnedCartesian,
+    learn_cartesian, CartesianDemo, CartesianPrimitive, CartesianSpec, DmpError, GoalScaling,
+    KernelCount, LearnOptions, LearnedCartesian,
 };
 use nalgebra::Vector3;
 
@@ -65,7 +65,10 @@ pub fn keep_speed_profile(
 /// Correlation of `primitive`'s rollout at its demonstrated start and goal, held at rest, with
 /// `target`.
 pub fn shape_of(primitive: &CartesianPrimitive, target: &[f64]) -> Result<f64, DmpError> {
-    let mut r = primitive.rollout_with(None, None, None, None, GoalScaling::Similarity)?;
+    let mut r = primitive.rollout_with(&CartesianSpec {
+        scaling: GoalScaling::Similarity,
+        ..Default::default()
+    })?;
     r.settle(primitive.goal());
     let positions: Vec<Vector3<f64>> = r.poses.iter().map(|p| p.position).collect();
     Ok(correlation(&movement_profile(&r.times, &positions), target))

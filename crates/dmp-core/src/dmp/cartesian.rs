@@ -10,7 +10,7 @@ use super::learn::{learn, DimensionReport, LearnOptions};
 use super::memo::RolloutMemo;
 use super::metrics::NdeKind;
 use super::primitive::{Primitive, RolloutSpec, TimeGrid};
-use super::quaternion::{learn_orientation, OrientationMemo, QuaternionPrimitive};
+use super::quaternion::{learn_orientation, OrientationMemo, OrientationSpec, QuaternionPrimitive};
 use super::trajectory::Trajectory;
 use super::DmpError;
 
@@ -60,6 +60,23 @@ pub struct CartesianRollout {
     pub poses: Vec<Pose>,
     pub velocity: Vec<Vector3<f64>>,
     pub angular_velocity: Vec<Vector3<f64>>,
+}
+
+/// What a Cartesian rollout is asked for, as [`RolloutSpec`] is for a [`Primitive`]'s: a new
+/// start and goal pose, duration and time step; what is left out takes the demonstration's value.
+///
+/// One value, handed from [`CartesianPrimitive::rollout_with`] to
+/// [`CartesianPrimitive::rollout_with_in`] and on by planners, rather than five arguments each.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CartesianSpec {
+    pub start: Option<Pose>,
+    pub goal: Option<Pose>,
+    /// Seconds; sets `tau` (see [`RolloutSpec::duration`]).
+    pub duration: Option<f64>,
+    /// Time step, seconds (see [`RolloutSpec::dt`]).
+    pub dt: Option<f64>,
+    /// The way the movement generalises to the new poses.
+    pub scaling: GoalScaling,
 }
 
 /// Learns the position axes `x, y, z` and the orientation of `demo`.
@@ -164,43 +181,38 @@ impl CartesianPrimitive {
         duration: Option<f64>,
         dt: Option<f64>,
     ) -> Result<CartesianRollout, DmpError> {
-        self.rollout_with(start, goal, duration, dt, GoalScaling::Paper)
-    }
-
-    /// Rolls out from `start` to `goal` (demonstrated ones where `None`), generalising as
-    /// `scaling` says; with [`GoalScaling::Offset`] and [`GoalScaling::Similarity`] the
-    /// orientation offsets are blended by slerp (the similarity maps the position only: a held
-    /// glass is not tilted because its path turned).
-    pub fn rollout_with(
-        &self,
-        start: Option<Pose>,
-        goal: Option<Pose>,
-        duration: Option<f64>,
-        dt: Option<f64>,
-        scaling: GoalScaling,
-    ) -> Result<CartesianRollout, DmpError> {
-        self.rollout_with_in(
+        self.rollout_with(&CartesianSpec {
             start,
             goal,
             duration,
             dt,
-            scaling,
-            &CartesianMemo::default(),
-        )
+            scaling: GoalScaling::Paper,
+        })
+    }
+
+    /// Rolls out as `spec` says: from its start to its goal (demonstrated ones where `None`),
+    /// generalising as its `scaling` says; with [`GoalScaling::Offset`] and
+    /// [`GoalScaling::Similarity`] the orientation offsets are blended by slerp (the similarity
+    /// maps the position only: a held glass is not tilted because its path turned).
+    pub fn rollout_with(&self, spec: &CartesianSpec) -> Result<CartesianRollout, DmpError> {
+        self.rollout_with_in(spec, &CartesianMemo::default())
     }
 
     /// [`CartesianPrimitive::rollout_with`], reusing what `memo` kept of earlier rollouts of
     /// this primitive (see [`RolloutMemo`]).
     pub fn rollout_with_in(
         &self,
-        start: Option<Pose>,
-        goal: Option<Pose>,
-        duration: Option<f64>,
-        dt: Option<f64>,
-        scaling: GoalScaling,
+        spec: &CartesianSpec,
         memo: &CartesianMemo,
     ) -> Result<CartesianRollout, DmpError> {
-        let spec = RolloutSpec {
+        let CartesianSpec {
+            start,
+            goal,
+            duration,
+            dt,
+            scaling,
+        } = *spec;
+        let position_spec = RolloutSpec {
             start: start.map(|p| p.position.iter().cloned().collect()),
             goal: goal.map(|p| p.position.iter().cloned().collect()),
             duration,
@@ -209,15 +221,20 @@ impl CartesianPrimitive {
             ..Default::default()
         };
         let (pos, progress) = match scaling {
-            GoalScaling::Paper => (self.position.rollout_in(&spec, &memo.position)?, None),
+            GoalScaling::Paper => (
+                self.position.rollout_in(&position_spec, &memo.position)?,
+                None,
+            ),
             GoalScaling::Offset => {
-                let (r, p) = self.position.rollout_offset_in(&spec, &memo.position)?;
+                let (r, p) = self
+                    .position
+                    .rollout_offset_in(&position_spec, &memo.position)?;
                 (r, Some(p))
             }
             GoalScaling::Similarity => {
-                let (r, p) = self
-                    .position
-                    .rollout_similarity_in(&spec, Some(2), &memo.position)?;
+                let (r, p) =
+                    self.position
+                        .rollout_similarity_in(&position_spec, Some(2), &memo.position)?;
                 (r, Some(p))
             }
         };
@@ -227,12 +244,14 @@ impl CartesianPrimitive {
             GoalScaling::Offset | GoalScaling::Similarity => (None, None),
         };
         let mut ori = self.orientation.rollout_in(
-            &self.options,
-            self.position.duration,
-            ori_start,
-            ori_goal,
-            &grid,
-            self.position.euler_substeps(grid.steps),
+            &OrientationSpec {
+                opts: self.options,
+                demo_duration: self.position.duration,
+                start: ori_start,
+                goal: ori_goal,
+                grid,
+                substeps: self.position.euler_substeps(grid.steps),
+            },
             &memo.orientation,
         );
         if let Some(progress) = progress {

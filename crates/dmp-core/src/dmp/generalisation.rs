@@ -251,20 +251,29 @@ fn plane_rotation(a: &DVector<f64>, b: &DVector<f64>) -> Option<DMatrix<f64>> {
     )
 }
 
+/// The ends a [`Similarity`] takes one onto the other: the demonstrated `start` and `goal` onto
+/// `new_start` and `new_goal`, for a path whose largest distance from its start is `extent` (a
+/// demonstrated displacement short next to it is not mapped, see the module's choice of
+/// fallback); `up` is the index of the vertical axis, if the space has one (see the module's
+/// choice of `R`).
+///
+/// One value, handed as it is from [`Similarity::between`] to
+/// [`Similarity::within_scale_range`], rather than six arguments each.
+#[derive(Debug, Clone, Copy)]
+pub struct Ends<'a> {
+    pub start: &'a [f64],
+    pub goal: &'a [f64],
+    pub new_start: &'a [f64],
+    pub new_goal: &'a [f64],
+    pub extent: f64,
+    pub up: Option<usize>,
+}
+
 impl Similarity {
-    /// The similarity taking `start` to `new_start` and `goal` to `new_goal`, for a path whose
-    /// largest distance from its start is `extent`; `up` is the index of the vertical axis, if
-    /// the space has one (see the module's choice of `R`). `None` where the module's fallback
-    /// applies.
-    pub fn between(
-        start: &[f64],
-        goal: &[f64],
-        new_start: &[f64],
-        new_goal: &[f64],
-        extent: f64,
-        up: Option<usize>,
-    ) -> Option<Self> {
-        Self::within_scale_range(start, goal, new_start, new_goal, extent, up)
+    /// The similarity taking `ends.start` to `ends.new_start` and `ends.goal` to
+    /// `ends.new_goal` (see [`Ends`]). `None` where the module's fallback applies.
+    pub fn between(ends: &Ends) -> Option<Self> {
+        Self::within_scale_range(ends)
             .filter(|(s, _)| (SCALE_RANGE.0..=SCALE_RANGE.1).contains(&s.asked_scale))
             .map(|(s, _)| s)
     }
@@ -274,20 +283,13 @@ impl Similarity {
     /// similarity takes `goal` (zero within the range; along the new displacement otherwise,
     /// see the module's choice of fallback). `None` where the demonstrated displacement is too
     /// short next to the path or the two displacements point in opposite directions.
-    pub fn within_scale_range(
-        start: &[f64],
-        goal: &[f64],
-        new_start: &[f64],
-        new_goal: &[f64],
-        extent: f64,
-        up: Option<usize>,
-    ) -> Option<(Self, Vec<f64>)> {
-        let from = DVector::from_column_slice(start);
-        let to = DVector::from_column_slice(new_start);
-        let d = DVector::from_column_slice(goal) - &from;
-        let d_new = DVector::from_column_slice(new_goal) - &to;
+    pub fn within_scale_range(ends: &Ends) -> Option<(Self, Vec<f64>)> {
+        let from = DVector::from_column_slice(ends.start);
+        let to = DVector::from_column_slice(ends.new_start);
+        let d = DVector::from_column_slice(ends.goal) - &from;
+        let d_new = DVector::from_column_slice(ends.new_goal) - &to;
         let (len, len_new) = (d.norm(), d_new.norm());
-        if !(len > 0.0 && len >= MIN_DISPLACEMENT_FRACTION * extent && len_new > 0.0) {
+        if !(len > 0.0 && len >= MIN_DISPLACEMENT_FRACTION * ends.extent && len_new > 0.0) {
             return None;
         }
         let asked_scale = len_new / len;
@@ -296,7 +298,7 @@ impl Similarity {
         }
         let scale = asked_scale.clamp(SCALE_RANGE.0, SCALE_RANGE.1);
         let (a, b) = (d / len, d_new / len_new);
-        let rotation = match up {
+        let rotation = match ends.up {
             Some(v) if v < a.len() => {
                 let horizontal = |x: &DVector<f64>| {
                     let mut h = x.clone();
@@ -421,8 +423,15 @@ mod tests {
             .collect();
         let (start, goal) = ([0.0, 0.0, 0.0], [0.4, 0.0, 0.0]);
         let (new_start, new_goal) = ([0.1, 0.2, 0.0], [0.2, -0.1, -0.05]);
-        let sim =
-            Similarity::between(&start, &goal, &new_start, &new_goal, extent(&p), Some(2)).unwrap();
+        let sim = Similarity::between(&Ends {
+            start: &start,
+            goal: &goal,
+            new_start: &new_start,
+            new_goal: &new_goal,
+            extent: extent(&p),
+            up: Some(2),
+        })
+        .unwrap();
         sim.apply(&mut p, &mut v, &mut a);
         for (i, (s, g)) in new_start.iter().zip(new_goal).enumerate() {
             assert!((p[i][0] - s).abs() < 1e-12 && (p[i][100] - g).abs() < 1e-12);
@@ -444,17 +453,24 @@ mod tests {
         let (p, _, _) = arc();
         let e = extent(&p);
         let s = [0.0, 0.0, 0.0];
+        // From the origin to `goal`, moved to go from the origin to `new_goal`.
+        let between = |goal: &[f64], new_goal: &[f64]| {
+            Similarity::between(&Ends {
+                start: &s,
+                goal,
+                new_start: &s,
+                new_goal,
+                extent: e,
+                up: None,
+            })
+        };
         // Out and back: the displacement is short next to the path.
-        assert!(
-            Similarity::between(&s, &[0.05, 0.0, 0.0], &s, &[0.1, 0.0, 0.0], e, None).is_none()
-        );
+        assert!(between(&[0.05, 0.0, 0.0], &[0.1, 0.0, 0.0]).is_none());
         // Too much longer, and opposite.
-        assert!(Similarity::between(&s, &[0.4, 0.0, 0.0], &s, &[2.0, 0.0, 0.0], e, None).is_none());
-        assert!(
-            Similarity::between(&s, &[0.4, 0.0, 0.0], &s, &[-0.4, 0.0, 0.0], e, None).is_none()
-        );
+        assert!(between(&[0.4, 0.0, 0.0], &[2.0, 0.0, 0.0]).is_none());
+        assert!(between(&[0.4, 0.0, 0.0], &[-0.4, 0.0, 0.0]).is_none());
         // Unchanged ends: the identity.
-        let id = Similarity::between(&s, &[0.4, 0.0, 0.0], &s, &[0.4, 0.0, 0.0], e, None).unwrap();
+        let id = between(&[0.4, 0.0, 0.0], &[0.4, 0.0, 0.0]).unwrap();
         assert!((id.linear.clone() - DMatrix::identity(3, 3)).norm() < 1e-12);
     }
 

@@ -55,7 +55,8 @@ pub mod transformation;
 pub use amplitude::{Amplitude, NEAR_GOAL_FRACTION};
 pub use basis::Kernels;
 pub use cartesian::{
-    learn_cartesian, CartesianDemo, CartesianPrimitive, CartesianRollout, LearnedCartesian, Pose,
+    learn_cartesian, CartesianDemo, CartesianPrimitive, CartesianRollout, CartesianSpec,
+    LearnedCartesian, Pose,
 };
 pub use critical_points::{CriticalKind, CriticalPoint, CriticalPointOptions};
 pub use dimension::DimensionPrimitive;
@@ -69,7 +70,7 @@ pub use memo::RolloutMemo;
 pub use metrics::{Nde, NdeKind, Normaliser};
 pub use phase::PhaseSystem;
 pub use primitive::{Primitive, Rollout, RolloutSpec, TimeGrid};
-pub use quaternion::QuaternionPrimitive;
+pub use quaternion::{OrientationSpec, QuaternionPrimitive};
 pub use regression::RegressionKind;
 pub use trajectory::Trajectory;
 pub use transformation::{Integrator, TransformationSystem};

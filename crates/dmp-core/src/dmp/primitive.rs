@@ -9,7 +9,7 @@ use std::sync::Arc;
 use super::basis::BasisRows;
 use super::dimension::DimensionPrimitive;
 use super::forcing::{phases, unit_grid};
-use super::generalisation::{add_offsets, extent, GoalScaling, Progress, Similarity};
+use super::generalisation::{add_offsets, extent, Ends, GoalScaling, Progress, Similarity};
 use super::memo::{remembered, RolloutMemo};
 use super::phase::PhaseSystem;
 use super::superposition::UnitResponses;
@@ -372,14 +372,14 @@ impl Primitive {
             },
             memo,
         )?;
-        let similarity = Similarity::within_scale_range(
-            &demo_start,
-            &demo_goal,
-            &new_start,
-            &new_goal,
-            extent(&out.position),
+        let similarity = Similarity::within_scale_range(&Ends {
+            start: &demo_start,
+            goal: &demo_goal,
+            new_start: &new_start,
+            new_goal: &new_goal,
+            extent: extent(&out.position),
             up,
-        );
+        });
         match similarity {
             Some((s, remainder)) => {
                 s.apply(&mut out.position, &mut out.velocity, &mut out.acceleration);

@@ -41,17 +41,50 @@ pub struct QuaternionPrimitive {
     pub axes: Vec<ForcingTerm>,
 }
 
-/// What [`QuaternionPrimitive::rollout`] was last asked for.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct RolloutKey {
-    opts: LearnOptions,
-    demo_duration: f64,
-    /// Compared component by component: `q` and `-q` are one rotation, but not one rollout's
-    /// numbers.
-    start: Option<[f64; 4]>,
-    goal: Option<[f64; 4]>,
-    grid: TimeGrid,
-    substeps: usize,
+/// An orientation rollout of a [`QuaternionPrimitive`] on a uniform grid: the options it was
+/// learned with (its gains and phase), the demonstration's duration (which scales the start's
+/// angular velocity to the grid's), a new start and goal (the learned ones where `None`), the
+/// grid, and the Euler steps per output step (see [`super::Primitive::euler_substeps`]).
+///
+/// One value, because it is both what [`QuaternionPrimitive::rollout_in`] is asked and what an
+/// [`OrientationMemo`] remembers a rollout by.
+#[derive(Debug, Clone, Copy)]
+pub struct OrientationSpec {
+    pub opts: LearnOptions,
+    /// Seconds.
+    pub demo_duration: f64,
+    pub start: Option<UnitQuaternion<f64>>,
+    pub goal: Option<UnitQuaternion<f64>>,
+    pub grid: TimeGrid,
+    pub substeps: usize,
+}
+
+/// What [`QuaternionPrimitive::rollout_in`] was last asked for, compared as the rollout's
+/// numbers depend on it: start and goal component by component (`q` and `-q` are one rotation,
+/// and equal as unit quaternions, but not one rollout's numbers).
+#[derive(Debug, Clone, Copy)]
+struct RolloutKey(OrientationSpec);
+
+impl PartialEq for RolloutKey {
+    fn eq(&self, other: &Self) -> bool {
+        // Destructured, so that a field added to the spec cannot be left out of the comparison.
+        let OrientationSpec {
+            opts,
+            demo_duration,
+            start,
+            goal,
+            grid,
+            substeps,
+        } = self.0;
+        let other = &other.0;
+        let coords = |q: Option<UnitQuaternion<f64>>| q.map(|q| q.coords);
+        opts == other.opts
+            && demo_duration == other.demo_duration
+            && coords(start) == coords(other.start)
+            && coords(goal) == coords(other.goal)
+            && grid == other.grid
+            && substeps == other.substeps
+    }
 }
 
 /// The last orientation rollouts (up to [`REMEMBERED_GRIDS`](super::primitive::REMEMBERED_GRIDS))
@@ -166,62 +199,30 @@ impl QuaternionPrimitive {
         step_with(d_eta, c, q, eta);
     }
 
-    /// Rollout on a uniform grid for a new start, goal and duration; `substeps` Euler steps per
-    /// output step (see [`super::Primitive::euler_substeps`]); from `memo` when a recent
-    /// rollout asked the same (a fresh `OrientationMemo::default()` for a rollout alone).
-    #[allow(clippy::too_many_arguments)]
-    pub fn rollout_in(
-        &self,
-        opts: &LearnOptions,
-        demo_duration: f64,
-        start: Option<UnitQuaternion<f64>>,
-        goal: Option<UnitQuaternion<f64>>,
-        grid: &TimeGrid,
-        substeps: usize,
-        memo: &OrientationMemo,
-    ) -> OrientationStates {
-        let key = RolloutKey {
-            opts: *opts,
-            demo_duration,
-            start: start.map(|q| q.coords.into()),
-            goal: goal.map(|q| q.coords.into()),
-            grid: *grid,
-            substeps,
-        };
-        remembered(
-            &memo.0,
-            |m| m.0 == key,
-            || {
-                let states = self.integrate_on(opts, demo_duration, start, goal, grid, substeps);
-                (key, states)
-            },
-        )
-        .1
-        .clone()
+    /// Rollout on a uniform grid for a new start, goal and duration, as `spec` says; from `memo`
+    /// when a recent rollout asked the same (a fresh `OrientationMemo::default()` for a rollout
+    /// alone).
+    pub fn rollout_in(&self, spec: &OrientationSpec, memo: &OrientationMemo) -> OrientationStates {
+        let key = RolloutKey(*spec);
+        remembered(&memo.0, |m| m.0 == key, || (key, self.integrate_on(spec)))
+            .1
+            .clone()
     }
 
     /// [`QuaternionPrimitive::rollout_in`] without the memo.
-    #[allow(clippy::too_many_arguments)]
-    fn integrate_on(
-        &self,
-        opts: &LearnOptions,
-        demo_duration: f64,
-        start: Option<UnitQuaternion<f64>>,
-        goal: Option<UnitQuaternion<f64>>,
-        grid: &TimeGrid,
-        substeps: usize,
-    ) -> OrientationStates {
-        let omega0 = self.start_angular_velocity * demo_duration / grid.duration;
-        let m = substeps.max(1);
+    fn integrate_on(&self, spec: &OrientationSpec) -> OrientationStates {
+        let grid = &spec.grid;
+        let omega0 = self.start_angular_velocity * spec.demo_duration / grid.duration;
+        let m = spec.substeps.max(1);
         let fine = TimeGrid {
             duration: grid.duration,
             steps: grid.steps * m,
         };
         let states = self.integrate(
-            opts,
+            &spec.opts,
             grid.duration,
-            start.unwrap_or(self.start),
-            goal.unwrap_or(self.goal),
+            spec.start.unwrap_or(self.start),
+            spec.goal.unwrap_or(self.goal),
             omega0,
             &fine.times(),
         );
@@ -427,9 +428,17 @@ mod tests {
         ];
         let memo = OrientationMemo::default();
         for (start, goal, grid, m) in cases {
+            let spec = OrientationSpec {
+                opts,
+                demo_duration: 1.0,
+                start,
+                goal,
+                grid,
+                substeps: m,
+            };
             assert_eq!(
-                p.rollout_in(&opts, 1.0, start, goal, &grid, m, &memo),
-                p.integrate_on(&opts, 1.0, start, goal, &grid, m),
+                p.rollout_in(&spec, &memo),
+                p.integrate_on(&spec),
                 "{start:?} {grid:?} {m}"
             );
         }

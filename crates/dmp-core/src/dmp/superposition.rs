@@ -28,7 +28,7 @@
 //! it is used on the first rollout of a grid too, so a plan does not depend on what was
 //! remembered.
 
-use super::transformation::{Boundary, Forcing, States, TransformationSystem};
+use super::transformation::{Boundary, EulerBatch, Forcing, States, TransformationSystem};
 use std::sync::{Arc, Mutex};
 
 /// The unit responses of a primitive's dimensions on one uniform grid of normalised time,
@@ -113,10 +113,7 @@ fn spring_responses(
             unit(0.0, 1.0, 0.0),
             unit(0.0, 0.0, 1.0),
         ],
-        &Forcing {
-            profiles: &quiet,
-            amplitudes: &[0.0; 3],
-        },
+        &Forcing::new(&quiet, &[0.0; 3]),
         samples,
         stride,
     )
@@ -144,9 +141,15 @@ fn normalised(
     samples: usize,
     stride: usize,
 ) -> Vec<Response> {
-    let h = 1.0 / (samples.max(2) - 1) as f64;
     system
-        .euler_many::<false>(1.0, bounds, h, forcing, samples, stride)
+        .euler_many::<false>(&EulerBatch {
+            tau: 1.0,
+            boundaries: bounds,
+            forcing: *forcing,
+            h: 1.0 / (samples.max(2) - 1) as f64,
+            samples,
+            stride,
+        })
         .into_iter()
         .map(Response::from)
         .collect()
@@ -168,10 +171,7 @@ impl UnitResponses {
         let forcing = normalised(
             system,
             &vec![rest; profiles.len()],
-            &Forcing {
-                profiles,
-                amplitudes: &vec![1.0; profiles.len()],
-            },
+            &Forcing::new(profiles, &vec![1.0; profiles.len()]),
             samples,
             stride,
         );
@@ -274,18 +274,14 @@ mod tests {
             .collect();
         let amplitudes = [0.7, -1.3, 2.0, 0.01];
         for tau in [0.4, 1.0, 3.7] {
-            let h = tau / (samples - 1) as f64;
-            let direct = system.euler_many::<true>(
+            let direct = system.euler_many::<true>(&EulerBatch {
                 tau,
-                &bounds,
-                h,
-                &Forcing {
-                    profiles: &profiles,
-                    amplitudes: &amplitudes,
-                },
+                boundaries: &bounds,
+                forcing: Forcing::new(&profiles, &amplitudes),
+                h: tau / (samples - 1) as f64,
                 samples,
                 stride,
-            );
+            });
             for d in 0..4 {
                 let sum = responses.states(d, bounds[d], amplitudes[d], tau);
                 let close = |a: &[f64], b: &[f64], scale: f64, what: &str| {

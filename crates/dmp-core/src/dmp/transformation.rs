@@ -54,6 +54,36 @@ pub struct Forcing<'a> {
     pub amplitudes: &'a [f64],
 }
 
+impl<'a> Forcing<'a> {
+    /// Dimension `d`'s forcing is `amplitudes[d]` times `profiles[d]`.
+    pub fn new(profiles: &'a [Vec<f64>], amplitudes: &'a [f64]) -> Self {
+        Self {
+            profiles,
+            amplitudes,
+        }
+    }
+}
+
+/// Several dimensions integrated together by [`TransformationSystem::euler_many`]: where each
+/// starts and goes, their forcing, and the uniform grid of `samples` samples with step `h` over
+/// a duration `tau`, every `stride`-th state kept.
+///
+/// One value, so that the blocked integrator and its plain-loop reference
+/// ([`TransformationSystem::euler_many_reference`]) are handed the same batch rather than six
+/// arguments each.
+#[derive(Debug, Clone, Copy)]
+pub struct EulerBatch<'a> {
+    /// Seconds.
+    pub tau: f64,
+    pub boundaries: &'a [Boundary],
+    pub forcing: Forcing<'a>,
+    /// Step, seconds.
+    pub h: f64,
+    pub samples: usize,
+    /// Every `stride`-th state is kept (`0` counts as `1`).
+    pub stride: usize,
+}
+
 /// Position, velocity and acceleration of one dimension along a rollout.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct States {
@@ -130,8 +160,9 @@ impl TransformationSystem {
         }
     }
 
-    /// [`TransformationSystem::euler`] for several dimensions at once on a uniform grid of
-    /// `samples` samples with step `h`, keeping every `stride`-th state.
+    /// [`TransformationSystem::euler`] for several dimensions at once (`batch`'s boundaries and
+    /// forcing) on a uniform grid of `samples` samples with step `h`, keeping every `stride`-th
+    /// state.
     ///
     /// Each dimension's step depends on its previous one, so one dimension alone leaves the
     /// processor waiting on that chain. The dimensions are integrated [`LANES`] at a time as
@@ -143,25 +174,22 @@ impl TransformationSystem {
     /// `ACCELERATION` says whether the accelerations are recorded too (else they are left
     /// empty): a caller that computes them itself, as the sum of unit responses does, records
     /// a third less.
-    pub fn euler_many<const ACCELERATION: bool>(
-        &self,
-        tau: f64,
-        boundaries: &[Boundary],
-        h: f64,
-        forcing: &Forcing,
-        samples: usize,
-        stride: usize,
-    ) -> Vec<States> {
-        let stride = stride.max(1);
-        let mut out = vec![States::default(); boundaries.len()];
-        let step = EulerStep::new(self, tau, h);
+    pub fn euler_many<const ACCELERATION: bool>(&self, batch: &EulerBatch) -> Vec<States> {
+        let stride = batch.stride.max(1);
+        let mut out = vec![States::default(); batch.boundaries.len()];
+        let step = EulerStep::new(self, batch.tau, batch.h);
         for (block, first) in out.chunks_mut(LANES).zip((0..).step_by(LANES)) {
             let lanes = block.len();
-            let profiles = &forcing.profiles[first..first + lanes];
-            let amplitudes = &forcing.amplitudes[first..first + lanes];
-            let bounds = &boundaries[first..first + lanes];
+            let profiles = &batch.forcing.profiles[first..first + lanes];
+            let amplitudes = &batch.forcing.amplitudes[first..first + lanes];
+            let bounds = &batch.boundaries[first..first + lanes];
             step.integrate_block::<ACCELERATION>(
-                bounds, profiles, amplitudes, samples, stride, block,
+                bounds,
+                profiles,
+                amplitudes,
+                batch.samples,
+                stride,
+                block,
             );
         }
         out
@@ -169,21 +197,14 @@ impl TransformationSystem {
 
     /// [`TransformationSystem::euler_many`] written as the plain loop over steps and
     /// dimensions: the reference the blocked one is tested against and benchmarked with.
-    pub fn euler_many_reference(
-        &self,
-        tau: f64,
-        boundaries: &[Boundary],
-        h: f64,
-        forcing: &Forcing,
-        samples: usize,
-        stride: usize,
-    ) -> Vec<States> {
-        let stride = stride.max(1);
-        let step = EulerStep::new(self, tau, h);
+    pub fn euler_many_reference(&self, batch: &EulerBatch) -> Vec<States> {
+        let (tau, boundaries, forcing) = (batch.tau, batch.boundaries, &batch.forcing);
+        let stride = batch.stride.max(1);
+        let step = EulerStep::new(self, tau, batch.h);
         let mut y: Vec<f64> = boundaries.iter().map(|b| b.start).collect();
         let mut z: Vec<f64> = boundaries.iter().map(|b| tau * b.start_velocity).collect();
         let mut out = vec![States::default(); boundaries.len()];
-        for k in 0..samples {
+        for k in 0..batch.samples {
             for (d, b) in boundaries.iter().enumerate() {
                 let drive =
                     step.alpha_beta * b.goal + forcing.amplitudes[d] * forcing.profiles[d][k];
@@ -368,20 +389,23 @@ mod tests {
         for dims in [1, 7, LANES, LANES + 1, 2 * LANES + 3] {
             for (samples, stride) in [(1001, 1), (1001, 7), (1000, 7), (5, 9), (1, 1)] {
                 let (bounds, profiles, amplitudes) = case(dims, samples);
-                let forcing = Forcing {
-                    profiles: &profiles,
-                    amplitudes: &amplitudes,
+                let batch = EulerBatch {
+                    tau: 2.0,
+                    boundaries: &bounds,
+                    forcing: Forcing::new(&profiles, &amplitudes),
+                    h: 2.0 / (samples.max(2) - 1) as f64,
+                    samples,
+                    stride,
                 };
-                let h = 2.0 / (samples.max(2) - 1) as f64;
-                let blocked = system.euler_many::<true>(2.0, &bounds, h, &forcing, samples, stride);
-                let plain = system.euler_many_reference(2.0, &bounds, h, &forcing, samples, stride);
+                let blocked = system.euler_many::<true>(&batch);
+                let plain = system.euler_many_reference(&batch);
                 assert_eq!(blocked.len(), dims);
                 assert_eq!(blocked[0].position.len(), samples.div_ceil(stride));
                 assert_eq!(
                     blocked, plain,
                     "{dims} dimensions, {samples} samples / {stride}"
                 );
-                let lean = system.euler_many::<false>(2.0, &bounds, h, &forcing, samples, stride);
+                let lean = system.euler_many::<false>(&batch);
                 for (lean, full) in lean.iter().zip(&blocked) {
                     assert_eq!(
                         (&lean.position, &lean.velocity),
@@ -399,11 +423,14 @@ mod tests {
         let (samples, tau) = (501, 1.5);
         let (bounds, profiles, amplitudes) = case(7, samples);
         let h = tau / (samples - 1) as f64;
-        let forcing = Forcing {
-            profiles: &profiles,
-            amplitudes: &amplitudes,
-        };
-        let many = system.euler_many::<true>(tau, &bounds, h, &forcing, samples, 1);
+        let many = system.euler_many::<true>(&EulerBatch {
+            tau,
+            boundaries: &bounds,
+            forcing: Forcing::new(&profiles, &amplitudes),
+            h,
+            samples,
+            stride: 1,
+        });
         let times: Vec<f64> = (0..samples).map(|k| k as f64 * h).collect();
         for d in 0..7 {
             let f: Vec<f64> = profiles[d].iter().map(|p| p * amplitudes[d]).collect();

@@ -16,7 +16,7 @@ use crate::error::{code, PlanError};
 use crate::model::Space;
 use crate::CARTESIAN_COLUMNS;
 use dmp_core::dmp::landing::settle;
-use dmp_core::dmp::{DmpError, GoalScaling, RolloutSpec};
+use dmp_core::dmp::{CartesianSpec, DmpError, GoalScaling, RolloutSpec};
 
 /// What to roll out.
 pub struct Chain<'a> {
@@ -128,11 +128,13 @@ pub fn roll(model: &Compiled, chain: &Chain<'_>) -> Result<Plan, PlanError> {
                     .transpose()?;
                 let mut r = p
                     .rollout_with_in(
-                        s,
-                        g,
-                        Some(d),
-                        Some(chain.dt),
-                        chain.generalisation,
+                        &CartesianSpec {
+                            start: s,
+                            goal: g,
+                            duration: Some(d),
+                            dt: Some(chain.dt),
+                            scaling: chain.generalisation,
+                        },
                         &sub.cartesian_memo,
                     )
                     .map_err(plan_failed)?;
