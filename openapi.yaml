@@ -12,7 +12,10 @@ info:
     patients, demonstrations and plans; a `bridge` key only plans and reports executions.
     Send keys as `Authorization: Bearer <key>`. Another clinic's patient is a 404.
 
-    Every error is `application/problem+json` with a stable `code`. Every audit row carries
+    Every error is `application/problem+json` with a stable `code`. A request wrong in
+    several ways is answered about the first fault in this order: its key (401, or 403 for a
+    role the route does not allow), its path (404 for an id that is not a UUID or names nothing
+    in the caller's clinic, 400 for a malformed name), then its query and body. Every audit row carries
     its link in its log's hash chain (`hash`; `dmp-planner audit verify` checks them all).
 
     Cost limits: what one request of a role may ask to compute (defaults; operators change
