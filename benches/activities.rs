@@ -72,12 +72,15 @@ fn full_plan(c: &mut Criterion) {
     let model: Compiled = compile(&learned).unwrap();
     let g = scene.objects["glass"];
     let at = |d: nalgebra::Vector3<f64>| [g.x + d.x, g.y + d.y, g.z + d.z];
-    // The first position of the generalisation grid that plans.
-    let first = Grid::default()
+    let positions: Vec<[f64; 3]> = Grid::default()
         .displacements()
         .into_iter()
         .map(at)
-        .find(|p| plan(&model, &spec(*p), 1_000_000).is_ok())
+        .collect();
+    // The first position of the generalisation grid that plans.
+    let first = *positions
+        .iter()
+        .find(|p| plan(&model, &spec(**p), 1_000_000).is_ok())
         .expect("a grid position that plans");
     // The position nearest the recorded one, of a 7 x 7 grid, that needs another grasp.
     let mut wider = Grid {
@@ -166,11 +169,6 @@ fn full_plan(c: &mut Criterion) {
     // turn, at the demonstrated pace and at 60 % of it (slowed), the model kept warm between
     // them as the cache keeps it. A position's first plan integrates what its goals and
     // timings need that the last positions' did not leave behind.
-    let positions: Vec<[f64; 3]> = Grid::default()
-        .displacements()
-        .into_iter()
-        .map(at)
-        .collect();
     for (name, pace) in [("grid_cycled", None), ("too_fast_slowed_cycled", Some(0.6))] {
         let specs: Vec<PlanSpec> = positions
             .iter()

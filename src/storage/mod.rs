@@ -282,6 +282,15 @@ impl<'a> ModelWrite<'a> {
         }
     }
 
+    /// A relearn learns from one of its own task's demonstrations: `found` is the task the
+    /// stored demonstration belongs to (`None`: the patient has no such demonstration).
+    pub fn check_source(&self, found: Option<String>) -> Result<()> {
+        match found {
+            Some(t) if t == self.task => Ok(()),
+            _ => Err(StorageError::NotFound(Missing::Demonstration)),
+        }
+    }
+
     pub fn demonstration_id(&self) -> Uuid {
         match self.from {
             LearnedFrom::Upload(d) => d.id,

@@ -449,10 +449,9 @@ impl Demonstrations for PostgresStorage {
         patient::lock(&mut tx, s).await?;
         match w.from {
             LearnedFrom::Upload(d) => patient::insert_demonstration(&mut tx, s, d).await?,
-            LearnedFrom::Stored(id) => match patient::demonstration_task(&mut tx, s, id).await? {
-                Some(t) if t == w.task => {}
-                _ => return Err(StorageError::NotFound(Missing::Demonstration)),
-            },
+            LearnedFrom::Stored(id) => {
+                w.check_source(patient::demonstration_task(&mut tx, s, id).await?)?
+            }
         }
         let (primitive_id, created_at) =
             patient::insert_model(&mut tx, s, w.task, w.demonstration_id(), w.model).await?;

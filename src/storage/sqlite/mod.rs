@@ -437,10 +437,7 @@ impl Demonstrations for SqliteStorage {
         let catalog = self.catalog(w.patient.clinic).await?;
         let h = self.live_patient(w.patient).await?;
         if let LearnedFrom::Stored(id) = w.from {
-            match patient::demonstration_task(&h.db.pool, id).await? {
-                Some(t) if t == w.task => {}
-                _ => return Err(StorageError::NotFound(Missing::Demonstration)),
-            }
+            w.check_source(patient::demonstration_task(&h.db.pool, id).await?)?;
         }
         let mut ptx = h.db.begin_write().await?;
         if let LearnedFrom::Upload(d) = w.from {
@@ -735,6 +732,44 @@ mod tests {
             s.current_model(patient.task("t")).await,
             Err(StorageError::NotFound(Missing::Patient))
         ));
+        s.close().await;
+    }
+
+    #[tokio::test]
+    async fn a_relearn_from_another_tasks_demonstration_is_refused_and_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = open(config(dir.path(), 4)).await;
+        let clinic = s.create_clinic(&actor(), "C").await.unwrap();
+        let p = s.create_patient(&actor(), clinic.id, "p").await.unwrap();
+        let patient = PatientRef::new(clinic.id, p.id);
+        let demo = Demonstration {
+            id: Uuid::new_v4(),
+            task: "t".into(),
+            created_at: now(),
+            boundaries: None,
+            objects: None,
+            trials: Vec::new(),
+        };
+        let model = LearnedModel {
+            options: serde_json::json!({}),
+            subtasks: Vec::new(),
+            activity: None,
+        };
+        let first = s
+            .store_model(&actor(), ModelWrite::upload(patient, &demo, &model))
+            .await
+            .unwrap();
+        // Task "t"'s demonstration named for task "u", and a demonstration the patient lacks.
+        for (task, from) in [("u", demo.id), ("t", Uuid::new_v4())] {
+            let w = ModelWrite::relearn(patient.task(task), from, &model);
+            assert!(matches!(
+                s.store_model(&actor(), w).await,
+                Err(StorageError::NotFound(Missing::Demonstration))
+            ));
+        }
+        let current = s.current_model(patient.task("t")).await.unwrap();
+        assert_eq!(current.primitive_id, first.primitive_id);
+        assert_eq!(s.list_tasks(patient).await.unwrap().len(), 1);
         s.close().await;
     }
 }
