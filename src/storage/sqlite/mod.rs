@@ -651,6 +651,46 @@ mod tests {
         SqliteStorage::open(config).await.unwrap()
     }
 
+    /// A storage in `dir` with one clinic and one patient, for whom a demonstration of task
+    /// "t" without trials and a model without subtasks are stored: what the storage keeps of
+    /// an upload, with nothing learned.
+    struct Uploaded {
+        s: SqliteStorage,
+        patient: PatientRef,
+        demo: Demonstration,
+        model: LearnedModel,
+        stored: StoredModel,
+    }
+
+    async fn uploaded(dir: &Path) -> Uploaded {
+        let s = open(config(dir, 4)).await;
+        let clinic = s.create_clinic(&actor(), "C").await.unwrap();
+        let p = s.create_patient(&actor(), clinic.id, "p").await.unwrap();
+        let patient = PatientRef::new(clinic.id, p.id);
+        let demo = Demonstration {
+            id: Uuid::new_v4(),
+            task: "t".into(),
+            created_at: now(),
+            boundaries: None,
+            objects: None,
+            trials: Vec::new(),
+        };
+        let model = LearnedModel {
+            options: serde_json::json!({}),
+            subtasks: Vec::new(),
+            activity: None,
+        };
+        let w = ModelWrite::upload(patient, &demo, &model);
+        let stored = s.store_model(&actor(), w).await.unwrap();
+        Uploaded {
+            s,
+            patient,
+            demo,
+            model,
+            stored,
+        }
+    }
+
     #[tokio::test]
     async fn audit_logs_refuse_update_and_delete() {
         let dir = tempfile::tempdir().unwrap();
@@ -700,34 +740,16 @@ mod tests {
     #[tokio::test]
     async fn erasure_drops_the_patients_cached_models() {
         let dir = tempfile::tempdir().unwrap();
-        let s = open(config(dir.path(), 4)).await;
-        let clinic = s.create_clinic(&actor(), "C").await.unwrap();
-        let p = s.create_patient(&actor(), clinic.id, "p").await.unwrap();
-        let demo = Demonstration {
-            id: Uuid::new_v4(),
-            task: "t".into(),
-            created_at: now(),
-            boundaries: None,
-            objects: None,
-            trials: Vec::new(),
-        };
-        let model = LearnedModel {
-            options: serde_json::json!({}),
-            subtasks: Vec::new(),
-            activity: None,
-        };
-        let patient = PatientRef::new(clinic.id, p.id);
-        let w = ModelWrite::upload(patient, &demo, &model);
-        let stored = s.store_model(&actor(), w).await.unwrap();
+        let Uploaded {
+            s, patient, stored, ..
+        } = uploaded(dir.path()).await;
+        let (clinic, p) = (patient.clinic, patient.id);
         let current = s.current_model(patient.task("t")).await.unwrap();
         assert_eq!(current.primitive_id, stored.primitive_id);
         s.task_models(patient.task("t")).await.unwrap();
-        assert!(s.models.holds_patient(clinic.id, p.id));
+        assert!(s.models.holds_patient(clinic, p));
         s.delete_patient(&actor(), patient).await.unwrap();
-        assert!(
-            !s.models.holds_patient(clinic.id, p.id),
-            "erasure kept models"
-        );
+        assert!(!s.models.holds_patient(clinic, p), "erasure kept models");
         assert!(matches!(
             s.current_model(patient.task("t")).await,
             Err(StorageError::NotFound(Missing::Patient))
@@ -738,27 +760,13 @@ mod tests {
     #[tokio::test]
     async fn a_relearn_from_another_tasks_demonstration_is_refused_and_writes_nothing() {
         let dir = tempfile::tempdir().unwrap();
-        let s = open(config(dir.path(), 4)).await;
-        let clinic = s.create_clinic(&actor(), "C").await.unwrap();
-        let p = s.create_patient(&actor(), clinic.id, "p").await.unwrap();
-        let patient = PatientRef::new(clinic.id, p.id);
-        let demo = Demonstration {
-            id: Uuid::new_v4(),
-            task: "t".into(),
-            created_at: now(),
-            boundaries: None,
-            objects: None,
-            trials: Vec::new(),
-        };
-        let model = LearnedModel {
-            options: serde_json::json!({}),
-            subtasks: Vec::new(),
-            activity: None,
-        };
-        let first = s
-            .store_model(&actor(), ModelWrite::upload(patient, &demo, &model))
-            .await
-            .unwrap();
+        let Uploaded {
+            s,
+            patient,
+            demo,
+            model,
+            stored: first,
+        } = uploaded(dir.path()).await;
         // Task "t"'s demonstration named for task "u", and a demonstration the patient lacks.
         for (task, from) in [("u", demo.id), ("t", Uuid::new_v4())] {
             let w = ModelWrite::relearn(patient.task(task), from, &model);
